@@ -1,0 +1,66 @@
+"""Validation helpers used once at the library boundary (DESIGN.md, Conventions)."""
+
+from __future__ import annotations
+
+import difflib
+from collections.abc import Iterable, Mapping
+from typing import Any
+
+import numpy as np
+
+
+def check_option(name: str, value: Any, allowed: Iterable[Any]) -> Any:
+    """Return ``value`` if it is one of ``allowed``, else raise ``ValueError`` naming both."""
+    allowed = list(allowed)
+    if value not in allowed:
+        raise ValueError(f"{name} ({value!r}) must be one of {allowed}")
+    return value
+
+
+def lookup(registry: Mapping[str, Any], name: str, kind: str) -> Any:
+    """Look ``name`` up in a registry; an unknown name raises with the valid names and a
+    close-match suggestion."""
+    key = name.lower() if isinstance(name, str) else name
+    if key in registry:
+        return registry[key]
+    valid = sorted(registry)
+    close = difflib.get_close_matches(str(key), valid, n=1)
+    hint = f"; did you mean {close[0]!r}?" if close else ""
+    raise ValueError(f"unknown {kind} {name!r}: valid names are {valid}{hint}")
+
+
+def as_2d_float(name: str, x: Any, *, n_cols: int | None = None) -> np.ndarray:
+    """Convert to a float64 array of shape (n_samples, n_channels); 1-D becomes one column."""
+    if isinstance(x, (str, bytes)) or x is None:
+        raise TypeError(f"{name} must be an array of numbers, got {type(x).__name__}")
+    arr = np.asarray(x, dtype=float)
+    if arr.ndim == 1:
+        arr = arr[:, None]
+    if arr.ndim != 2:
+        raise ValueError(f"{name} must have shape (n_samples, n_channels), got shape {arr.shape}")
+    if n_cols is not None and arr.shape[1] != n_cols:
+        raise ValueError(f"{name} must have {n_cols} columns, got shape {arr.shape}")
+    return arr
+
+
+def check_finite(name: str, arr: np.ndarray, channels: Iterable[str] | None = None) -> None:
+    """Raise ``ValueError`` naming each channel with non-finite values and their count."""
+    bad = ~np.isfinite(arr)
+    if not bad.any():
+        return
+    if arr.ndim == 1:
+        raise ValueError(f"{name} has {int(bad.sum())} non-finite value(s) (NaN/inf)")
+    names = list(channels) if channels is not None else [str(i) for i in range(arr.shape[1])]
+    counts = bad.sum(axis=0)
+    parts = [f"{names[j]}: {int(c)}" for j, c in enumerate(counts) if c]
+    raise ValueError(f"{name} has non-finite values (NaN/inf) in channel(s) {', '.join(parts)}")
+
+
+def check_positive(name: str, value: float) -> float:
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise TypeError(f"{name} must be a number, got {type(value).__name__}") from None
+    if not np.isfinite(v) or v <= 0:
+        raise ValueError(f"{name} ({value}) must be a positive finite number")
+    return v

@@ -1,0 +1,1 @@
+"""The ``emgdz`` command line (Typer): one module per command, each calling the library."""

@@ -1,0 +1,245 @@
+"""EMG envelopes (reference facts §2; paper Sec. III-B-2).
+
+Chain: remove the mean -> 4th-order Butterworth band-pass 20-450 Hz -> full-wave
+rectification -> Butterworth low-pass at 3 Hz -> divide by the MVC -> resample to 100 Hz.
+
+* ``causal=False`` (offline): the mean of the whole record is removed and both filters run
+  forward and backward (``scipy.signal.sosfiltfilt``), as the lab's code does. Zero phase,
+  but not causal.
+* ``causal=True`` (online): the filters run forward only (``sosfilt``). A causal filter
+  cannot know the record's mean, so instead the band-pass starts in the steady state of
+  the first sample (``sosfilt_zi * x[0]``): a constant offset then produces no transient,
+  and the band-pass' zero DC gain removes it thereafter. The low-pass starts at rest.
+  The causal envelope lags the zero-phase one by the filters' group delay.
+
+Resampling keeps every ``fs / fs_out``-th sample (an integer ratio is required). The
+envelope is already low-passed at 3 Hz, far below the 50 Hz Nyquist frequency of the
+100 Hz output, so no further anti-alias filtering is needed.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import signal
+
+from emgdz._validation import as_2d_float, check_finite, check_positive
+
+log = logging.getLogger("emgdz")
+
+
+@dataclass(frozen=True)
+class EnvelopeParams:
+    """Parameters of the envelope chain (defaults: reference facts §2).
+
+    Attributes
+    ----------
+    band : (float, float)
+        Band-pass corner frequencies (Hz).
+    band_order : int
+        Butterworth order of the band-pass design (``scipy.signal.butter(N, ...)``).
+    lowpass : float
+        Envelope low-pass cutoff (Hz).
+    lowpass_order : int
+        Butterworth order of the envelope low-pass.
+    fs_out : float
+        Output sampling rate (Hz); ``fs / fs_out`` must be an integer.
+    """
+
+    band: tuple[float, float] = (20.0, 450.0)
+    band_order: int = 4
+    lowpass: float = 3.0
+    lowpass_order: int = 5
+    fs_out: float = 100.0
+
+    def design(self, fs: float) -> tuple[np.ndarray, np.ndarray, int]:
+        """Validate against ``fs`` and return (band-pass sos, low-pass sos, decimation)."""
+        fs = check_positive("fs", fs)
+        lo, hi = (float(b) for b in self.band)
+        nyq = fs / 2.0
+        for name, f in (("band[0] (l_freq)", lo), ("band[1] (h_freq)", hi),
+                        ("lowpass", self.lowpass)):
+            if not np.isfinite(f) or f <= 0:
+                raise ValueError(f"{name} ({f}) must be a positive frequency in Hz")
+            if f >= nyq:
+                raise ValueError(f"{name} ({f}) must be less than the Nyquist frequency {nyq} "
+                                 f"(fs = {fs} Hz)")
+        if lo >= hi:
+            raise ValueError(f"band ({lo}, {hi}) must have l_freq < h_freq")
+        for name, o in (("band_order", self.band_order), ("lowpass_order", self.lowpass_order)):
+            if int(o) != o or o < 1:
+                raise ValueError(f"{name} ({o}) must be a positive integer")
+        ratio = fs / check_positive("fs_out", self.fs_out)
+        if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
+            raise ValueError(f"fs ({fs}) / fs_out ({self.fs_out}) = {ratio:.6g} must be a "
+                             f"positive integer")
+        sos_bp = signal.butter(int(self.band_order), [lo, hi], btype="bandpass", fs=fs,
+                               output="sos")
+        sos_lp = signal.butter(int(self.lowpass_order), self.lowpass, btype="lowpass", fs=fs,
+                               output="sos")
+        return sos_bp, sos_lp, int(round(ratio))
+
+
+def _padlen(sos: np.ndarray) -> int:
+    """The default padding of ``scipy.signal.sosfiltfilt``."""
+    return 3 * (2 * len(sos) + 1 - min((sos[:, 2] == 0).sum(), (sos[:, 5] == 0).sum()))
+
+
+def _check_mvc(mvc, n_ch: int, channels: Sequence[str] | None) -> np.ndarray | None:
+    if mvc is None:
+        return None
+    m = np.asarray(mvc, dtype=float).reshape(-1)
+    if m.size == 1:
+        m = np.repeat(m, n_ch)
+    if m.size != n_ch:
+        raise ValueError(f"mvc has {m.size} values but the signal has {n_ch} channels")
+    bad = ~np.isfinite(m) | (m <= 0)
+    if bad.any():
+        names = list(channels) if channels is not None else [str(i) for i in range(n_ch)]
+        desc = ", ".join(f"{names[i]} ({m[i]})" for i in np.flatnonzero(bad))
+        raise ValueError(f"mvc must be positive and finite for every channel; bad: {desc}")
+    return m
+
+
+def envelope(raw, fs: float, *, causal: bool = False, mvc=None,
+             params: EnvelopeParams | None = None, channels: Sequence[str] | None = None,
+             **overrides) -> np.ndarray:
+    """EMG envelope of a raw recording.
+
+    Parameters
+    ----------
+    raw : array of shape (n_samples, n_channels) or (n_samples,)
+        Raw EMG at ``fs``.
+    fs : float
+        Sampling rate of ``raw`` (Hz), e.g. 2000.
+    causal : bool
+        ``False``: zero-phase offline form; ``True``: causal form (equal to
+        :class:`EnvelopeStream` fed in any chunks).
+    mvc : array of shape (n_channels,) or float, optional
+        Per-channel MVC envelope peak; the output is divided by it (MVC units).
+    params : EnvelopeParams, optional
+        Filter settings; keyword ``overrides`` (``band``, ``lowpass``...) replace fields.
+    channels : sequence of str, optional
+        Channel names, used in error messages.
+
+    Returns
+    -------
+    env : ndarray of shape (n_out, n_channels)
+        Envelope at ``params.fs_out``; ``n_out = ceil(n_samples / (fs / fs_out))``.
+    """
+    params = _params(params, overrides)
+    sos_bp, sos_lp, dec = params.design(fs)
+    x = as_2d_float("raw", raw)
+    check_finite("raw", x, channels)
+    m = _check_mvc(mvc, x.shape[1], channels)
+    if causal:
+        zi = signal.sosfilt_zi(sos_bp)[:, :, None] * x[0][None, None, :]
+        y, _ = signal.sosfilt(sos_bp, x, axis=0, zi=zi)
+        e = signal.sosfilt(sos_lp, np.abs(y), axis=0)
+    else:
+        need = max(_padlen(sos_bp), _padlen(sos_lp)) + 1
+        if x.shape[0] < need:
+            raise ValueError(f"raw has {x.shape[0]} samples but the zero-phase filters need "
+                             f"at least {need} (required {need}, actual {x.shape[0]})")
+        y = signal.sosfiltfilt(sos_bp, x - x.mean(axis=0), axis=0)
+        e = signal.sosfiltfilt(sos_lp, np.abs(y), axis=0)
+    if m is not None:
+        e = e / m
+    return e[::dec]
+
+
+def _params(params: EnvelopeParams | None, overrides: dict) -> EnvelopeParams:
+    params = params or EnvelopeParams()
+    if overrides:
+        unknown = set(overrides) - set(EnvelopeParams.__dataclass_fields__)
+        if unknown:
+            raise TypeError(f"unknown envelope parameter(s) {sorted(unknown)}; valid: "
+                            f"{sorted(EnvelopeParams.__dataclass_fields__)}")
+        params = EnvelopeParams(**{**params.__dict__, **overrides})
+    return params
+
+
+class EnvelopeStream:
+    """Causal streaming envelope with carried filter state.
+
+    Feeding a signal through :meth:`process` in chunks of any sizes gives exactly
+    ``envelope(signal, fs, causal=True, ...)``.
+
+    Parameters
+    ----------
+    fs : float
+        Input sampling rate (Hz).
+    n_channels : int
+        Number of EMG channels.
+    mvc : array of shape (n_channels,), optional
+        MVC normalisation.
+    params : EnvelopeParams, optional
+        As for :func:`envelope`; keyword overrides allowed.
+    """
+
+    def __init__(self, fs: float, n_channels: int, *, mvc=None,
+                 params: EnvelopeParams | None = None, channels: Sequence[str] | None = None,
+                 **overrides):
+        self.params = _params(params, overrides)
+        self.fs = float(fs)
+        self._sos_bp, self._sos_lp, self.decimation = self.params.design(fs)
+        if int(n_channels) != n_channels or n_channels < 1:
+            raise ValueError(f"n_channels ({n_channels}) must be a positive integer")
+        self.n_channels = int(n_channels)
+        self.channels = channels
+        m = _check_mvc(mvc, self.n_channels, channels)
+        self._inv_mvc = None if m is None else 1.0 / m
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget all state: the next sample starts a new record."""
+        self._zi_bp: np.ndarray | None = None
+        self._zi_lp = np.zeros((self._sos_lp.shape[0], 2, self.n_channels))
+        self._phase = 0  # index within the decimation period of the next input sample
+        self.last = np.zeros(self.n_channels)  # latest output sample (MVC units)
+        self.n_in = 0
+
+    def process(self, chunk) -> np.ndarray:
+        """Filter one chunk of shape (k, n_channels); return the output samples it completes,
+        of shape (j, n_channels) with j in {floor(k/dec), ceil(k/dec)}."""
+        x = as_2d_float("chunk", chunk, n_cols=self.n_channels)
+        if x.shape[0] == 0:
+            return np.empty((0, self.n_channels))
+        check_finite("chunk", x, self.channels)
+        if self._zi_bp is None:
+            self._zi_bp = signal.sosfilt_zi(self._sos_bp)[:, :, None] * x[0][None, None, :]
+        y, self._zi_bp = signal.sosfilt(self._sos_bp, x, axis=0, zi=self._zi_bp)
+        e, self._zi_lp = signal.sosfilt(self._sos_lp, np.abs(y), axis=0, zi=self._zi_lp)
+        first = (-self._phase) % self.decimation
+        out = e[first::self.decimation]
+        self._phase = (self._phase + x.shape[0]) % self.decimation
+        self.n_in += x.shape[0]
+        if self._inv_mvc is not None:
+            out = out * self._inv_mvc
+        if out.shape[0]:
+            self.last = out[-1].copy()
+        return out
+
+
+def mvc_from_recordings(recordings, fs: float, *, params: EnvelopeParams | None = None,
+                        channels: Sequence[str] | None = None) -> np.ndarray:
+    """Per-channel MVC: the peak of the offline envelope over all MVC recordings.
+
+    Parameters
+    ----------
+    recordings : sequence of arrays of shape (n_i, n_channels)
+        Raw EMG of the MVC trials at ``fs``.
+
+    Returns
+    -------
+    mvc : ndarray of shape (n_channels,)
+    """
+    peaks = [envelope(r, fs, params=params, channels=channels).max(axis=0) for r in recordings]
+    if not peaks:
+        raise ValueError("at least one MVC recording is needed")
+    mvc = np.max(np.vstack(peaks), axis=0)
+    _check_mvc(mvc, mvc.size, channels)
+    return mvc

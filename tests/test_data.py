@@ -1,0 +1,135 @@
+import numpy as np
+import pytest
+
+from emgdz.data import (
+    DATASET_MUSCLES,
+    PAPER_MUSCLES,
+    EMGFileError,
+    Trial,
+    load_quesada,
+    write_quesada,
+)
+from tests.conftest import EMG_HEADER, KIN_HEADER, make_public_layout
+
+
+def test_reads_by_name_in_any_column_order(public_dir):
+    root, truth = public_dir
+    ds = load_quesada(root)
+    assert ds.subject_ids == ["S1", "S2"]
+    tr = ds.subject("S1").trial("T1")
+    assert tr.muscles == PAPER_MUSCLES and tr.emg.shape == (300, 8)
+    cols = [EMG_HEADER.index(m) for m in PAPER_MUSCLES]
+    np.testing.assert_allclose(tr.emg, truth[("S1", "T1")]["emg"][:, cols], rtol=1e-7)
+    j = [KIN_HEADER.index("shoulder_elv"), KIN_HEADER.index("elbow_flexion")]
+    np.testing.assert_allclose(tr.tau, truth[("S1", "T1")]["tq"][:, j], rtol=1e-7)
+    np.testing.assert_allclose(tr.dq, truth[("S1", "T1")]["vel"][:, j], rtol=1e-7)
+    assert tr.fs == 100.0 and tr.task == "random_tracking"
+    assert ds.subject("S1").anthropometrics["weight"] == 75
+    assert len(ds.subject("S1").mvc) == 1 and ds.subject("S1").mvc[0].fs == 2000.0
+
+
+def test_velocity_alias_and_truncation_and_selection(tmp_path):
+    make_public_layout(tmp_path, n_subjects=3, n_trials=3, vel_alias=True)
+    ds = load_quesada(tmp_path, n_samples=120, muscles=DATASET_MUSCLES)
+    assert all(t.n_samples == 120 and t.emg.shape[1] == 12 for t in ds.trials())
+    sel = ds.select(subjects=["S2"], trials=["T0", "T2"])
+    assert [t.name for t in sel.trials()] == ["T0", "T2"]
+    with pytest.raises(KeyError, match="unknown subject"):
+        ds.select(subjects=["S9"])
+
+
+@pytest.mark.parametrize("case, pattern", [
+    ("missing_file", r"muscleTorque\.csv: required file is missing"),
+    ("cut_row", r"emgFilt\.csv: line \d+ has \d+ fields, the header has 13"),
+    ("nan_cell", r"muscleTorque\.csv: column 'elbow_flexion' has 1 NaN"),
+    ("lengths", r"T0: files have different lengths .*muscleTorque\.csv 250"),
+    ("non_numeric", r"humanPositions\.csv: non-numeric value 'abc' in column 'shoulder_elv'"),
+    ("unsorted", r"emgFilt\.csv: TIME is not sorted"),
+    ("duplicated", r"emgFilt\.csv: duplicated TIME"),
+    ("missing_column", r"emgFilt\.csv: missing required column 'BRD'"),
+    ("empty", r"humanVelocities\.csv: file is empty"),
+])
+def test_bad_files_raise_naming_file_and_reason(public_dir, case, pattern):
+    root, _ = public_dir
+    t0 = root / "S1" / "MJ" / "T0"
+    corrupt(t0, case)
+    with pytest.raises(EMGFileError, match=pattern) as err:
+        load_quesada(root)
+    assert "\n" not in str(err.value)
+
+
+def corrupt(t0, case):
+    """Damage one trial folder in the way named by ``case`` (shared with the CLI tests)."""
+    if case == "missing_file":
+        (t0 / "muscleTorque.csv").unlink()
+    elif case == "cut_row":
+        text = (t0 / "emgFilt.csv").read_text()
+        (t0 / "emgFilt.csv").write_text(text[: len(text) // 2])
+    elif case == "nan_cell":
+        _edit(t0 / "muscleTorque.csv", "elbow_flexion", 5, "NaN")
+    elif case == "lengths":
+        lines = (t0 / "muscleTorque.csv").read_text().splitlines()
+        (t0 / "muscleTorque.csv").write_text("\n".join(lines[:251]) + "\n")
+    elif case == "non_numeric":
+        _edit(t0 / "humanPositions.csv", "shoulder_elv", 7, "abc")
+    elif case == "unsorted":
+        _edit(t0 / "emgFilt.csv", "TIME", 10, "0.05")
+    elif case == "duplicated":
+        _edit(t0 / "emgFilt.csv", "TIME", 10, "0.09")
+    elif case == "missing_column":
+        lines = (t0 / "emgFilt.csv").read_text().splitlines()
+        lines[0] = lines[0].replace("BRD", "XXX")
+        (t0 / "emgFilt.csv").write_text("\n".join(lines) + "\n")
+    elif case == "empty":
+        (t0 / "humanVelocities.csv").write_text("")
+    else:  # pragma: no cover
+        raise AssertionError(case)
+
+
+def _edit(path, column, row, value):
+    lines = path.read_text().splitlines()
+    hdr = lines[0].split(",")
+    cells = lines[row + 1].split(",")
+    cells[hdr.index(column)] = value
+    lines[row + 1] = ",".join(cells)
+    path.write_text("\n".join(lines) + "\n")
+
+
+def test_missing_root_and_no_subjects(tmp_path):
+    with pytest.raises(EMGFileError, match="does not exist"):
+        load_quesada(tmp_path / "nope")
+    with pytest.raises(EMGFileError, match="no subject folders"):
+        load_quesada(tmp_path)
+
+
+def test_write_then_read_round_trip(public_dir, tmp_path):
+    root, _ = public_dir
+    ds = load_quesada(root)
+    out = write_quesada(ds, tmp_path / "copy")
+    back = load_quesada(out)
+    for a, b in zip(ds.trials(), back.trials(), strict=True):
+        np.testing.assert_allclose(a.emg, b.emg, rtol=1e-9)
+        np.testing.assert_allclose(a.tau, b.tau, rtol=1e-9)
+        assert (a.subject, a.name, a.task) == (b.subject, b.name, b.task)
+    assert back.subject("S2").anthropometrics == ds.subject("S2").anthropometrics
+
+
+def _trial(**kw):
+    n = 50
+    base = dict(emg=np.zeros((n, 8)), q=np.zeros((n, 2)), dq=np.zeros((n, 2)),
+                tau=np.zeros((n, 2)), time=np.arange(n) / 100, fs=100.0, name="T3",
+                subject="S4")
+    base.update(kw)
+    return Trial(**base)
+
+
+@pytest.mark.parametrize("kw, pattern", [
+    ({"fs": 0.0}, r"trial S4/T3: field 'fs' \(0.0\) must be a positive"),
+    ({"tau": np.zeros((49, 2))}, r"field 'tau' has 49 samples but 'time' has 50"),
+    ({"emg": np.zeros((50, 7))}, r"field 'emg' must have 8 columns"),
+    ({"q": np.full((50, 2), np.nan)}, r"field 'q' has 100 non-finite"),
+    ({"time": np.r_[0.0, np.arange(49) / 100]}, r"field 'time' must be strictly increasing"),
+])
+def test_trial_validation_names_trial_and_field(kw, pattern):
+    with pytest.raises(ValueError, match=pattern):
+        _trial(**kw)
