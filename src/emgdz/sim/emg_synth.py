@@ -1,0 +1,106 @@
+"""Surface-EMG synthesis (reference facts §4).
+
+Raw EMG of muscle i at 2 kHz is amplitude-modulated noise::
+
+    s_i(t) = u_i(t)^alpha · m_i(t) · w_i(t)
+    raw    = diag(g) · (X s) + e
+
+* u: neural excitation in [0, 1]; alpha < 1 (ASSUMED 0.8): amplitude grows slightly less
+  than linearly with drive.
+* w: unit-variance Gaussian noise band-passed to the sEMG spectrum (2nd-order 30-250 Hz).
+* m: a slowly varying log-normal scale, ``exp(k(u) z - k(u)^2)`` with z low-passed at 15 Hz
+  and ``k(u) = kappa (1 - u)``: few motor units are active at low force, so the signal is
+  super-Gaussian (heavy-tailed) there and close to Gaussian near MVC.
+* X: crosstalk between neighbouring muscles, including the unrecorded biceps heads into
+  BRA/BRD; g: per-subject electrode gains; e: white electrode noise.
+
+Only the 8 recorded muscles are returned; the biceps only leak in through crosstalk.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import signal
+
+from emgdz.sim.muscles import MUSCLES, RECORDED
+
+#: Crosstalk fractions (recorded muscle <- source muscle), ASSUMED.
+CROSSTALK = {
+    ("TRILong", "TRILat"): 0.12, ("TRILong", "TRIMed"): 0.12, ("TRILat", "TRIMed"): 0.15,
+    ("TRILat", "TRILong"): 0.12, ("TRIMed", "TRILong"): 0.12, ("TRIMed", "TRILat"): 0.15,
+    ("DELTAnt", "DELTMed"): 0.10, ("DELTMed", "DELTAnt"): 0.10, ("DELTMed", "DELTPost"): 0.10,
+    ("DELTPost", "DELTMed"): 0.10, ("DELTPost", "TRILong"): 0.05,
+    ("BRA", "BICLong"): 0.15, ("BRA", "BICShort"): 0.15, ("BRA", "BRD"): 0.08,
+    ("BRD", "BRA"): 0.08, ("BRD", "BICShort"): 0.05,
+}
+
+
+@dataclass(frozen=True)
+class EMGSynthParams:
+    fs: float = 2000.0
+    alpha: float = 0.8
+    kappa: float = 0.6
+    band: tuple[float, float] = (30.0, 250.0)
+    scale_cutoff: float = 15.0
+
+
+def crosstalk_matrix() -> np.ndarray:
+    """X of shape (8, 10): recorded channel <- source muscle."""
+    X = np.zeros((len(RECORDED), len(MUSCLES)))
+    for i, m in enumerate(RECORDED):
+        X[i, MUSCLES.index(m)] = 1.0
+    for (dst, src), v in CROSSTALK.items():
+        X[RECORDED.index(dst), MUSCLES.index(src)] = v
+    return X
+
+
+def synthesize(u: np.ndarray, fs_u: float, gains: np.ndarray, noise_std: np.ndarray,
+               rng: np.random.Generator, params: EMGSynthParams = EMGSynthParams()
+               ) -> np.ndarray:
+    """Raw EMG of shape (n * fs / fs_u, 8) from excitations ``u`` of shape (n, 10) at ``fs_u``.
+
+    Parameters
+    ----------
+    u : array of shape (n, 10)
+        Excitations in [0, 1] of the muscles in :data:`MUSCLES` order.
+    fs_u : float
+        Sampling rate of ``u``; ``params.fs / fs_u`` must be an integer.
+    gains : array of shape (8,)
+        Electrode gains (mV per unit drive) of the recorded channels.
+    noise_std : array of shape (8,)
+        Electrode noise std (mV).
+    """
+    up = int(round(params.fs / fs_u))
+    if abs(up * fs_u - params.fs) > 1e-9:
+        raise ValueError(f"EMG rate {params.fs} must be an integer multiple of {fs_u}")
+    u = np.clip(np.repeat(np.asarray(u, dtype=float), up, axis=0), 0.0, 1.0)
+    n, n_src = u.shape
+    sos_w = signal.butter(2, params.band, btype="bandpass", fs=params.fs, output="sos")
+    w = signal.sosfilt(sos_w, rng.standard_normal((n + 400, n_src)), axis=0)[400:]
+    w /= w.std(axis=0, keepdims=True)
+    sos_z = signal.butter(1, params.scale_cutoff, fs=params.fs, output="sos")
+    z = signal.sosfilt(sos_z, rng.standard_normal((n + 400, n_src)), axis=0)[400:]
+    z /= z.std(axis=0, keepdims=True)
+    k = params.kappa * (1.0 - u)
+    s = u ** params.alpha * np.exp(k * z - k * k) * w
+    raw = (s @ crosstalk_matrix().T) * gains
+    raw += noise_std * rng.standard_normal(raw.shape)
+    return raw
+
+
+def mvc_excitation(fs: float, group: str, level: np.ndarray, duration: float = 4.0
+                   ) -> np.ndarray:
+    """Excitation (n, 10) of an MVC trial: rest 1 s, ramp, hold maximal drive ``level`` for
+    the muscles of ``group`` ('elbow' or 'shoulder'), rest."""
+    n = int(duration * fs)
+    t = np.arange(n) / fs
+    env = np.clip(np.minimum((t - 1.0) / 0.3, (duration - 1.0 - t) / 0.3), 0, 1)
+    groups = {"elbow": ("BRD", "BRA", "TRIMed", "TRILat", "BICLong", "BICShort"),
+              "shoulder": ("DELTAnt", "DELTPost", "DELTMed", "TRILong")}
+    u = np.zeros((n, len(MUSCLES)))
+    for m in groups[group]:
+        i = MUSCLES.index(m)
+        u[:, i] = env * level[i]
+    return u

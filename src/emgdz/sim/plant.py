@@ -1,0 +1,165 @@
+"""Coupled human + exoskeleton + load dynamics, integrated at 1 kHz.
+
+The exo is joint-aligned and rigidly coupled to the arm (an orthosis at the wrist, facts §5
+and the paper Sec. III-A-1), so both move with one q:
+
+    (M_h + M_e + M_l)(q) q̈ + (C + g)_{h+e+l}(q, q̇) + f_e(q̇) = τ_h + τ_lim(q, q̇) + τ_m
+
+with τ_h the human muscle torque, τ_lim the anatomical joint-limit torque, τ_m the motor
+torque and f_e the exo's viscous + smooth-Coulomb friction. The interaction torque the exo
+applies to the human is what the human side needs beyond its own torques:
+
+    τ_i = (M_h + M_l) q̈ + (C + g)_{h+l} − τ_h − τ_lim
+
+Integration: classical RK4 at dt = 1 ms, the torques held constant over the tick (zero-order
+hold, as a 1 kHz controller applies them). Semi-implicit Euler was measured first: on the
+unforced, frictionless arm released from q = (1.2, 0.5) rad its energy oscillated by 7.2 %
+of E0 at dt = 1 ms (0.66 % at 0.1 ms): first order is not enough for the double pendulum's
+fast elbow mode. RK4 costs four closed-form evaluations per tick (about 20 µs in pure
+Python), keeps the energy error far below 0.5 % over 10 s (a test), and the loop still runs
+well above 20x real time. τ_i is reported from the first stage, at the tick's own state.
+The closed forms are those of :mod:`emgdz.sim.arm`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from emgdz.sim.arm import TwoLinkParams
+
+
+@dataclass(frozen=True)
+class JointLimits:
+    """Anatomical joint limits as stiff one-sided spring-dampers."""
+
+    q_min: tuple[float, float] = (-0.3, 0.0)
+    q_max: tuple[float, float] = (2.6, 2.5)
+    stiffness: float = 200.0   # N·m/rad, ASSUMED
+    damping: float = 2.0       # N·m·s/rad, ASSUMED
+
+
+class Plant:
+    """Scalar, allocation-free dynamics of the coupled arm for the 1 kHz loop.
+
+    Parameters
+    ----------
+    human, exo : TwoLinkParams
+        Base parameters of the human arm and of the exo.
+    load : TwoLinkParams
+        Base parameters of a held load (added while ``load_on`` is set).
+    viscous, coulomb : (float, float)
+        Exo friction per joint (N·m·s/rad, N·m).
+    coulomb_velocity : float
+        Velocity scale of the tanh Coulomb model (rad/s).
+    limits : JointLimits or None
+    """
+
+    def __init__(self, human: TwoLinkParams, exo: TwoLinkParams | None = None,
+                 load: TwoLinkParams | None = None, *, viscous=(0.0, 0.0), coulomb=(0.0, 0.0),
+                 coulomb_velocity: float = 0.01, limits: JointLimits | None = JointLimits()):
+        self.human = human
+        self.exo = exo or TwoLinkParams()
+        self.load = load or TwoLinkParams()
+        self.viscous = tuple(float(v) for v in viscous)
+        self.coulomb = tuple(float(v) for v in coulomb)
+        self.coulomb_velocity = float(coulomb_velocity)
+        self.limits = limits
+        self.set_load(False)
+
+    def set_load(self, on: bool) -> None:
+        """Attach (True) or detach (False) the load."""
+        self.load_on = bool(on)
+        side = self.human + self.load if on else self.human
+        self._side = side.as_tuple()
+        self._total = (side + self.exo).as_tuple()
+
+    @staticmethod
+    def _dyn(p, q1, q2, dq1, dq2):
+        """(M11, M12, M22, n1, n2) for base parameters p: n = C q̇ + g."""
+        a1, a2, a3, a4, g1s, g1c, g2s, g2c = p
+        c2, s2 = math.cos(q2), math.sin(q2)
+        m12 = a2 + a3 * c2 + a4 * s2
+        m11 = a1 + 2.0 * (a3 * c2 + a4 * s2)
+        h = -a3 * s2 + a4 * c2
+        q12 = q1 + q2
+        gg2 = g2s * math.sin(q12) + g2c * math.cos(q12)
+        n1 = h * (2.0 * dq1 * dq2 + dq2 * dq2) + g1s * math.sin(q1) + g1c * math.cos(q1) + gg2
+        n2 = -h * dq1 * dq1 + gg2
+        return m11, m12, a2, n1, n2
+
+    def limit_torque(self, q1, q2, dq1, dq2):
+        lim = self.limits
+        if lim is None:
+            return 0.0, 0.0
+        out = [0.0, 0.0]
+        for j, (q, dq) in enumerate(((q1, dq1), (q2, dq2))):
+            if q < lim.q_min[j]:
+                out[j] = lim.stiffness * (lim.q_min[j] - q) - (lim.damping * dq if dq < 0 else 0)
+            elif q > lim.q_max[j]:
+                out[j] = lim.stiffness * (lim.q_max[j] - q) - (lim.damping * dq if dq > 0 else 0)
+        return out[0], out[1]
+
+    def accel(self, q1, q2, dq1, dq2, th1, th2, tm1, tm2):
+        """Accelerations and interaction torque for one tick.
+
+        Returns ``(ddq1, ddq2, ti1, ti2, tl1, tl2)``: joint accelerations (rad/s²), the
+        interaction torque exo -> human (N·m) and the joint-limit torque (N·m).
+        """
+        tl1, tl2 = self.limit_torque(q1, q2, dq1, dq2)
+        m11, m12, m22, n1, n2 = self._dyn(self._total, q1, q2, dq1, dq2)
+        cv = self.coulomb_velocity
+        f1 = self.viscous[0] * dq1 + self.coulomb[0] * math.tanh(dq1 / cv)
+        f2 = self.viscous[1] * dq2 + self.coulomb[1] * math.tanh(dq2 / cv)
+        r1 = th1 + tl1 + tm1 - n1 - f1
+        r2 = th2 + tl2 + tm2 - n2 - f2
+        det = m11 * m22 - m12 * m12
+        ddq1 = (m22 * r1 - m12 * r2) / det
+        ddq2 = (m11 * r2 - m12 * r1) / det
+        s11, s12, s22, sn1, sn2 = self._dyn(self._side, q1, q2, dq1, dq2)
+        ti1 = s11 * ddq1 + s12 * ddq2 + sn1 - th1 - tl1
+        ti2 = s12 * ddq1 + s22 * ddq2 + sn2 - th2 - tl2
+        return ddq1, ddq2, ti1, ti2, tl1, tl2
+
+    def step(self, q1, q2, dq1, dq2, th1, th2, tm1, tm2, dt):
+        """One RK4 step with torques held; returns the new state and the first-stage
+        ``(ddq1, ddq2, ti1, ti2, tl1, tl2)``."""
+        acc = self.accel
+        first = acc(q1, q2, dq1, dq2, th1, th2, tm1, tm2)
+        k1a, k1b = first[0], first[1]
+        h = 0.5 * dt
+        k2a, k2b = acc(q1 + h * dq1, q2 + h * dq2, dq1 + h * k1a, dq2 + h * k1b,
+                       th1, th2, tm1, tm2)[:2]
+        v2a, v2b = dq1 + h * k1a, dq2 + h * k1b
+        k3a, k3b = acc(q1 + h * v2a, q2 + h * v2b, dq1 + h * k2a, dq2 + h * k2b,
+                       th1, th2, tm1, tm2)[:2]
+        v3a, v3b = dq1 + h * k2a, dq2 + h * k2b
+        v4a, v4b = dq1 + dt * k3a, dq2 + dt * k3b
+        k4a, k4b = acc(q1 + dt * v3a, q2 + dt * v3b, v4a, v4b, th1, th2, tm1, tm2)[:2]
+        s = dt / 6.0
+        nq1 = q1 + s * (dq1 + 2 * v2a + 2 * v3a + v4a)
+        nq2 = q2 + s * (dq2 + 2 * v2b + 2 * v3b + v4b)
+        nd1 = dq1 + s * (k1a + 2 * k2a + 2 * k3a + k4a)
+        nd2 = dq2 + s * (k1b + 2 * k2b + 2 * k3b + k4b)
+        return nq1, nq2, nd1, nd2, first
+
+    def gravity_exo(self, q1, q2):
+        """Gravity torque of the exo alone (what its gravity compensation cancels)."""
+        _, _, _, n1, n2 = self._dyn(self.exo.as_tuple(), q1, q2, 0.0, 0.0)
+        return n1, n2
+
+    def simulate_passive(self, q0, dq0, duration: float, dt: float = 1e-3) -> tuple[np.ndarray,
+                                                                                    np.ndarray]:
+        """Integrate with zero human and motor torque; returns q, dq of shape (n, 2)."""
+        n = int(round(duration / dt)) + 1
+        q = np.empty((n, 2))
+        dq = np.empty((n, 2))
+        q1, q2 = map(float, q0)
+        d1, d2 = map(float, dq0)
+        for k in range(n):
+            q[k] = q1, q2
+            dq[k] = d1, d2
+            q1, q2, d1, d2, _ = self.step(q1, q2, d1, d2, 0.0, 0.0, 0.0, 0.0, dt)
+        return q, dq

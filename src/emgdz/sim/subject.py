@@ -1,0 +1,323 @@
+"""Simulated subjects: anthropometrics, arms, muscles, motor control, EMG, and trials.
+
+A :class:`SubjectSpec` holds everything random about one subject (drawn by
+:func:`sample_subject` from the cohort distribution: height 175 ± 7 cm, mass 70 ± 11 kg,
+reference facts §1; strength, EMG gains and noise levels), so that a subject is
+reproducible from its spec alone. :class:`SimulatedSubject` builds the models and
+simulates trials into :class:`emgdz.data.Trial` objects at 100 Hz, processed exactly as
+the public dataset is: raw EMG at 2 kHz through :func:`emgdz.emg.envelope` with the MVC
+from simulated MVC trials, and torque labels from inverse dynamics (pinocchio RNEA) of the
+measured kinematics minus the measured interaction torque, as OpenSim ID does for the
+real data.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import asdict, dataclass, field, replace
+
+import numpy as np
+from scipy import signal
+
+from emgdz.config import from_dict, load_yaml, packaged
+from emgdz.data.schema import PAPER_JOINTS, MVCRecording, Subject, Trial
+from emgdz.emg import envelope, mvc_from_recordings
+from emgdz.sim.arm import (
+    TwoLinkParams,
+    able_model,
+    add_point_mass,
+    human_arm_model,
+    identify_two_link,
+    model_geometry,
+    point_mass_params,
+)
+from emgdz.sim.emg_synth import EMGSynthParams, mvc_excitation, synthesize
+from emgdz.sim.human import HumanParams
+from emgdz.sim.loop import (
+    InteractionControl,
+    LoopResult,
+    SensorParams,
+    ViscousMode,
+    run_closed_loop,
+)
+from emgdz.sim.muscles import MUSCLES, RECORDED, MuscleModel
+from emgdz.sim.plant import JointLimits, Plant
+from emgdz.sim.tasks import TaskSettings, make_task
+
+log = logging.getLogger("emgdz")
+
+
+@dataclass(frozen=True)
+class AbleConfig:
+    """ABLE arm parameters; see ``configs/robot/able.yaml`` for sources and assumptions."""
+
+    upper_length: float = 0.30
+    upper_mass: float = 2.0
+    upper_com: float = 0.15
+    upper_inertia: float = 0.02
+    fore_mass: float = 1.541
+    fore_com: float = 0.12
+    fore_inertia: float = 0.01
+    viscous: tuple[float, float] = (0.1225, 0.0366)
+    coulomb: tuple[float, float] = (0.05, 0.05)
+    coulomb_velocity: float = 0.01
+    q_min: tuple[float, float] = (-0.16, 0.0)
+    q_max: tuple[float, float] = (2.25, 2.19)
+    torque_limit: tuple[float, float] = (40.0, 25.0)
+    slew_limit: tuple[float, float] = (400.0, 400.0)
+    viscous_mode_damping: tuple[float, float] = (5.0, 4.0)
+    torque_sensor_noise: float = 0.05
+    torque_sensor_cutoff: float = 50.0
+
+
+def load_able_config(path=None, **overrides) -> AbleConfig:
+    """Read the ABLE config (default: the packaged ``robot/able.yaml``)."""
+    return load_yaml(AbleConfig, path or packaged("robot/able.yaml"), **overrides)
+
+
+@dataclass(frozen=True)
+class SubjectSpec:
+    """Everything random about one simulated subject."""
+
+    id: str
+    height: float = 1.75
+    weight: float = 70.0
+    strength: float = 1.0
+    emg_gains: tuple[float, ...] = (1.0,) * 8
+    emg_noise: tuple[float, ...] = (0.01,) * 8
+    mvc_level: tuple[float, ...] = (1.0,) * 10
+    internal_error: tuple[float, ...] = (0.0,) * 8
+    c_base: float = 0.04
+    noise_gain: float = 0.04
+    seed: int = 0
+
+    def anthropometrics(self, geom=None) -> dict:
+        from emgdz.sim.arm import human_segments
+
+        seg = human_segments(self.height, self.weight)
+        return {
+            "height": round(self.height, 4), "weight": round(self.weight, 3),
+            "masses": {"arm": round(0.028 * self.weight, 4),
+                       "forearm": round(0.016 * self.weight, 4),
+                       "hand": round(0.006 * self.weight, 4)},
+            "lengths": {k: round(v, 4) for k, v in seg.items()},
+            "simulated": {k: (list(v) if isinstance(v, tuple) else v)
+                          for k, v in asdict(self).items()},
+        }
+
+
+def sample_subject(sid: str, rng: np.random.Generator) -> SubjectSpec:
+    """Draw a subject from the cohort distribution (facts §1 anthropometrics; the rest
+    ASSUMED: strength log-normal sd 0.2 scaled by (mass/70)^0.67, electrode gains
+    log-normal sd 0.3 around 1 mV, electrode noise 0.5-2 % of that, MVC effort 0.9-1,
+    internal-model error 5 %)."""
+    height = float(np.clip(rng.normal(1.754, 0.07), 1.55, 1.95))
+    weight = float(np.clip(rng.normal(70.0, 11.0), 48.0, 105.0))
+    strength = float(np.exp(rng.normal(0, 0.2)) * (weight / 70.0) ** 0.67)
+    gains = np.exp(rng.normal(0, 0.3, 8))
+    return SubjectSpec(
+        id=sid, height=height, weight=weight, strength=strength,
+        emg_gains=tuple(gains.tolist()),
+        emg_noise=tuple((gains * rng.uniform(0.005, 0.02, 8)).tolist()),
+        mvc_level=tuple(rng.uniform(0.9, 1.0, 10).tolist()),
+        internal_error=tuple(rng.normal(0, HumanParams().model_error, 8).tolist()),
+        c_base=float(rng.uniform(0.02, 0.07)), noise_gain=float(rng.uniform(0.03, 0.06)),
+        seed=int(rng.integers(2**31)),
+    )
+
+
+@dataclass(frozen=True)
+class SimSettings:
+    """Simulation-wide settings (the same for every subject and condition)."""
+
+    tasks: TaskSettings = field(default_factory=TaskSettings)
+    human: HumanParams = field(default_factory=HumanParams)
+    emg: EMGSynthParams = field(default_factory=EMGSynthParams)
+    label_cutoff: float = 20.0     # Hz, zero-phase anti-alias filter before 100 Hz
+    fs_out: float = 100.0
+    grip_fraction: float = 0.4     # grip point along the hand (fraction of hand length)
+    sensor_noise: bool = True
+    motor_noise: bool = True
+
+
+@dataclass
+class SimulatedTrial:
+    """A simulated trial: the dataset view (100 Hz) and the full 1 kHz loop result."""
+
+    trial: Trial
+    loop: LoopResult
+    activations: np.ndarray      # (n_1k, 10)
+    infeasible: np.ndarray       # (n_1k,) bool
+
+
+class SimulatedSubject:
+    """Models of one subject: human arm, load, ABLE arm, muscles, and its MVC.
+
+    Parameters
+    ----------
+    spec : SubjectSpec
+    able : AbleConfig, optional
+    settings : SimSettings, optional
+    """
+
+    def __init__(self, spec: SubjectSpec, able: AbleConfig | None = None,
+                 settings: SimSettings | None = None):
+        self.spec = spec
+        self.able = able or load_able_config()
+        self.settings = settings or SimSettings()
+        self.human_params = replace(self.settings.human, c_base=spec.c_base,
+                                    noise_gain=spec.noise_gain)
+        self.model = human_arm_model(spec.height, spec.weight)
+        self.arm = identify_two_link(self.model)
+        self.geometry = model_geometry(self.model)
+        hand = 0.108 * spec.height
+        self.grip = self.geometry.l2 + self.settings.grip_fraction * hand
+        load_mass = self.settings.tasks.load_mass
+        self.model_load = add_point_mass(self.model, load_mass, self.grip)
+        self.load = point_mass_params(load_mass, self.geometry.l1, self.grip)
+        self.exo_model = able_model(self.able)
+        self.exo = identify_two_link(self.exo_model)
+        self.muscles = MuscleModel(strength=spec.strength)
+        err = 1.0 + np.asarray(spec.internal_error)
+        self.internal = TwoLinkParams(*(np.asarray(self.arm.as_tuple()) * err))
+        self.internal_load = self.load
+        self._rng = np.random.default_rng(spec.seed)
+        self.adapt_w: dict[str, np.ndarray] = {}
+        self.mvc_recordings = self._simulate_mvc()
+        self.mvc = mvc_from_recordings([r.emg_raw for r in self.mvc_recordings],
+                                       self.settings.emg.fs, channels=RECORDED)
+
+    def plant(self) -> Plant:
+        a = self.able
+        lim = JointLimits(q_min=(max(-0.3, a.q_min[0]), max(0.0, a.q_min[1])),
+                          q_max=(min(2.6, a.q_max[0]), min(2.5, a.q_max[1])))
+        return Plant(self.arm, self.exo, self.load, viscous=a.viscous, coulomb=a.coulomb,
+                     coulomb_velocity=a.coulomb_velocity, limits=lim)
+
+    def _simulate_mvc(self) -> list[MVCRecording]:
+        out = []
+        level = np.asarray(self.spec.mvc_level)
+        for name, group in (("emgMVCElbow", "elbow"), ("emgMVCShoulder", "shoulder")):
+            u = mvc_excitation(1000.0, group, level)
+            raw = synthesize(u, 1000.0, np.asarray(self.spec.emg_gains),
+                             np.asarray(self.spec.emg_noise), self._rng, self.settings.emg)
+            out.append(MVCRecording(name, raw, self.settings.emg.fs, RECORDED))
+        return out
+
+    def robot(self, plant: Plant, mode: str, source=None):
+        """Robot controller for ``mode``: 'viscous', 'transparent' or 'assist' (with
+        ``source`` giving τ_r)."""
+        from emgdz.control.lowlevel import LowLevelController
+
+        if mode == "viscous":
+            return ViscousMode(plant, self.able.viscous_mode_damping)
+        if mode in ("transparent", "assist"):
+            ctl = LowLevelController(plant.gravity_exo, self.able.torque_limit)
+            return InteractionControl(ctl, source if mode == "assist" else None)
+        raise ValueError(f"mode ({mode!r}) must be one of ['viscous', 'transparent', 'assist']")
+
+    def run(self, task: str, mode: str, rng: np.random.Generator, *, source=None,
+            session: str | None = None, ref=None) -> LoopResult:
+        """Run the 1 kHz closed loop for one task; the human's adaptation carries over
+        within ``session`` (default: the mode)."""
+        plant = self.plant()
+        ref = ref if ref is not None else make_task(task, self.geometry, rng,
+                                                    self.settings.tasks)
+        key = session or mode
+        sensor = SensorParams(self.able.torque_sensor_noise if self.settings.sensor_noise
+                              else 0.0, self.able.torque_sensor_cutoff)
+        res = run_closed_loop(plant, self.internal, self.internal_load,
+                              self.robot(plant, mode, source), ref, self.muscles,
+                              human=self.human_params, sensor=sensor, rng=rng,
+                              adapt_w=self.adapt_w.get(key),
+                              motor_noise=self.settings.motor_noise)
+        self.adapt_w[key] = res.adapt_w
+        return res
+
+    def activations(self, res: LoopResult) -> tuple[np.ndarray, np.ndarray]:
+        """Activations realising the neural command (n, 10) and the infeasible mask."""
+        return self.muscles.load_share(res.tau_cmd, res.q, res.c)
+
+    def raw_emg(self, u: np.ndarray, fs_u: float, rng: np.random.Generator) -> np.ndarray:
+        return synthesize(u, fs_u, np.asarray(self.spec.emg_gains),
+                          np.asarray(self.spec.emg_noise), rng, self.settings.emg)
+
+    def to_trial(self, res: LoopResult, name: str, rng: np.random.Generator, *,
+                 condition: str = "", keep_raw: bool = False) -> SimulatedTrial:
+        """Process a loop result as the lab processes a recording: EMG envelopes at 100 Hz,
+        kinematics and torque labels from inverse dynamics."""
+        s = self.settings
+        a, infeasible = self.activations(res)
+        u = self.muscles.excitation(a, 1.0 / res.fs)
+        raw = self.raw_emg(u, res.fs, rng)
+        env = envelope(raw, s.emg.fs, mvc=self.mvc, channels=RECORDED, fs_out=s.fs_out)
+        dec = int(round(res.fs / s.fs_out))
+        sos = signal.butter(4, s.label_cutoff, fs=res.fs, output="sos")
+
+        def down(x):
+            return signal.sosfiltfilt(sos, x, axis=0)[::dec]
+
+        q, dq, ti = down(res.q), down(res.dq), down(res.tau_i_meas)
+        load = res.load[::dec]
+        ddq = np.gradient(dq, 1.0 / s.fs_out, axis=0)
+        tau = self.inverse_dynamics(q, dq, ddq, load > 0) - ti
+        n = min(env.shape[0], q.shape[0])
+        time = np.arange(n) / s.fs_out
+        trial = Trial(emg=env[:n], q=q[:n], dq=dq[:n], tau=tau[:n], time=time, fs=s.fs_out,
+                      muscles=RECORDED, joints=PAPER_JOINTS, name=name, task=res.ref.name,
+                      condition=condition, subject=self.spec.id,
+                      emg_raw=raw[: n * int(s.emg.fs / s.fs_out)] if keep_raw else None,
+                      fs_raw=s.emg.fs if keep_raw else None,
+                      extra={"tau_i": ti[:n], "load": load[:n]})
+        return SimulatedTrial(trial, res, a, infeasible)
+
+    def inverse_dynamics(self, q, dq, ddq, load_on) -> np.ndarray:
+        """Human-arm inverse dynamics by pinocchio RNEA, with the load model where held."""
+        import pinocchio as pin
+
+        out = np.empty_like(q)
+        models = {False: (self.model, self.model.createData()),
+                  True: (self.model_load, self.model_load.createData())}
+        for k in range(q.shape[0]):
+            m, d = models[bool(load_on[k])]
+            out[k] = pin.rnea(m, d, q[k], dq[k], ddq[k])
+        return out
+
+    def subject_record(self, trials: list[Trial]) -> Subject:
+        return Subject(self.spec.id, self.spec.anthropometrics(), trials, self.mvc_recordings)
+
+
+def simulate_subject(spec: SubjectSpec, *, n_trials: int = 10, tasks=(), raw: bool = False,
+                     able: AbleConfig | None = None, settings: SimSettings | None = None
+                     ) -> Subject:
+    """Simulate one subject: ``n_trials`` random-tracking trials in viscous mode (protocol
+    MJ) and one trial of each test task in ``tasks`` in transparent mode."""
+    sim = SimulatedSubject(spec, able, settings)
+    ss = np.random.SeedSequence(spec.seed)
+    trials = []
+    seeds = ss.spawn(n_trials + len(tasks))
+    for k in range(n_trials):
+        rng = np.random.default_rng(seeds[k])
+        res = sim.run("random_tracking", "viscous", rng)
+        trials.append(sim.to_trial(res, f"T{k}", rng, condition="viscous",
+                                   keep_raw=raw).trial)
+    for j, task in enumerate(tasks):
+        rng = np.random.default_rng(seeds[n_trials + j])
+        res = sim.run(task, "transparent", rng)
+        trials.append(sim.to_trial(res, "T0", rng, condition="transparent",
+                                   keep_raw=raw).trial)
+    log.info("simulated subject %s: %d trial(s)", spec.id, len(trials))
+    return sim.subject_record(trials)
+
+
+def settings_from_dict(d: dict | None) -> SimSettings:
+    d = dict(d or {})
+    kw = {}
+    for key, cls in (("tasks", TaskSettings), ("human", HumanParams), ("emg", EMGSynthParams)):
+        if key in d:
+            kw[key] = from_dict(cls, d.pop(key), source=f"sim.{key}")
+    return replace(from_dict(SimSettings, d, source="sim"), **kw)
+
+
+__all__ = ["AbleConfig", "SimSettings", "SimulatedSubject", "SubjectSpec", "MUSCLES",
+           "sample_subject", "simulate_subject", "load_able_config"]

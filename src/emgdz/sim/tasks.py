@@ -1,0 +1,182 @@
+"""Motor tasks (``TASKS`` registry): joint references at 1 kHz and the load schedule.
+
+* ``random_tracking``: band-limited random joint references inside the ABLE ranges, 30 s
+  (the training task of the paper, after Quesada et al. 2024).
+* ``ptt``: a star-shaped wrist path, three times (pure trajectory tracking).
+* ``ltt``: the same star while holding 1.5 kg (load trajectory tracking).
+* ``rr``: reach a high point, then return to a low point, five times (reach and return).
+* ``pp``: move a 1.5 kg load from a higher to a lower platform and back, five times; the
+  load attaches at each pick and detaches at each place (pick and place).
+
+Wrist paths go to joint angles by the arm's analytic inverse kinematics (elbow-flexed
+branch). Point-to-point segments follow minimum-jerk profiles (Flash & Hogan 1985).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy import signal
+
+from emgdz._validation import lookup
+from emgdz.sim.arm import PlanarGeometry
+
+
+@dataclass
+class TaskReference:
+    """A task as the human sees it, sampled at ``fs``.
+
+    Attributes
+    ----------
+    q, dq, ddq : ndarray of shape (n, 2)
+        Reference joint angles (rad), velocities, accelerations.
+    load : ndarray of shape (n,)
+        Mass held at the hand (kg) at each sample.
+    fs : float
+    name : str
+    events : dict
+        Task-specific markers (e.g. pick/place sample indices).
+    """
+
+    q: np.ndarray
+    dq: np.ndarray
+    ddq: np.ndarray
+    load: np.ndarray
+    fs: float
+    name: str
+    events: dict = field(default_factory=dict)
+
+    @property
+    def n(self) -> int:
+        return self.q.shape[0]
+
+
+def _derivs(q: np.ndarray, fs: float) -> tuple[np.ndarray, np.ndarray]:
+    dq = np.gradient(q, 1 / fs, axis=0)
+    return dq, np.gradient(dq, 1 / fs, axis=0)
+
+
+def _minjerk(p0: np.ndarray, p1: np.ndarray, n: int) -> np.ndarray:
+    s = np.linspace(0, 1, n)[:, None]
+    return p0 + (p1 - p0) * (10 * s ** 3 - 15 * s ** 4 + 6 * s ** 5)
+
+
+@dataclass(frozen=True)
+class TaskSettings:
+    """Task parameters (ASSUMED values, documented; the paper gives no numbers)."""
+
+    fs: float = 1000.0
+    duration: float = 30.0              # s, random tracking (paper: 30-s trajectories)
+    cutoff: float = 0.45                # Hz, band limit of random references
+    q_lo: tuple[float, float] = (0.15, 0.25)   # rad, inside ABLE ranges with margin
+    q_hi: tuple[float, float] = (1.75, 1.85)
+    load_mass: float = 1.5              # kg (paper)
+    star_radius: float = 0.10           # m
+    star_period: float = 8.0            # s per star
+    reach_time: float = 1.6             # s per reach
+    hold_time: float = 0.8              # s
+
+
+def random_tracking(geom: PlanarGeometry, rng: np.random.Generator,
+                    s: TaskSettings = TaskSettings()) -> TaskReference:
+    """Band-limited random joint references (low-passed white noise, rescaled into range)."""
+    n = int(round(s.duration * s.fs))
+    pad = int(5 * s.fs)
+    sos = signal.butter(4, s.cutoff, fs=s.fs, output="sos")
+    w = rng.standard_normal((n + 2 * pad, 2))
+    x = signal.sosfiltfilt(sos, w, axis=0)[pad:-pad]
+    x = x / (1.5 * x.std(axis=0))
+    x = np.tanh(x)                          # soft limit into (-1, 1)
+    lo, hi = np.array(s.q_lo), np.array(s.q_hi)
+    q = lo + (hi - lo) * (x + 1) / 2
+    dq, ddq = _derivs(q, s.fs)
+    return TaskReference(q, dq, ddq, np.zeros(n), s.fs, "random_tracking")
+
+
+def _star(geom: PlanarGeometry, s: TaskSettings, repeats: int) -> np.ndarray:
+    """Wrist path of a five-pointed star (drawn point to point), ``repeats`` times."""
+    center = geom.wrist(np.array([[0.9, 1.5]]))[0]
+    ang = np.pi / 2 + np.arange(5) * 4 * np.pi / 5       # star order: every second vertex
+    verts = center + s.star_radius * np.column_stack([np.cos(ang), np.sin(ang)])
+    seg = int(round(s.star_period / 5 * s.fs))
+    pts = [_minjerk(center, verts[0], int(s.fs))]
+    for _ in range(repeats):
+        for i in range(5):
+            pts.append(_minjerk(verts[i], verts[(i + 1) % 5], seg))
+    pts.append(_minjerk(verts[0], center, int(s.fs)))
+    return np.vstack(pts)
+
+
+def _from_path(geom, path, fs, name, load) -> TaskReference:
+    q = geom.inverse(path)
+    dq, ddq = _derivs(q, fs)
+    return TaskReference(q, dq, ddq, load, fs, name)
+
+
+def ptt(geom: PlanarGeometry, rng: np.random.Generator, s: TaskSettings = TaskSettings(),
+        repeats: int = 3) -> TaskReference:
+    path = _star(geom, s, repeats)
+    return _from_path(geom, path, s.fs, "ptt", np.zeros(len(path)))
+
+
+def ltt(geom: PlanarGeometry, rng: np.random.Generator, s: TaskSettings = TaskSettings(),
+        repeats: int = 3) -> TaskReference:
+    path = _star(geom, s, repeats)
+    return _from_path(geom, path, s.fs, "ltt", np.full(len(path), s.load_mass))
+
+
+def _point_to_point(geom, s, points, repeats):
+    hold = int(s.hold_time * s.fs)
+    move = int(s.reach_time * s.fs)
+    segs = [np.repeat(points[0][None], hold, axis=0)]
+    marks = []
+    for _ in range(repeats):
+        for a, b in zip(points, points[1:] + points[:1], strict=True):
+            segs.append(_minjerk(a, b, move))
+            marks.append(sum(len(x) for x in segs))
+            segs.append(np.repeat(b[None], hold, axis=0))
+    return np.vstack(segs), marks
+
+
+def rr(geom: PlanarGeometry, rng: np.random.Generator, s: TaskSettings = TaskSettings(),
+       repeats: int = 5) -> TaskReference:
+    """Reach a high point, then return to a low point, ``repeats`` times."""
+    high = geom.wrist(np.array([[1.6, 1.0]]))[0]
+    low = geom.wrist(np.array([[0.35, 1.4]]))[0]
+    path, _ = _point_to_point(geom, s, [low, high], repeats)
+    return _from_path(geom, path, s.fs, "rr", np.zeros(len(path)))
+
+
+def pp(geom: PlanarGeometry, rng: np.random.Generator, s: TaskSettings = TaskSettings(),
+       repeats: int = 5) -> TaskReference:
+    """Pick 1.5 kg on the higher platform, place it on the lower one, pick it again and
+    return it, ``repeats`` times. The load is held between a pick and the next place."""
+    upper = geom.wrist(np.array([[1.2, 1.2]]))[0]
+    lower = geom.wrist(np.array([[0.5, 1.0]]))[0]
+    path, marks = _point_to_point(geom, s, [upper, lower], repeats)
+    load = np.zeros(len(path))
+    # Each move starts with the load picked at its start point and placed at arrival
+    # (marks[i] = sample where move i ends): the load is on during every move.
+    hold = int(s.hold_time * s.fs)
+    move = int(s.reach_time * s.fs)
+    starts = [m - move for m in marks]
+    for a, b in zip(starts, marks, strict=True):
+        load[a - hold // 2: b + hold // 2] = s.load_mass
+    ref = _from_path(geom, path, s.fs, "pp", load)
+    ref.events = {"picks": [a - hold // 2 for a in starts], "places": [b + hold // 2
+                                                                      for b in marks]}
+    return ref
+
+
+TaskFn = Callable[..., TaskReference]
+TASKS: dict[str, TaskFn] = {"random_tracking": random_tracking, "ptt": ptt, "ltt": ltt,
+                            "rr": rr, "pp": pp}
+TEST_TASKS = ("ptt", "ltt", "rr", "pp")
+
+
+def make_task(name: str, geom: PlanarGeometry, rng: np.random.Generator,
+              settings: TaskSettings = TaskSettings()) -> TaskReference:
+    """Build the reference of a registered task (unknown names list the valid ones)."""
+    return lookup(TASKS, name, "task")(geom, rng, settings)
