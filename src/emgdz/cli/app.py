@@ -6,6 +6,7 @@ import typer
 
 from emgdz import __version__
 from emgdz.cli import data as data_cmd
+from emgdz.cli import simulate as simulate_cmd
 from emgdz.cli.common import STATE, setup_logging
 from emgdz.cli.info import info
 
@@ -37,6 +38,7 @@ def _main(
 
 app.command("info")(info)
 app.add_typer(data_cmd.app, name="data")
+app.add_typer(simulate_cmd.app, name="simulate")
 
 
 def main() -> None:  # console-script entry point

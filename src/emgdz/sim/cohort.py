@@ -65,9 +65,10 @@ def simulate_cohort(n_subjects: int = 17, n_trials: int = 10, *, seed: int = 0,
     progress : callable, optional
         Called with each finished subject id.
     """
+    valid = sorted(set(TASKS) - {"random_tracking"})
     for t in tasks:
-        if t not in TASKS or t == "random_tracking":
-            raise ValueError(f"unknown test task {t!r}; valid: {sorted(set(TASKS) - {'random_tracking'})}")
+        if t not in valid:
+            raise ValueError(f"unknown test task {t!r}; valid: {valid}")
     if int(n_trials) != n_trials or n_trials < 0:
         raise ValueError(f"n_trials ({n_trials}) must be a non-negative integer")
     specs = cohort_specs(n_subjects, seed)

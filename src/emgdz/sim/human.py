@@ -43,9 +43,13 @@ class HumanParams:
     emd: float = 0.1              # s, electromechanical delay (facts §2)
     fb_delay: float = 0.06        # s, neural feedback delay (50-100 ms)
     fb_omega: float = 2.5         # rad/s, voluntary feedback bandwidth (K = I w^2)
-    imp_omega0: float = 3.0       # rad/s, intrinsic impedance at c = 0
-    imp_omega1: float = 9.0       # rad/s, intrinsic impedance at c = c_max
-    imp_zeta: float = 0.8         # damping ratio of the impedance
+    # Joint stiffness K = k0 + k1 c / c_max (N·m/rad, shoulder, elbow): postural arm
+    # stiffness of the order of 10-40 N·m/rad rising with co-contraction (Mussa-Ivaldi et al.
+    # 1985; Gomi & Osu 1998). It must exceed the gravitational "negative stiffness" of the
+    # forearm held above horizontal with 1.5 kg (about 8 N·m/rad) to be stable.
+    imp_k0: tuple[float, float] = (10.0, 8.0)
+    imp_k1: tuple[float, float] = (30.0, 18.0)
+    imp_zeta: float = 0.6         # damping ratio of the impedance, B = 2 zeta sqrt(K I)
     c_base: float = 0.04          # baseline co-contraction
     c_max: float = 0.35
     c_err_gain: float = 0.5       # per rad of tracking error

@@ -143,6 +143,7 @@ def run_closed_loop(plant: Plant, internal: TwoLinkParams, internal_load: TwoLin
     inertia = (M[0, 0] - M[0, 1] ** 2 / M[1, 1], M[1, 1])
     kfb = [i * human.fb_omega ** 2 for i in inertia]
     bfb = [2 * 0.7 * i * human.fb_omega for i in inertia]
+    k0, k1, zeta2 = human.imp_k0, human.imp_k1, 2.0 * human.imp_zeta
     w = [list(r) for r in (np.zeros((2, 3)) if adapt_w is None else np.asarray(adapt_w))]
     mu = dt / human.adapt_tau
     a_noise = math.exp(-dt / human.noise_tau)
@@ -204,11 +205,10 @@ def run_closed_loop(plant: Plant, internal: TwoLinkParams, internal_load: TwoLin
             a1, a2 = h["cmd1"][k - n_emd], h["cmd2"][k - n_emd]
         else:
             a1, a2 = hold1, hold2
-        wc = human.imp_omega0 + (human.imp_omega1 - human.imp_omega0) * c / human.c_max
-        im1 = inertia[0] * wc * wc * (qr1[k] - q1) + 2 * human.imp_zeta * inertia[0] * wc * (
-            vr1[k] - d1)
-        im2 = inertia[1] * wc * wc * (qr2[k] - q2) + 2 * human.imp_zeta * inertia[1] * wc * (
-            vr2[k] - d2)
+        cr = c / human.c_max
+        ks1, ks2 = k0[0] + k1[0] * cr, k0[1] + k1[1] * cr
+        im1 = ks1 * (qr1[k] - q1) + zeta2 * math.sqrt(ks1 * inertia[0]) * (vr1[k] - d1)
+        im2 = ks2 * (qr2[k] - q2) + zeta2 * math.sqrt(ks2 * inertia[1]) * (vr2[k] - d2)
         th1, th2 = a1 + im1, a2 + im2
         # --- robot ---------------------------------------------------------------------
         tm1, tm2, tr1, tr2 = robot.tick(k, q1, q2, d1, d2, tim1, tim2)

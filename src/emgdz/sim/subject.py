@@ -260,15 +260,19 @@ class SimulatedSubject:
         q, dq, ti = down(res.q), down(res.dq), down(res.tau_i_meas)
         load = res.load[::dec]
         ddq = np.gradient(dq, 1.0 / s.fs_out, axis=0)
-        tau = self.inverse_dynamics(q, dq, ddq, load > 0) - ti
-        n = min(env.shape[0], q.shape[0])
+        i0, i1 = (-(-c // dec) for c in res.ref.crop)  # recorded part, 100 Hz samples
+        i1 = min(i1, env.shape[0], q.shape[0])
+        sl = slice(i0, i1)
+        tau = self.inverse_dynamics(q[sl], dq[sl], ddq[sl], load[sl] > 0) - ti[sl]
+        n = i1 - i0
         time = np.arange(n) / s.fs_out
-        trial = Trial(emg=env[:n], q=q[:n], dq=dq[:n], tau=tau[:n], time=time, fs=s.fs_out,
+        up = int(s.emg.fs / s.fs_out)
+        trial = Trial(emg=env[sl], q=q[sl], dq=dq[sl], tau=tau, time=time, fs=s.fs_out,
                       muscles=RECORDED, joints=PAPER_JOINTS, name=name, task=res.ref.name,
                       condition=condition, subject=self.spec.id,
-                      emg_raw=raw[: n * int(s.emg.fs / s.fs_out)] if keep_raw else None,
+                      emg_raw=raw[i0 * up: i1 * up] if keep_raw else None,
                       fs_raw=s.emg.fs if keep_raw else None,
-                      extra={"tau_i": ti[:n], "load": load[:n]})
+                      extra={"tau_i": ti[sl], "load": load[sl]})
         return SimulatedTrial(trial, res, a, infeasible)
 
     def inverse_dynamics(self, q, dq, ddq, load_on) -> np.ndarray:

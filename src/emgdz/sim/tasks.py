@@ -38,6 +38,9 @@ class TaskReference:
     name : str
     events : dict
         Task-specific markers (e.g. pick/place sample indices).
+    crop : (int, int)
+        The recorded part ``[start, stop)``; samples outside are pre-/post-roll, simulated
+        so that neither the start-up transient nor filter edge effects reach the data.
     """
 
     q: np.ndarray
@@ -47,10 +50,30 @@ class TaskReference:
     fs: float
     name: str
     events: dict = field(default_factory=dict)
+    crop: tuple[int, int] | None = None
+
+    def __post_init__(self) -> None:
+        if self.crop is None:
+            self.crop = (0, self.q.shape[0])
 
     @property
     def n(self) -> int:
         return self.q.shape[0]
+
+
+def pad_reference(ref: TaskReference, pre: float, post: float) -> TaskReference:
+    """Add a hold of ``pre`` s at the start posture and ``post`` s at the end posture."""
+    a, b = int(round(pre * ref.fs)), int(round(post * ref.fs))
+
+    def hold(x, zero):
+        first = np.zeros_like(x[:1]) if zero else x[:1]
+        last = np.zeros_like(x[-1:]) if zero else x[-1:]
+        return np.concatenate([np.repeat(first, a, axis=0), x, np.repeat(last, b, axis=0)])
+
+    events = {k: [i + a for i in v] for k, v in ref.events.items()}
+    c0, c1 = ref.crop
+    return TaskReference(hold(ref.q, False), hold(ref.dq, True), hold(ref.ddq, True),
+                         hold(ref.load, False), ref.fs, ref.name, events, (c0 + a, c1 + a))
 
 
 def _derivs(q: np.ndarray, fs: float) -> tuple[np.ndarray, np.ndarray]:
@@ -81,8 +104,11 @@ class TaskSettings:
 
 def random_tracking(geom: PlanarGeometry, rng: np.random.Generator,
                     s: TaskSettings = TaskSettings()) -> TaskReference:
-    """Band-limited random joint references (low-passed white noise, rescaled into range)."""
-    n = int(round(s.duration * s.fs))
+    """Band-limited random joint references (low-passed white noise, rescaled into range).
+    Two extra seconds are generated before the recorded 30 s (``crop``): the subject is
+    already tracking when recording starts."""
+    lead = int(round(2.0 * s.fs))
+    n = int(round(s.duration * s.fs)) + lead
     pad = int(5 * s.fs)
     sos = signal.butter(4, s.cutoff, fs=s.fs, output="sos")
     w = rng.standard_normal((n + 2 * pad, 2))
@@ -92,7 +118,7 @@ def random_tracking(geom: PlanarGeometry, rng: np.random.Generator,
     lo, hi = np.array(s.q_lo), np.array(s.q_hi)
     q = lo + (hi - lo) * (x + 1) / 2
     dq, ddq = _derivs(q, s.fs)
-    return TaskReference(q, dq, ddq, np.zeros(n), s.fs, "random_tracking")
+    return TaskReference(q, dq, ddq, np.zeros(n), s.fs, "random_tracking", crop=(lead, n))
 
 
 def _star(geom: PlanarGeometry, s: TaskSettings, repeats: int) -> np.ndarray:
@@ -157,16 +183,15 @@ def pp(geom: PlanarGeometry, rng: np.random.Generator, s: TaskSettings = TaskSet
     lower = geom.wrist(np.array([[0.5, 1.0]]))[0]
     path, marks = _point_to_point(geom, s, [upper, lower], repeats)
     load = np.zeros(len(path))
-    # Each move starts with the load picked at its start point and placed at arrival
-    # (marks[i] = sample where move i ends): the load is on during every move.
-    hold = int(s.hold_time * s.fs)
+    # The load is picked 0.2 s before each move starts and placed 0.2 s after it ends
+    # (marks[i] = sample where move i ends); it rests on the platform in between.
     move = int(s.reach_time * s.fs)
+    grip = int(0.2 * s.fs)
     starts = [m - move for m in marks]
     for a, b in zip(starts, marks, strict=True):
-        load[a - hold // 2: b + hold // 2] = s.load_mass
+        load[a - grip: b + grip] = s.load_mass
     ref = _from_path(geom, path, s.fs, "pp", load)
-    ref.events = {"picks": [a - hold // 2 for a in starts], "places": [b + hold // 2
-                                                                      for b in marks]}
+    ref.events = {"picks": [a - grip for a in starts], "places": [b + grip for b in marks]}
     return ref
 
 
@@ -177,6 +202,8 @@ TEST_TASKS = ("ptt", "ltt", "rr", "pp")
 
 
 def make_task(name: str, geom: PlanarGeometry, rng: np.random.Generator,
-              settings: TaskSettings = TaskSettings()) -> TaskReference:
-    """Build the reference of a registered task (unknown names list the valid ones)."""
-    return lookup(TASKS, name, "task")(geom, rng, settings)
+              settings: TaskSettings = TaskSettings(), pad: tuple[float, float] = (1.0, 0.5)
+              ) -> TaskReference:
+    """Build the reference of a registered task (unknown names list the valid ones), with
+    ``pad`` seconds of hold before and after the recorded part."""
+    return pad_reference(lookup(TASKS, name, "task")(geom, rng, settings), *pad)

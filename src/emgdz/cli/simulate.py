@@ -1,0 +1,74 @@
+"""``emgdz simulate``: synthetic cohorts in the public layout, and trial plots."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import typer
+
+from emgdz.cli.common import echo_json, handle_errors, progress_enabled
+
+app = typer.Typer(help="Simulate subjects (ABLE arm + 8-muscle human arm) in the public "
+                       "dataset layout.", no_args_is_help=True)
+
+
+@app.command("cohort")
+@handle_errors
+def cohort(
+    out: Path = typer.Option(..., "--out", help="Folder to write S1/, S2/, ... into."),
+    subjects: int = typer.Option(17, "--subjects", min=1, help="Number of subjects."),
+    trials: int = typer.Option(10, "--trials", min=0, help="Random-tracking trials each."),
+    seed: int = typer.Option(0, "--seed", help="The same seed gives identical files."),
+    tasks: str = typer.Option("", "--tasks", help="Test tasks to add, comma-separated "
+                              "(ptt,ltt,rr,pp), or 'all'."),
+    raw: bool = typer.Option(False, "--raw", help="Also write raw 2 kHz EMG (emgRaw.csv)."),
+    jobs: int = typer.Option(0, "--jobs", min=0, help="Worker processes (0: all CPUs)."),
+    json_out: bool = typer.Option(False, "--json", help="One JSON document on stdout."),
+):
+    """Simulate a cohort and write it in the public layout (readable by load_quesada)."""
+    from emgdz.sim.cohort import simulate_cohort
+    from emgdz.sim.tasks import TEST_TASKS
+
+    task_list = list(TEST_TASKS) if tasks == "all" else [t for t in tasks.split(",") if t]
+    bar = None
+    if progress_enabled(json_out):
+        from tqdm import tqdm
+
+        bar = tqdm(total=subjects, desc="subjects", unit="subj")
+    t0 = time.perf_counter()
+    simulate_cohort(subjects, trials, seed=seed, tasks=task_list, raw=raw,
+                    jobs=jobs or None, out=out,
+                    progress=(lambda _: bar.update(1)) if bar else None)
+    if bar:
+        bar.close()
+    elapsed = time.perf_counter() - t0
+    info = {"out": str(out), "subjects": subjects, "trials": trials, "tasks": task_list,
+            "seed": seed, "seconds": round(elapsed, 2)}
+    if json_out:
+        echo_json(info)
+    else:
+        typer.echo(f"wrote {subjects} subject(s) x {trials} trial(s)"
+                   f"{' + ' + ','.join(task_list) if task_list else ''} to {out} "
+                   f"in {elapsed:.1f} s")
+
+
+@app.command("plot")
+@handle_errors
+def plot(
+    root: Path = typer.Argument(..., help="Dataset folder (public layout)."),
+    subject: str = typer.Option("S1", "--subject"),
+    trial: str = typer.Option("T0", "--trial"),
+    protocol: str = typer.Option("MJ", "--protocol"),
+    out: Path = typer.Option(None, "--out", help="Image file (default: <subject>_<trial>.png)."),
+):
+    """Draw one trial: joint angles, torques and the 8 EMG envelopes."""
+    from emgdz.data import load_quesada
+    from emgdz.plots.trial import plot_trial
+
+    ds = load_quesada(root, subjects=[subject], protocol=protocol)
+    tr = ds.subject(subject).trial(trial)
+    fig = plot_trial(tr)
+    out = out or Path(f"{subject}_{protocol}_{trial}.png")
+    fig.savefig(out, dpi=120, bbox_inches="tight")
+    typer.echo(f"wrote {out}")
