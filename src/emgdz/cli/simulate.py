@@ -23,6 +23,8 @@ def cohort(
     tasks: str = typer.Option("", "--tasks", help="Test tasks to add, comma-separated "
                               "(ptt,ltt,rr,pp), or 'all'."),
     raw: bool = typer.Option(False, "--raw", help="Also write raw 2 kHz EMG (emgRaw.csv)."),
+    duration: float = typer.Option(30.0, "--duration", help="Seconds per random-tracking "
+                                   "trial (the paper's: 30)."),
     jobs: int = typer.Option(0, "--jobs", min=0, help="Worker processes (0: all CPUs)."),
     json_out: bool = typer.Option(False, "--json", help="One JSON document on stdout."),
 ):
@@ -38,7 +40,7 @@ def cohort(
         bar = tqdm(total=subjects, desc="subjects", unit="subj")
     t0 = time.perf_counter()
     simulate_cohort(subjects, trials, seed=seed, tasks=task_list, raw=raw,
-                    jobs=jobs or None, out=out,
+                    jobs=jobs or None, out=out, duration=duration,
                     progress=(lambda _: bar.update(1)) if bar else None)
     if bar:
         bar.close()

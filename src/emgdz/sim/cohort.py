@@ -13,6 +13,7 @@ import logging
 import os
 from collections.abc import Sequence
 from concurrent.futures import ProcessPoolExecutor
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -46,7 +47,7 @@ def _one(args) -> tuple[str, Subject | None]:
 def simulate_cohort(n_subjects: int = 17, n_trials: int = 10, *, seed: int = 0,
                     tasks: Sequence[str] = (), raw: bool = False, jobs: int | None = None,
                     out: str | Path | None = None, settings: SimSettings | None = None,
-                    progress=None) -> Dataset | Path:
+                    duration: float | None = None, progress=None) -> Dataset | Path:
     """Simulate a cohort; return it as a Dataset, or write it to ``out`` and return the path.
 
     Parameters
@@ -62,6 +63,8 @@ def simulate_cohort(n_subjects: int = 17, n_trials: int = 10, *, seed: int = 0,
         Keep raw 2 kHz EMG (``emgRaw.csv``).
     jobs : int, optional
         Worker processes (default: the number of CPUs).
+    duration : float, optional
+        Length of each random-tracking trial (s); default 30 (the paper's).
     progress : callable, optional
         Called with each finished subject id.
     """
@@ -73,6 +76,10 @@ def simulate_cohort(n_subjects: int = 17, n_trials: int = 10, *, seed: int = 0,
         raise ValueError(f"n_trials ({n_trials}) must be a non-negative integer")
     specs = cohort_specs(n_subjects, seed)
     settings = settings or SimSettings()
+    if duration is not None:
+        if not duration >= 2.0:
+            raise ValueError(f"duration ({duration}) must be at least 2 s")
+        settings = replace(settings, tasks=replace(settings.tasks, duration=float(duration)))
     jobs = max(1, min(jobs or os.cpu_count() or 1, len(specs)))
     work = [(s, int(n_trials), tuple(tasks), raw, settings, out) for s in specs]
     log.info("simulating %d subject(s) x %d trial(s) (+%d test task(s)) on %d process(es)",

@@ -9,8 +9,9 @@
   ``A(q) a = tau`` and ``0 <= a <= 1``, with ``A = R(q) diag(F_max)`` of shape (2, 10) and a
   co-contraction level ``c >= 0``. For ``c = 0`` this is the classic ``min sum a^2``
   criterion (Crowninshield & Brand 1981); ``c > 0`` pulls every muscle towards ``c``, which
-  adds antagonist activity that produces no net torque. Solved by a small closed-form active
-  set (2x2 solves), vectorised over samples. Infeasible torques are reported.
+  adds antagonist activity that produces no net torque. Solved by a damped semismooth Newton
+  method on the 2 KKT multipliers, vectorised over samples (no generic optimiser per
+  sample). Infeasible torques are reported.
 * **Activation dynamics**: first order with activation / deactivation time constants
   0.01 / 0.04 s (facts §4, Millard2012 defaults); the neural excitation is obtained by
   inverting it.
@@ -103,8 +104,16 @@ class MuscleModel:
         return np.minimum(A, 0).sum(axis=2), np.maximum(A, 0).sum(axis=2)
 
     def load_share(self, tau: np.ndarray, q: np.ndarray, cocontraction=0.0,
-                   max_iter: int = 25) -> tuple[np.ndarray, np.ndarray]:
+                   max_iter: int = 100, tol: float = 1e-9) -> tuple[np.ndarray, np.ndarray]:
         """Activations producing ``tau`` at posture ``q`` (see module docstring).
+
+        The problem ``min ||a - c||^2 s.t. A a = tau, 0 <= a <= 1`` has, by its KKT
+        conditions, the solution ``a = clip(c + A^T lam, 0, 1)`` with the multiplier
+        ``lam`` (2 numbers per sample) solving ``A clip(c + A^T lam, 0, 1) = tau``. That
+        piecewise-linear equation is the gradient of a convex, piecewise-quadratic dual
+        function Phi(lam); it is minimised by Newton steps (generalised Hessian
+        ``A_F A_F^T`` over the unsaturated muscles F) with Armijo backtracking on Phi,
+        vectorised over samples.
 
         Parameters
         ----------
@@ -120,59 +129,68 @@ class MuscleModel:
         a : ndarray of shape (n, 10)
             Activations in [0, 1].
         infeasible : ndarray of bool, shape (n,)
-            Samples whose torque could not be produced within 1e-6 N·m.
+            Samples whose torque could not be produced within 1e-6 N·m (activations are
+            then the saturated best effort); a warning is logged.
         """
         tau = np.atleast_2d(np.asarray(tau, dtype=float))
         A = self.torque_matrix(q)
         n = tau.shape[0]
-        c = np.broadcast_to(np.asarray(cocontraction, dtype=float), (n,))
-        if np.any((c < 0) | (c >= 1)):
+        c = np.broadcast_to(np.asarray(cocontraction, dtype=float), (n,)).copy()
+        if np.any((c < 0) | (c >= 1)) or not np.isfinite(c).all():
             raise ValueError("cocontraction must be in [0, 1)")
-        target = np.repeat(c[:, None], A.shape[2], axis=1)
-        fixed = np.zeros((n, A.shape[2]), dtype=bool)  # at a bound
-        a = target.copy()
+        if not np.isfinite(tau).all():
+            raise ValueError("tau must be finite")
+        lam = np.zeros((n, 2))
+
+        def evaluate(rows, lam_rows):
+            """z, a, the residual F = grad Phi and the dual objective Phi (convex)."""
+            z = c[rows, None] + np.einsum("nij,ni->nj", A[rows], lam_rows)
+            a = np.clip(z, 0.0, 1.0)
+            psi = np.where(z < 0, 0.0, np.where(z > 1, z - 0.5, 0.5 * z * z)).sum(axis=1)
+            F = np.einsum("nij,nj->ni", A[rows], a) - tau[rows]
+            return z, a, F, psi - (lam_rows * tau[rows]).sum(axis=1)
+
+        rows = np.arange(n)
+        scale = np.einsum("nij,nij->n", A, A)
+        z, a, F, phi = evaluate(rows, lam)
+        fnorm = np.abs(F).max(axis=1)
         for _ in range(max_iter):
-            free = ~fixed
-            af = np.where(free[:, None, :], A, 0.0)
-            resid = tau - np.einsum("nij,nj->ni", A, np.where(free, target, a))
-            G = np.einsum("nij,nkj->nik", af, af)
-            G[:, [0, 1], [0, 1]] += 1e-12 * (1 + G[:, [0, 1], [0, 1]])
-            lam = np.linalg.solve(G, resid[..., None])[..., 0]
-            a_new = np.where(free, target + np.einsum("nij,ni->nj", af, lam), a)
-            low, high = a_new < -1e-12, a_new > 1 + 1e-12
-            if not (low | high).any():
-                a = a_new
+            act = rows[fnorm > tol]
+            if act.size == 0:
                 break
-            fixed = fixed | low | high
-            a = np.where(low, 0.0, np.where(high, 1.0, a_new))
-        a = np.clip(a, 0.0, 1.0)
-        # Release muscles fixed at a bound whose multiplier says they should move back
-        # (one KKT pass); then recheck feasibility.
-        err = np.abs(np.einsum("nij,nj->ni", A, a) - tau).max(axis=1)
-        infeasible = err > 1e-6
+            free = (z[act] >= 0) & (z[act] <= 1)
+            Af = A[act] * free[:, None, :]
+            J = np.einsum("nij,nkj->nik", Af, Af)
+            # Levenberg-style regularisation scaled by the full A A^T: where every muscle
+            # acting in some direction is saturated, the step falls back to a gradient step
+            J[:, [0, 1], [0, 1]] += 1e-6 * scale[act, None]
+            d = np.linalg.solve(J, F[act][..., None])[..., 0]
+            slope = (F[act] * d).sum(axis=1)
+            t = np.ones(act.size)
+            pending = np.ones(act.size, dtype=bool)
+            for _ in range(30):  # Armijo backtracking on the convex dual objective
+                sub = act[pending]
+                cand = lam[sub] - t[pending, None] * d[pending]
+                zc, ac, Fc, pc = evaluate(sub, cand)
+                ok = pc <= phi[sub] - 1e-4 * t[pending] * slope[pending] + 1e-14 * np.abs(
+                    phi[sub])
+                acc = sub[ok]
+                lam[acc], z[acc], a[acc] = cand[ok], zc[ok], ac[ok]
+                F[acc], phi[acc] = Fc[ok], pc[ok]
+                idx = np.flatnonzero(pending)
+                pending[idx[ok]] = False
+                if not pending.any():
+                    break
+                t[pending] *= 0.5
+            fnorm[act] = np.abs(F[act]).max(axis=1)
+            if pending.all():
+                break  # no descent anywhere: the remaining samples are infeasible
+        infeasible = fnorm > 1e-6
         if infeasible.any():
-            a[infeasible] = self._project_infeasible(tau[infeasible], A[infeasible],
-                                                     c[infeasible])
-            err = np.abs(np.einsum("nij,nj->ni", A, a) - tau).max(axis=1)
-            infeasible = err > 1e-6
-            if infeasible.any():
-                log.warning("load sharing: %d of %d torque samples are infeasible (max "
-                            "error %.3g N·m); activations saturated", int(infeasible.sum()),
-                            n, float(err.max()))
+            log.warning("load sharing: %d of %d torque samples are infeasible (max error "
+                        "%.3g N·m); activations saturated", int(infeasible.sum()), n,
+                        float(fnorm.max()))
         return a, infeasible
-
-    @staticmethod
-    def _project_infeasible(tau, A, c) -> np.ndarray:
-        """Fallback for samples where the active set cycled: bounded least squares."""
-        from scipy.optimize import lsq_linear
-
-        out = np.empty((tau.shape[0], A.shape[2]))
-        w = 1e-4  # small pull towards c keeps the solution unique
-        for i in range(tau.shape[0]):
-            M = np.vstack([A[i], w * np.eye(A.shape[2])])
-            b = np.concatenate([tau[i], w * np.full(A.shape[2], c[i])])
-            out[i] = lsq_linear(M, b, bounds=(0, 1), method="bvls").x
-        return out
 
     def excitation(self, a: np.ndarray, dt: float) -> np.ndarray:
         """Neural excitation u (n, 10) whose first-order activation dynamics give ``a``:

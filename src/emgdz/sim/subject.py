@@ -259,11 +259,14 @@ class SimulatedSubject:
 
         q, dq, ti = down(res.q), down(res.dq), down(res.tau_i_meas)
         load = res.load[::dec]
+        # the hand load enters ID as an external load filtered like every other signal:
+        # its held fraction, low-passed, weights the with-load dynamics
+        held = np.clip(down((res.load > 0).astype(float)), 0.0, 1.0)
         ddq = np.gradient(dq, 1.0 / s.fs_out, axis=0)
         i0, i1 = (-(-c // dec) for c in res.ref.crop)  # recorded part, 100 Hz samples
         i1 = min(i1, env.shape[0], q.shape[0])
         sl = slice(i0, i1)
-        tau = self.inverse_dynamics(q[sl], dq[sl], ddq[sl], load[sl] > 0) - ti[sl]
+        tau = self.inverse_dynamics(q[sl], dq[sl], ddq[sl], held[sl]) - ti[sl]
         n = i1 - i0
         time = np.arange(n) / s.fs_out
         up = int(s.emg.fs / s.fs_out)
@@ -275,16 +278,22 @@ class SimulatedSubject:
                       extra={"tau_i": ti[sl], "load": load[sl]})
         return SimulatedTrial(trial, res, a, infeasible)
 
-    def inverse_dynamics(self, q, dq, ddq, load_on) -> np.ndarray:
-        """Human-arm inverse dynamics by pinocchio RNEA, with the load model where held."""
+    def inverse_dynamics(self, q, dq, ddq, held=None) -> np.ndarray:
+        """Human-arm inverse dynamics (N·m) by pinocchio RNEA, of shape (n, 2).
+
+        ``held`` (n,) in [0, 1] weights the model with the hand load against the model
+        without it (1: load held over the whole sample)."""
         import pinocchio as pin
 
         out = np.empty_like(q)
-        models = {False: (self.model, self.model.createData()),
-                  True: (self.model_load, self.model_load.createData())}
+        m0, d0 = self.model, self.model.createData()
+        m1, d1 = self.model_load, self.model_load.createData()
+        held = np.zeros(q.shape[0]) if held is None else np.asarray(held, dtype=float)
         for k in range(q.shape[0]):
-            m, d = models[bool(load_on[k])]
-            out[k] = pin.rnea(m, d, q[k], dq[k], ddq[k])
+            out[k] = pin.rnea(m0, d0, q[k], dq[k], ddq[k])
+            f = held[k]
+            if f > 0:
+                out[k] += f * (pin.rnea(m1, d1, q[k], dq[k], ddq[k]) - out[k])
         return out
 
     def subject_record(self, trials: list[Trial]) -> Subject:
