@@ -1,0 +1,1 @@
+"""The paper's experiments and extra studies, as functions that return tables."""

@@ -1,0 +1,87 @@
+"""Assistance metrics (paper Sec. II-B and III-A-3).
+
+Events, per sample, between the desired interaction torque τ_r and the human torque τ_h:
+
+* M_a (matched):    τ_r·τ_h >= 0 and |τ_r| <= |τ_h|
+* R_a (reversed):   τ_r·τ_h < 0
+* E_a (excessive):  τ_r·τ_h >= 0 and |τ_r| > |τ_h|
+
+P(M_a) = n_{M_a} / n_test (Eq. calculate Pma); PCI (Eq. PCI) is |τ_r| on M_a, −|τ_r| on R_a
+and −|τ_r − τ_h| on E_a; L_test is the mean absolute error.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy import stats
+
+MATCHED, REVERSED, EXCESSIVE = 0, 1, 2
+EVENT_NAMES = ("M_a", "R_a", "E_a")
+
+
+def _pair(tau_r, tau_h) -> tuple[np.ndarray, np.ndarray]:
+    r = np.asarray(tau_r, dtype=float)
+    h = np.asarray(tau_h, dtype=float)
+    if r.shape != h.shape:
+        raise ValueError(f"tau_r {r.shape} and tau_h {h.shape} must have the same shape")
+    if not (np.isfinite(r).all() and np.isfinite(h).all()):
+        raise ValueError("tau_r and tau_h must be finite")
+    return r, h
+
+
+def assistance_events(tau_r, tau_h) -> np.ndarray:
+    """Event code per sample: 0 = M_a, 1 = R_a, 2 = E_a (same shape as the inputs)."""
+    r, h = _pair(tau_r, tau_h)
+    prod = r * h
+    ev = np.full(r.shape, EXCESSIVE, dtype=np.int8)
+    ev[(prod >= 0) & (np.abs(r) <= np.abs(h))] = MATCHED
+    ev[prod < 0] = REVERSED
+    return ev
+
+
+def _prob(code, tau_r, tau_h, axis):
+    return (assistance_events(tau_r, tau_h) == code).mean(axis=axis)
+
+
+def matched_probability(tau_r, tau_h, axis=0):
+    """P(M_a) (Eq. calculate Pma), per joint for inputs of shape (n, n_joints)."""
+    return _prob(MATCHED, tau_r, tau_h, axis)
+
+
+def reversed_probability(tau_r, tau_h, axis=0):
+    """P(R_a)."""
+    return _prob(REVERSED, tau_r, tau_h, axis)
+
+
+def excessive_probability(tau_r, tau_h, axis=0):
+    """P(E_a)."""
+    return _prob(EXCESSIVE, tau_r, tau_h, axis)
+
+
+def pci(tau_r, tau_h, *, mean: bool = False, axis=0):
+    """Positive contribution index, Eq. (PCI): per sample, or its mean with ``mean=True``."""
+    r, h = _pair(tau_r, tau_h)
+    ev = assistance_events(r, h)
+    out = np.where(ev == MATCHED, np.abs(r), np.where(ev == REVERSED, -np.abs(r),
+                                                       -np.abs(r - h)))
+    return out.mean(axis=axis) if mean else out
+
+
+def l_test(tau_hat, tau_h, axis=0):
+    """Test error: mean absolute error (N·m)."""
+    p, h = _pair(tau_hat, tau_h)
+    return np.abs(h - p).mean(axis=axis)
+
+
+def error_summary(tau_hat, tau_h) -> dict:
+    """Mean, std, skewness, excess kurtosis and a normality test (D'Agostino-Pearson) of
+    the estimation error τ_h − τ̂_h (1-D inputs)."""
+    p, h = _pair(tau_hat, tau_h)
+    e = (h - p).reshape(-1)
+    out = {"mean": float(e.mean()), "std": float(e.std(ddof=1)),
+           "skewness": float(stats.skew(e)), "kurtosis": float(stats.kurtosis(e)),
+           "n": int(e.size)}
+    if e.size >= 20:
+        res = stats.normaltest(e)
+        out.update(normaltest_stat=float(res.statistic), normaltest_p=float(res.pvalue))
+    return out

@@ -1,0 +1,115 @@
+"""The five feature extractors h(x) (paper Sec. III-A-2). Each returns features of shape
+(batch, m) whose last column is the constant 1, so that the linear head f = a^T h needs no
+separate intercept (the bounded retraining fits exactly a^T h).
+
+* MVLR (Camardella et al. 2021): h(x) = [x, 1].
+* NLMap (Quesada et al. 2025): a per-muscle nonlinear EMG-to-activation shape
+  ``(exp(A_i x_i) - 1) / (exp(A_i) - 1)`` (the Lloyd & Besier 2003 form, one learnt A_i per
+  muscle), then linear.
+* 4HNN (Zhang et al. 2020): four hidden layers of 32 tanh units.
+* LSTM (Zhang et al. 2022): an LSTM block over the window, then fully connected layers.
+* CNN-LSTM (Hoang et al. 2025): 1-D convolutions over time, an LSTM, fully connected
+  layers.
+
+Instantaneous models read x of shape (batch, n_muscles); sequence models (batch, window,
+n_muscles).
+"""
+
+from __future__ import annotations
+
+import torch
+from torch import nn
+
+
+def _with_one(h: torch.Tensor) -> torch.Tensor:
+    return torch.cat([h, torch.ones_like(h[:, :1])], dim=1)
+
+
+class MVLRFeatures(nn.Module):
+    sequence = False
+
+    def __init__(self, n_in: int, **_):
+        super().__init__()
+        self.n_features = n_in + 1
+
+    def forward(self, x):
+        return _with_one(x)
+
+
+class NLMapFeatures(nn.Module):
+    sequence = False
+
+    def __init__(self, n_in: int, **_):
+        super().__init__()
+        self.shape = nn.Parameter(torch.full((n_in,), -1.0))
+        self.n_features = n_in + 1
+
+    def forward(self, x):
+        A = torch.clamp(self.shape, -5.0, -1e-3)
+        a = torch.expm1(A * x) / torch.expm1(A)
+        return _with_one(a)
+
+
+class FNNFeatures(nn.Module):
+    sequence = False
+
+    def __init__(self, n_in: int, hidden: int = 32, layers: int = 4, **_):
+        super().__init__()
+        mods, width = [], n_in
+        for _ in range(layers):
+            mods += [nn.Linear(width, hidden), nn.Tanh()]
+            width = hidden
+        self.net = nn.Sequential(*mods)
+        self.n_features = hidden + 1
+
+    def forward(self, x):
+        return _with_one(self.net(x))
+
+
+class LSTMFeatures(nn.Module):
+    sequence = True
+
+    def __init__(self, n_in: int, hidden: int = 32, **_):
+        super().__init__()
+        self.lstm = nn.LSTM(n_in, hidden, batch_first=True)
+        self.fc = nn.Sequential(nn.Linear(hidden, hidden), nn.Tanh())
+        self.n_features = hidden + 1
+
+    def forward(self, x):
+        out, _ = self.lstm(x)
+        return _with_one(self.fc(out[:, -1]))
+
+
+class CNNLSTMFeatures(nn.Module):
+    sequence = True
+
+    def __init__(self, n_in: int, hidden: int = 32, channels: int = 16, **_):
+        super().__init__()
+        self.conv = nn.Sequential(
+            nn.Conv1d(n_in, channels, kernel_size=5, padding=2), nn.ReLU(),
+            nn.Conv1d(channels, channels, kernel_size=3, padding=1), nn.ReLU())
+        self.lstm = nn.LSTM(channels, hidden, batch_first=True)
+        self.fc = nn.Sequential(nn.Linear(hidden, hidden), nn.Tanh())
+        self.n_features = hidden + 1
+
+    def forward(self, x):
+        z = self.conv(x.transpose(1, 2)).transpose(1, 2)
+        out, _ = self.lstm(z)
+        return _with_one(self.fc(out[:, -1]))
+
+
+class TorqueModel(nn.Module):
+    """Feature extractor + one linear head per joint (no bias: the constant feature)."""
+
+    def __init__(self, features: nn.Module, n_joints: int = 2):
+        super().__init__()
+        self.features = features
+        self.head = nn.Linear(features.n_features, n_joints, bias=False)
+        nn.init.zeros_(self.head.weight)
+
+    def forward(self, x):
+        return self.head(self.features(x))
+
+
+FEATURES = {"mvlr": MVLRFeatures, "nlmap": NLMapFeatures, "4hnn": FNNFeatures,
+            "lstm": LSTMFeatures, "cnn_lstm": CNNLSTMFeatures}

@@ -1,0 +1,314 @@
+"""Training: stage 1 (any training: Adam + MSE, early stopping on a held-out trial), then
+stage 2 (freeze h, retrain each joint's head with :class:`emgdz.bound.BoundedLinearHead`).
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+import logging
+import time
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from emgdz.bound import BoundedLinearHead
+from emgdz.models.config import ModelConfig, model_config
+from emgdz.models.nets import FEATURES, TorqueModel
+from emgdz.models.windows import lag_samples, make_inputs, stack_trials
+
+log = logging.getLogger("emgdz")
+
+
+@dataclass
+class JointBound:
+    """Stage-2 result for one joint (Eq. LB): coefficients and the bound's constants."""
+
+    coef: np.ndarray
+    l_b_star: float
+    k_star: int
+    C: float
+    R: float
+    delta: float
+    lr: float
+    n: int
+    train_mae: float
+    trace: object = field(default=None, repr=False)
+
+    @property
+    def t_dz(self) -> float:
+        """The paper's threshold T_dz = 2 L_B* (Remark 1)."""
+        return 2.0 * self.l_b_star
+
+
+class TrainedModel:
+    """A trained EMG-to-torque model with bounded heads, usable without torch at inference
+    (:meth:`predict` runs a numpy export of the frozen network)."""
+
+    def __init__(self, config: ModelConfig, net: TorqueModel, muscles, joints, fs: float,
+                 x_mean, x_std, bounds: list[JointBound], info: dict | None = None):
+        self.config = config
+        self.net = net.eval()
+        for p in self.net.parameters():
+            p.requires_grad_(False)
+        self.muscles = tuple(muscles)
+        self.joints = tuple(joints)
+        self.fs = float(fs)
+        self.x_mean = np.asarray(x_mean, dtype=float)
+        self.x_std = np.asarray(x_std, dtype=float)
+        self.bounds = bounds
+        self.info = info or {}
+        self.delay = lag_samples(config.delay, fs)
+        self.window = lag_samples(config.window, fs) if config.sequence else 1
+        self._numpy = None
+
+    # --- inference -----------------------------------------------------------------------
+    @property
+    def coef(self) -> np.ndarray:
+        """Head coefficients of shape (m, n_joints)."""
+        return np.column_stack([b.coef for b in self.bounds])
+
+    @property
+    def l_b_star(self) -> np.ndarray:
+        return np.array([b.l_b_star for b in self.bounds])
+
+    @property
+    def t_dz(self) -> np.ndarray:
+        return 2.0 * self.l_b_star
+
+    def features(self, X: np.ndarray) -> np.ndarray:
+        """Frozen features h(x) of shape (n, m) for normalised-later inputs X."""
+        Xn = (np.asarray(X, dtype=np.float32) - self.x_mean.astype(np.float32)) / \
+            self.x_std.astype(np.float32)
+        out = []
+        with torch.no_grad():
+            for i in range(0, Xn.shape[0], 8192):
+                out.append(self.net.features(torch.from_numpy(np.ascontiguousarray(
+                    Xn[i:i + 8192]))).double().numpy())
+        return np.concatenate(out) if out else np.empty((0, self.net.features.n_features))
+
+    def predict_emg(self, emg: np.ndarray, *, pad: bool = True) -> tuple[np.ndarray, int]:
+        """τ̂_h of shape (n, n_joints) for envelopes of shape (n_samples, n_muscles) in the
+        model's channel order; returns (τ̂, first sample index)."""
+        X, first = make_inputs(emg, delay=self.delay, window=self.window,
+                               sequence=self.config.sequence, pad=pad)
+        return self.features(X) @ self.coef, first
+
+    def predict(self, trial, *, pad: bool = True) -> tuple[np.ndarray, int]:
+        """τ̂_h for a :class:`~emgdz.data.Trial`; checks channel names and sampling rate."""
+        self.check_compatible(trial)
+        return self.predict_emg(trial.select_muscles(self.muscles), pad=pad)
+
+    def check_compatible(self, trial) -> None:
+        problems = []
+        if set(self.muscles) - set(trial.muscles):
+            problems.append(f"muscles: expected {list(self.muscles)}, actual "
+                            f"{list(trial.muscles)}")
+        if abs(trial.fs - self.fs) > 1e-9:
+            problems.append(f"sampling rate: expected {self.fs} Hz, actual {trial.fs} Hz")
+        if tuple(trial.joints) != self.joints:
+            problems.append(f"joints: expected {list(self.joints)}, actual "
+                            f"{list(trial.joints)}")
+        if problems:
+            raise ValueError(f"trial {trial.subject}/{trial.name} does not match the model: "
+                             + "; ".join(problems))
+
+    def numpy_predictor(self):
+        """A torch-free predictor (numpy weights) for the real-time loop."""
+        from emgdz.models.export import export_numpy
+
+        if self._numpy is None:
+            self._numpy = export_numpy(self)
+        return self._numpy
+
+    # --- persistence ---------------------------------------------------------------------
+    def save(self, folder: str | Path) -> Path:
+        """Write ``model.safetensors`` (weights + retrained heads) and ``model.json``."""
+        from safetensors.torch import save_file
+
+        from emgdz.runs import atomic_write_bytes, write_json
+
+        folder = Path(folder)
+        folder.mkdir(parents=True, exist_ok=True)
+        tensors = {f"net.{k}": v.detach().cpu().contiguous()
+                   for k, v in self.net.state_dict().items()}
+        tensors["bound.coef"] = torch.from_numpy(self.coef.copy())
+        tensors["input.mean"] = torch.from_numpy(self.x_mean.copy())
+        tensors["input.std"] = torch.from_numpy(self.x_std.copy())
+        tmp = folder / ".model.safetensors.tmp"
+        save_file(tensors, str(tmp))
+        atomic_write_bytes(folder / "model.safetensors", tmp.read_bytes())
+        tmp.unlink()
+        meta = {
+            "format": "emgdz-model/1", "config": asdict(self.config),
+            "muscles": list(self.muscles), "joints": list(self.joints), "fs": self.fs,
+            "delay_samples": self.delay, "window_samples": self.window,
+            "normalisation": {"mean": self.x_mean.tolist(), "std": self.x_std.tolist()},
+            "n_features": int(self.coef.shape[0]),
+            "bounds": [{k: v for k, v in asdict(b).items() if k not in ("coef", "trace")}
+                       | {"t_dz": b.t_dz} for b in self.bounds],
+            "info": self.info,
+        }
+        write_json(folder / "model.json", meta)
+        return folder
+
+    @classmethod
+    def load(cls, folder: str | Path) -> TrainedModel:
+        """Load a checkpoint written by :meth:`save` (safetensors + JSON; never pickle)."""
+        from safetensors.torch import load_file
+
+        folder = Path(folder)
+        jpath, wpath = folder / "model.json", folder / "model.safetensors"
+        for p in (jpath, wpath):
+            if not p.is_file():
+                raise FileNotFoundError(f"checkpoint file {p} is missing")
+        meta = json.loads(jpath.read_text())
+        if meta.get("format") != "emgdz-model/1":
+            raise ValueError(f"{jpath}: unknown checkpoint format {meta.get('format')!r}")
+        cfg = ModelConfig(**{k: tuple(v) if isinstance(v, list) else v
+                             for k, v in meta["config"].items()})
+        net = build_net(cfg, len(meta["muscles"]), len(meta["joints"]))
+        tensors = load_file(str(wpath))
+        state = {k[4:]: v for k, v in tensors.items() if k.startswith("net.")}
+        net.load_state_dict(state)
+        coef = tensors["bound.coef"].numpy()
+        if coef.shape != (meta["n_features"], len(meta["joints"])):
+            raise ValueError(f"{wpath}: head shape {tuple(coef.shape)} does not match "
+                             f"model.json ({meta['n_features']}, {len(meta['joints'])})")
+        bounds = [JointBound(coef=coef[:, j].astype(float), **{k: b[k] for k in (
+            "l_b_star", "k_star", "C", "R", "delta", "lr", "n", "train_mae")})
+                  for j, b in enumerate(meta["bounds"])]
+        return cls(cfg, net, meta["muscles"], meta["joints"], meta["fs"],
+                   tensors["input.mean"].numpy(), tensors["input.std"].numpy(), bounds,
+                   meta.get("info", {}))
+
+
+def build_net(cfg: ModelConfig, n_in: int, n_joints: int) -> TorqueModel:
+    from emgdz._validation import lookup
+
+    feat = lookup(FEATURES, cfg.family, "model")(n_in, hidden=cfg.hidden)
+    return TorqueModel(feat, n_joints)
+
+
+def train_model(trials: Sequence, *, model: str | ModelConfig = "4hnn",
+                muscles: Sequence[str] | None = None, random_state: int = 0,
+                n_threads: int | None = None, progress: bool = False,
+                val_trials: int = 1) -> TrainedModel:
+    """Stage 1 + stage 2 on training trials of one subject.
+
+    Parameters
+    ----------
+    trials : sequence of Trial
+        Training trials (e.g. the first 3 random-tracking trials). The last ``val_trials``
+        of them are the stage-1 validation split; stage 2 (the bound) uses all of them.
+    model : str or ModelConfig
+        Family name or a full config.
+    random_state : int
+        Seeds weight initialisation and batch order (deterministic on CPU).
+    n_threads : int, optional
+        torch intra-op threads for this call.
+    progress : bool
+        Show a tqdm bar over epochs (stderr).
+    """
+    cfg = model if isinstance(model, ModelConfig) else model_config(model)
+    trials = list(trials)
+    if not trials:
+        raise ValueError("at least one training trial is needed")
+    muscles = tuple(muscles or trials[0].muscles)
+    fs = trials[0].fs
+    for tr in trials:
+        if abs(tr.fs - fs) > 1e-9:
+            raise ValueError(f"trial {tr.name} has fs {tr.fs} Hz, expected {fs} Hz")
+    delay = lag_samples(cfg.delay, fs)
+    window = lag_samples(cfg.window, fs) if cfg.sequence else 1
+    t0 = time.perf_counter()
+    old_threads = torch.get_num_threads()
+    if n_threads:
+        torch.set_num_threads(int(n_threads))
+    try:
+        X, Y, counts = stack_trials(trials, muscles, delay=delay, window=window,
+                                    sequence=cfg.sequence)
+        flat = X.reshape(-1, X.shape[-1])
+        x_mean = flat.mean(axis=0)
+        x_std = flat.std(axis=0) + 1e-6
+        if cfg.family in ("mvlr", "nlmap"):
+            # keep envelopes in MVC units (NLMap's shape acts on [0, 1] activations)
+            x_mean, x_std = np.zeros_like(x_mean), np.ones_like(x_std)
+        n_val = sum(counts[-val_trials:]) if len(trials) > val_trials else 0
+        gen = torch.Generator().manual_seed(int(random_state))
+        torch.manual_seed(int(random_state))
+        net = build_net(cfg, len(muscles), Y.shape[1])
+        y_scale = Y.std(axis=0) + 1e-9
+        Xn = ((X - x_mean) / x_std).astype(np.float32)
+        Yn = (Y / y_scale).astype(np.float32)
+        epochs = _stage1(net, Xn, Yn, n_val, cfg, gen, progress)
+        model = TrainedModel(cfg, net, muscles, trials[0].joints, fs, x_mean, x_std, [])
+        H = model.features(X)
+        bounds = []
+        for j in range(Y.shape[1]):
+            head = BoundedLinearHead(delta=cfg.delta, max_steps=cfg.max_steps,
+                                     stop=cfg.stop).fit(H, Y[:, j])
+            bounds.append(JointBound(coef=head.coef_, l_b_star=head.l_b_star_,
+                                     k_star=head.k_star_, C=head.C_, R=head.R_,
+                                     delta=head.delta_, lr=head.lr_, n=head.n_samples_,
+                                     train_mae=float(head.trace_.mae[head.k_star_]),
+                                     trace=head.trace_))
+        model.bounds = bounds
+        model.info = {"train_trials": [t.name for t in trials], "epochs": epochs,
+                      "random_state": int(random_state), "n_train": int(X.shape[0]),
+                      "train_seconds": round(time.perf_counter() - t0, 3),
+                      "subject": trials[0].subject}
+        log.info("trained %s on %s (%d samples, %d epochs) in %.1f s: L_B* = %s N·m",
+                 cfg.family, ",".join(t.name for t in trials), X.shape[0], epochs,
+                 time.perf_counter() - t0, np.round(model.l_b_star, 3).tolist())
+        return model
+    finally:
+        torch.set_num_threads(old_threads)
+
+
+def _stage1(net, Xn, Yn, n_val, cfg: ModelConfig, gen, progress) -> int:
+    n = Xn.shape[0]
+    if n_val:
+        Xtr, Ytr = torch.from_numpy(Xn[: n - n_val]), torch.from_numpy(Yn[: n - n_val])
+        Xva, Yva = torch.from_numpy(Xn[n - n_val:]), torch.from_numpy(Yn[n - n_val:])
+    else:
+        Xtr, Ytr = torch.from_numpy(Xn), torch.from_numpy(Yn)
+        Xva, Yva = Xtr, Ytr
+    opt = torch.optim.Adam(net.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
+    lossf = torch.nn.MSELoss()
+    best, best_state, wait, epoch = float("inf"), None, 0, 0
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=cfg.max_epochs, desc=f"{cfg.family} stage 1", unit="epoch",
+                   leave=False)
+    for epoch in range(1, cfg.max_epochs + 1):
+        net.train()
+        perm = torch.randperm(Xtr.shape[0], generator=gen)
+        for i in range(0, Xtr.shape[0], cfg.batch_size):
+            idx = perm[i:i + cfg.batch_size]
+            opt.zero_grad()
+            loss = lossf(net(Xtr[idx]), Ytr[idx])
+            loss.backward()
+            opt.step()
+        net.eval()
+        with torch.no_grad():
+            val = float(lossf(net(Xva), Yva))
+        if bar:
+            bar.update(1)
+            bar.set_postfix(val=f"{val:.4f}")
+        if val < best - 1e-6:
+            best, best_state, wait = val, copy.deepcopy(net.state_dict()), 0
+        else:
+            wait += 1
+            if wait >= cfg.patience:
+                break
+    if bar:
+        bar.close()
+    if best_state is not None:
+        net.load_state_dict(best_state)
+    return epoch

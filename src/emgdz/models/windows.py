@@ -1,0 +1,56 @@
+"""From trials to model inputs: delay, windows and normalisation."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+
+def lag_samples(seconds: float, fs: float) -> int:
+    return int(round(float(seconds) * float(fs)))
+
+
+def make_inputs(emg: np.ndarray, *, delay: int, window: int, sequence: bool,
+                pad: bool = False) -> tuple[np.ndarray, int]:
+    """Model inputs for every sample t whose history is complete.
+
+    The input for t ends at EMG sample t - delay; sequence models see the ``window``
+    samples ending there. Returns ``(X, first)`` where X[i] is the input of sample
+    ``first + i``; with ``pad=True`` the record is edge-padded at the start so that
+    ``first = 0``.
+
+    Returns
+    -------
+    X : ndarray of shape (n, window, n_muscles) or (n, n_muscles)
+    first : int
+    """
+    emg = np.asarray(emg, dtype=np.float32 if sequence else float)
+    need = delay + (window - 1 if sequence else 0)
+    if pad and need:
+        emg = np.concatenate([np.repeat(emg[:1], need, axis=0), emg])
+    n = emg.shape[0] - need
+    if n <= 0:
+        raise ValueError(f"a trial of {emg.shape[0]} samples is shorter than the model's "
+                         f"history of {need + 1} samples")
+    if sequence:
+        from numpy.lib.stride_tricks import sliding_window_view
+
+        win = sliding_window_view(emg, window, axis=0)          # (N-w+1, ch, w)
+        X = np.ascontiguousarray(win[: n].transpose(0, 2, 1))
+    else:
+        X = emg[: n]
+    return X, (0 if pad else need)
+
+
+def stack_trials(trials: Sequence, muscles: Sequence[str], *, delay: int, window: int,
+                 sequence: bool) -> tuple[np.ndarray, np.ndarray, list[int]]:
+    """Inputs and torque targets of several trials; also the sample count per trial."""
+    Xs, Ys, counts = [], [], []
+    for tr in trials:
+        X, first = make_inputs(tr.select_muscles(muscles), delay=delay, window=window,
+                               sequence=sequence)
+        Xs.append(X)
+        Ys.append(tr.tau[first:])
+        counts.append(X.shape[0])
+    return np.concatenate(Xs), np.concatenate(Ys), counts

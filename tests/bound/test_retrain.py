@@ -1,0 +1,81 @@
+"""The bounded head against explicit gradient descent and least squares."""
+
+import math
+
+import numpy as np
+import pytest
+
+from emgdz.bound import BoundedLinearHead, l_b
+
+
+def _data(n=400, m=7, seed=0, cond=1.0):
+    rng = np.random.default_rng(seed)
+    X = rng.normal(size=(n, m - 1)) * np.geomspace(1, cond, m - 1)
+    H = np.column_stack([np.tanh(X), np.ones(n)])
+    y = H @ rng.normal(size=m) * 4 + rng.standard_t(4, size=n)
+    return H, y
+
+
+def _plain_gd(H, y, lr, steps, C, R, delta):
+    a = np.zeros(H.shape[1])
+    out = []
+    n = H.shape[0]
+    for _ in range(steps + 1):
+        v = H @ a - y
+        mae, na = np.abs(v).mean(), np.linalg.norm(a)
+        out.append((mae, na, mae + 2 * C / math.sqrt(n) * na
+                    + 3 * R * math.sqrt(math.log(2 / delta) / (2 * n))))
+        a = a - lr * H.T @ v
+    return np.array(out), a
+
+
+@pytest.mark.parametrize("lr_factor, cond", [(1.0, 1.0), (1.9, 1.0), (0.5, 30.0)])
+def test_trace_equals_plain_gradient_descent(lr_factor, cond):
+    H, y = _data(cond=cond)
+    lam = np.linalg.eigvalsh(H.T @ H).max()
+    head = BoundedLinearHead(lr=lr_factor / lam, max_steps=3000, stop="min",
+                             trace="full").fit(H, y)
+    ref, a_end = _plain_gd(H, y, head.lr_, 3000, head.C_, head.R_, head.delta_)
+    np.testing.assert_allclose(head.trace_.mae, ref[:, 0], rtol=0, atol=1e-10)
+    np.testing.assert_allclose(head.trace_.norm_a, ref[:, 1], rtol=0, atol=1e-10)
+    np.testing.assert_allclose(head.trace_.l_b, ref[:, 2], rtol=0, atol=1e-10)
+    np.testing.assert_allclose(head.coef_at(3000), a_end, atol=1e-10)
+    assert head.k_star_ == int(np.argmin(ref[:, 2]))
+
+
+def test_first_increase_rule():
+    H, y = _data(seed=3)
+    head = BoundedLinearHead(max_steps=20000).fit(H, y)
+    lb = head.trace_.l_b
+    k = head.k_star_
+    assert lb[k + 1] > lb[k] and (np.diff(lb[: k + 1]) <= 0).all()
+    assert head.l_b_star_ == lb[k]
+    assert head.l_b_star_ == pytest.approx(float(l_b(head.trace_.mae[k], head.trace_.norm_a[k],
+                                                     C=head.C_, R=head.R_, n=400,
+                                                     delta=0.05)))
+
+
+def test_converges_to_least_squares():
+    H, y = _data(n=300, m=5, seed=2)
+    head = BoundedLinearHead(max_steps=200000, stop="min", trace="full").fit(H, y)
+    ls = np.linalg.lstsq(H, y, rcond=None)[0]
+    np.testing.assert_allclose(head.coef_at(200000), ls, atol=1e-8)
+
+
+def test_defaults_and_validation():
+    H, y = _data()
+    head = BoundedLinearHead().fit(H, y)
+    assert head.C_ == pytest.approx(np.linalg.norm(H, axis=1).max())
+    assert head.R_ == pytest.approx(np.abs(y).max())
+    assert head.lr_ == pytest.approx(1 / np.linalg.eigvalsh(H.T @ H).max())
+    with pytest.raises(RuntimeError, match="not fitted"):
+        BoundedLinearHead().predict(H)
+    lam = np.linalg.eigvalsh(H.T @ H).max()
+    with pytest.raises(ValueError, match="stable"):
+        BoundedLinearHead(lr=2.0 / lam).fit(H, y)
+    with pytest.raises(ValueError, match="stop"):
+        BoundedLinearHead(stop="last").fit(H, y)
+    with pytest.raises(ValueError, match="samples but y has"):
+        BoundedLinearHead().fit(H, y[:-1])
+    with pytest.raises(ValueError, match="non-finite"):
+        BoundedLinearHead().fit(np.where(H > 0.9, np.nan, H), y)
