@@ -1,0 +1,88 @@
+"""Experiment 1: the general performance guarantee (paper Sec. III-A, Fig. guarantee).
+
+Per subject and model: train on the first 3 random-tracking trials, retrain the heads under
+the bound (L_B*, per joint), set T_dz = 2 L_B*, and evaluate on the other 7 trials:
+L_test vs L_B* (Proposition 1), P(M_a) without (DA) and with the dead-zone (DZA) against
+P_B* = 0.89 (Theorem 1), PCI, SCA, and the error distribution. When the dataset has
+test-task trials (PTT, LTT, RR, PP), the same is reported on each of them ("the guarantee
+on unseen tasks").
+"""
+
+from __future__ import annotations
+
+import logging
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from emgdz.experiments.sweep import Job, run_jobs
+
+log = logging.getLogger("emgdz")
+
+#: Histogram bins of the error-distribution figure (N·m).
+ERROR_BINS = np.linspace(-15, 15, 121)
+
+
+def guarantee_job(job: Job, context: dict) -> dict:
+    """One (subject, model, seed): train, bound, evaluate. Returns rows + error histograms."""
+    import torch
+
+    from emgdz.data import load_quesada
+    from emgdz.experiments.offline import joint_rows
+    from emgdz.models import model_config, train_model
+
+    torch.set_num_threads(int(context.get("threads", 1)))
+    root = context["data"]
+    n_train = int(context.get("n_train", 3))
+    overrides = context.get("model_overrides", {}).get(job.model, {})
+    ds = load_quesada(root, subjects=[job.subject], protocol="all")
+    subj = ds.subject(job.subject)
+    mj = subj.select(tasks="random_tracking")
+    if len(mj) <= n_train:
+        raise ValueError(f"subject {job.subject} has {len(mj)} random-tracking trials; "
+                         f"need more than {n_train}")
+    model = train_model(mj[:n_train], model=model_config(job.model, **overrides),
+                        random_state=job.seed)
+    rows, errors = joint_rows(model, mj[n_train:], split="test")
+    hist = {j: np.histogram(errors[:, i], ERROR_BINS)[0].tolist()
+            for i, j in enumerate(model.joints)}
+    for task in [t for t in subj.tasks if t != "random_tracking"]:
+        trials = subj.select(tasks=task)
+        task_rows, _ = joint_rows(model, trials, split=task)
+        rows += task_rows
+    for r in rows:
+        r.update(subject=job.subject, model=job.model, seed=job.seed,
+                 train_seconds=model.info["train_seconds"], epochs=model.info["epochs"])
+    return {"rows": rows, "error_hist": hist}
+
+
+def run_guarantee(data: str | Path, out: str | Path, *, models, subjects=None,
+                  n_train: int = 3, seed: int = 0, executor: str = "process",
+                  n_jobs: int = 2, address: str | None = None, progress: bool = False,
+                  model_overrides: dict | None = None) -> tuple[pd.DataFrame, dict]:
+    """Run experiment 1 as a resumable sweep; return (rows table, error histograms)."""
+    from emgdz.data.quesada import _subject_dirs
+
+    data = Path(data)
+    sids = subjects or [p.name for p in _subject_dirs(data)]
+    jobs = [Job("guarantee", s, m, seed) for s in sids for m in models]
+    ctx = {"data": str(data), "n_train": n_train, "threads": 1,
+           "model_overrides": model_overrides or {}}
+    results = run_jobs(guarantee_job, jobs, out, context=ctx, executor=executor,
+                       n_jobs=n_jobs, address=address, progress=progress)
+    rows = [r for res in results for r in res["rows"]]
+    hists = {(res["job"]["subject"], res["job"]["model"]): res["error_hist"]
+             for res in results}
+    return pd.DataFrame(rows), hists
+
+
+def violations(df: pd.DataFrame) -> pd.DataFrame:
+    """Counts of L_test > L_B* and of P(M_a) < P_B* (with the dead-zone), per split/model/joint."""
+    g = df.groupby(["split", "model", "joint"], sort=False)
+    return g.agg(n=("subject", "size"),
+                 l_test_gt_l_b=("bound_holds", lambda s: int((~s).sum())),
+                 p_ma_lt_bound=("guarantee_holds", lambda s: int((~s).sum())),
+                 min_p_ma_dza=("p_ma_dza", "min"),
+                 mean_gain=("p_ma_dza", "mean")).reset_index().assign(
+        mean_gain=lambda d: d["mean_gain"] - g["p_ma_da"].mean().to_numpy())

@@ -1,0 +1,58 @@
+"""`emgdz train` and `emgdz predict` end to end on a tiny simulated subject."""
+
+import json
+
+import pandas as pd
+import pytest
+from typer.testing import CliRunner
+
+from emgdz.cli.app import app
+
+runner = CliRunner()
+
+
+@pytest.fixture(scope="module")
+def tiny(tmp_path_factory):
+    root = tmp_path_factory.mktemp("tiny") / "c"
+    res = runner.invoke(app, ["-q", "simulate", "cohort", "--subjects", "1", "--trials", "4",
+                              "--duration", "8", "--seed", "5", "--out", str(root)])
+    assert res.exit_code == 0, res.output
+    return root
+
+
+def test_train_writes_a_complete_run(tiny, tmp_path):
+    res = runner.invoke(app, ["-q", "train", "--data", str(tiny), "--subject", "S1",
+                              "--model", "mvlr", "--train-trials", "3", "--out",
+                              str(tmp_path), "--json"])
+    assert res.exit_code == 0, res.output
+    doc = json.loads(res.stdout)
+    run = doc["run"]
+    names = {p.name for p in (tmp_path / "train").glob("*/*")}
+    assert {"model.safetensors", "model.json", "metrics.json", "config.yaml", "env.json",
+            "log.txt", "lb_trace_shoulder_elv.csv", "figures"} <= names
+    m = json.load(open(f"{run}/metrics.json"))
+    for j in m["joints"]:
+        assert j["t_dz"] == pytest.approx(2 * j["l_b_star"])
+        assert {"k_star", "train_mae", "C", "R", "delta", "l_test", "p_ma_da",
+                "p_ma_dza"} <= set(j)
+    out = tmp_path / "pred.csv"
+    res = runner.invoke(app, ["-q", "predict", "--run", run, "--data", str(tiny), "--out",
+                              str(out)])
+    assert res.exit_code == 0, res.output
+    df = pd.read_csv(out)
+    assert len(df) == 4 * 800 and {"tau_hat_elbow_flexion", "tau_r_elbow_flexion"} <= set(df)
+    t_dz = m["joints"][1]["t_dz"]
+    inside = df["tau_hat_elbow_flexion"].abs() < t_dz
+    assert (df.loc[inside, "tau_r_elbow_flexion"] == 0).all()
+
+
+def test_train_errors_are_one_line(tiny, tmp_path):
+    res = runner.invoke(app, ["train", "--data", str(tiny), "--subject", "S1", "--model",
+                              "lstmx", "--out", str(tmp_path)])
+    assert res.exit_code == 1 and "unknown model 'lstmx'" in res.stderr
+    res = runner.invoke(app, ["train", "--data", str(tiny), "--subject", "S1",
+                              "--train-trials", "4", "--out", str(tmp_path)])
+    assert res.exit_code == 1 and "leaves none to test" in res.stderr
+    res = runner.invoke(app, ["predict", "--run", str(tmp_path), "--data", str(tiny),
+                              "--out", str(tmp_path / "x.csv")])
+    assert res.exit_code == 1 and "model.json is missing" in res.stderr
