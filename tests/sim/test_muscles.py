@@ -82,7 +82,7 @@ def test_activation_dynamics_round_trip(mm):
     a = 0.3 + 0.2 * np.sin(2 * np.pi * 1.0 * t)[:, None] * np.ones((1, 10))
     u = mm.excitation(a, dt)
     back = mm.activation(u, dt)
-    np.testing.assert_allclose(back[50:], a[50:], atol=2e-3)
+    np.testing.assert_allclose(back[50:], a[50:], atol=5e-3)   # backward difference: O(dt)
 
 
 def test_bad_cocontraction_raises(mm):

@@ -56,10 +56,71 @@ def crosstalk_matrix() -> np.ndarray:
     return X
 
 
+class EMGSynth:
+    """Stateful raw-EMG synthesiser: feeding excitations in chunks of any sizes gives exactly
+    the one-chunk result (filter states carried; the three noise sources come from three
+    generators spawned from ``rng``, so the order of draws does not depend on chunking).
+
+    Parameters
+    ----------
+    fs_u : float
+        Rate of the excitations; ``params.fs / fs_u`` must be an integer.
+    gains, noise_std : arrays of shape (8,)
+        Electrode gains and electrode-noise std of the recorded channels.
+    rng : numpy Generator
+    """
+
+    def __init__(self, fs_u: float, gains, noise_std, rng: np.random.Generator,
+                 params: EMGSynthParams = EMGSynthParams()):
+        self.params = params
+        self.up = int(round(params.fs / fs_u))
+        if abs(self.up * fs_u - params.fs) > 1e-9:
+            raise ValueError(f"EMG rate {params.fs} must be an integer multiple of {fs_u}")
+        self.gains = np.asarray(gains, dtype=float)
+        self.noise_std = np.asarray(noise_std, dtype=float)
+        self._rng_w, self._rng_z, self._rng_e = rng.spawn(3)
+        self._X = crosstalk_matrix().T
+        self._sos_w = signal.butter(2, params.band, btype="bandpass", fs=params.fs,
+                                    output="sos")
+        self._sos_z = signal.butter(1, params.scale_cutoff, fs=params.fs, output="sos")
+        n_src = len(MUSCLES)
+        # start the shaping filters in their stationary state (a 400-sample warm-up)
+        _, self._zw = signal.sosfilt(self._sos_w, self._rng_w.standard_normal((400, n_src)),
+                                     axis=0, zi=np.zeros((self._sos_w.shape[0], 2, n_src)))
+        _, self._zz = signal.sosfilt(self._sos_z, self._rng_z.standard_normal((400, n_src)),
+                                     axis=0, zi=np.zeros((self._sos_z.shape[0], 2, n_src)))
+        # unit-variance normalisation of the shaped noises (stationary std, computed once)
+        self._w_scale = 1.0 / _stationary_std(self._sos_w)
+        self._z_scale = 1.0 / _stationary_std(self._sos_z)
+
+    def __call__(self, u: np.ndarray) -> np.ndarray:
+        """Raw EMG of shape (n * up, 8) from excitations ``u`` of shape (n, 10)."""
+        p = self.params
+        u = np.clip(np.repeat(np.asarray(u, dtype=float), self.up, axis=0), 0.0, 1.0)
+        n, n_src = u.shape
+        w, self._zw = signal.sosfilt(self._sos_w, self._rng_w.standard_normal((n, n_src)),
+                                     axis=0, zi=self._zw)
+        z, self._zz = signal.sosfilt(self._sos_z, self._rng_z.standard_normal((n, n_src)),
+                                     axis=0, zi=self._zz)
+        k = p.kappa * (1.0 - u)
+        s = u ** p.alpha * np.exp(k * z * self._z_scale - k * k) * (w * self._w_scale)
+        raw = (s @ self._X) * self.gains
+        raw += self.noise_std * self._rng_e.standard_normal(raw.shape)
+        return raw
+
+
+def _stationary_std(sos: np.ndarray) -> float:
+    """Std of unit white noise through ``sos`` (from the impulse response energy)."""
+    imp = np.zeros(20000)
+    imp[0] = 1.0
+    return float(np.sqrt((signal.sosfilt(sos, imp) ** 2).sum()))
+
+
 def synthesize(u: np.ndarray, fs_u: float, gains: np.ndarray, noise_std: np.ndarray,
                rng: np.random.Generator, params: EMGSynthParams = EMGSynthParams()
                ) -> np.ndarray:
-    """Raw EMG of shape (n * fs / fs_u, 8) from excitations ``u`` of shape (n, 10) at ``fs_u``.
+    """Raw EMG of shape (n * fs / fs_u, 8) from excitations ``u`` of shape (n, 10) at ``fs_u``
+    (one chunk of :class:`EMGSynth`).
 
     Parameters
     ----------
@@ -72,22 +133,7 @@ def synthesize(u: np.ndarray, fs_u: float, gains: np.ndarray, noise_std: np.ndar
     noise_std : array of shape (8,)
         Electrode noise std (mV).
     """
-    up = int(round(params.fs / fs_u))
-    if abs(up * fs_u - params.fs) > 1e-9:
-        raise ValueError(f"EMG rate {params.fs} must be an integer multiple of {fs_u}")
-    u = np.clip(np.repeat(np.asarray(u, dtype=float), up, axis=0), 0.0, 1.0)
-    n, n_src = u.shape
-    sos_w = signal.butter(2, params.band, btype="bandpass", fs=params.fs, output="sos")
-    w = signal.sosfilt(sos_w, rng.standard_normal((n + 400, n_src)), axis=0)[400:]
-    w /= w.std(axis=0, keepdims=True)
-    sos_z = signal.butter(1, params.scale_cutoff, fs=params.fs, output="sos")
-    z = signal.sosfilt(sos_z, rng.standard_normal((n + 400, n_src)), axis=0)[400:]
-    z /= z.std(axis=0, keepdims=True)
-    k = params.kappa * (1.0 - u)
-    s = u ** params.alpha * np.exp(k * z - k * k) * w
-    raw = (s @ crosstalk_matrix().T) * gains
-    raw += noise_std * rng.standard_normal(raw.shape)
-    return raw
+    return EMGSynth(fs_u, gains, noise_std, rng, params)(u)
 
 
 def mvc_excitation(fs: float, group: str, level: np.ndarray, duration: float = 4.0

@@ -66,6 +66,9 @@ class LoopResult:
     ref: TaskReference
     saturated: np.ndarray    # bool (n,), human command hit muscle capacity
     adapt_w: np.ndarray = field(default_factory=lambda: np.zeros((2, 3)))
+    emg_raw: np.ndarray | None = None      # raw EMG generated online (assist mode)
+    activations: np.ndarray | None = None  # per 10-ms bin, when generated online
+    infeasible: np.ndarray | None = None
 
     @property
     def n(self) -> int:

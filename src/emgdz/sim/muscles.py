@@ -192,10 +192,14 @@ class MuscleModel:
                         float(fnorm.max()))
         return a, infeasible
 
-    def excitation(self, a: np.ndarray, dt: float) -> np.ndarray:
+    def excitation(self, a: np.ndarray, dt: float, a_prev: np.ndarray | None = None
+                   ) -> np.ndarray:
         """Neural excitation u (n, 10) whose first-order activation dynamics give ``a``:
-        ``da/dt = (u - a) / tau``, tau = tau_act if u > a else tau_deact; u clipped to [0, 1]."""
-        da = np.gradient(a, dt, axis=0)
+        ``da/dt = (u - a) / tau``, tau = tau_act if rising else tau_deact, with a causal
+        (backward) difference from ``a_prev`` (the sample before ``a[0]``; default a[0]);
+        u clipped to [0, 1]."""
+        prev = a[:1] if a_prev is None else np.asarray(a_prev)[None, :]
+        da = np.diff(np.vstack([prev, a]), axis=0) / dt
         tau = np.where(da > 0, self.params.tau_act, self.params.tau_deact)
         return np.clip(a + tau * da, 0.0, 1.0)
 

@@ -31,7 +31,8 @@ from emgdz.sim.arm import (
     model_geometry,
     point_mass_params,
 )
-from emgdz.sim.emg_synth import EMGSynthParams, mvc_excitation, synthesize
+from emgdz.sim.emg_stream import EMGGenerator
+from emgdz.sim.emg_synth import EMGSynth, EMGSynthParams, mvc_excitation, synthesize
 from emgdz.sim.human import HumanParams
 from emgdz.sim.loop import (
     InteractionControl,
@@ -146,8 +147,8 @@ class SimulatedTrial:
 
     trial: Trial
     loop: LoopResult
-    activations: np.ndarray      # (n_1k, 10)
-    infeasible: np.ndarray       # (n_1k,) bool
+    activations: np.ndarray      # (n_bins, 10) per 10-ms bin
+    infeasible: np.ndarray       # (n_bins,) bool
 
 
 class SimulatedSubject:
@@ -234,24 +235,27 @@ class SimulatedSubject:
         self.adapt_w[key] = res.adapt_w
         return res
 
-    def activations(self, res: LoopResult) -> tuple[np.ndarray, np.ndarray]:
-        """Activations realising the neural command (n, 10) and the infeasible mask."""
-        return self.muscles.load_share(res.tau_cmd, res.q, res.c)
-
-    def raw_emg(self, u: np.ndarray, fs_u: float, rng: np.random.Generator) -> np.ndarray:
-        return synthesize(u, fs_u, np.asarray(self.spec.emg_gains),
-                          np.asarray(self.spec.emg_noise), rng, self.settings.emg)
+    def emg_generator(self, rng: np.random.Generator, fs_cmd: float = 1000.0
+                      ) -> EMGGenerator:
+        """A fresh stateful command-to-raw-EMG generator for one trial."""
+        bin_ticks = int(round(fs_cmd / self.settings.fs_out))
+        synth = EMGSynth(self.settings.fs_out, np.asarray(self.spec.emg_gains),
+                         np.asarray(self.spec.emg_noise), rng, self.settings.emg)
+        return EMGGenerator(self.muscles, synth, fs_cmd, bin_ticks)
 
     def to_trial(self, res: LoopResult, name: str, rng: np.random.Generator, *,
                  condition: str = "", keep_raw: bool = False) -> SimulatedTrial:
         """Process a loop result as the lab processes a recording: EMG envelopes at 100 Hz,
         kinematics and torque labels from inverse dynamics."""
         s = self.settings
-        a, infeasible = self.activations(res)
-        u = self.muscles.excitation(a, 1.0 / res.fs)
-        raw = self.raw_emg(u, res.fs, rng)
-        env = envelope(raw, s.emg.fs, mvc=self.mvc, channels=RECORDED, fs_out=s.fs_out)
         dec = int(round(res.fs / s.fs_out))
+        n_bins = res.n // dec
+        if res.emg_raw is not None:            # recorded online during the loop
+            raw, a, infeasible = res.emg_raw, res.activations, res.infeasible
+        else:
+            raw, a, infeasible = self.emg_generator(rng, res.fs)(
+                res.tau_cmd[: n_bins * dec], res.q[: n_bins * dec], res.c[: n_bins * dec])
+        env = envelope(raw, s.emg.fs, mvc=self.mvc, channels=RECORDED, fs_out=s.fs_out)
         sos = signal.butter(4, s.label_cutoff, fs=res.fs, output="sos")
 
         def down(x):
