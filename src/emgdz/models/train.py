@@ -279,7 +279,7 @@ def _stage1(net, Xn, Yn, n_val, cfg: ModelConfig, gen, progress) -> int:
         Xva, Yva = Xtr, Ytr
     opt = torch.optim.Adam(net.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
     lossf = torch.nn.MSELoss()
-    best, best_state, wait, epoch = float("inf"), None, 0, 0
+    best, best_state, wait, epochs_run = float("inf"), None, 0, 0
     bar = None
     if progress:
         from tqdm import tqdm
@@ -287,6 +287,7 @@ def _stage1(net, Xn, Yn, n_val, cfg: ModelConfig, gen, progress) -> int:
         bar = tqdm(total=cfg.max_epochs, desc=f"{cfg.family} stage 1", unit="epoch",
                    leave=False)
     for epoch in range(1, cfg.max_epochs + 1):
+        epochs_run = epoch
         net.train()
         perm = torch.randperm(Xtr.shape[0], generator=gen)
         for i in range(0, Xtr.shape[0], cfg.batch_size):
@@ -311,4 +312,4 @@ def _stage1(net, Xn, Yn, n_val, cfg: ModelConfig, gen, progress) -> int:
         bar.close()
     if best_state is not None:
         net.load_state_dict(best_state)
-    return epoch
+    return epochs_run
