@@ -105,3 +105,12 @@ def test_non_integer_ratio_and_unknown_parameter():
         envelope(_raw(), FS, fs_out=300.0)
     with pytest.raises(TypeError, match="unknown envelope parameter"):
         envelope(_raw(), FS, cutoff=3)
+
+
+def test_fast_block_path_matches_sosfilt_path():
+    x = _raw(n=20000, ch=8)
+    ref = envelope(x, FS, causal=True, mvc=np.full(8, 0.5))
+    s = EnvelopeStream(FS, 8, mvc=np.full(8, 0.5), fast_blocks=True)
+    got = np.vstack([s.process(x[i:i + 20]) for i in range(0, 20000, 20)])
+    # block maps reassociate the filter arithmetic: ~1e-11 of the signal scale
+    np.testing.assert_allclose(got, ref, rtol=0, atol=1e-10 * np.abs(ref).max())

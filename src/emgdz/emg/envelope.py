@@ -178,11 +178,16 @@ class EnvelopeStream:
         MVC normalisation.
     params : EnvelopeParams, optional
         As for :func:`envelope`; keyword overrides allowed.
+    fast_blocks : bool
+        Process chunks of exactly ``fs / fs_out`` samples that start a decimation period
+        through precomputed block maps (about 3x faster; equal to the ``sosfilt`` path to
+        ~1e-11 of the signal scale rather than ~1e-15). Used by the real-time pipeline.
     """
 
     def __init__(self, fs: float, n_channels: int, *, mvc=None,
                  params: EnvelopeParams | None = None, channels: Sequence[str] | None = None,
-                 **overrides):
+                 fast_blocks: bool = False, **overrides):
+        self.fast_blocks = bool(fast_blocks)
         self.params = _params(params, overrides)
         self.fs = float(fs)
         self._sos_bp, self._sos_lp, self.decimation = self.params.design(fs)
@@ -199,6 +204,7 @@ class EnvelopeStream:
         self._zi_bp: np.ndarray | None = None
         self._zi_lp = np.zeros((self._sos_lp.shape[0], 2, self.n_channels))
         self._phase = 0  # index within the decimation period of the next input sample
+        self._maps = getattr(self, "_maps", None)
         self.last = np.zeros(self.n_channels)  # latest output sample (MVC units)
         self.n_in = 0
 
@@ -211,10 +217,15 @@ class EnvelopeStream:
         check_finite("chunk", x, self.channels)
         if self._zi_bp is None:
             self._zi_bp = signal.sosfilt_zi(self._sos_bp)[:, :, None] * x[0][None, None, :]
+        if self.fast_blocks and x.shape[0] == self.decimation and self._phase == 0:
+            return self._process_block(x)
         y, self._zi_bp = signal.sosfilt(self._sos_bp, x, axis=0, zi=self._zi_bp)
         e, self._zi_lp = signal.sosfilt(self._sos_lp, np.abs(y), axis=0, zi=self._zi_lp)
         first = (-self._phase) % self.decimation
         out = e[first::self.decimation]
+        return self._finish(x, out)
+
+    def _finish(self, x: np.ndarray, out: np.ndarray) -> np.ndarray:
         self._phase = (self._phase + x.shape[0]) % self.decimation
         self.n_in += x.shape[0]
         if self._inv_mvc is not None:
@@ -222,6 +233,44 @@ class EnvelopeStream:
         if out.shape[0]:
             self.last = out[-1].copy()
         return out
+
+
+    def _process_block(self, x: np.ndarray) -> np.ndarray:
+        """Fast path for one aligned block of ``decimation`` samples (a sensor packet at
+        the output rate): the two filters as exact block linear maps (built once with
+        ``sosfilt`` itself), a few small matrix products instead of two ``sosfilt`` calls."""
+        if self._maps is None:
+            L = self.decimation
+            self._maps = (_block_maps(self._sos_bp, L), _block_maps(self._sos_lp, L))
+        (Ob, Tb, Ab, Gb), (Ol, Tl, Al, Gl) = self._maps
+        nb, nl = self._sos_bp.shape[0], self._sos_lp.shape[0]
+        zb = self._zi_bp.reshape(2 * nb, -1)
+        zl = self._zi_lp.reshape(2 * nl, -1)
+        r = np.abs(Ob @ zb + Tb @ x)                       # rectified band-passed block
+        out = Ol[:1] @ zl + Tl[:1] @ r                     # envelope at the block's start
+        self._zi_bp = (Ab @ zb + Gb @ x).reshape(nb, 2, -1)
+        self._zi_lp = (Al @ zl + Gl @ r).reshape(nl, 2, -1)
+        self._phase = 0
+        return self._finish(x, out)
+
+
+def _block_maps(sos: np.ndarray, L: int):
+    """Linear maps of ``sosfilt`` over a block of L samples, per channel: outputs
+    ``y = O z0 + T u`` and final state ``z1 = A z0 + G u`` (z the flattened (n_sec, 2) zi)."""
+    ns = 2 * sos.shape[0]
+    O, A = np.empty((L, ns)), np.empty((ns, ns))
+    for i in range(ns):
+        zi = np.zeros(ns)
+        zi[i] = 1.0
+        y, zf = signal.sosfilt(sos, np.zeros(L), zi=zi.reshape(-1, 2))
+        O[:, i], A[:, i] = y, zf.reshape(-1)
+    T, G = np.empty((L, L)), np.empty((ns, L))
+    for t in range(L):
+        u = np.zeros(L)
+        u[t] = 1.0
+        y, zf = signal.sosfilt(sos, u, zi=np.zeros((sos.shape[0], 2)))
+        T[:, t], G[:, t] = y, zf.reshape(-1)
+    return O, T, A, G
 
 
 def mvc_from_recordings(recordings, fs: float, *, params: EnvelopeParams | None = None,

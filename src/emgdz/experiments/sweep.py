@@ -48,10 +48,32 @@ def _run_one(fn: Callable, job: Job, context: dict, root: str) -> dict:
     folder.mkdir(parents=True)
     t0 = time.perf_counter()
     result = fn(job, context)
+    arrays = result.pop("arrays", None)
+    if arrays:
+        import io
+
+        import numpy as np
+
+        from emgdz.runs import atomic_write_bytes
+
+        buf = io.BytesIO()
+        np.savez_compressed(buf, **{k: np.asarray(v, dtype=float) for k, v in arrays.items()})
+        atomic_write_bytes(folder / "arrays.npz", buf.getvalue())
     result = {"job": asdict(job), "seconds": round(time.perf_counter() - t0, 3), **result}
     write_json(folder / "result.json", result)
     atomic_write_text(folder / "done", "ok\n")
     return result
+
+
+def load_arrays(root: str | Path, job: Job) -> dict:
+    """The arrays a job saved (``arrays.npz``; loaded without pickle)."""
+    import numpy as np
+
+    p = _job_dir(Path(root), job) / "arrays.npz"
+    if not p.is_file():
+        return {}
+    with np.load(p, allow_pickle=False) as z:
+        return {k: z[k] for k in z.files}
 
 
 def load_done(root: Path, job: Job) -> dict | None:

@@ -13,8 +13,11 @@ Kawato's feedback-error scheme (Kawato 1999, Curr Opin Neurobiol 9:718):
     (the subject's own parameters with a per-subject error) at the reference
     ``ref(t + d_emd)`` (the subject anticipates the displayed target), minus the
     interaction torque the robot is *expected* to give, learnt online by a normalised LMS
-    on features (1, q̇_ref, q̈_ref) with time constant ``adapt_tau`` (slow adaptation to
-    consistent assistance or resistance: the robot "as last experienced");
+    on state features of the reference (1, q̇, q̈, and the gravity-like posture terms
+    sin/cos q1, sin/cos(q1+q2)) with time constant ``adapt_tau``: slow adaptation to
+    consistent assistance or resistance, the robot "as last experienced". People adapt to
+    velocity- and position-dependent force fields alike (Shadmehr & Mussa-Ivaldi 1994,
+    J Neurosci 14:3208), so both kinds of features are learnable;
   - *voluntary feedback* on the error sensed with neural delay ``d_fb`` (50-100 ms);
   - *signal-dependent motor noise* (Harris & Wolpert 1998, Nature 394): low-pass noise
     with std ``noise_const + noise_gain·|τ_cmd|``;

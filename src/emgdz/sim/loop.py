@@ -22,6 +22,11 @@ from emgdz.sim.plant import Plant
 from emgdz.sim.tasks import TaskReference
 
 
+#: Features of the human's internal model of the robot, per joint j:
+#: (1, q̇_ref,j, q̈_ref,j, sin q1, cos q1, sin(q1+q2), cos(q1+q2)) of the reference.
+N_ADAPT = 7
+
+
 class Robot(Protocol):
     """A robot-side controller called once per tick."""
 
@@ -65,7 +70,7 @@ class LoopResult:
     load: np.ndarray         # kg held
     ref: TaskReference
     saturated: np.ndarray    # bool (n,), human command hit muscle capacity
-    adapt_w: np.ndarray = field(default_factory=lambda: np.zeros((2, 3)))
+    adapt_w: np.ndarray = field(default_factory=lambda: np.zeros((2, N_ADAPT)))
     emg_raw: np.ndarray | None = None      # raw EMG generated online (assist mode)
     activations: np.ndarray | None = None  # per 10-ms bin, when generated online
     infeasible: np.ndarray | None = None
@@ -124,7 +129,7 @@ def run_closed_loop(plant: Plant, internal: TwoLinkParams, internal_load: TwoLin
         For the posture-dependent torque capacity.
     rng : numpy Generator
         Motor and sensor noise.
-    adapt_w : array of shape (2, 3), optional
+    adapt_w : array of shape (2, N_ADAPT), optional
         The human's learnt expectation of the robot, carried over from earlier trials.
     """
     dt = 1.0 / ref.fs
@@ -147,7 +152,13 @@ def run_closed_loop(plant: Plant, internal: TwoLinkParams, internal_load: TwoLin
     kfb = [i * human.fb_omega ** 2 for i in inertia]
     bfb = [2 * 0.7 * i * human.fb_omega for i in inertia]
     k0, k1, zeta2 = human.imp_k0, human.imp_k1, 2.0 * human.imp_zeta
-    w = [list(r) for r in (np.zeros((2, 3)) if adapt_w is None else np.asarray(adapt_w))]
+    w0 = np.zeros((2, N_ADAPT)) if adapt_w is None else np.asarray(adapt_w, dtype=float)
+    if w0.shape != (2, N_ADAPT):
+        raise ValueError(f"adapt_w must have shape (2, {N_ADAPT}), got {w0.shape}")
+    w = [list(r) for r in w0]
+    q12r = ref.q[:, 0] + ref.q[:, 1]
+    ps1, pc1 = np.sin(ref.q[:, 0]).tolist(), np.cos(ref.q[:, 0]).tolist()
+    ps12, pc12 = np.sin(q12r).tolist(), np.cos(q12r).tolist()
     mu = dt / human.adapt_tau
     a_noise = math.exp(-dt / human.noise_tau)
     b_noise = math.sqrt(1 - a_noise ** 2)
@@ -160,12 +171,26 @@ def run_closed_loop(plant: Plant, internal: TwoLinkParams, internal_load: TwoLin
                                 "cmd1", "cmd2", "imp1", "imp2", "c", "tm1", "tm2", "tr1",
                                 "tr2", "ti1", "ti2", "tim1", "tim2")}
     sat = [False] * n
-    state = LoopState(n, dt, h["q1"], h["q2"], h["cmd1"], h["cmd2"], h["c"])
+    Hq1, Hq2, Hd1, Hd2, Ha1, Ha2 = (h[k] for k in ("q1", "q2", "dq1", "dq2", "ddq1", "ddq2"))
+    Hth1, Hth2, Hc1, Hc2, Hi1, Hi2 = (h[k] for k in ("th1", "th2", "cmd1", "cmd2", "imp1",
+                                                     "imp2"))
+    Htm1, Htm2, Htr1, Htr2, Hti1, Hti2 = (h[k] for k in ("tm1", "tm2", "tr1", "tr2", "ti1",
+                                                         "ti2"))
+    Hm1, Hm2, Hc = h["tim1"], h["tim2"], h["c"]
+    w0, w1 = w
+    c_base, c_err, c_int, c_max = human.c_base, human.c_err_gain, human.c_int_gain, human.c_max
+    c_rise, c_decay = human.c_rise, human.c_decay
+    n_const, n_gain = human.noise_const, human.noise_gain
+    step = plant.step
+    tick = robot.tick
+    state = LoopState(n, dt, Hq1, Hq2, Hc1, Hc2, Hc)
     robot.bind(state)
     q1, q2, d1, d2 = qr1[0], qr2[0], 0.0, 0.0
     # before t = 0 the subject holds the start posture: its command is the static torque
     m11, m12, m22, g01, g02 = dyn(th_int_load if load[0] > 0 else th_int, q1, q2, 0.0, 0.0)
-    hold1, hold2 = g01 - w[0][0], g02 - w[1][0]
+    post0 = (ps1[0], pc1[0], ps12[0], pc12[0])
+    hold1 = g01 - w[0][0] - sum(a * b for a, b in zip(w[0][3:], post0, strict=True))
+    hold2 = g02 - w[1][0] - sum(a * b for a, b in zip(w[1][3:], post0, strict=True))
     c = human.c_base
     nz1 = nz2 = 0.0
     tim1 = tim2 = 0.0
@@ -174,79 +199,94 @@ def run_closed_loop(plant: Plant, internal: TwoLinkParams, internal_load: TwoLin
     for k in range(n):
         # --- human: neural command (applied n_emd later) ---------------------------------
         kk = k + n_emd if k + n_emd < n else n - 1
-        p = th_int_load if load[kk] > 0 else th_int
-        m11, m12, m22, n1, n2 = dyn(p, qr1[kk], qr2[kk], vr1[kk], vr2[kk])
-        ff1 = m11 * ar1[kk] + m12 * ar2[kk] + n1 - (w[0][0] + w[0][1] * vr1[kk]
-                                                    + w[0][2] * ar1[kk])
-        ff2 = m12 * ar1[kk] + m22 * ar2[kk] + n2 - (w[1][0] + w[1][1] * vr2[kk]
-                                                    + w[1][2] * ar2[kk])
+        m11, m12, m22, n1, n2 = dyn(th_int_load if load[kk] > 0 else th_int, qr1[kk],
+                                    qr2[kk], vr1[kk], vr2[kk])
+        va, vb, aa, ab = vr1[kk], vr2[kk], ar1[kk], ar2[kk]
+        sa, ca, sb, cb = ps1[kk], pc1[kk], ps12[kk], pc12[kk]
+        u1 = m11 * aa + m12 * ab + n1 - (w0[0] + w0[1] * va + w0[2] * aa + w0[3] * sa
+                                         + w0[4] * ca + w0[5] * sb + w0[6] * cb)
+        u2 = m12 * aa + m22 * ab + n2 - (w1[0] + w1[1] * vb + w1[2] * ab + w1[3] * sa
+                                         + w1[4] * ca + w1[5] * sb + w1[6] * cb)
         kd = k - n_fb
         if kd >= 0:
-            e1, e2 = qr1[kd] - h["q1"][kd], qr2[kd] - h["q2"][kd]
-            ed1, ed2 = vr1[kd] - h["dq1"][kd], vr2[kd] - h["dq2"][kd]
+            e1, e2 = qr1[kd] - Hq1[kd], qr2[kd] - Hq2[kd]
+            u1 += kfb[0] * e1 + bfb[0] * (vr1[kd] - Hd1[kd])
+            u2 += kfb[1] * e2 + bfb[1] * (vr2[kd] - Hd2[kd])
         else:
-            e1 = e2 = ed1 = ed2 = 0.0
-        u1 = ff1 + kfb[0] * e1 + bfb[0] * ed1
-        u2 = ff2 + kfb[1] * e2 + bfb[1] * ed2
+            e1 = e2 = 0.0
         nz1 = a_noise * nz1 + b_noise * xm1[k]
         nz2 = a_noise * nz2 + b_noise * xm2[k]
-        u1 += (human.noise_const + human.noise_gain * abs(u1)) * nz1
-        u2 += (human.noise_const + human.noise_gain * abs(u2)) * nz2
-        lo, hi = _interp(lo1, x0, dx, q1), _interp(hi1, x0, dx, q1)
+        u1 += (n_const + n_gain * (u1 if u1 > 0 else -u1)) * nz1
+        u2 += (n_const + n_gain * (u2 if u2 > 0 else -u2)) * nz2
         s = False
-        if u1 > hi or u1 < lo:
-            u1, s = (hi if u1 > hi else lo), True
-        lo, hi = _interp(lo2, x0, dx, q2), _interp(hi2, x0, dx, q2)
-        if u2 > hi or u2 < lo:
-            u2, s = (hi if u2 > hi else lo), True
+        if k % 10 == 0:  # muscle capacity at the current posture, refreshed every 10 ms
+            cap = (_interp(lo1, x0, dx, q1), _interp(hi1, x0, dx, q1),
+                   _interp(lo2, x0, dx, q2), _interp(hi2, x0, dx, q2))
+        if u1 > cap[1] or u1 < cap[0]:
+            u1, s = (cap[1] if u1 > cap[1] else cap[0]), True
+        if u2 > cap[3] or u2 < cap[2]:
+            u2, s = (cap[3] if u2 > cap[3] else cap[2]), True
         sat[k] = s
-        h["cmd1"][k] = u1
-        h["cmd2"][k] = u2
-        h["c"][k] = c
+        Hc1[k] = u1
+        Hc2[k] = u2
+        Hc[k] = c
         # --- human: torque applied now ---------------------------------------------------
         if k >= n_emd:
-            a1, a2 = h["cmd1"][k - n_emd], h["cmd2"][k - n_emd]
+            a1, a2 = Hc1[k - n_emd], Hc2[k - n_emd]
         else:
             a1, a2 = hold1, hold2
-        cr = c / human.c_max
+        cr = c / c_max
         ks1, ks2 = k0[0] + k1[0] * cr, k0[1] + k1[1] * cr
         im1 = ks1 * (qr1[k] - q1) + zeta2 * math.sqrt(ks1 * inertia[0]) * (vr1[k] - d1)
         im2 = ks2 * (qr2[k] - q2) + zeta2 * math.sqrt(ks2 * inertia[1]) * (vr2[k] - d2)
         th1, th2 = a1 + im1, a2 + im2
         # --- robot ---------------------------------------------------------------------
-        tm1, tm2, tr1, tr2 = robot.tick(k, q1, q2, d1, d2, tim1, tim2)
+        tm1, tm2, tr1, tr2 = tick(k, q1, q2, d1, d2, tim1, tim2)
         # --- load and plant --------------------------------------------------------------
         if (load[k] > 0) != load_on:
             load_on = load[k] > 0
             plant.set_load(load_on)
-        nq1, nq2, nd1, nd2, first = plant.step(q1, q2, d1, d2, th1, th2, tm1, tm2, dt)
-        dd1, dd2, ti1, ti2 = first[0], first[1], first[2], first[3]
-        for key, val in (("q1", q1), ("q2", q2), ("dq1", d1), ("dq2", d2), ("ddq1", dd1),
-                         ("ddq2", dd2), ("th1", th1), ("th2", th2), ("imp1", im1),
-                         ("imp2", im2), ("tm1", tm1), ("tm2", tm2), ("tr1", tr1),
-                         ("tr2", tr2), ("ti1", ti1), ("ti2", ti2)):
-            h[key][k] = val
+        nq1, nq2, nd1, nd2, first = step(q1, q2, d1, d2, th1, th2, tm1, tm2, dt)
+        Hq1[k], Hq2[k], Hd1[k], Hd2[k] = q1, q2, d1, d2
+        Ha1[k], Ha2[k], ti1, ti2 = first[0], first[1], first[2], first[3]
+        Hth1[k], Hth2[k], Hi1[k], Hi2[k] = th1, th2, im1, im2
+        Htm1[k], Htm2[k], Htr1[k], Htr2[k], Hti1[k], Hti2[k] = tm1, tm2, tr1, tr2, ti1, ti2
         # --- sensor ----------------------------------------------------------------------
         tim1 = a_sens * tim1 + (1 - a_sens) * (ti1 + xs1[k])
         tim2 = a_sens * tim2 + (1 - a_sens) * (ti2 + xs2[k])
-        h["tim1"][k] = tim1
-        h["tim2"][k] = tim2
+        Hm1[k] = tim1
+        Hm2[k] = tim2
         # --- human: adaptation and co-contraction (on delayed sensation) ----------------
         unexpected = 0.0
         if kd >= 0:
-            for j, (vr, ar, ti) in enumerate(((vr1, ar1, h["ti1"]), (vr2, ar2, h["ti2"]))):
-                f1, f2 = vr[kd], ar[kd]
-                wj = w[j]
-                err = ti[kd] - (wj[0] + wj[1] * f1 + wj[2] * f2)
-                g = mu * err / (1.0 + f1 * f1 + f2 * f2)
-                wj[0] += g
-                wj[1] += g * f1
-                wj[2] += g * f2
-                unexpected += abs(err)
-        target = (human.c_base + human.c_err_gain * math.sqrt(e1 * e1 + e2 * e2)
-                  + human.c_int_gain * unexpected)
-        target = human.c_max if target > human.c_max else target
-        c += (dt / (human.c_rise if target > c else human.c_decay)) * (target - c)
+            sa, ca, sb, cb = ps1[kd], pc1[kd], ps12[kd], pc12[kd]
+            post = w0[3] * sa + w0[4] * ca + w0[5] * sb + w0[6] * cb
+            f1, f2 = vr1[kd], ar1[kd]
+            err = Hti1[kd] - (w0[0] + w0[1] * f1 + w0[2] * f2 + post)
+            g = mu * err / (3.0 + f1 * f1 + f2 * f2)   # normalised LMS (sin² + cos² = 1)
+            w0[0] += g
+            w0[1] += g * f1
+            w0[2] += g * f2
+            w0[3] += g * sa
+            w0[4] += g * ca
+            w0[5] += g * sb
+            w0[6] += g * cb
+            unexpected = err if err > 0 else -err
+            post = w1[3] * sa + w1[4] * ca + w1[5] * sb + w1[6] * cb
+            f1, f2 = vr2[kd], ar2[kd]
+            err = Hti2[kd] - (w1[0] + w1[1] * f1 + w1[2] * f2 + post)
+            g = mu * err / (3.0 + f1 * f1 + f2 * f2)
+            w1[0] += g
+            w1[1] += g * f1
+            w1[2] += g * f2
+            w1[3] += g * sa
+            w1[4] += g * ca
+            w1[5] += g * sb
+            w1[6] += g * cb
+            unexpected += err if err > 0 else -err
+        target = c_base + c_err * math.sqrt(e1 * e1 + e2 * e2) + c_int * unexpected
+        target = c_max if target > c_max else target
+        c += (dt / (c_rise if target > c else c_decay)) * (target - c)
         q1, q2, d1, d2 = nq1, nq2, nd1, nd2
 
     def arr(a, b):
@@ -283,16 +323,21 @@ class InteractionControl:
     with ``bind(state)`` and ``reference(k, q1, q2) -> (τ_r1, τ_r2)``.
     """
 
-    def __init__(self, controller, source=None):
+    def __init__(self, controller, source=None, limiter=None):
         self.controller = controller
         self.source = source
+        self.limiter = limiter
 
     def bind(self, state: LoopState) -> None:
         self.controller.reset()
+        if self.limiter is not None:
+            self.limiter.reset()
         if self.source is not None:
             self.source.bind(state)
 
     def tick(self, k, q1, q2, dq1, dq2, ti1, ti2):
         tr1, tr2 = (0.0, 0.0) if self.source is None else self.source.reference(k, q1, q2)
         tm1, tm2 = self.controller.tick(tr1, tr2, ti1, ti2, q1, q2)
+        if self.limiter is not None:
+            tm1, tm2 = self.limiter(tm1, tm2)
         return tm1, tm2, tr1, tr2

@@ -67,6 +67,7 @@ class Plant:
         self.coulomb = tuple(float(v) for v in coulomb)
         self.coulomb_velocity = float(coulomb_velocity)
         self.limits = limits
+        self._exo = self.exo.as_tuple()
         self.set_load(False)
 
     def set_load(self, on: bool) -> None:
@@ -94,13 +95,40 @@ class Plant:
         lim = self.limits
         if lim is None:
             return 0.0, 0.0
-        out = [0.0, 0.0]
-        for j, (q, dq) in enumerate(((q1, dq1), (q2, dq2))):
-            if q < lim.q_min[j]:
-                out[j] = lim.stiffness * (lim.q_min[j] - q) - (lim.damping * dq if dq < 0 else 0)
-            elif q > lim.q_max[j]:
-                out[j] = lim.stiffness * (lim.q_max[j] - q) - (lim.damping * dq if dq > 0 else 0)
-        return out[0], out[1]
+        return (self._limit(q1, dq1, lim.q_min[0], lim.q_max[0], lim),
+                self._limit(q2, dq2, lim.q_min[1], lim.q_max[1], lim))
+
+    @staticmethod
+    def _limit(q, dq, lo, hi, lim):
+        if q < lo:
+            return lim.stiffness * (lo - q) - (lim.damping * dq if dq < 0 else 0.0)
+        if q > hi:
+            return lim.stiffness * (hi - q) - (lim.damping * dq if dq > 0 else 0.0)
+        return 0.0
+
+    def _acc(self, q1, q2, dq1, dq2, th1, th2, tm1, tm2):
+        """Accelerations only (the inner RK stages); :meth:`_dyn` inlined for speed."""
+        a1, a2, a3, a4, g1s, g1c, g2s, g2c = self._total
+        c2, s2 = math.cos(q2), math.sin(q2)
+        m12 = a2 + a3 * c2 + a4 * s2
+        m11 = a1 + 2.0 * (a3 * c2 + a4 * s2)
+        h = a4 * c2 - a3 * s2
+        q12 = q1 + q2
+        gg2 = g2s * math.sin(q12) + g2c * math.cos(q12)
+        lim = self.limits
+        if lim is not None and not (lim.q_min[0] <= q1 <= lim.q_max[0]
+                                    and lim.q_min[1] <= q2 <= lim.q_max[1]):
+            tl1, tl2 = self.limit_torque(q1, q2, dq1, dq2)
+        else:
+            tl1 = tl2 = 0.0
+        cv = self.coulomb_velocity
+        r1 = (th1 + tl1 + tm1 - h * (2.0 * dq1 * dq2 + dq2 * dq2) - g1s * math.sin(q1)
+              - g1c * math.cos(q1) - gg2 - self.viscous[0] * dq1
+              - self.coulomb[0] * math.tanh(dq1 / cv))
+        r2 = (th2 + tl2 + tm2 + h * dq1 * dq1 - gg2 - self.viscous[1] * dq2
+              - self.coulomb[1] * math.tanh(dq2 / cv))
+        det = m11 * a2 - m12 * m12
+        return (a2 * r1 - m12 * r2) / det, (m11 * r2 - m12 * r1) / det
 
     def accel(self, q1, q2, dq1, dq2, th1, th2, tm1, tm2):
         """Accelerations and interaction torque for one tick.
@@ -126,18 +154,16 @@ class Plant:
     def step(self, q1, q2, dq1, dq2, th1, th2, tm1, tm2, dt):
         """One RK4 step with torques held; returns the new state and the first-stage
         ``(ddq1, ddq2, ti1, ti2, tl1, tl2)``."""
-        acc = self.accel
-        first = acc(q1, q2, dq1, dq2, th1, th2, tm1, tm2)
+        acc = self._acc
+        first = self.accel(q1, q2, dq1, dq2, th1, th2, tm1, tm2)
         k1a, k1b = first[0], first[1]
         h = 0.5 * dt
-        k2a, k2b = acc(q1 + h * dq1, q2 + h * dq2, dq1 + h * k1a, dq2 + h * k1b,
-                       th1, th2, tm1, tm2)[:2]
         v2a, v2b = dq1 + h * k1a, dq2 + h * k1b
-        k3a, k3b = acc(q1 + h * v2a, q2 + h * v2b, dq1 + h * k2a, dq2 + h * k2b,
-                       th1, th2, tm1, tm2)[:2]
+        k2a, k2b = acc(q1 + h * dq1, q2 + h * dq2, v2a, v2b, th1, th2, tm1, tm2)
         v3a, v3b = dq1 + h * k2a, dq2 + h * k2b
+        k3a, k3b = acc(q1 + h * v2a, q2 + h * v2b, v3a, v3b, th1, th2, tm1, tm2)
         v4a, v4b = dq1 + dt * k3a, dq2 + dt * k3b
-        k4a, k4b = acc(q1 + dt * v3a, q2 + dt * v3b, v4a, v4b, th1, th2, tm1, tm2)[:2]
+        k4a, k4b = acc(q1 + dt * v3a, q2 + dt * v3b, v4a, v4b, th1, th2, tm1, tm2)
         s = dt / 6.0
         nq1 = q1 + s * (dq1 + 2 * v2a + 2 * v3a + v4a)
         nq2 = q2 + s * (dq2 + 2 * v2b + 2 * v3b + v4b)
@@ -147,8 +173,10 @@ class Plant:
 
     def gravity_exo(self, q1, q2):
         """Gravity torque of the exo alone (what its gravity compensation cancels)."""
-        _, _, _, n1, n2 = self._dyn(self.exo.as_tuple(), q1, q2, 0.0, 0.0)
-        return n1, n2
+        g1s, g1c, g2s, g2c = self._exo[4:]
+        q12 = q1 + q2
+        g2 = g2s * math.sin(q12) + g2c * math.cos(q12)
+        return g1s * math.sin(q1) + g1c * math.cos(q1) + g2, g2
 
     def simulate_passive(self, q0, dq0, duration: float, dt: float = 1e-3) -> tuple[np.ndarray,
                                                                                     np.ndarray]:

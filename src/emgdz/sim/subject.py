@@ -209,12 +209,14 @@ class SimulatedSubject:
         """Robot controller for ``mode``: 'viscous', 'transparent' or 'assist' (with
         ``source`` giving τ_r)."""
         from emgdz.control.lowlevel import LowLevelController
+        from emgdz.control.safety import CommandLimiter
 
         if mode == "viscous":
             return ViscousMode(plant, self.able.viscous_mode_damping)
         if mode in ("transparent", "assist"):
             ctl = LowLevelController(plant.gravity_exo, self.able.torque_limit)
-            return InteractionControl(ctl, source if mode == "assist" else None)
+            lim = CommandLimiter(self.able.torque_limit, self.able.slew_limit)
+            return InteractionControl(ctl, source if mode == "assist" else None, lim)
         raise ValueError(f"mode ({mode!r}) must be one of ['viscous', 'transparent', 'assist']")
 
     def run(self, task: str, mode: str, rng: np.random.Generator, *, source=None,
@@ -233,6 +235,22 @@ class SimulatedSubject:
                               adapt_w=self.adapt_w.get(key),
                               motor_noise=self.settings.motor_noise)
         self.adapt_w[key] = res.adapt_w
+        return res
+
+    def run_assist(self, task: str, model, modulation, rng: np.random.Generator,
+                   rng_emg: np.random.Generator, *, session: str | None = None, ref=None,
+                   block: int = 80) -> LoopResult:
+        """A closed-loop trial with EMG-driven assistance: the EMG is generated from the
+        human's commands while the trial runs and drives ``model`` -> ``modulation`` ->
+        the PI + gravity-compensation controller."""
+        from emgdz.control.realtime import AssistPipeline
+        from emgdz.sim.assist import SimulatedAssistSource
+
+        pipeline = AssistPipeline(model, modulation, mvc=self.mvc, fs_raw=self.settings.emg.fs)
+        source = SimulatedAssistSource(pipeline, self.emg_generator(rng_emg), block=block)
+        res = self.run(task, "assist", rng, source=source, session=session, ref=ref)
+        res.emg_raw, res.activations, res.infeasible = source.finish(res.n)
+        res.pipeline = pipeline
         return res
 
     def emg_generator(self, rng: np.random.Generator, fs_cmd: float = 1000.0

@@ -1,0 +1,114 @@
+"""Safety layer: command saturation and slew-rate limit, and an EMG/model watchdog.
+
+* :class:`CommandLimiter` clips each joint's motor command to ``±torque_limit`` and its
+  change per tick to ``slew_limit · dt``; a non-finite request holds the last command, so
+  the output is never NaN.
+* :class:`Watchdog` scales the desired interaction torque by a gain g in [0, 1]. A fault
+  (no fresh EMG sample for longer than ``stale_after`` seconds, or a non-finite feature or
+  model output) ramps g to 0 (transparent mode) in at most ``ramp_ticks`` ticks; after the
+  fault clears, g ramps back up only once ``rearm_samples`` consecutive fresh, valid
+  samples have arrived.
+
+Both are scalar and allocation-free per tick (the 1 kHz loop).
+"""
+
+from __future__ import annotations
+
+import math
+
+
+class CommandLimiter:
+    """Per-joint saturation and slew-rate limit of a two-joint command."""
+
+    def __init__(self, torque_limit=(40.0, 25.0), slew_limit=(400.0, 400.0),
+                 dt: float = 1e-3):
+        self.limit = (float(torque_limit[0]), float(torque_limit[1]))
+        self.step = (float(slew_limit[0]) * dt, float(slew_limit[1]) * dt)
+        if min(self.limit) <= 0 or min(self.step) <= 0:
+            raise ValueError("torque_limit and slew_limit must be positive")
+        self.reset()
+
+    def reset(self, last=(0.0, 0.0)) -> None:
+        self.last = [float(last[0]), float(last[1])]
+
+    def __call__(self, u1: float, u2: float) -> tuple[float, float]:
+        out = self.last
+        for j, u in ((0, u1), (1, u2)):
+            prev = out[j]
+            if not math.isfinite(u):
+                u = prev
+            lim, st = self.limit[j], self.step[j]
+            u = lim if u > lim else (-lim if u < -lim else u)
+            if u > prev + st:
+                u = prev + st
+            elif u < prev - st:
+                u = prev - st
+            out[j] = u
+        return out[0], out[1]
+
+
+class Watchdog:
+    """Fault detection and bounded ramp to transparent mode.
+
+    Parameters
+    ----------
+    stale_after : float
+        A gap without a fresh EMG sample longer than this (s) is a fault.
+    ramp_ticks : int
+        Ticks to ramp the assistance gain from 1 to 0 (and back).
+    rearm_samples : int
+        Consecutive fresh valid samples needed after a fault before re-arming.
+    dt : float
+        Tick period (s).
+    """
+
+    def __init__(self, stale_after: float = 0.05, ramp_ticks: int = 50,
+                 rearm_samples: int = 10, dt: float = 1e-3):
+        if stale_after <= 0 or ramp_ticks < 1 or rearm_samples < 1:
+            raise ValueError("stale_after, ramp_ticks and rearm_samples must be positive")
+        self.stale_ticks = int(math.ceil(stale_after / dt))
+        self.ramp = 1.0 / int(ramp_ticks)
+        self.rearm_samples = int(rearm_samples)
+        self.reset()
+
+    def reset(self) -> None:
+        self.gain = 0.0          # start transparent until armed
+        self.armed = False
+        self.good = 0            # consecutive valid samples
+        self.since = 0           # ticks since the last fresh sample
+        self.faults = 0
+        self.last_valid = (0.0, 0.0)
+
+    def sample(self, valid: bool, value=(0.0, 0.0)) -> None:
+        """Report a fresh model sample (100 Hz): ``valid`` is False when any feature or
+        output is NaN/inf."""
+        self.since = 0
+        if valid:
+            self.good += 1
+            self.last_valid = (float(value[0]), float(value[1]))
+            if not self.armed and self.good >= self.rearm_samples:
+                self.armed = True
+        else:
+            self._fault()
+
+    def _fault(self) -> None:
+        if self.armed:
+            self.faults += 1
+        self.armed = False
+        self.good = 0
+
+    def tick(self) -> float:
+        """Advance one tick; return the assistance gain in [0, 1]."""
+        self.since += 1
+        if self.since > self.stale_ticks and (self.armed or self.good):
+            self._fault()
+        if self.armed:
+            self.gain = min(1.0, self.gain + self.ramp)
+        else:
+            self.gain = max(0.0, self.gain - self.ramp)
+        return self.gain
+
+    def output(self) -> tuple[float, float]:
+        """The last valid desired torque scaled by the current gain (never NaN)."""
+        g = self.gain
+        return g * self.last_valid[0], g * self.last_valid[1]

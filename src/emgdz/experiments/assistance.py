@@ -1,0 +1,161 @@
+"""Experiment 2: EMG assistance in closed loop with the simulated human (paper Sec. III-B).
+
+Per subject: session 1 records 3 random-tracking trials of 30 s in viscous mode and trains
+the 4HNN (stage 1 + bounded heads, T_dz = 2 L_B* per joint). A familiarisation PTT trial
+in transparent mode sets the subject's adaptation state. Session 2 runs the test tasks PTT,
+LTT, RR and PP under every condition — DZA (T_dz = 2 L_B*), DA (T_dz = 0), TR (τ_r = 0),
+SCA (s = 0.15, 0.2) — in a random order per subject. Every trial starts from the same
+familiarised adaptation state and uses the same noise seeds for a given (subject, task),
+so conditions differ only by the controller; the order is recorded.
+
+Metrics per subject × task × condition: ISJ of the wrist path (and LDLJ), the mean
+normalised muscle activation (each envelope divided by its maximum under TR for that
+task, then averaged over time and the 8 muscles), online P(M_a) and PCI of τ_r against
+the human's muscle torque τ_h, and the RMS tracking error.
+"""
+
+from __future__ import annotations
+
+import logging
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from emgdz.experiments.sweep import Job, run_jobs
+
+log = logging.getLogger("emgdz")
+
+CONDITIONS = ("dza", "da", "tr", "sca0.15", "sca0.2")
+TASK_ORDER = ("ptt", "ltt", "rr", "pp")
+
+
+def modulation_for(cond: str, model):
+    from emgdz.control import DeadZone, Direct, Scaled, Transparent
+
+    if cond == "dza":
+        return DeadZone(model.t_dz)
+    if cond == "da":
+        return Direct()
+    if cond == "tr":
+        return Transparent()
+    if cond.startswith("sca"):
+        return Scaled(float(cond[3:]))
+    raise ValueError(f"unknown condition {cond!r}; valid: {list(CONDITIONS)}")
+
+
+def assistance_job(job: Job, context: dict) -> dict:
+    """One subject of experiment 2. Returns per (task, condition) metric rows, the model's
+    thresholds, and decimated time series (in ``arrays``)."""
+    import torch
+
+    from emgdz.metrics import isj, ldlj, matched_probability, pci
+    from emgdz.models import model_config, train_model
+    from emgdz.sim.cohort import cohort_specs
+    from emgdz.sim.subject import SimSettings, SimulatedSubject
+    from emgdz.sim.tasks import TaskSettings
+
+    torch.set_num_threads(1)
+    idx = int(job.subject[1:]) - 1
+    specs = cohort_specs(idx + 1, context.get("cohort_seed", 0))
+    settings = SimSettings(tasks=TaskSettings(duration=float(context.get("duration", 30.0))))
+    sim = SimulatedSubject(specs[idx], settings=settings)
+    tasks = list(context.get("tasks", TASK_ORDER))
+    conds = list(context.get("conditions", CONDITIONS))
+    ss = np.random.SeedSequence([int(job.seed), idx])
+    s_train, s_fam, s_order, *s_tasks = ss.spawn(3 + len(tasks))
+    # session 1: training data in viscous mode
+    trials = []
+    for k, seed in enumerate(s_train.spawn(int(context.get("n_train", 3)))):
+        rng = np.random.default_rng(seed)
+        res = sim.run("random_tracking", "viscous", rng)
+        trials.append(sim.to_trial(res, f"T{k}", rng, condition="viscous").trial)
+    model = train_model(trials, model=model_config(job.model), random_state=job.seed)
+    # familiarisation in transparent mode
+    sim.run("ptt", "transparent", np.random.default_rng(s_fam), session="familiarisation")
+    w_fam = sim.adapt_w["familiarisation"].copy()
+    order = [(t, c) for t in tasks for c in conds]
+    perm = np.random.default_rng(s_order).permutation(len(order))
+    rows, series = [], {}
+    refs = {t: None for t in tasks}
+    for rank, i in enumerate(perm):
+        task, cond = order[i]
+        ti = tasks.index(task)
+        s_loop, s_emg, s_post, s_ref = s_tasks[ti].spawn(4)
+        if refs[task] is None:
+            from emgdz.sim.tasks import make_task
+
+            refs[task] = make_task(task, sim.geometry, np.random.default_rng(s_ref),
+                                   settings.tasks)
+        key = f"{task}-{cond}"
+        sim.adapt_w[key] = w_fam.copy()
+        res = sim.run_assist(task, model, modulation_for(cond, model),
+                             np.random.default_rng(s_loop), np.random.default_rng(s_emg),
+                             session=key, ref=refs[task])
+        tr = sim.to_trial(res, "T0", np.random.default_rng(s_post), condition=cond).trial
+        i0, i1 = res.ref.crop
+        sl = slice(i0, i1)
+        wrist = sim.geometry.wrist(tr.q)
+        p_ma = matched_probability(res.tau_r[sl], res.tau_h[sl])
+        pc = pci(res.tau_r[sl], res.tau_h[sl], mean=True)
+        err = np.degrees(np.sqrt(((res.q[sl] - res.ref.q[sl]) ** 2).mean(axis=0)))
+        row = {"subject": job.subject, "task": task, "condition": cond, "order": rank,
+               "isj": isj(wrist, tr.fs), "ldlj": ldlj(wrist, tr.fs),
+               "emg_mean": tr.emg.mean(axis=0).tolist(), "emg_max": tr.emg.max(axis=0).tolist(),
+               "cocontraction": float(res.c[sl].mean()),
+               "tau_h_abs_mean": np.abs(res.tau_h[sl]).mean(axis=0).tolist(),
+               "watchdog_faults": int(res.pipeline.watchdog.faults)}
+        for j, name in enumerate(("shoulder", "elbow")):
+            row[f"p_ma_{name}"] = float(p_ma[j])
+            row[f"pci_{name}"] = float(pc[j])
+            row[f"track_err_deg_{name}"] = float(err[j])
+        rows.append(row)
+        dec = slice(i0, i1, 10)
+        series[f"{key}/wrist"] = wrist
+        series[f"{key}/tau_r"] = res.tau_r[dec]
+        series[f"{key}/tau_h"] = res.tau_h[dec]
+    return {"rows": rows, "t_dz": model.t_dz.tolist(), "l_b_star": model.l_b_star.tolist(),
+            "arrays": series}
+
+
+def run_assistance(out: str | Path, *, n_subjects: int = 5, seed: int = 0,
+                   cohort_seed: int = 0, duration: float = 30.0, tasks=TASK_ORDER,
+                   conditions=CONDITIONS, executor: str = "process", n_jobs: int = 2,
+                   address: str | None = None, progress: bool = False,
+                   model: str = "4hnn") -> tuple[pd.DataFrame, dict]:
+    """Run experiment 2 as a resumable sweep (one job per subject)."""
+    jobs = [Job("assistance", f"S{i + 1}", model, seed) for i in range(int(n_subjects))]
+    ctx = {"cohort_seed": cohort_seed, "duration": duration, "tasks": list(tasks),
+           "conditions": list(conditions)}
+    results = run_jobs(assistance_job, jobs, out, context=ctx, executor=executor,
+                       n_jobs=n_jobs, address=address, progress=progress)
+    df = normalise_activation(pd.DataFrame([r for res in results for r in res["rows"]]))
+    thresholds = {res["job"]["subject"]: res["t_dz"] for res in results}
+    return df, thresholds
+
+
+def normalise_activation(df: pd.DataFrame) -> pd.DataFrame:
+    """Mean normalised activation: each muscle's mean envelope divided by its maximum under
+    TR for the same subject and task, averaged over the 8 muscles."""
+    df = df.copy()
+    tr = df[df.condition == "tr"].set_index(["subject", "task"])["emg_max"]
+    act = []
+    for _, r in df.iterrows():
+        ref = np.asarray(tr.loc[(r.subject, r.task)])
+        act.append(float(np.mean(np.asarray(r.emg_mean) / ref)))
+    df["activation"] = act
+    return df
+
+
+def orderings(df: pd.DataFrame) -> dict:
+    """Averages over subjects and tasks and the orderings the paper reports."""
+    m = df.groupby("condition")[["isj", "activation", "ldlj"]].mean()
+    out = {c: m.loc[c].to_dict() for c in m.index}
+    if {"dza", "tr", "da"} <= set(m.index):
+        out["dza_vs_tr_activation_pct"] = 100 * (m.loc["dza", "activation"]
+                                                 / m.loc["tr", "activation"] - 1)
+        out["dza_vs_da_activation_pct"] = 100 * (m.loc["dza", "activation"]
+                                                 / m.loc["da", "activation"] - 1)
+        out["isj_order"] = " < ".join(m["isj"].sort_values().index)
+        out["activation_order"] = " < ".join(m["activation"].sort_values().index)
+    return out

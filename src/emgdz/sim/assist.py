@@ -1,0 +1,59 @@
+"""The human-in-the-loop assistance trial: EMG generated from the simulated human's
+commands while the trial runs, fed to :class:`emgdz.control.realtime.AssistPipeline`."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from emgdz.sim.emg_stream import EMGGenerator
+
+
+class SimulatedAssistSource:
+    """τ_r source for :class:`emgdz.sim.loop.InteractionControl` in assist mode.
+
+    Every ``block`` ticks it turns the human's commands issued so far into raw EMG (the
+    same :class:`EMGGenerator` as the recordings) and pushes it to the pipeline; EMG thus
+    arrives in packets of ``block`` ms, younger than the model's delay.
+    """
+
+    def __init__(self, pipeline, generator: EMGGenerator, block: int = 80):
+        if block % generator.bin:
+            raise ValueError(f"block ({block}) must be a multiple of {generator.bin} ticks")
+        if block >= pipeline.delay * pipeline.ticks_per_sample:
+            raise ValueError("EMG packets must be shorter than the model's delay")
+        self.pipeline = pipeline
+        self.gen = generator
+        self.block = int(block)
+
+    def bind(self, state) -> None:
+        self.state = state
+        self.pipeline.reset()
+        self.done = 0
+        self.raw: list[np.ndarray] = []
+        self.act: list[np.ndarray] = []
+        self.infeasible: list[np.ndarray] = []
+
+    def _generate(self, end: int) -> None:
+        st = self.state
+        a, b = self.done, end
+        tau = np.column_stack([st.tau_cmd1[a:b], st.tau_cmd2[a:b]])
+        q = np.column_stack([st.q1[a:b], st.q2[a:b]])
+        raw, act, inf = self.gen(tau, q, np.asarray(st.c[a:b]))
+        self.raw.append(raw)
+        self.act.append(act)
+        self.infeasible.append(inf)
+        self.pipeline.push_raw(raw)
+        self.done = end
+
+    def reference(self, k: int, q1: float, q2: float) -> tuple[float, float]:
+        if k - self.done >= self.block:      # histories are complete up to tick k - 1
+            self._generate(self.done + self.block)
+        return self.pipeline.tick(k)
+
+    def finish(self, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Generate the rest (whole bins) and return raw EMG, activations, infeasible."""
+        end = (n // self.gen.bin) * self.gen.bin
+        if end > self.done:
+            self._generate(end)
+        return (np.concatenate(self.raw), np.concatenate(self.act),
+                np.concatenate(self.infeasible))

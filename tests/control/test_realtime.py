@@ -1,0 +1,64 @@
+"""The real-time pipeline equals the offline causal computation, on schedule."""
+
+import numpy as np
+import pytest
+
+from emgdz.control import DeadZone
+from emgdz.control.realtime import AssistPipeline
+from emgdz.emg import envelope
+from emgdz.models import model_config, train_model
+from tests.models.test_models import synthetic_trials
+
+
+@pytest.fixture(scope="module")
+def model():
+    return train_model(synthetic_trials()[:2], model=model_config("4hnn", max_epochs=5))
+
+
+def test_pipeline_releases_causal_estimates_on_schedule(model):
+    rng = np.random.default_rng(0)
+    raw = rng.standard_normal((2000 * 3, 8)) * (1 + np.sin(np.arange(6000) / 700))[:, None]
+    mvc = np.full(8, 0.8)
+    pipe = AssistPipeline(model, DeadZone(model.t_dz), mvc=mvc)
+    out = []
+    for k in range(3000):
+        if k % 10 == 0:
+            pipe.push_raw(raw[2 * k: 2 * k + 20])     # a 10-ms sensor packet
+        out.append(pipe.tick(k))
+    out = np.array(out)
+    env = envelope(raw, 2000.0, causal=True, mvc=mvc)
+    tau_hat, first = model.predict_emg(env, pad=False)
+    expect = DeadZone(model.t_dz)(tau_hat)               # estimate for 100-Hz sample first+i
+    # after arming (10 samples) and ramping (50 ticks), τ_r(t) is the estimate for t
+    for i in range(40, 200):
+        k = (first + i) * 10 + 5
+        np.testing.assert_allclose(out[k], expect[i], atol=1e-6)
+    assert pipe.watchdog.faults == 0
+
+
+def test_pipeline_nan_emg_goes_transparent_and_recovers(model):
+    rng = np.random.default_rng(1)
+    pipe = AssistPipeline(model, DeadZone(0.0), mvc=np.ones(8))
+    gains = []
+    for k in range(4000):
+        if k % 10 == 0:
+            chunk = rng.standard_normal((20, 8))
+            if 1500 <= k < 1600:
+                chunk[3, 2] = np.nan                     # a broken channel for 100 ms
+            pipe.push_raw(chunk)
+        tau = pipe.tick(k)
+        assert np.isfinite(tau).all()
+        gains.append(pipe.watchdog.gain)
+    gains = np.array(gains)
+    assert gains[1400] == 1.0 and gains[1560] == 0.0 and gains[3900] == 1.0
+    assert pipe.watchdog.faults >= 1
+
+
+def test_pipeline_stale_emg(model):
+    pipe = AssistPipeline(model, DeadZone(0.0), mvc=np.ones(8))
+    rng = np.random.default_rng(2)
+    for k in range(2000):
+        if k % 10 == 0 and k < 1000:
+            pipe.push_raw(rng.standard_normal((20, 8)))
+        pipe.tick(k)
+    assert pipe.watchdog.gain == 0.0 and pipe.watchdog.faults == 1
