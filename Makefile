@@ -21,7 +21,7 @@ test: venv lint
 	$(BIN)/python -m pytest -q -p no:cacheprovider
 
 demo: venv
-	$(BIN)/emgdz demo --out runs
+	$(BIN)/emgdz evaluate --quick --out runs
 
 bench: venv
 	$(BIN)/python scripts/bench_all.py

@@ -122,7 +122,7 @@ def test_watchdog_nan_feature_or_output_faults_and_rearms():
         gains = [wd.tick() for _ in range(50)]
         assert gains[-1] == 0.0 and not wd.armed, bad
         # re-arms only after 10 consecutive fresh valid samples
-        for i in range(10):
+        for _ in range(10):
             assert not wd.armed
             wd.sample(True, (1.0, 1.0))
             for _ in range(10):

@@ -128,7 +128,7 @@ class BoundedLinearHead:
         self.k_star_ = int(k_star)
         self.l_b_star_ = float(trace.l_b[k_star])
         self.coef_ = self._spectral.coef(k_star)
-        log.info("bounded head: n=%d m=%d C=%.4g R=%.4g delta=%.3g lr=%.3g -> k*=%d "
+        log.debug("bounded head: n=%d m=%d C=%.4g R=%.4g delta=%.3g lr=%.3g -> k*=%d "
                  "L_B*=%.4g (MAE %.4g, ||a|| %.4g)", n, m, self.C_, self.R_, self.delta_, lr,
                  self.k_star_, self.l_b_star_, trace.mae[k_star], trace.norm_a[k_star])
         return self

@@ -6,6 +6,7 @@ import typer
 
 from emgdz import __version__
 from emgdz.cli import data as data_cmd
+from emgdz.cli import evaluate as evaluate_cmd
 from emgdz.cli import simulate as simulate_cmd
 from emgdz.cli.common import STATE, setup_logging
 from emgdz.cli.info import info
@@ -42,6 +43,7 @@ app.command("train")(train)
 app.command("predict")(predict)
 app.add_typer(data_cmd.app, name="data")
 app.add_typer(simulate_cmd.app, name="simulate")
+app.add_typer(evaluate_cmd.app, name="evaluate")
 
 
 def main() -> None:  # console-script entry point

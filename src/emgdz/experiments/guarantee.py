@@ -47,6 +47,10 @@ def guarantee_job(job: Job, context: dict) -> dict:
     rows, errors = joint_rows(model, mj[n_train:], split="test")
     hist = {j: np.histogram(errors[:, i], ERROR_BINS)[0].tolist()
             for i, j in enumerate(model.joints)}
+    from emgdz.experiments.offline import predictions
+
+    pred, tau = predictions(model, mj[n_train:])
+    pairs = {"tau_h": tau[::5], "tau_hat": pred[::5]}     # for the illustration figure
     for task in [t for t in subj.tasks if t != "random_tracking"]:
         trials = subj.select(tasks=task)
         task_rows, _ = joint_rows(model, trials, split=task)
@@ -54,7 +58,7 @@ def guarantee_job(job: Job, context: dict) -> dict:
     for r in rows:
         r.update(subject=job.subject, model=job.model, seed=job.seed,
                  train_seconds=model.info["train_seconds"], epochs=model.info["epochs"])
-    return {"rows": rows, "error_hist": hist}
+    return {"rows": rows, "error_hist": hist, "t_dz": model.t_dz.tolist(), "arrays": pairs}
 
 
 def run_guarantee(data: str | Path, out: str | Path, *, models, subjects=None,

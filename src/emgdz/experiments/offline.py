@@ -39,6 +39,7 @@ def joint_rows(model, trials: Sequence, *, split: str) -> tuple[list[dict], np.n
     for j, joint in enumerate(model.joints):
         b = model.bounds[j]
         row = {"joint": joint, "split": split, "n_test": int(tau.shape[0]),
+               "tau_abs_mean": float(np.abs(tau[:, j]).mean()),
                "l_b_star": b.l_b_star, "k_star": b.k_star, "t_dz": b.t_dz, "C": b.C,
                "R": b.R, "delta": b.delta, "n_train": b.n, "train_mae": b.train_mae,
                "l_test": float(lt[j]), "bound_holds": bool(lt[j] <= b.l_b_star),

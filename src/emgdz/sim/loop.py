@@ -21,7 +21,6 @@ from emgdz.sim.human import HumanParams
 from emgdz.sim.plant import Plant
 from emgdz.sim.tasks import TaskReference
 
-
 #: Features of the human's internal model of the robot, per joint j:
 #: (1, q̇_ref,j, q̈_ref,j, sin q1, cos q1, sin(q1+q2), cos(q1+q2)) of the reference.
 N_ADAPT = 7

@@ -1,0 +1,10 @@
+"""`make bench`: every benchmark in turn (cohort simulation, bound, training, real time)."""
+
+import subprocess
+import sys
+from pathlib import Path
+
+here = Path(__file__).parent
+for script in ("bench_bound.py", "bench_realtime.py", "bench_train.py", "bench_cohort.py"):
+    print(f"== {script}", flush=True)
+    subprocess.run([sys.executable, str(here / script)], check=True)

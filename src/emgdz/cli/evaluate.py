@@ -1,0 +1,92 @@
+"""``emgdz evaluate``: reproduce the paper's figures and tables with a report."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from emgdz.cli.common import echo_json, handle_errors, progress_enabled
+
+app = typer.Typer(help="Reproduce the paper: `emgdz evaluate` runs everything; the "
+                       "subcommands run one experiment.", invoke_without_command=True)
+
+Out = Annotated[Path, typer.Option("--out", help="Root of run directories.")]
+Seed = Annotated[int, typer.Option("--seed", help="Seed of the cohort and the training.")]
+Quick = Annotated[bool, typer.Option("--quick", help="Reduced version for a first look "
+                                                     "(few subjects, short trials).")]
+Data = Annotated[Path | None, typer.Option("--data", help="Dataset in the public layout "
+                                           "(default: the embedded simulated cohort).")]
+Subjects = Annotated[int | None, typer.Option("--subjects", min=1, help="Number of subjects "
+                                              "(experiment 1: 17; experiment 2: 5).")]
+Models = Annotated[str, typer.Option("--models", help="Comma-separated model families.")]
+Executor = Annotated[str, typer.Option("--executor", help="'process' or 'dask'.")]
+Jobs = Annotated[int, typer.Option("--jobs", min=1, help="Worker processes (process "
+                                                         "executor).")]
+Address = Annotated[str | None, typer.Option("--address", help="dask scheduler address, "
+                                             "tcp://HOST:PORT.")]
+Json = Annotated[bool, typer.Option("--json", help="Print the summary as one JSON document.")]
+ALL = "mvlr,nlmap,4hnn,lstm,cnn_lstm"
+
+
+def _run(kind, out, seed, quick, data, subjects, models, executor, jobs, address, json_out):
+    import os
+
+    from emgdz.experiments.evaluate import EvalConfig, evaluate
+
+    kw = {}
+    if kind == "assistance":
+        kw["assist_subjects"] = subjects
+    else:
+        kw["subjects"] = subjects
+    cfg = EvalConfig(quick=quick, seed=seed, data=str(data) if data else None,
+                     models=tuple(m.strip() for m in models.split(",") if m.strip()),
+                     executor=executor, jobs=jobs or os.cpu_count() or 1, address=address,
+                     **kw)
+    from emgdz.models.config import model_config
+
+    for m in cfg.models:
+        model_config(m)                                   # unknown names fail fast
+    path = evaluate(kind, cfg, out, progress=progress_enabled(json_out))
+    if json_out:
+        import json
+
+        echo_json({"run": str(path), "report": str(path / "report.md"),
+                   **json.loads((path / "metrics.json").read_text())})
+    else:
+        typer.echo(f"report: {path / 'report.md'}")
+
+
+def _command(kind: str):
+    @handle_errors
+    def cmd(out: Out = Path("runs"), seed: Seed = 0, quick: Quick = False, data: Data = None,
+            subjects: Subjects = None, models: Models = ALL, executor: Executor = "process",
+            jobs: Jobs = 2, address: Address = None, json_out: Json = False):
+        _run(kind, out, seed, quick, data, subjects, models, executor, jobs, address,
+             json_out)
+
+    cmd.__doc__ = {
+        "guarantee": "Experiment 1: L_test vs L_B*, P(M_a) with and without the dead-zone, "
+                     "PCI, error distributions, and the guarantee on unseen tasks.",
+        "assistance": "Experiment 2: closed-loop DZA, DA, TR and SCA with the simulated "
+                      "human on PTT, LTT, RR and PP (ISJ, muscle activation).",
+        "sca": "SCA vs DZA offline (P(M_a) and PCI per subject).",
+    }[kind]
+    return cmd
+
+
+for _kind in ("guarantee", "assistance", "sca"):
+    app.command(_kind)(_command(_kind))
+
+
+@app.callback()
+@handle_errors
+def evaluate_all(ctx: typer.Context, out: Out = Path("runs"), seed: Seed = 0,
+                 quick: Quick = False, data: Data = None, subjects: Subjects = None,
+                 models: Models = ALL, executor: Executor = "process", jobs: Jobs = 2,
+                 address: Address = None, json_out: Json = False):
+    """Run every experiment (the paper's figures and a report) when no subcommand is given."""
+    if ctx.invoked_subcommand is None:
+        _run("all", out, seed, quick, data, subjects, models, executor, jobs, address,
+             json_out)

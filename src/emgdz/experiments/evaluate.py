@@ -1,0 +1,195 @@
+"""``emgdz evaluate``: every experiment of the paper, figures, tables and a report.
+
+The default data is an embedded simulated cohort, generated deterministically on first use
+and cached in the user cache directory (``$EMGDZ_CACHE_DIR`` or ``~/.cache/emgdz``) keyed
+by seed, size and emgdz version; ``data=DIR`` uses a dataset in the public layout. The
+closed-loop experiment always runs on simulated subjects (it needs a human in the loop).
+
+A run folder is keyed by its settings (``<out>/evaluate/<kind>-<hash>``), so rerunning the
+same command resumes: finished jobs are loaded, partial ones redone.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import logging
+import os
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from emgdz import __version__
+from emgdz._validation import check_option
+from emgdz.runs import RunDir, atomic_write_text
+
+log = logging.getLogger("emgdz")
+
+KINDS = ("all", "guarantee", "assistance", "sca")
+
+
+@dataclass(frozen=True)
+class EvalConfig:
+    """Settings of an evaluation (``quick`` picks the reduced defaults)."""
+
+    quick: bool = False
+    seed: int = 0
+    data: str | None = None
+    subjects: int | None = None           # experiment 1 subjects (None: all / 17)
+    trials: int = 10
+    duration: float | None = None         # s per random-tracking trial (None: 30 / 15)
+    models: tuple[str, ...] = ("mvlr", "nlmap", "4hnn", "lstm", "cnn_lstm")
+    assist_subjects: int | None = None    # experiment 2 subjects (None: 5 / 2)
+    assist_tasks: tuple[str, ...] = ("ptt", "ltt", "rr", "pp")
+    executor: str = "process"
+    jobs: int = field(default_factory=lambda: os.cpu_count() or 1)
+    address: str | None = None
+
+    def resolved(self) -> EvalConfig:
+        q = self.quick
+        return EvalConfig(
+            quick=q, seed=self.seed, data=self.data,
+            subjects=self.subjects or (4 if q else 17), trials=self.trials,
+            duration=self.duration or (15.0 if q else 30.0), models=tuple(self.models),
+            assist_subjects=self.assist_subjects or (2 if q else 5),
+            assist_tasks=tuple(self.assist_tasks), executor=self.executor, jobs=self.jobs,
+            address=self.address)
+
+    def key(self, kind: str) -> str:
+        d = asdict(self.resolved())
+        for k in ("executor", "jobs", "address"):
+            d.pop(k)
+        h = hashlib.sha256(json.dumps([kind, d, __version__], sort_keys=True).encode())
+        return f"{kind}-{'quick-' if self.quick else ''}seed{self.seed}-{h.hexdigest()[:8]}"
+
+
+def cache_dir() -> Path:
+    return Path(os.environ.get("EMGDZ_CACHE_DIR") or Path.home() / ".cache" / "emgdz")
+
+
+def default_cohort(n_subjects: int, n_trials: int, duration: float, seed: int) -> Path:
+    """The embedded default cohort (with the four test tasks), simulated once and cached."""
+    from emgdz.sim.cohort import simulate_cohort
+    from emgdz.sim.tasks import TEST_TASKS
+
+    name = f"cohort-v{__version__}-seed{seed}-{n_subjects}x{n_trials}-{duration:g}s"
+    root = cache_dir() / name
+    if (root / ".complete").is_file():
+        return root
+    log.info("simulating the default cohort (%d subjects x %d trials, cached in %s)",
+             n_subjects, n_trials, root)
+    tmp = root.with_name(root.name + f".tmp{os.getpid()}")
+    simulate_cohort(n_subjects, n_trials, seed=seed, tasks=TEST_TASKS, out=tmp,
+                    duration=duration)
+    (tmp / ".complete").write_text("ok\n")
+    if root.exists():                       # another process finished first
+        import shutil
+
+        shutil.rmtree(tmp)
+    else:
+        os.replace(tmp, root)
+    return root
+
+
+def evaluate(kind: str = "all", config: EvalConfig = EvalConfig(), out: str | Path = "runs",
+             progress: bool = False) -> Path:
+    """Run ``kind`` (all, guarantee, assistance, sca); return the run folder with
+    ``report.md``, tables (CSV + Parquet) and ``figures/`` (PNG + PDF)."""
+    check_option("kind", kind, KINDS)
+    cfg = config.resolved()
+    t0 = time.perf_counter()
+    run = RunDir.create(out, "evaluate", run_id=config.key(kind), config=asdict(cfg),
+                        seed=cfg.seed)
+    res: dict = {"kind": kind, "config": asdict(cfg)}
+    try:
+        if kind in ("all", "guarantee", "sca"):
+            data = Path(cfg.data) if cfg.data else default_cohort(
+                cfg.subjects, cfg.trials, cfg.duration, cfg.seed)
+            res["data"] = str(data)
+            _experiment1(run, data, cfg, kind, res, progress)
+        if kind in ("all", "assistance"):
+            _experiment2(run, cfg, res, progress)
+        res["seconds"] = round(time.perf_counter() - t0, 1)
+        from emgdz.experiments.report import write_report
+
+        write_report(run, res)
+        run.write_json("metrics.json", _summary(res))
+        log.info("evaluation %s finished in %.1f s: %s", kind, res["seconds"],
+                 run.path / "report.md")
+    finally:
+        run.close()
+    return run.path
+
+
+def _summary(res: dict) -> dict:
+    return {k: v for k, v in res.items() if not isinstance(v, (pd.DataFrame, dict))
+            or k in ("orderings", "violations_total")}
+
+
+def _save(run: RunDir, name: str, fig) -> None:
+    import matplotlib.pyplot as plt
+
+    run.save_figure(fig, name)
+    plt.close(fig)
+
+
+def _experiment1(run: RunDir, data: Path, cfg: EvalConfig, kind: str, res: dict,
+                 progress: bool) -> None:
+    from emgdz.data.quesada import _subject_dirs
+    from emgdz.experiments import paper
+    from emgdz.experiments.guarantee import ERROR_BINS, run_guarantee, violations
+    from emgdz.experiments.sweep import Job, load_arrays
+    from emgdz.plots import paper as figs
+
+    sids = [p.name for p in _subject_dirs(data)][: cfg.subjects]
+    models = list(cfg.models) if kind != "sca" else ["4hnn"]
+    df, hists = run_guarantee(data, run.path, models=models, subjects=sids, seed=cfg.seed,
+                              executor=cfg.executor, n_jobs=cfg.jobs, address=cfg.address,
+                              progress=progress)
+    res["guarantee"] = df
+    run.write_table(df, "tables/guarantee_rows")
+    viol = violations(df)
+    res["violations"] = viol
+    run.write_table(viol, "tables/guarantee_violations")
+    test = df[df.split == "test"]
+    if kind != "sca":
+        _save(run, "guarantee_a", figs.guarantee_a(test))
+        _save(run, "guarantee_b", figs.guarantee_b(test))
+        _save(run, "error_distributions", figs.error_distributions(hists, ERROR_BINS))
+        _save(run, "pci_per_model", figs.pci_per_model(test, paper.PCI))
+        if (df.split != "test").any():
+            _save(run, "unseen_tasks", figs.unseen_tasks(df))
+    _save(run, "sca_vs_dza", figs.sca_vs_dza(test))
+    model = "4hnn" if "4hnn" in models else models[0]
+    arrays = load_arrays(run.path, Job("guarantee", sids[0], model, cfg.seed))
+    if arrays:
+        row = test[(test.subject == sids[0]) & (test.model == model)
+                   & (test.joint == "shoulder_elv")].iloc[0]
+        _save(run, "assistance_types", figs.assistance_types(
+            arrays["tau_h"][:, 0], arrays["tau_hat"][:, 0], float(row.t_dz)))
+
+
+def _experiment2(run: RunDir, cfg: EvalConfig, res: dict, progress: bool) -> None:
+    from emgdz.experiments.assistance import orderings, run_assistance
+    from emgdz.plots import paper as figs
+
+    df, thresholds = run_assistance(run.path, n_subjects=cfg.assist_subjects, seed=cfg.seed,
+                                    cohort_seed=cfg.seed, duration=cfg.duration,
+                                    tasks=cfg.assist_tasks, executor=cfg.executor,
+                                    n_jobs=cfg.jobs, address=cfg.address, progress=progress)
+    res["assistance"] = df
+    res["thresholds"] = thresholds
+    res["orderings"] = orderings(df)
+    flat = df.drop(columns=["emg_mean", "emg_max", "tau_h_abs_mean"]).assign(
+        tau_h_abs_shoulder=[v[0] for v in df.tau_h_abs_mean],
+        tau_h_abs_elbow=[v[1] for v in df.tau_h_abs_mean])
+    res["assistance_flat"] = flat
+    run.write_table(flat, "tables/assistance")
+    _save(run, "assistance", figs.assistance_figure(df))
+    atomic_write_text(run.file("tables/thresholds.json"), json.dumps(thresholds, indent=1))
+
+
+__all__ = ["EvalConfig", "default_cohort", "evaluate", "np"]
