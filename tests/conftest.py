@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import tempfile
 from pathlib import Path
 
 import matplotlib
@@ -11,7 +12,7 @@ import numpy as np
 import pytest
 
 matplotlib.use("Agg")
-os.environ.setdefault("EMGDZ_CACHE_DIR", str(Path(__file__).parent / ".cache-unused"))
+os.environ.setdefault("EMGDZ_CACHE_DIR", tempfile.mkdtemp(prefix="emgdz-test-cache-"))
 
 EMG_HEADER = ["DELTAnt", "DELTMed", "DELTPost", "PECT", "LATI", "TRILong", "TRILat", "TRIMed",
               "BICLong", "BICShort", "BRA", "BRD"]

@@ -1,0 +1,91 @@
+"""`emgdz evaluate`: a run killed midway resumes without recomputing finished jobs and ends
+equal to an uninterrupted run; the dask executor; the quick report's contents."""
+
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pandas as pd
+import pytest
+from typer.testing import CliRunner
+
+from emgdz.cli.app import app
+
+runner = CliRunner()
+VOLATILE = ["train_seconds", "seconds"]
+
+
+@pytest.fixture(scope="module")
+def tiny(tmp_path_factory):
+    root = tmp_path_factory.mktemp("eval") / "c"
+    res = runner.invoke(app, ["-q", "simulate", "cohort", "--subjects", "3", "--trials", "4",
+                              "--duration", "8", "--seed", "2", "--tasks", "rr",
+                              "--out", str(root)])
+    assert res.exit_code == 0, res.output
+    return root
+
+
+def _cmd(data, out):
+    return [sys.executable, "-m", "emgdz.cli.app", "-q", "evaluate", "guarantee", "--data",
+            str(data), "--models", "mvlr,nlmap,4hnn", "--jobs", "1", "--out", str(out)]
+
+
+def _rows(out):
+    (run,) = (out / "evaluate").iterdir()
+    df = pd.read_csv(run / "tables" / "guarantee_rows.csv")
+    return run, df.drop(columns=[c for c in VOLATILE if c in df]).sort_values(
+        ["subject", "model", "split", "joint"]).reset_index(drop=True)
+
+
+def test_killed_evaluation_resumes(tiny, tmp_path):
+    ref_out, out = tmp_path / "ref", tmp_path / "killed"
+    subprocess.run(_cmd(tiny, ref_out), check=True, timeout=600)
+    proc = subprocess.Popen(_cmd(tiny, out), start_new_session=True)
+    deadline = time.time() + 300
+    done = []
+    while time.time() < deadline:
+        done = list(out.glob("evaluate/*/jobs/*/done"))
+        if len(done) >= 2 or proc.poll() is not None:
+            break
+        time.sleep(0.05)
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait()
+    done = list(out.glob("evaluate/*/jobs/*/done"))
+    assert 1 <= len(done) < 9, "the kill must land midway"
+    assert not list(out.glob("evaluate/*/report.md"))
+    stamps = {p.parent.name: p.parent.joinpath("result.json").stat().st_mtime_ns for p in done}
+    subprocess.run(_cmd(tiny, out), check=True, timeout=600)
+    for key, stamp in stamps.items():   # finished jobs were loaded, not recomputed
+        assert next(out.glob(f"evaluate/*/jobs/{key}/result.json")).stat().st_mtime_ns == stamp
+    run, got = _rows(out)
+    _, ref = _rows(ref_out)
+    pd.testing.assert_frame_equal(got, ref)
+    assert (run / "report.md").is_file()
+
+
+def test_dask_executor_matches_process_executor(tiny, tmp_path):
+    distributed = pytest.importorskip("dask.distributed")
+    from emgdz.experiments.guarantee import run_guarantee
+
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False,
+                                  protocol="tcp://", host="127.0.0.1",
+                                  dashboard_address=None) as cluster:
+        assert cluster.scheduler_address.startswith("tcp://127.0.0.1:")
+        df_dask, _ = run_guarantee(tiny, tmp_path / "dask", models=["mvlr"],
+                                   subjects=["S1", "S2"], executor="dask",
+                                   address=cluster.scheduler_address)
+    df_proc, _ = run_guarantee(tiny, tmp_path / "proc", models=["mvlr"],
+                               subjects=["S1", "S2"], n_jobs=2)
+    drop = [c for c in VOLATILE if c in df_dask]
+    pd.testing.assert_frame_equal(df_dask.drop(columns=drop), df_proc.drop(columns=drop))
+    assert len(list((tmp_path / "dask" / "jobs").glob("*/done"))) == 2
+
+
+def test_dask_needs_an_address(tiny, tmp_path):
+    from emgdz.experiments.guarantee import run_guarantee
+
+    pytest.importorskip("dask.distributed")
+    with pytest.raises(ValueError, match="--address"):
+        run_guarantee(tiny, tmp_path, models=["mvlr"], subjects=["S1"], executor="dask")
