@@ -89,3 +89,30 @@ def test_dask_needs_an_address(tiny, tmp_path):
     pytest.importorskip("dask.distributed")
     with pytest.raises(ValueError, match="--address"):
         run_guarantee(tiny, tmp_path, models=["mvlr"], subjects=["S1"], executor="dask")
+
+
+def test_full_evaluation_writes_every_figure_and_the_report(tiny, tmp_path):
+    from emgdz.experiments.evaluate import EvalConfig, evaluate
+
+    cfg = EvalConfig(quick=True, data=str(tiny), subjects=2, models=("mvlr", "4hnn"),
+                     assist_subjects=1, assist_tasks=("rr",), duration=8.0, jobs=2)
+    run = evaluate("all", cfg, tmp_path)
+    figs = {p.stem for p in (run / "figures").glob("*.png")}
+    assert figs == {"assistance_types", "guarantee_a", "guarantee_b", "error_distributions",
+                    "pci_per_model", "assistance", "sca_vs_dza", "unseen_tasks"}
+    assert {p.suffix for p in (run / "figures").iterdir()} == {".png", ".pdf"}
+    report = (run / "report.md").read_text()
+    for needle in ("## Experiment 1", "**Violations**", "gain (paper)", "## The guarantee on "
+                   "unseen tasks", "## SCA vs DZA", "## Experiment 2", "paper 8.12",
+                   "**Orderings in our simulation**", "## Where we differ"):
+        assert needle in report, needle
+    df = pd.read_parquet(run / "tables" / "assistance.parquet")
+    assert set(df.condition) == {"dza", "da", "tr", "sca0.15", "sca0.2"}
+    assert (df[df.condition == "tr"].p_ma_shoulder == 1.0).all()       # τ_r = 0 is matched
+    rows = pd.read_csv(run / "tables" / "guarantee_rows.csv")
+    assert set(rows.split) == {"test", "rr"}
+    # the closed-loop thresholds are the model's T_dz = 2 L_B*
+    import json
+
+    th = json.loads((run / "tables" / "thresholds.json").read_text())
+    assert len(th["S1"]) == 2 and min(th["S1"]) > 0

@@ -5,7 +5,6 @@ from __future__ import annotations
 import logging
 from pathlib import Path
 
-import numpy as np
 import pandas as pd
 
 from emgdz.data import load_quesada
@@ -87,4 +86,4 @@ def predict_run(run, data, out, *, subject: str | None = None, protocol: str = "
     return int(len(df))
 
 
-__all__ = ["predict_run", "train_run", "np"]
+__all__ = ["predict_run", "train_run"]

@@ -197,6 +197,10 @@ class EnvelopeStream:
         self.channels = channels
         m = _check_mvc(mvc, self.n_channels, channels)
         self._inv_mvc = None if m is None else 1.0 / m
+        self._maps = None
+        if self.fast_blocks:   # built at start-up, never inside the control loop
+            L = self.decimation
+            self._maps = (_block_maps(self._sos_bp, L), _block_maps(self._sos_lp, L))
         self.reset()
 
     def reset(self) -> None:
@@ -204,7 +208,6 @@ class EnvelopeStream:
         self._zi_bp: np.ndarray | None = None
         self._zi_lp = np.zeros((self._sos_lp.shape[0], 2, self.n_channels))
         self._phase = 0  # index within the decimation period of the next input sample
-        self._maps = getattr(self, "_maps", None)
         self.last = np.zeros(self.n_channels)  # latest output sample (MVC units)
         self.n_in = 0
 
@@ -239,9 +242,6 @@ class EnvelopeStream:
         """Fast path for one aligned block of ``decimation`` samples (a sensor packet at
         the output rate): the two filters as exact block linear maps (built once with
         ``sosfilt`` itself), a few small matrix products instead of two ``sosfilt`` calls."""
-        if self._maps is None:
-            L = self.decimation
-            self._maps = (_block_maps(self._sos_bp, L), _block_maps(self._sos_lp, L))
         (Ob, Tb, Ab, Gb), (Ol, Tl, Al, Gl) = self._maps
         nb, nl = self._sos_bp.shape[0], self._sos_lp.shape[0]
         zb = self._zi_bp.reshape(2 * nb, -1)

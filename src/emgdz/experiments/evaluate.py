@@ -19,7 +19,6 @@ import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
-import numpy as np
 import pandas as pd
 
 from emgdz import __version__
@@ -192,4 +191,4 @@ def _experiment2(run: RunDir, cfg: EvalConfig, res: dict, progress: bool) -> Non
     atomic_write_text(run.file("tables/thresholds.json"), json.dumps(thresholds, indent=1))
 
 
-__all__ = ["EvalConfig", "default_cohort", "evaluate", "np"]
+__all__ = ["EvalConfig", "default_cohort", "evaluate"]

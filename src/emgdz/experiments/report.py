@@ -237,7 +237,7 @@ def _assistance_section(res: dict, differ: list[str]) -> list[str]:
                 f"the human model raises co-contraction with interaction torque it did not "
                 f"expect (mean c: TR {c['tr']:.3f}, DZA {c['dza']:.3f}, DA {c['da']:.3f}), "
                 "and in the activation average that co-contraction outweighs the lower "
-                "agonist drive. Real subjects in the paper evidently adapted to the "
+                "agonist drive. The paper's subjects may well have adapted to the "
                 "assistance with less co-contraction than our model assumes; the model's "
                 "co-contraction gains are literature-motivated assumptions, not fitted.")
         if isj["dza"] > 1.15 * isj["tr"]:

@@ -16,7 +16,6 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import Any
 
 from emgdz._validation import check_option
 from emgdz.runs import atomic_write_text, write_json
@@ -148,4 +147,4 @@ def _run_dask(fn, todo, context, root, address, finished) -> None:
             finished(f.result())
 
 
-__all__ = ["Job", "load_done", "run_jobs", "Any"]
+__all__ = ["Job", "load_arrays", "load_done", "run_jobs"]

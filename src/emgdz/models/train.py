@@ -80,7 +80,8 @@ class TrainedModel:
         return 2.0 * self.l_b_star
 
     def features(self, X: np.ndarray) -> np.ndarray:
-        """Frozen features h(x) of shape (n, m) for normalised-later inputs X."""
+        """Frozen features h(x) of shape (n, m) for raw model inputs X (normalised here
+        with the training mean and std)."""
         Xn = (np.asarray(X, dtype=np.float32) - self.x_mean.astype(np.float32)) / \
             self.x_std.astype(np.float32)
         out = []
