@@ -37,6 +37,9 @@ def train_run(data, subject: str, *, model: str = "4hnn", n_train: int = 3,
         tm = train_model(trials[:n_train], model=cfg, random_state=seed, n_threads=threads,
                          progress=progress)
         tm.save(run.path)
+        log.info("trained %s on %s in %.1f s (%d epochs): L_B* = %s N·m", cfg.family,
+                 ",".join(config["train_trials"]), tm.info["train_seconds"],
+                 tm.info["epochs"], [round(float(v), 3) for v in tm.l_b_star])
         rows, _ = joint_rows(tm, trials[n_train:], split="test")
         summary = {"subject": subject, "model": cfg.family, "joints": rows,
                    "train_seconds": tm.info["train_seconds"], "epochs": tm.info["epochs"]}

@@ -262,7 +262,7 @@ def train_model(trials: Sequence, *, model: str | ModelConfig = "4hnn",
                       "random_state": int(random_state), "n_train": int(X.shape[0]),
                       "train_seconds": round(time.perf_counter() - t0, 3),
                       "subject": trials[0].subject}
-        log.info("trained %s on %s (%d samples, %d epochs) in %.1f s: L_B* = %s N·m",
+        log.debug("trained %s on %s (%d samples, %d epochs) in %.1f s: L_B* = %s N·m",
                  cfg.family, ",".join(t.name for t in trials), X.shape[0], epochs,
                  time.perf_counter() - t0, np.round(model.l_b_star, 3).tolist())
         return model
