@@ -25,12 +25,16 @@ def from_dict(cls: type[T], data: dict[str, Any] | None, *, source: str = "confi
     if unknown:
         raise ValueError(f"{source}: unknown key(s) {sorted(unknown)} for {cls.__name__}; "
                          f"valid keys: {sorted(names)}")
+    missing = [n for n, f in names.items() if n not in data
+               and f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING]
+    if missing:
+        raise ValueError(f"{source}: missing key(s) {missing} for {cls.__name__}")
     kw = {}
     for k, v in data.items():
-        default = names[k].default
+        ann = str(names[k].type)
         if isinstance(v, list):
-            v = tuple(v)
-        elif isinstance(default, float) and isinstance(v, int):
+            v = tuple(float(x) if "float" in ann and isinstance(x, int) else x for x in v)
+        elif ann == "float" and isinstance(v, int) and not isinstance(v, bool):
             v = float(v)
         kw[k] = v
     return cls(**kw)

@@ -87,37 +87,32 @@ def error_summary(tau_hat, tau_h) -> dict:
     return out
 
 
-def _jerk(p: np.ndarray, fs: float, cutoff: float | None) -> np.ndarray:
+def _smooth(p, fs: float, cutoff: float | None) -> np.ndarray:
+    """Zero-phase 4th-order Butterworth low-pass of a path (no-op for ``cutoff=None``)."""
     from scipy import signal
 
     p = np.asarray(p, dtype=float)
     if cutoff:
-        sos = signal.butter(4, cutoff, fs=fs, output="sos")
-        p = signal.sosfiltfilt(sos, p, axis=0)
-    d = p
-    for _ in range(3):
-        d = np.gradient(d, 1.0 / fs, axis=0)
-    return d
+        p = signal.sosfiltfilt(signal.butter(4, cutoff, fs=fs, output="sos"), p, axis=0)
+    return p
 
 
 def isj(p, fs: float, *, cutoff: float | None = 6.0) -> float:
     """Integrated squared jerk ∫ ||d³p/dt³||² dt of a path p of shape (n, dims) (m²/s⁵),
     after a zero-phase low-pass at ``cutoff`` Hz (the usual 6 Hz of motion capture)."""
-    j = _jerk(p, fs, cutoff)
+    j = _smooth(p, fs, cutoff)
+    for _ in range(3):
+        j = np.gradient(j, 1.0 / fs, axis=0)
     return float((j ** 2).sum() / fs)
 
 
 def ldlj(p, fs: float, *, cutoff: float | None = 6.0) -> float:
     """Log dimensionless jerk, −ln(D³ / v_peak² ∫ ||d³p/dt³||² dt) (Hogan & Sternad 2009);
     higher (less negative) is smoother."""
-    from scipy import signal
-
-    p = np.asarray(p, dtype=float)
-    if cutoff:
-        p = signal.sosfiltfilt(signal.butter(4, cutoff, fs=fs, output="sos"), p, axis=0)
+    p = _smooth(p, fs, cutoff)
     v = np.gradient(p, 1.0 / fs, axis=0)
     vpeak = float(np.sqrt((v ** 2).sum(axis=1)).max())
-    dur = p.shape[0] / fs
     if vpeak <= 0:
         return float("nan")
+    dur = p.shape[0] / fs
     return float(-np.log(dur ** 3 / vpeak ** 2 * isj(p, fs, cutoff=None)))

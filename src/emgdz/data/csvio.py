@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import io
-import os
-import tempfile
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -101,17 +99,11 @@ def read_numeric_csv(path: Path, required: Sequence[str] = (),
 
 def write_csv(path: Path, columns: dict[str, np.ndarray], fmt: str = "%.10g") -> None:
     """Write columns as a CSV atomically (temp file + rename)."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
+    from emgdz.runs import atomic_write_bytes
+
     names = list(columns)
     data = np.column_stack([np.asarray(columns[c], dtype=float) for c in names])
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w") as fh:
-            fh.write(",".join(names) + "\n")
-            np.savetxt(fh, data, delimiter=",", fmt=fmt)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    buf = io.BytesIO()
+    buf.write((",".join(names) + "\n").encode())
+    np.savetxt(buf, data, delimiter=",", fmt=fmt)
+    atomic_write_bytes(path, buf.getvalue())

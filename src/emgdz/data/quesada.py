@@ -19,9 +19,7 @@ from __future__ import annotations
 
 import json
 import logging
-import os
 import re
-import tempfile
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -37,6 +35,7 @@ from emgdz.data.schema import (
     Subject,
     Trial,
 )
+from emgdz.runs import atomic_write_text
 
 log = logging.getLogger("emgdz")
 
@@ -204,14 +203,6 @@ def _load_trial(tdir: Path, sid: str, task: str, muscles, joints, n_samples, raw
     return tr
 
 
-def _atomic_text(path: Path, text: str) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    with os.fdopen(fd, "w") as fh:
-        fh.write(text)
-    os.replace(tmp, path)
-
-
 def protocol_folder(task: str) -> str:
     """The protocol folder a task's trials are written to (``random_tracking`` -> ``MJ``)."""
     for folder, name in PROTOCOL_TASKS.items():
@@ -230,7 +221,7 @@ def write_quesada(dataset: Dataset, root: str | Path, *, raw: bool = True) -> Pa
     root.mkdir(parents=True, exist_ok=True)
     for s in dataset:
         sdir = root / s.id
-        _atomic_text(sdir / f"{s.id}.json", json.dumps(s.anthropometrics, indent=2,
+        atomic_write_text(sdir / f"{s.id}.json", json.dumps(s.anthropometrics, indent=2,
                                                       sort_keys=True))
         for rec in s.mvc:
             t = np.arange(rec.emg_raw.shape[0]) / rec.fs
@@ -254,6 +245,6 @@ def write_quesada(dataset: Dataset, root: str | Path, *, raw: bool = True) -> Pa
                 write_csv(tdir / "emgRaw.csv",
                           {"TIME": tr_raw,
                            **{m: tr.emg_raw[:, i] for i, m in enumerate(tr.muscles)}})
-            _atomic_text(tdir / "info.json", json.dumps({"task": tr.task,
+            atomic_write_text(tdir / "info.json", json.dumps({"task": tr.task,
                                                           "condition": tr.condition}))
     return root

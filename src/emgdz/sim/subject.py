@@ -19,7 +19,7 @@ from dataclasses import asdict, dataclass, field, replace
 import numpy as np
 from scipy import signal
 
-from emgdz.config import from_dict, load_yaml, packaged
+from emgdz.config import load_yaml, packaged
 from emgdz.data.schema import PAPER_JOINTS, MVCRecording, Subject, Trial
 from emgdz.emg import envelope, mvc_from_recordings
 from emgdz.sim.arm import (
@@ -50,25 +50,26 @@ log = logging.getLogger("emgdz")
 
 @dataclass(frozen=True)
 class AbleConfig:
-    """ABLE arm parameters; see ``configs/robot/able.yaml`` for sources and assumptions."""
+    """ABLE arm parameters. ``configs/robot/able.yaml`` is the single source of the values,
+    with their sources and the assumptions marked; every key is required."""
 
-    upper_length: float = 0.30
-    upper_mass: float = 2.0
-    upper_com: float = 0.15
-    upper_inertia: float = 0.02
-    fore_mass: float = 1.541
-    fore_com: float = 0.12
-    fore_inertia: float = 0.01
-    viscous: tuple[float, float] = (0.1225, 0.0366)
-    coulomb: tuple[float, float] = (0.05, 0.05)
-    coulomb_velocity: float = 0.01
-    q_min: tuple[float, float] = (-0.16, 0.0)
-    q_max: tuple[float, float] = (2.25, 2.19)
-    torque_limit: tuple[float, float] = (40.0, 25.0)
-    slew_limit: tuple[float, float] = (400.0, 400.0)
-    viscous_mode_damping: tuple[float, float] = (5.0, 4.0)
-    torque_sensor_noise: float = 0.05
-    torque_sensor_cutoff: float = 50.0
+    upper_length: float
+    upper_mass: float
+    upper_com: float
+    upper_inertia: float
+    fore_mass: float
+    fore_com: float
+    fore_inertia: float
+    viscous: tuple[float, float]
+    coulomb: tuple[float, float]
+    coulomb_velocity: float
+    q_min: tuple[float, float]
+    q_max: tuple[float, float]
+    torque_limit: tuple[float, float]
+    slew_limit: tuple[float, float]
+    viscous_mode_damping: tuple[float, float]
+    torque_sensor_noise: float
+    torque_sensor_cutoff: float
 
 
 def load_able_config(path=None, **overrides) -> AbleConfig:
@@ -343,15 +344,6 @@ def simulate_subject(spec: SubjectSpec, *, n_trials: int = 10, tasks=(), raw: bo
                                    keep_raw=raw).trial)
     log.info("simulated subject %s: %d trial(s)", spec.id, len(trials))
     return sim.subject_record(trials)
-
-
-def settings_from_dict(d: dict | None) -> SimSettings:
-    d = dict(d or {})
-    kw = {}
-    for key, cls in (("tasks", TaskSettings), ("human", HumanParams), ("emg", EMGSynthParams)):
-        if key in d:
-            kw[key] = from_dict(cls, d.pop(key), source=f"sim.{key}")
-    return replace(from_dict(SimSettings, d, source="sim"), **kw)
 
 
 __all__ = ["AbleConfig", "SimSettings", "SimulatedSubject", "SubjectSpec", "MUSCLES",
