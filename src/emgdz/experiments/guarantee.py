@@ -36,7 +36,11 @@ def guarantee_job(job: Job, context: dict) -> dict:
     root = context["data"]
     n_train = int(context.get("n_train", 3))
     overrides = context.get("model_overrides", {}).get(job.model, {})
-    ds = load_quesada(root, subjects=[job.subject], protocol="all")
+    from emgdz.sim.tasks import TEST_TASKS
+
+    sdir = Path(root) / job.subject
+    protocols = ["MJ"] + [t.upper() for t in TEST_TASKS if (sdir / t.upper()).is_dir()]
+    ds = load_quesada(root, subjects=[job.subject], protocol=protocols)
     subj = ds.subject(job.subject)
     mj = subj.select(tasks="random_tracking")
     if len(mj) <= n_train:
