@@ -53,3 +53,10 @@ def test_registry_and_validation():
         DeadZone(-1.0)
     with pytest.raises(ValueError, match=r"\[0, 1\]"):
         Scaled(1.5)
+
+
+@settings(max_examples=200, deadline=None)
+@given(finite, finite, thresholds, thresholds)
+def test_scalar_pair_path_equals_array_path(a, b, ta, tb):
+    for m in (DeadZone([ta, tb]), Direct(), Scaled([0.15, 0.2]), Transparent()):
+        np.testing.assert_allclose(m.pair(a, b), m(np.array([a, b])), rtol=0, atol=1e-12)

@@ -48,6 +48,18 @@ class DeadZone:
         x = np.asarray(tau_hat, dtype=float)
         return np.sign(x) * np.maximum(np.abs(x) - self.t_dz, 0.0)
 
+    def pair(self, t1: float, t2: float) -> tuple[float, float]:
+        """Eq. (dz) on one two-joint sample in plain floats (the real-time path)."""
+        a, b = self._t2
+        r1 = t1 - a if t1 > a else (t1 + a if t1 < -a else 0.0)
+        r2 = t2 - b if t2 > b else (t2 + b if t2 < -b else 0.0)
+        return r1, r2
+
+    @property
+    def _t2(self) -> tuple[float, float]:
+        t = np.broadcast_to(self.t_dz, (2,))
+        return float(t[0]), float(t[1])
+
     def __repr__(self) -> str:
         return f"DeadZone(t_dz={self.t_dz.tolist()})"
 
@@ -62,6 +74,9 @@ class Direct(DeadZone):
 
     def __call__(self, tau_hat):
         return tau_hat.clone() if _is_torch(tau_hat) else np.array(tau_hat, dtype=float)
+
+    def pair(self, t1: float, t2: float) -> tuple[float, float]:
+        return t1, t2
 
     def __repr__(self) -> str:
         return "Direct()"
@@ -86,6 +101,10 @@ class Scaled:
                                              device=tau_hat.device)
         return np.asarray(tau_hat, dtype=float) * self.s
 
+    def pair(self, t1: float, t2: float) -> tuple[float, float]:
+        s = np.broadcast_to(self.s, (2,))
+        return t1 * float(s[0]), t2 * float(s[1])
+
     def __repr__(self) -> str:
         return f"Scaled(s={self.s.tolist()})"
 
@@ -101,6 +120,9 @@ class Transparent:
 
             return torch.zeros_like(tau_hat)
         return np.zeros_like(np.asarray(tau_hat, dtype=float))
+
+    def pair(self, t1: float, t2: float) -> tuple[float, float]:
+        return 0.0, 0.0
 
     def __repr__(self) -> str:
         return "Transparent()"

@@ -73,7 +73,13 @@ class AssistPipeline:
         if not np.isfinite(chunk).all():
             self.watchdog.sample(False)     # fault; the filter state skips the bad chunk
             return
-        for row in self.stream.process(chunk):
+        st = self.stream
+        if (chunk.shape[0] == st.decimation and st._phase == 0 and st._zi_bp is not None
+                and chunk.ndim == 2):
+            env = st._process_block(chunk)  # validated above: the fast path of a packet
+        else:
+            env = st.process(chunk)
+        for row in env:
             self._env[self.n_env % self._cap] = row
             self.n_env += 1
             self._predict_latest()
@@ -87,17 +93,12 @@ class AssistPipeline:
             x = self._env[idx]
         else:
             x = self._env[j % self._cap]
-        valid = True
-        try:
-            h = self.predictor.features(x)
-            tau_hat = h @ self.predictor.coef
-            valid = bool(np.isfinite(h).all() and np.isfinite(tau_hat).all())
-        except FloatingPointError:
-            valid = False
-        if valid:
-            tau_r = self.modulation(tau_hat)
-            self._pending[j + self.delay] = (True, (float(tau_r[0]), float(tau_r[1])))
-            self.tau_hat_log.append((j + self.delay, float(tau_hat[0]), float(tau_hat[1])))
+        tau_hat = self.predictor.predict_into(x)
+        t1, t2 = float(tau_hat[0]), float(tau_hat[1])
+        # a NaN/inf anywhere in the features propagates to the output: one check suffices
+        if math.isfinite(t1) and math.isfinite(t2):
+            self._pending[j + self.delay] = (True, self.modulation.pair(t1, t2))
+            self.tau_hat_log.append((j + self.delay, t1, t2))
         else:
             self._pending[j + self.delay] = (False, (0.0, 0.0))
 

@@ -23,6 +23,29 @@ class NumpyPredictor:
         self.x_mean = x_mean
         self.x_std = x_std
         self.coef = coef
+        self._inv_std = 1.0 / x_std
+        if family == "4hnn":     # preallocated buffers: no allocation per call
+            self._bufs = [np.empty(W.shape[0]) for W, _ in weights["layers"]]
+            self._x = np.empty(x_mean.shape)
+            self._h1 = np.empty(coef.shape[0])
+            self._h1[-1] = 1.0
+            self._out = np.empty(coef.shape[1])
+
+    def predict_into(self, x: np.ndarray) -> np.ndarray:
+        """4HNN fast path: τ̂ for one input (n_muscles,) in preallocated buffers (the array
+        returned is reused by the next call)."""
+        if self.family != "4hnn":
+            return self.predict(x)
+        h = self._x
+        np.subtract(x, self.x_mean, out=h)
+        np.multiply(h, self._inv_std, out=h)
+        for (W, b), buf in zip(self.w["layers"], self._bufs, strict=True):
+            np.dot(W, h, out=buf)
+            buf += b
+            np.tanh(buf, out=buf)
+            h = buf
+        self._h1[:-1] = h
+        return np.dot(self._h1, self.coef, out=self._out)
 
     def features(self, x: np.ndarray) -> np.ndarray:
         x = (np.asarray(x, dtype=float) - self.x_mean) / self.x_std
