@@ -58,7 +58,13 @@ def assistance_job(job: Job, context: dict) -> dict:
     torch.set_num_threads(1)
     idx = int(job.subject[1:]) - 1
     specs = cohort_specs(idx + 1, context.get("cohort_seed", 0))
-    settings = SimSettings(tasks=TaskSettings(duration=float(context.get("duration", 30.0))))
+    from dataclasses import replace
+
+    from emgdz.sim.human import HumanParams
+
+    human = replace(HumanParams(), **context.get("human", {}))     # sensitivity studies
+    settings = SimSettings(tasks=TaskSettings(duration=float(context.get("duration", 30.0))),
+                           human=human)
     sim = SimulatedSubject(specs[idx], settings=settings)
     tasks = list(context.get("tasks", TASK_ORDER))
     conds = list(context.get("conditions", CONDITIONS))
@@ -122,11 +128,14 @@ def run_assistance(out: str | Path, *, n_subjects: int = 5, seed: int = 0,
                    cohort_seed: int = 0, duration: float = 30.0, tasks=TASK_ORDER,
                    conditions=CONDITIONS, executor: str = "process", n_jobs: int = 2,
                    address: str | None = None, progress: bool = False,
-                   model: str = "4hnn") -> tuple[pd.DataFrame, dict]:
-    """Run experiment 2 as a resumable sweep (one job per subject)."""
+                   model: str = "4hnn", human: dict | None = None
+                   ) -> tuple[pd.DataFrame, dict]:
+    """Run experiment 2 as a resumable sweep (one job per subject). ``human`` overrides
+    fields of :class:`~emgdz.sim.human.HumanParams` for every subject and condition alike
+    (for sensitivity studies; the default is the documented model)."""
     jobs = [Job("assistance", f"S{i + 1}", model, seed) for i in range(int(n_subjects))]
     ctx = {"cohort_seed": cohort_seed, "duration": duration, "tasks": list(tasks),
-           "conditions": list(conditions)}
+           "conditions": list(conditions), "human": dict(human or {})}
     results = run_jobs(assistance_job, jobs, out, context=ctx, executor=executor,
                        n_jobs=n_jobs, address=address, progress=progress)
     df = normalise_activation(pd.DataFrame([r for res in results for r in res["rows"]]))
