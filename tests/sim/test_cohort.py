@@ -86,3 +86,20 @@ def test_plot_and_bad_task(cohort, tmp_path):
     res = runner.invoke(app, ["simulate", "cohort", "--subjects", "1", "--tasks", "ppx",
                               "--out", str(tmp_path / "x")])
     assert res.exit_code == 1 and "unknown test task 'ppx'" in res.stderr
+
+
+def test_raw_emg_reprocessed_gives_the_recorded_envelopes(tmp_path):
+    """emgFilt.csv is emgRaw.csv through emgdz.emg (with the MVC trials), as for real data;
+    they differ only by zero-phase edge effects (the record was cut from a longer one)."""
+    from emgdz.emg import envelope, mvc_from_recordings
+
+    res = runner.invoke(app, ["-q", "simulate", "cohort", "--subjects", "1", "--trials", "1",
+                              "--duration", "10", "--raw", "--jobs", "1", "--out",
+                              str(tmp_path)])
+    assert res.exit_code == 0, res.output
+    s = load_quesada(tmp_path).subject("S1")
+    tr = s.trials[0]
+    assert tr.emg_raw.shape == (20 * tr.n_samples, 8) and tr.fs_raw == 2000.0
+    mvc = mvc_from_recordings([r.emg_raw for r in s.mvc], 2000.0)
+    env = envelope(tr.emg_raw, 2000.0, mvc=mvc)
+    np.testing.assert_allclose(env[200:-200], tr.emg[200:-200], atol=1e-5)
