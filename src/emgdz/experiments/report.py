@@ -234,12 +234,14 @@ def _assistance_section(res: dict, differ: list[str]) -> list[str]:
                 f"Muscle activation: DZA is {a_tr:+.1f} % vs TR here (paper −8.9 %). The "
                 f"assistance does lower the simulated human's own shoulder torque (mean "
                 f"|τ_h| TR {t['tr']:.2f}, DZA {t['dza']:.2f}, DA {t['da']:.2f} N·m), but "
-                f"the human model raises co-contraction with interaction torque it did not "
-                f"expect (mean c: TR {c['tr']:.3f}, DZA {c['dza']:.3f}, DA {c['da']:.3f}), "
-                "and in the activation average that co-contraction outweighs the lower "
-                "agonist drive. The paper's subjects may well have adapted to the "
-                "assistance with less co-contraction than our model assumes; the model's "
-                "co-contraction gains are literature-motivated assumptions, not fitted.")
+                f"the human model raises co-contraction with tracking error and with "
+                f"interaction torque it did not expect (mean c: TR {c['tr']:.3f}, DZA "
+                f"{c['dza']:.3f}, DA {c['da']:.3f}), and in the activation average that "
+                "co-contraction outweighs the lower agonist drive. The paper's subjects may "
+                "well have adapted to the assistance with less co-contraction than our "
+                "model assumes; its co-contraction gains are literature-motivated "
+                "assumptions, not fitted, and `scripts/study_cocontraction.py` shows how "
+                "the ordering moves with them.")
         if isj["dza"] > 1.15 * isj["tr"]:
             differ.append(f"Smoothness: DZA ISJ is {100 * (isj['dza'] / isj['tr'] - 1):.0f} % "
                           "above TR (paper: comparable).")
