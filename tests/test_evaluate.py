@@ -116,3 +116,17 @@ def test_full_evaluation_writes_every_figure_and_the_report(tiny, tmp_path):
 
     th = json.loads((run / "tables" / "thresholds.json").read_text())
     assert len(th["S1"]) == 2 and min(th["S1"]) > 0
+
+
+def test_conditions_share_noise_seeds(tmp_path):
+    """SCA with s = 0 commands τ_r = 0 exactly like TR: with the same noise seeds for every
+    condition, the two trials must be identical, whatever their order."""
+    from emgdz.experiments.assistance import run_assistance
+
+    df, _ = run_assistance(tmp_path, n_subjects=1, duration=6.0, tasks=("rr",),
+                           conditions=("sca0", "da", "tr"), n_jobs=1)
+    a = df[df.condition == "tr"].iloc[0]
+    b = df[df.condition == "sca0"].iloc[0]
+    for col in ("isj", "activation", "cocontraction", "track_err_deg_shoulder"):
+        assert a[col] == b[col], col
+    assert df[df.condition == "da"].iloc[0].isj != a.isj          # DA really assists

@@ -80,14 +80,16 @@ def assistance_job(job: Job, context: dict) -> dict:
     # familiarisation in transparent mode
     sim.run("ptt", "transparent", np.random.default_rng(s_fam), session="familiarisation")
     w_fam = sim.adapt_w["familiarisation"].copy()
+    # one set of noise seeds per task, reused by every condition (SeedSequence.spawn is
+    # stateful: spawning again per condition would give each condition other noise)
+    task_seeds = {t: s_tasks[i].spawn(4) for i, t in enumerate(tasks)}
     order = [(t, c) for t in tasks for c in conds]
     perm = np.random.default_rng(s_order).permutation(len(order))
     rows, series = [], {}
     refs = {t: None for t in tasks}
     for rank, i in enumerate(perm):
         task, cond = order[i]
-        ti = tasks.index(task)
-        s_loop, s_emg, s_post, s_ref = s_tasks[ti].spawn(4)
+        s_loop, s_emg, s_post, s_ref = task_seeds[task]
         if refs[task] is None:
             from emgdz.sim.tasks import make_task
 

@@ -2,7 +2,7 @@
 
 The default data is an embedded simulated cohort, generated deterministically on first use
 and cached in the user cache directory (``$EMGDZ_CACHE_DIR`` or ``~/.cache/emgdz``) keyed
-by seed, size and emgdz version; ``data=DIR`` uses a dataset in the public layout. The
+by seed, size, emgdz version and simulator version (``emgdz.sim.SIM_VERSION``); ``data=DIR`` uses a dataset in the public layout. The
 closed-loop experiment always runs on simulated subjects (it needs a human in the loop).
 
 A run folder is keyed by its settings (``<out>/evaluate/<kind>-<hash>``), so rerunning the
@@ -61,7 +61,10 @@ class EvalConfig:
         d = asdict(self.resolved())
         for k in ("executor", "jobs", "address"):
             d.pop(k)
-        h = hashlib.sha256(json.dumps([kind, d, __version__], sort_keys=True).encode())
+        from emgdz.sim import SIM_VERSION
+
+        h = hashlib.sha256(json.dumps([kind, d, __version__, SIM_VERSION],
+                                      sort_keys=True).encode())
         return f"{kind}-{'quick-' if self.quick else ''}seed{self.seed}-{h.hexdigest()[:8]}"
 
 
@@ -71,10 +74,12 @@ def cache_dir() -> Path:
 
 def default_cohort(n_subjects: int, n_trials: int, duration: float, seed: int) -> Path:
     """The embedded default cohort (with the four test tasks), simulated once and cached."""
+    from emgdz.sim import SIM_VERSION
     from emgdz.sim.cohort import simulate_cohort
     from emgdz.sim.tasks import TEST_TASKS
 
-    name = f"cohort-v{__version__}-seed{seed}-{n_subjects}x{n_trials}-{duration:g}s"
+    name = (f"cohort-v{__version__}-sim{SIM_VERSION}-seed{seed}-{n_subjects}x{n_trials}-"
+            f"{duration:g}s")
     root = cache_dir() / name
     if (root / ".complete").is_file():
         return root

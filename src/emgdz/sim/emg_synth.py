@@ -59,7 +59,7 @@ def crosstalk_matrix() -> np.ndarray:
 class EMGSynth:
     """Stateful raw-EMG synthesiser: feeding excitations in chunks of any sizes gives exactly
     the one-chunk result (filter states carried; the three noise sources come from three
-    generators spawned from ``rng``, so the order of draws does not depend on chunking).
+    generators seeded from ``rng``, so the order of draws does not depend on chunking).
 
     Parameters
     ----------
@@ -78,7 +78,10 @@ class EMGSynth:
             raise ValueError(f"EMG rate {params.fs} must be an integer multiple of {fs_u}")
         self.gains = np.asarray(gains, dtype=float)
         self.noise_std = np.asarray(noise_std, dtype=float)
-        self._rng_w, self._rng_z, self._rng_e = rng.spawn(3)
+        # three independent streams seeded from ``rng``'s own draws: ``rng.spawn`` would
+        # advance the SeedSequence shared by every generator built from it
+        self._rng_w, self._rng_z, self._rng_e = (
+            np.random.default_rng(int(k)) for k in rng.integers(0, 2**63, size=3))
         self._X = crosstalk_matrix().T
         self._sos_w = signal.butter(2, params.band, btype="bandpass", fs=params.fs,
                                     output="sos")
