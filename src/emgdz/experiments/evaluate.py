@@ -2,8 +2,9 @@
 
 The default data is an embedded simulated cohort, generated deterministically on first use
 and cached in the user cache directory (``$EMGDZ_CACHE_DIR`` or ``~/.cache/emgdz``) keyed
-by seed, size, emgdz version and simulator version (``emgdz.sim.SIM_VERSION``); ``data=DIR`` uses a dataset in the public layout. The
-closed-loop experiment always runs on simulated subjects (it needs a human in the loop).
+by seed, size, emgdz version and simulator version (``emgdz.sim.SIM_VERSION``);
+``data=DIR`` uses a dataset in the public layout. The closed-loop experiment always runs on
+simulated subjects (it needs a human in the loop).
 
 A run folder is keyed by its settings (``<out>/evaluate/<kind>-<hash>``), so rerunning the
 same command resumes: finished jobs are loaded, partial ones redone.
