@@ -37,8 +37,10 @@ def test_pi_tracks_constant_reference_with_zero_steady_state_error():
 def test_integrator_stays_bounded_under_saturation():
     err, ctl = _locked_arm((100.0, -80.0), 60.0)          # beyond the 40 / 25 N·m limits
     assert ctl.saturated == (True, True)
-    # without anti-windup the integral would reach ~60 s x 60 N·m
-    assert abs(ctl.i1) < 60.0 and abs(ctl.i2) < 60.0
+    # without conditional integration the integral would run into its ±50 N·m·s clamp
+    # (about 3,800 / −3,200 unclamped); with it, it freezes where saturation began
+    # (measured 18.2 / −9.8)
+    assert abs(ctl.i1) < 25.0 and abs(ctl.i2) < 25.0
     u = ctl.tick(5.0, -2.0, 37.0, -26.0, 0.5, 0.5)
     assert abs(u[0]) <= 40.0 and abs(u[1]) <= 25.0
 
