@@ -16,7 +16,6 @@ import os
 import platform
 import subprocess
 import tempfile
-from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -211,12 +210,3 @@ class RunDir:
 
     def __repr__(self) -> str:
         return f"RunDir({str(self.path)!r})"
-
-
-@contextlib.contextmanager
-def run_directory(root, experiment, **kw) -> Iterator[RunDir]:
-    run = RunDir.create(root, experiment, **kw)
-    try:
-        yield run
-    finally:
-        run.close()

@@ -189,10 +189,10 @@ class BoundedLinearHead:
                                 delta=self.delta_)
             done = k1
             if self.stop == "first" and k_star is None:
-                lb = lb_all[:done] + mae[:done]
-                up = np.flatnonzero(np.diff(lb) > 0)
+                a = max(k0 - 1, 0)           # only the new block and its left neighbour
+                up = np.flatnonzero(np.diff(lb_all[a:k1] + mae[a:k1]) > 0)
                 if up.size:
-                    k_star = int(up[0])
+                    k_star = a + int(up[0])
                     if self.trace == "stop":
                         break
         lb = lb_all[:done] + mae[:done]

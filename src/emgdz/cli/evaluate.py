@@ -31,8 +31,6 @@ ALL = "mvlr,nlmap,4hnn,lstm,cnn_lstm"
 
 
 def _run(kind, out, seed, quick, data, subjects, models, executor, jobs, address, json_out):
-    import os
-
     from emgdz.experiments.evaluate import EvalConfig, evaluate
 
     kw = {}
@@ -42,7 +40,7 @@ def _run(kind, out, seed, quick, data, subjects, models, executor, jobs, address
         kw["subjects"] = subjects
     cfg = EvalConfig(quick=quick, seed=seed, data=str(data) if data else None,
                      models=tuple(m.strip() for m in models.split(",") if m.strip()),
-                     executor=executor, jobs=jobs or os.cpu_count() or 1, address=address,
+                     executor=executor, jobs=jobs, address=address,
                      **kw)
     from emgdz.models.config import model_config
 

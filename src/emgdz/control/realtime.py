@@ -57,7 +57,6 @@ class AssistPipeline:
         self._cap = cap
         self.n_env = 0                        # envelope samples received
         self._pending: dict[int, tuple[bool, tuple[float, float]]] = {}
-        self.tau_hat_log: list[tuple[int, float, float]] = []
         self.reset()
 
     def reset(self) -> None:
@@ -65,21 +64,18 @@ class AssistPipeline:
         self.watchdog.reset()
         self.n_env = 0
         self._pending.clear()
-        self.tau_hat_log = []
 
     # --- input side (100 Hz or packets) ---------------------------------------------------
     def push_raw(self, chunk: np.ndarray) -> None:
         """Feed a chunk of raw EMG (k, n_muscles); non-finite samples count as faults."""
+        chunk = np.asarray(chunk, dtype=float)
+        if chunk.ndim != 2 or chunk.shape[1] != self.stream.n_channels:
+            raise ValueError(f"EMG chunk must have shape (k, {self.stream.n_channels}), got "
+                             f"{chunk.shape}")
         if not np.isfinite(chunk).all():
             self.watchdog.sample(False)     # fault; the filter state skips the bad chunk
             return
-        st = self.stream
-        if (chunk.shape[0] == st.decimation and st._phase == 0 and st._zi_bp is not None
-                and chunk.ndim == 2):
-            env = st._process_block(chunk)  # validated above: the fast path of a packet
-        else:
-            env = st.process(chunk)
-        for row in env:
+        for row in self.stream.process(chunk, validate=False):   # checked above
             self._env[self.n_env % self._cap] = row
             self.n_env += 1
             self._predict_latest()
@@ -98,7 +94,6 @@ class AssistPipeline:
         # a NaN/inf anywhere in the features propagates to the output: one check suffices
         if math.isfinite(t1) and math.isfinite(t2):
             self._pending[j + self.delay] = (True, self.modulation.pair(t1, t2))
-            self.tau_hat_log.append((j + self.delay, t1, t2))
         else:
             self._pending[j + self.delay] = (False, (0.0, 0.0))
 

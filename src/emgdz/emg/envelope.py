@@ -211,13 +211,19 @@ class EnvelopeStream:
         self.last = np.zeros(self.n_channels)  # latest output sample (MVC units)
         self.n_in = 0
 
-    def process(self, chunk) -> np.ndarray:
+    def process(self, chunk, *, validate: bool = True) -> np.ndarray:
         """Filter one chunk of shape (k, n_channels); return the output samples it completes,
-        of shape (j, n_channels) with j in {floor(k/dec), ceil(k/dec)}."""
-        x = as_2d_float("chunk", chunk, n_cols=self.n_channels)
+        of shape (j, n_channels) with j in {floor(k/dec), ceil(k/dec)}.
+
+        ``validate=False`` skips the shape/finiteness checks, for a caller (the real-time
+        pipeline) that has checked the chunk already."""
+        if validate:
+            x = as_2d_float("chunk", chunk, n_cols=self.n_channels)
+            check_finite("chunk", x, self.channels)
+        else:
+            x = chunk
         if x.shape[0] == 0:
             return np.empty((0, self.n_channels))
-        check_finite("chunk", x, self.channels)
         if self._zi_bp is None:
             self._zi_bp = signal.sosfilt_zi(self._sos_bp)[:, :, None] * x[0][None, None, :]
         if self.fast_blocks and x.shape[0] == self.decimation and self._phase == 0:

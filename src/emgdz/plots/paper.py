@@ -55,6 +55,17 @@ def assistance_types(tau_h, tau_hat, t_dz, s=0.2, ax=None):
     return fig
 
 
+def _paired_points(a, d, models, left, right) -> None:
+    """Per model, the subjects' values of two columns side by side: ``left`` / ``right``
+    are (column, colour, legend label)."""
+    for i, m in enumerate(models):
+        dm = d[d.model == m]
+        for off, (col, color, label) in ((-0.15, left), (0.15, right)):
+            a.scatter(np.full(len(dm), i + off), dm[col], s=10, color=color,
+                      label=label if i == 0 else None)
+    a.set_xticks(range(len(models)), [MODEL_LABEL[m] for m in models])
+
+
 def guarantee_a(df, ax=None):
     """L_test and L_B* per model and joint; a gray line per subject (Fig. guarantee A)."""
     fig, ax = _axes(ax, 1, 2, (11, 4))
@@ -66,13 +77,8 @@ def guarantee_a(df, ax=None):
             xs = np.arange(len(models))
             a.plot(xs - 0.15, g["l_test"], color="0.75", lw=0.7)
             a.plot(xs + 0.15, g["l_b_star"], color="0.75", lw=0.7)
-        for i, m in enumerate(models):
-            dm = d[d.model == m]
-            a.scatter(np.full(len(dm), i - 0.15), dm["l_test"], s=10, color="tab:blue",
-                      label="L_test" if i == 0 else None)
-            a.scatter(np.full(len(dm), i + 0.15), dm["l_b_star"], s=10, color="tab:red",
-                      label="L_B*" if i == 0 else None)
-        a.set_xticks(range(len(models)), [MODEL_LABEL[m] for m in models])
+        _paired_points(a, d, models, ("l_test", "tab:blue", "L_test"),
+                       ("l_b_star", "tab:red", "L_B*"))
         a.set_ylabel("N·m")
         a.set_title(f"{JOINT_LABEL[joint]}: L_test <= L_B* in "
                     f"{int(d.bound_holds.sum())}/{len(d)}")
@@ -95,14 +101,9 @@ def guarantee_b(df, ax=None):
             for i in range(len(models)):
                 a.plot([i - 0.15, i + 0.15], [g["p_ma_da"].iloc[i], g["p_ma_dza"].iloc[i]],
                        color="0.75", lw=0.7)
-        for i, m in enumerate(models):
-            dm = d[d.model == m]
-            a.scatter(np.full(len(dm), i - 0.15), dm["p_ma_da"], s=10, color="tab:orange",
-                      label="T_dz = 0" if i == 0 else None)
-            a.scatter(np.full(len(dm), i + 0.15), dm["p_ma_dza"], s=10, color="tab:green",
-                      label="T_dz = 2 L_B*" if i == 0 else None)
+        _paired_points(a, d, models, ("p_ma_da", "tab:orange", "T_dz = 0"),
+                       ("p_ma_dza", "tab:green", "T_dz = 2 L_B*"))
         a.axhline(P_B_STAR, color="k", ls="--", lw=0.8, label=f"P_B* = {P_B_STAR:.2f}")
-        a.set_xticks(range(len(models)), [MODEL_LABEL[m] for m in models])
         a.set_ylim(0, 1.02)
         a.set_ylabel("P(M_a)")
         a.set_title(JOINT_LABEL[joint])

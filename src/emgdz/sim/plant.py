@@ -136,16 +136,8 @@ class Plant:
         Returns ``(ddq1, ddq2, ti1, ti2, tl1, tl2)``: joint accelerations (rad/s²), the
         interaction torque exo -> human (N·m) and the joint-limit torque (N·m).
         """
+        ddq1, ddq2 = self._acc(q1, q2, dq1, dq2, th1, th2, tm1, tm2)
         tl1, tl2 = self.limit_torque(q1, q2, dq1, dq2)
-        m11, m12, m22, n1, n2 = self._dyn(self._total, q1, q2, dq1, dq2)
-        cv = self.coulomb_velocity
-        f1 = self.viscous[0] * dq1 + self.coulomb[0] * math.tanh(dq1 / cv)
-        f2 = self.viscous[1] * dq2 + self.coulomb[1] * math.tanh(dq2 / cv)
-        r1 = th1 + tl1 + tm1 - n1 - f1
-        r2 = th2 + tl2 + tm2 - n2 - f2
-        det = m11 * m22 - m12 * m12
-        ddq1 = (m22 * r1 - m12 * r2) / det
-        ddq2 = (m11 * r2 - m12 * r1) / det
         s11, s12, s22, sn1, sn2 = self._dyn(self._side, q1, q2, dq1, dq2)
         ti1 = s11 * ddq1 + s12 * ddq2 + sn1 - th1 - tl1
         ti2 = s12 * ddq1 + s22 * ddq2 + sn2 - th2 - tl2
