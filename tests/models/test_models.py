@@ -22,8 +22,10 @@ def synthetic_trials(n_trials=3, n=600, seed=0, fs=100.0):
                                rng.normal(size=(n + 10, 8)), axis=0)) + 0.02
         e = e / e.max()
         tau = np.tanh(e[:-10] * 2) @ w + rng.normal(0, 0.3, (n, 2))
+        # the same synthetic envelopes serve as both kinds (the relation is what matters)
         out.append(Trial(emg=e[10:], q=np.zeros((n, 2)), dq=np.zeros((n, 2)), tau=tau,
-                         time=np.arange(n) / fs, fs=fs, name=f"T{k}", subject="S1"))
+                         time=np.arange(n) / fs, fs=fs, name=f"T{k}", subject="S1",
+                         emg_causal=e[10:]))
     return out
 
 

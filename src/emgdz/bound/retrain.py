@@ -9,8 +9,21 @@ traces the generalisation bound (Eq. LB), which holds with probability >= 1 - de
 
     L_B(k) = 1/n sum_i |v_i(k)| + 2 C / sqrt(n) ||a(k)|| + 3 R sqrt(log(2/delta) / (2n))
 
-with v_i(k) = a(k)^T h_i - y_i, C = max_i ||h_i|| and R >= |f_h(h) - y| (default
-max_i |y_i|). Early stopping (XavierCF25) at k*, the first k with L_B(k+1) > L_B(k),
+with v_i(k) = a(k)^T h_i - y_i, C = max_i ||h_i|| and R >= |f_h(h) - y| over the
+distribution. The paper gives no value for R; the choices (``R=``) are:
+
+* ``"max-abs-y"`` (default, the reproduction's choice): R = max_i |y_i|, the loss of the
+  starting point a(0) = 0 on the training set. It bounds |f_h(h) − y| only while the
+  residuals stay below the largest label, which holds on the training set along the
+  early-stopped path but is not guaranteed on new data.
+* ``"norm-ball"``: R(k) = max_i |y_i| + C ||a(k)||, which bounds |a^T h − y| for every
+  head in the ball ||a|| <= ||a(k)|| and every (h, y) with ||h|| <= C and |y| <= max |y_i|
+  (Cauchy-Schwarz): the premise of Eq. (LB) holds wherever the new data stay inside the
+  training ranges of ||h|| and |y|. R then grows with k and L_B(k) is larger.
+* ``"train-max-residual"``: R = max_i |v_i(k*)|, the largest training residual of the
+  head that the default rule selects (a second trace with that R gives L_B*); data-driven
+  and smaller, not a bound over the distribution.
+* a number: the user's bound. Early stopping (XavierCF25) at k*, the first k with L_B(k+1) > L_B(k),
 gives L_B* = L_B(k*).
 
 **Closed spectral form.** With the thin SVD H = U S V^T, c = U^T y and
@@ -38,6 +51,9 @@ import numpy as np
 from emgdz._validation import check_option
 
 log = logging.getLogger("emgdz")
+
+#: The rules for R (module docstring); a number is the user's value.
+R_RULES = ("max-abs-y", "norm-ball", "train-max-residual")
 
 
 def l_b(mae, norm_a, *, C: float, R: float, n: int, delta: float):
@@ -72,8 +88,9 @@ class BoundedLinearHead:
     ----------
     delta : float
         Confidence: the bound holds with probability at least ``1 - delta``.
-    R : float, optional
-        Bound on |f_h(h) - y| over the distribution; default ``max_i |y_i|``.
+    R : float or {"max-abs-y", "norm-ball", "train-max-residual"}, optional
+        Bound on |f_h(h) - y| over the distribution (see the module docstring); default
+        (``None``) ``"max-abs-y"`` = ``max_i |y_i|``.
     lr : float, optional
         GD step; default ``1 / lambda_max(H^T H)``. A step ``>= 2 / lambda_max`` is
         unstable and rejected.
@@ -110,7 +127,10 @@ class BoundedLinearHead:
         H, y = self._validate(H, y)
         n, m = H.shape
         self.C_ = float(np.sqrt((H ** 2).sum(axis=1)).max())
-        self.R_ = float(np.abs(y).max()) if self.R is None else float(self.R)
+        rule = "max-abs-y" if self.R is None else self.R
+        self.R_rule_ = rule if isinstance(rule, str) else "user"
+        self._y_max = float(np.abs(y).max())
+        self.R_ = float(rule) if self.R_rule_ == "user" else self._y_max
         self.delta_ = float(self.delta)
         self.n_samples_ = n
         U, s, Vt = np.linalg.svd(H, full_matrices=False)
@@ -124,9 +144,15 @@ class BoundedLinearHead:
         self.lr_ = lr
         self._spectral = _Spectral(U, s, Vt, y, lr)
         trace, k_star = self._run_trace()
+        if self.R_rule_ == "train-max-residual":
+            a = self._spectral.coef(int(k_star))
+            self.R_ = float(np.abs(H @ a - y).max())
+            trace, k_star = self._run_trace()
         self.trace_ = trace
         self.k_star_ = int(k_star)
         self.l_b_star_ = float(trace.l_b[k_star])
+        if self.R_rule_ == "norm-ball":
+            self.R_ = self._y_max + self.C_ * float(trace.norm_a[k_star])
         self.coef_ = self._spectral.coef(k_star)
         log.debug("bounded head: n=%d m=%d C=%.4g R=%.4g delta=%.3g lr=%.3g -> k*=%d "
                  "L_B*=%.4g (MAE %.4g, ||a|| %.4g)", n, m, self.C_, self.R_, self.delta_, lr,
@@ -168,8 +194,11 @@ class BoundedLinearHead:
         for name, a in (("H", H), ("y", y)):
             if not np.isfinite(a).all():
                 raise ValueError(f"{name} has {int((~np.isfinite(a)).sum())} non-finite values")
-        if self.R is not None and not (np.isfinite(float(self.R)) and float(self.R) >= 0):
-            raise ValueError(f"R ({self.R}) must be a non-negative number")
+        if isinstance(self.R, str):
+            check_option("R", self.R, list(R_RULES))
+        elif self.R is not None and not (np.isfinite(float(self.R)) and float(self.R) >= 0):
+            raise ValueError(f"R ({self.R}) must be a non-negative number or one of "
+                             f"{list(R_RULES)}")
         return H, y
 
     def _run_trace(self) -> tuple[BoundTrace, int]:
@@ -185,8 +214,9 @@ class BoundedLinearHead:
             k1 = k0 + vals.size
             mae[k0:k1] = vals
             norm_a[k0:k1] = sp.norms(k0, k1)
-            lb_all[k0:k1] = l_b(0.0, norm_a[k0:k1], C=self.C_, R=self.R_, n=n,
-                                delta=self.delta_)
+            R = (self._y_max + self.C_ * norm_a[k0:k1] if self.R_rule_ == "norm-ball"
+                 else self.R_)
+            lb_all[k0:k1] = l_b(0.0, norm_a[k0:k1], C=self.C_, R=R, n=n, delta=self.delta_)
             done = k1
             if self.stop == "first" and k_star is None:
                 a = max(k0 - 1, 0)           # only the new block and its left neighbour

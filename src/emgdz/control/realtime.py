@@ -3,8 +3,10 @@
     raw EMG chunks --EnvelopeStream (causal)--> envelopes at 100 Hz --numpy model-->
     τ̂_h --modulation (DZ/DA/SCA/TR)--> τ_r --watchdog--> zero-order hold at 1 kHz
 
-The model estimates the torque at t from the EMG up to t − delay (the electromechanical
-delay it was trained with, 0.1 s). Each estimate is therefore ready ``delay`` before the
+The model estimates the torque at t from the EMG up to t − delay (the delay it was trained
+with, ``model.delay``). The envelopes here are causal, so the model's bound covers them
+only when it was trained on causal envelopes (``train_model(envelope="causal")``, the
+default); a model trained on zero-phase envelopes is accepted with a warning. Each estimate is therefore ready ``delay`` before the
 moment it refers to, and the pipeline releases it on schedule: τ_r(t) is the modulated
 estimate of τ_h(t), the quantity the guarantee is about. EMG may arrive in packets, as
 long as a packet is younger than the delay. The watchdog (:mod:`emgdz.control.safety`)
@@ -13,12 +15,15 @@ ramps τ_r to 0 when the EMG goes stale or a feature/output is non-finite.
 
 from __future__ import annotations
 
+import logging
 import math
 
 import numpy as np
 
 from emgdz.control.safety import Watchdog
 from emgdz.emg import EnvelopeStream
+
+log = logging.getLogger("emgdz")
 
 
 class AssistPipeline:
@@ -41,6 +46,10 @@ class AssistPipeline:
     def __init__(self, model, modulation, *, mvc, fs_raw: float = 2000.0,
                  tick_dt: float = 1e-3, watchdog: Watchdog | None = None):
         self.model = model
+        if getattr(model, "envelope", "zero-phase") != "causal":
+            log.warning("the model was trained on %s envelopes but the real-time pipeline "
+                        "computes causal ones: its bound L_B* and T_dz do not cover the "
+                        "online estimate", getattr(model, "envelope", "zero-phase"))
         self.modulation = modulation
         self.predictor = model.numpy_predictor()
         n_ch = len(model.muscles)

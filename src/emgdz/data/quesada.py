@@ -10,9 +10,15 @@ Layout (reference facts §1)::
     S1/MJ/T0/humanVelocities.csv       joint velocities (rad/s)
     S1/MJ/T0/muscleTorque.csv          joint torques (N·m)
     S1/MJ/T0/emgRaw.csv                raw EMG, 2 kHz (optional)
+    S1/MJ/T0/emgCausal.csv             causal envelopes, 100 Hz (emgdz; optional)
 
 Columns are picked by name, in any order; other columns and files are ignored. emgdz adds
 an optional ``info.json`` per trial (task, condition), which the public data lacks.
+
+Envelopes come in two kinds (``Trial.envelopes``): ``emgFilt.csv`` is the lab's offline,
+zero-phase processing; the causal kind, which an online controller can compute, is read
+from ``emgCausal.csv`` (simulated cohorts write it) or computed from ``emgRaw.csv`` with
+the subject's MVC recordings (the public data has both).
 """
 
 from __future__ import annotations
@@ -135,7 +141,41 @@ def _load_subject(sdir: Path, muscles, joints, protocol, n_samples, raw) -> Subj
                        key=lambda p: _natural_key(p.name))
         for tdir in tdirs:
             trials.append(_load_trial(tdir, sid, task, muscles, joints, n_samples, raw))
+    _add_causal_envelopes(sdir, trials, mvc, muscles)
     return Subject(sid, anthro, trials, mvc)
+
+
+def _add_causal_envelopes(sdir: Path, trials: list[Trial], mvc: list[MVCRecording],
+                          muscles) -> None:
+    """Causal envelopes from raw EMG for trials that have raw EMG but no emgCausal.csv.
+
+    The raw recording goes through :func:`emgdz.emg.envelope` with ``causal=True`` (the
+    filters start at the recording's first sample, as an online controller started with
+    the recording would), normalised by the MVC of the subject's MVC recordings (peak of
+    their offline envelope, :func:`emgdz.emg.mvc_from_recordings`)."""
+    need = [t for t in trials if t.emg_causal is None and t.emg_raw is not None]
+    if not need or not mvc:
+        return
+    from emgdz.emg import envelope, mvc_from_recordings
+
+    fs_mvc = {r.fs for r in mvc}
+    if len(fs_mvc) > 1:
+        raise EMGFileError(sdir / "MVC", f"MVC recordings have different rates {sorted(fs_mvc)}")
+    m = mvc_from_recordings([r.emg_raw for r in mvc], mvc[0].fs, channels=list(muscles))
+    for tr in need:
+        where = sdir / protocol_folder(tr.task) / tr.name / "emgRaw.csv"
+        if abs(tr.fs_raw - mvc[0].fs) > 1e-9:
+            raise EMGFileError(where, f"raw EMG at {tr.fs_raw} Hz but the MVC recordings are "
+                               f"at {mvc[0].fs} Hz")
+        try:
+            env = envelope(tr.emg_raw, tr.fs_raw, causal=True, mvc=m, fs_out=tr.fs,
+                           channels=list(muscles))
+        except ValueError as exc:
+            raise EMGFileError(where, str(exc)) from None
+        if env.shape[0] < tr.n_samples:
+            raise EMGFileError(where, f"covers {env.shape[0]} envelope samples but emgFilt.csv "
+                               f"has {tr.n_samples}")
+        tr.emg_causal = env[: tr.n_samples]
 
 
 def _fs_from_time(path: Path, t: np.ndarray | None, default: float) -> float:
@@ -180,6 +220,15 @@ def _load_trial(tdir: Path, sid: str, task: str, muscles, joints, n_samples, raw
         rc = read_numeric_csv(rpath, muscles)
         fs_raw = _fs_from_time(rpath, rc.get("TIME"), default=2000.0)
         emg_raw = np.column_stack([rc[m] for m in muscles])
+    emg_causal = None
+    cpath = tdir / "emgCausal.csv"
+    if cpath.is_file():
+        cc = read_numeric_csv(cpath, muscles)
+        n_c = len(next(iter(cc.values())))
+        if n_c != lengths["emgFilt.csv"]:
+            raise EMGFileError(cpath, f"has {n_c} rows but emgFilt.csv has "
+                               f"{lengths['emgFilt.csv']}")
+        emg_causal = np.column_stack([cc[m] for m in muscles])
     extra = {}
     for key in ("exo_q", "tau_i"):
         p = tdir / f"{key}.csv"
@@ -194,7 +243,7 @@ def _load_trial(tdir: Path, sid: str, task: str, muscles, joints, n_samples, raw
             tau=np.column_stack([tq[j] for j in joints]),
             time=time, fs=fs, muscles=tuple(muscles), joints=tuple(joints), name=tdir.name,
             task=info.get("task", task), condition=info.get("condition", ""), subject=sid,
-            emg_raw=emg_raw, fs_raw=fs_raw, extra=extra,
+            emg_raw=emg_raw, fs_raw=fs_raw, extra=extra, emg_causal=emg_causal,
         )
     except ValueError as exc:
         raise EMGFileError(tdir, str(exc)) from None
@@ -240,6 +289,10 @@ def write_quesada(dataset: Dataset, root: str | Path, *, raw: bool = True) -> Pa
                 if arr.ndim == 2 and arr.shape[1] == len(tr.joints):
                     write_csv(tdir / f"{key}.csv",
                               {"TIME": t, **{j: arr[:, i] for i, j in enumerate(tr.joints)}})
+            if tr.emg_causal is not None:
+                write_csv(tdir / "emgCausal.csv",
+                          {"TIME": t,
+                           **{m: tr.emg_causal[:, i] for i, m in enumerate(tr.muscles)}})
             if raw and tr.emg_raw is not None:
                 tr_raw = np.arange(tr.emg_raw.shape[0]) / tr.fs_raw
                 write_csv(tdir / "emgRaw.csv",

@@ -22,6 +22,8 @@ DATASET_MUSCLES: tuple[str, ...] = (
     "DELTAnt", "DELTMed", "DELTPost", "PECT", "LATI", "TRILong", "TRILat", "TRIMed",
     "BICLong", "BICShort", "BRA", "BRD",
 )
+#: Envelope kinds: causal (forward filters, what runs online) and zero-phase (offline).
+ENVELOPE_KINDS: tuple[str, ...] = ("causal", "zero-phase")
 #: The two joints of the paper, as named in the dataset's kinematics header.
 PAPER_JOINTS: tuple[str, ...] = ("shoulder_elv", "elbow_flexion")
 
@@ -75,6 +77,10 @@ class Trial:
         Raw EMG (V or arbitrary units) at ``fs_raw``.
     fs_raw : float, optional
         Sampling rate of ``emg_raw`` (Hz).
+    emg_causal : array of shape (n_samples, n_muscles), optional
+        The same envelopes computed causally (forward filters only, as the real-time
+        pipeline computes them; :func:`emgdz.emg.envelope` with ``causal=True``), on the
+        time grid of ``emg``. ``emg`` is the offline zero-phase form.
     extra : dict
         Any further per-trial series (name -> array of shape (n_samples, ...)).
     """
@@ -94,6 +100,7 @@ class Trial:
     emg_raw: np.ndarray | None = None
     fs_raw: float | None = None
     extra: dict[str, np.ndarray] = field(default_factory=dict)
+    emg_causal: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         where = f"trial {self.subject + '/' if self.subject else ''}{self.name}"
@@ -129,6 +136,9 @@ class Trial:
             if not np.isfinite(self.fs_raw) or self.fs_raw <= 0:
                 raise _fail(where, "fs_raw", f"({self.fs_raw}) must be a positive finite number")
             self.emg_raw = _check_array(where, "emg_raw", self.emg_raw, None, len(self.muscles))
+        if self.emg_causal is not None:
+            self.emg_causal = _check_array(where, "emg_causal", self.emg_causal, n,
+                                           len(self.muscles))
         for key, val in self.extra.items():
             arr = np.asarray(val, dtype=float)
             if arr.shape[:1] != (n,):
@@ -144,13 +154,32 @@ class Trial:
         """Duration in seconds (n_samples / fs)."""
         return self.n_samples / self.fs
 
-    def select_muscles(self, muscles: Iterable[str]) -> np.ndarray:
-        """EMG columns in the given order, of shape (n_samples, len(muscles))."""
+    def envelopes(self, kind: str = "zero-phase") -> np.ndarray:
+        """The envelopes of one kind, of shape (n_samples, n_muscles).
+
+        ``"zero-phase"``: ``emg`` (offline, the lab's processing); ``"causal"``:
+        ``emg_causal`` (what an online controller computes). A trial without causal
+        envelopes raises ``ValueError`` saying how to get them."""
+        if kind not in ENVELOPE_KINDS:
+            raise ValueError(f"envelope kind ({kind!r}) must be one of {list(ENVELOPE_KINDS)}")
+        if kind == "zero-phase":
+            return self.emg
+        if self.emg_causal is None:
+            where = f"{self.subject + '/' if self.subject else ''}{self.task}/{self.name}"
+            raise ValueError(
+                f"trial {where} has no causal envelopes: they are computed from raw EMG "
+                "(emgRaw.csv, with the subject's MVC recordings) or read from "
+                "emgCausal.csv; use envelope='zero-phase' to train on emgFilt.csv")
+        return self.emg_causal
+
+    def select_muscles(self, muscles: Iterable[str], kind: str = "zero-phase") -> np.ndarray:
+        """EMG envelope columns (of ``kind``, see :meth:`envelopes`) in the given order, of
+        shape (n_samples, len(muscles))."""
         muscles = list(muscles)
         missing = [m for m in muscles if m not in self.muscles]
         if missing:
             raise ValueError(f"trial {self.name}: muscles {missing} not in {list(self.muscles)}")
-        return self.emg[:, [self.muscles.index(m) for m in muscles]]
+        return self.envelopes(kind)[:, [self.muscles.index(m) for m in muscles]]
 
     def truncate(self, n_samples: int) -> Trial:
         """A copy keeping the first ``n_samples`` samples (raw EMG cut at the same time)."""
@@ -164,6 +193,7 @@ class Trial:
             name=self.name, task=self.task, condition=self.condition, subject=self.subject,
             emg_raw=raw, fs_raw=self.fs_raw,
             extra={k: v[:n] for k, v in self.extra.items()},
+            emg_causal=None if self.emg_causal is None else self.emg_causal[:n],
         )
 
 

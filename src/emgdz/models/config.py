@@ -17,8 +17,17 @@ class ModelConfig:
     family : str
         ``mvlr``, ``nlmap``, ``4hnn``, ``lstm`` or ``cnn_lstm``.
     delay : float
-        Electromechanical delay (s): the torque at t is estimated from EMG up to t - delay
-        (facts §2: 0.1 s).
+        Delay (s) of a model on zero-phase envelopes: the torque at t is estimated from EMG
+        up to t - delay (the lab's electromechanical delay, facts §2: 0.1 s). A trained
+        model stores the delay it resolved here.
+    causal_delay : "auto" or float
+        Delay on causal envelopes; ``"auto"`` picks it from the features
+        (:func:`emgdz.models.delay.resolve_delay`).
+    min_delay : float
+        Least delay (s) ``"auto"`` may pick: the EMG packet period of the real-time
+        pipeline (80 ms), so that every estimate is ready on schedule.
+    max_lead : float
+        Range (s) of the lead search of ``"auto"``.
     window : float
         Length of the EMG history read by sequence models (s); default 0.2.
     hidden : int
@@ -27,6 +36,9 @@ class ModelConfig:
         Stage-1 training (Adam, MSE, early stopping on the validation loss).
     delta : float
         Confidence of the bound (Eq. LB).
+    R : str or float
+        Rule for the loss bound R of Eq. (LB): ``max-abs-y`` (default), ``norm-ball``,
+        ``train-max-residual`` or a number (:mod:`emgdz.bound.retrain`).
     max_steps : int
         Horizon of the bounded retraining.
     stop : str
@@ -35,6 +47,9 @@ class ModelConfig:
 
     family: str = "4hnn"
     delay: float = 0.1
+    causal_delay: str | float = "auto"
+    min_delay: float = 0.08
+    max_lead: float = 0.3
     window: float = 0.2
     hidden: int = 32
     max_epochs: int = 150
@@ -43,6 +58,7 @@ class ModelConfig:
     lr: float = 3e-3
     weight_decay: float = 0.0
     delta: float = 0.05
+    R: str | float = "max-abs-y"
     max_steps: int = 100_000
     stop: str = "first"
 

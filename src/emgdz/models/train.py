@@ -37,6 +37,11 @@ class JointBound:
     n: int
     train_mae: float
     trace: object = field(default=None, repr=False)
+    R_rule: str = "max-abs-y"
+    #: premise diagnostics of the training residuals (:mod:`emgdz.bound.diagnostics`)
+    diagnostics: dict | None = field(default=None, repr=False)
+    #: Eq. (LB) at k* with the effective sample size n_eff in place of n
+    l_b_star_n_eff: float | None = None
 
     @property
     def t_dz(self) -> float:
@@ -49,8 +54,10 @@ class TrainedModel:
     (:meth:`predict` runs a numpy export of the frozen network)."""
 
     def __init__(self, config: ModelConfig, net: TorqueModel, muscles, joints, fs: float,
-                 x_mean, x_std, bounds: list[JointBound], info: dict | None = None):
+                 x_mean, x_std, bounds: list[JointBound], info: dict | None = None,
+                 envelope: str = "zero-phase"):
         self.config = config
+        self.envelope = envelope
         self.net = net.eval()
         for p in self.net.parameters():
             p.requires_grad_(False)
@@ -101,7 +108,7 @@ class TrainedModel:
     def predict(self, trial, *, pad: bool = True) -> tuple[np.ndarray, int]:
         """τ̂_h for a :class:`~emgdz.data.Trial`; checks channel names and sampling rate."""
         self.check_compatible(trial)
-        return self.predict_emg(trial.select_muscles(self.muscles), pad=pad)
+        return self.predict_emg(trial.select_muscles(self.muscles, self.envelope), pad=pad)
 
     def check_compatible(self, trial) -> None:
         problems = []
@@ -145,6 +152,7 @@ class TrainedModel:
         tmp.unlink()
         meta = {
             "format": "emgdz-model/1", "config": asdict(self.config),
+            "envelope": self.envelope,
             "muscles": list(self.muscles), "joints": list(self.joints), "fs": self.fs,
             "delay_samples": self.delay, "window_samples": self.window,
             "normalisation": {"mean": self.x_mean.tolist(), "std": self.x_std.tolist()},
@@ -180,11 +188,13 @@ class TrainedModel:
             raise ValueError(f"{wpath}: head shape {tuple(coef.shape)} does not match "
                              f"model.json ({meta['n_features']}, {len(meta['joints'])})")
         bounds = [JointBound(coef=coef[:, j].astype(float), **{k: b[k] for k in (
-            "l_b_star", "k_star", "C", "R", "delta", "lr", "n", "train_mae")})
+            "l_b_star", "k_star", "C", "R", "delta", "lr", "n", "train_mae")},
+                             **{k: b[k] for k in ("R_rule", "diagnostics", "l_b_star_n_eff")
+                                if k in b})
                   for j, b in enumerate(meta["bounds"])]
         return cls(cfg, net, meta["muscles"], meta["joints"], meta["fs"],
                    tensors["input.mean"].numpy(), tensors["input.std"].numpy(), bounds,
-                   meta.get("info", {}))
+                   meta.get("info", {}), envelope=meta.get("envelope", "zero-phase"))
 
 
 def build_net(cfg: ModelConfig, n_in: int, n_joints: int) -> TorqueModel:
@@ -197,7 +207,7 @@ def build_net(cfg: ModelConfig, n_in: int, n_joints: int) -> TorqueModel:
 def train_model(trials: Sequence, *, model: str | ModelConfig = "4hnn",
                 muscles: Sequence[str] | None = None, random_state: int = 0,
                 n_threads: int | None = None, progress: bool = False,
-                val_trials: int = 1) -> TrainedModel:
+                val_trials: int = 1, envelope: str = "causal") -> TrainedModel:
     """Stage 1 + stage 2 on training trials of one subject.
 
     Parameters
@@ -213,7 +223,20 @@ def train_model(trials: Sequence, *, model: str | ModelConfig = "4hnn",
         torch intra-op threads for this call.
     progress : bool
         Show a tqdm bar over epochs (stderr).
+    envelope : {"causal", "zero-phase"}
+        The envelopes the model is trained on, and so the ones its bound covers.
+        ``"causal"`` (default) are the features the real-time pipeline computes; a model
+        for the closed loop must use them. ``"zero-phase"`` is the paper's offline
+        processing (``emgFilt.csv``). The delay follows from the kind
+        (:func:`emgdz.models.delay.resolve_delay`).
     """
+    from dataclasses import replace
+
+    from emgdz._validation import check_option
+    from emgdz.data.schema import ENVELOPE_KINDS
+    from emgdz.models.delay import resolve_delay
+
+    check_option("envelope", envelope, list(ENVELOPE_KINDS))
     cfg = model if isinstance(model, ModelConfig) else model_config(model)
     trials = list(trials)
     if not trials:
@@ -223,6 +246,9 @@ def train_model(trials: Sequence, *, model: str | ModelConfig = "4hnn",
     for tr in trials:
         if abs(tr.fs - fs) > 1e-9:
             raise ValueError(f"trial {tr.name} has fs {tr.fs} Hz, expected {fs} Hz")
+        tr.envelopes(envelope)          # a clear error when a trial lacks this kind
+    delay_s, delay_info = resolve_delay(cfg, envelope, trials, muscles, fs)
+    cfg = replace(cfg, delay=delay_s)
     delay = lag_samples(cfg.delay, fs)
     window = lag_samples(cfg.window, fs) if cfg.sequence else 1
     t0 = time.perf_counter()
@@ -231,7 +257,7 @@ def train_model(trials: Sequence, *, model: str | ModelConfig = "4hnn",
         torch.set_num_threads(int(n_threads))
     try:
         X, Y, counts = stack_trials(trials, muscles, delay=delay, window=window,
-                                    sequence=cfg.sequence)
+                                    sequence=cfg.sequence, kind=envelope)
         flat = X.reshape(-1, X.shape[-1])
         x_mean = flat.mean(axis=0)
         x_std = flat.std(axis=0) + 1e-6
@@ -246,19 +272,13 @@ def train_model(trials: Sequence, *, model: str | ModelConfig = "4hnn",
         Xn = ((X - x_mean) / x_std).astype(np.float32)
         Yn = (Y / y_scale).astype(np.float32)
         epochs = _stage1(net, Xn, Yn, n_val, cfg, gen, progress)
-        model = TrainedModel(cfg, net, muscles, trials[0].joints, fs, x_mean, x_std, [])
+        model = TrainedModel(cfg, net, muscles, trials[0].joints, fs, x_mean, x_std, [],
+                             envelope=envelope)
         H = model.features(X)
-        bounds = []
-        for j in range(Y.shape[1]):
-            head = BoundedLinearHead(delta=cfg.delta, max_steps=cfg.max_steps,
-                                     stop=cfg.stop).fit(H, Y[:, j])
-            bounds.append(JointBound(coef=head.coef_, l_b_star=head.l_b_star_,
-                                     k_star=head.k_star_, C=head.C_, R=head.R_,
-                                     delta=head.delta_, lr=head.lr_, n=head.n_samples_,
-                                     train_mae=float(head.trace_.mae[head.k_star_]),
-                                     trace=head.trace_))
+        bounds = [_bounded_head(H, Y[:, j], cfg, counts, fs) for j in range(Y.shape[1])]
         model.bounds = bounds
         model.info = {"train_trials": [t.name for t in trials], "epochs": epochs,
+                      "envelope": envelope, "delay": delay_info,
                       "random_state": int(random_state), "n_train": int(X.shape[0]),
                       "train_seconds": round(time.perf_counter() - t0, 3),
                       "subject": trials[0].subject}
@@ -268,6 +288,27 @@ def train_model(trials: Sequence, *, model: str | ModelConfig = "4hnn",
         return model
     finally:
         torch.set_num_threads(old_threads)
+
+
+def _bounded_head(H: np.ndarray, y: np.ndarray, cfg: ModelConfig, counts, fs: float
+                  ) -> JointBound:
+    """Stage 2 for one joint (Eq. LB), with the premise diagnostics of its training
+    residuals and L_B* recomputed with the effective sample size in place of n."""
+    from emgdz.bound import l_b
+    from emgdz.bound.diagnostics import error_diagnostics
+
+    R = cfg.R if isinstance(cfg.R, str) else float(cfg.R)
+    head = BoundedLinearHead(delta=cfg.delta, max_steps=cfg.max_steps, stop=cfg.stop,
+                             R=R).fit(H, y)
+    k = head.k_star_
+    resid = y - H @ head.coef_
+    diag = error_diagnostics(resid, fs=fs, segments=counts)
+    lb_eff = float(l_b(head.trace_.mae[k], head.trace_.norm_a[k], C=head.C_, R=head.R_,
+                       n=max(diag["n_eff"], 1.0), delta=head.delta_))
+    return JointBound(coef=head.coef_, l_b_star=head.l_b_star_, k_star=k, C=head.C_,
+                      R=head.R_, delta=head.delta_, lr=head.lr_, n=head.n_samples_,
+                      train_mae=float(head.trace_.mae[k]), trace=head.trace_,
+                      R_rule=head.R_rule_, diagnostics=diag, l_b_star_n_eff=lb_eff)
 
 
 def _stage1(net, Xn, Yn, n_val, cfg: ModelConfig, gen, progress) -> int:

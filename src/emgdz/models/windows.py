@@ -44,11 +44,13 @@ def make_inputs(emg: np.ndarray, *, delay: int, window: int, sequence: bool,
 
 
 def stack_trials(trials: Sequence, muscles: Sequence[str], *, delay: int, window: int,
-                 sequence: bool) -> tuple[np.ndarray, np.ndarray, list[int]]:
-    """Inputs and torque targets of several trials; also the sample count per trial."""
+                 sequence: bool, kind: str = "zero-phase"
+                 ) -> tuple[np.ndarray, np.ndarray, list[int]]:
+    """Inputs (envelopes of ``kind``) and torque targets of several trials; also the
+    sample count per trial."""
     Xs, Ys, counts = [], [], []
     for tr in trials:
-        X, first = make_inputs(tr.select_muscles(muscles), delay=delay, window=window,
+        X, first = make_inputs(tr.select_muscles(muscles, kind), delay=delay, window=window,
                                sequence=sequence)
         Xs.append(X)
         Ys.append(tr.tau[first:])

@@ -13,14 +13,18 @@ class SimulatedAssistSource:
 
     Every ``block`` ticks it turns the human's commands issued so far into raw EMG (the
     same :class:`EMGGenerator` as the recordings) and pushes it to the pipeline; EMG thus
-    arrives in packets of ``block`` ms, younger than the model's delay.
+    arrives in packets of ``block`` ms, no longer than the model's delay (an envelope sample
+    covering ticks up to 10 j + 9 arrives by tick 10 j + 9 + block, which is on time for
+    the estimate of sample j + delay when ``block <= 10 delay``).
     """
 
     def __init__(self, pipeline, generator: EMGGenerator, block: int = 80):
         if block % generator.bin:
             raise ValueError(f"block ({block}) must be a multiple of {generator.bin} ticks")
-        if block >= pipeline.delay * pipeline.ticks_per_sample:
-            raise ValueError("EMG packets must be shorter than the model's delay")
+        if block > pipeline.delay * pipeline.ticks_per_sample:
+            raise ValueError(f"EMG packets of {block} ticks are longer than the model's "
+                             f"delay ({pipeline.delay * pipeline.ticks_per_sample} ticks): "
+                             "its estimates would be late")
         self.pipeline = pipeline
         self.gen = generator
         self.block = int(block)

@@ -275,6 +275,10 @@ class SimulatedSubject:
             raw, a, infeasible = self.emg_generator(rng, res.fs)(
                 res.tau_cmd[: n_bins * dec], res.q[: n_bins * dec], res.c[: n_bins * dec])
         env = envelope(raw, s.emg.fs, mvc=self.mvc, channels=RECORDED, fs_out=s.fs_out)
+        # the causal form over the whole loop, pre-roll included: what the real-time
+        # pipeline (reset when the loop starts) computes from the same raw EMG
+        env_c = envelope(raw, s.emg.fs, causal=True, mvc=self.mvc, channels=RECORDED,
+                         fs_out=s.fs_out)
         sos = signal.butter(4, s.label_cutoff, fs=res.fs, output="sos")
 
         def down(x):
@@ -287,7 +291,7 @@ class SimulatedSubject:
         held = np.clip(down((res.load > 0).astype(float)), 0.0, 1.0)
         ddq = np.gradient(dq, 1.0 / s.fs_out, axis=0)
         i0, i1 = (-(-c // dec) for c in res.ref.crop)  # recorded part, 100 Hz samples
-        i1 = min(i1, env.shape[0], q.shape[0])
+        i1 = min(i1, env.shape[0], env_c.shape[0], q.shape[0])
         sl = slice(i0, i1)
         tau = self.inverse_dynamics(q[sl], dq[sl], ddq[sl], held[sl]) - ti[sl]
         n = i1 - i0
@@ -298,7 +302,7 @@ class SimulatedSubject:
                       condition=condition, subject=self.spec.id,
                       emg_raw=raw[i0 * up: i1 * up] if keep_raw else None,
                       fs_raw=s.emg.fs if keep_raw else None,
-                      extra={"tau_i": ti[sl], "load": load[sl]})
+                      extra={"tau_i": ti[sl], "load": load[sl]}, emg_causal=env_c[sl])
         return SimulatedTrial(trial, res, a, infeasible)
 
     def inverse_dynamics(self, q, dq, ddq, held=None) -> np.ndarray:

@@ -1,0 +1,100 @@
+"""The estimation delay of a model, chosen from the features it will run on.
+
+The model estimates τ_h(t) from envelopes up to t − d. For the zero-phase envelopes of
+the lab's offline processing, d is the electromechanical delay the lab uses (0.1 s,
+reference facts §2; the paper's choice). A zero-phase envelope at t − 0.1 s already
+contains EMG from after t − 0.1 s, so that model cannot run online.
+
+For causal envelopes every d >= 0 is causal, and the filter lag (the causal 3 Hz order-5
+low-pass has a group delay of about 0.2 s) makes the envelope *lag* the torque. The lead
+of the features over the torque is measured here as the shift that maximises the R² of a
+least-squares linear map (with intercept) from the envelopes at t − d to τ(t), pooled
+over the training trials and joints (:func:`measure_lead`). The delay is then the
+best-fitting d among those the real-time pipeline can release on schedule,
+d >= ``min_delay`` (the EMG packet period: an estimate of τ_h(t) must be computed before
+tick t, from packets that arrive every 80 ms).
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Sequence
+
+import numpy as np
+
+log = logging.getLogger("emgdz")
+
+
+def lag_r2(trials: Sequence, muscles: Sequence[str], kind: str, lags: Sequence[int]
+           ) -> np.ndarray:
+    """R² (pooled over joints) of the least-squares map envelope(t − d) -> τ(t) for each
+    lag d in samples (negative: envelopes from the future), on the given trials."""
+    lags = [int(d) for d in lags]
+    lo, hi = min(lags), max(lags)
+    out = np.empty(len(lags))
+    envs = [tr.select_muscles(muscles, kind) for tr in trials]
+    taus = [tr.tau for tr in trials]
+    for i, d in enumerate(lags):
+        Xs, Ys = [], []
+        for e, y in zip(envs, taus, strict=True):
+            n = e.shape[0]
+            # common support for every lag, so each lag is scored on the same τ samples
+            t0, t1 = max(hi, 0), n + min(lo, 0)
+            if t1 - t0 < 10:
+                continue
+            Xs.append(e[t0 - d: t1 - d])
+            Ys.append(y[t0:t1])
+        if not Xs:
+            raise ValueError(f"trials are too short for lags {lo}..{hi} samples")
+        X = np.column_stack([np.concatenate(Xs), np.ones(sum(x.shape[0] for x in Xs))])
+        Y = np.concatenate(Ys)
+        coef, *_ = np.linalg.lstsq(X, Y, rcond=None)
+        res = Y - X @ coef
+        out[i] = 1.0 - float((res ** 2).sum() / ((Y - Y.mean(axis=0)) ** 2).sum())
+    return out
+
+
+def measure_lead(trials: Sequence, muscles: Sequence[str], kind: str, *, fs: float,
+                 max_lead: float = 0.3) -> dict:
+    """The lead (s) of the envelopes over the torque: argmax of :func:`lag_r2` over
+    shifts in [−max_lead, max_lead] (positive: the envelopes lead)."""
+    m = int(round(max_lead * fs))
+    lags = np.arange(-m, m + 1)
+    r2 = lag_r2(trials, muscles, kind, lags)
+    best = int(lags[int(np.argmax(r2))])
+    return {"lead_s": best / fs, "lags": lags, "r2": r2}
+
+
+def resolve_delay(cfg, kind: str, trials: Sequence, muscles: Sequence[str], fs: float
+                  ) -> tuple[float, dict]:
+    """The delay (s) for a model of config ``cfg`` on envelopes of ``kind``, and what was
+    measured: ``{"rule", "lead_s", "delay_s", "r2_at_delay"}``.
+
+    ``zero-phase``: ``cfg.delay`` (the paper's 0.1 s). ``causal``: ``cfg.causal_delay`` when
+    it is a number, else (``"auto"``) the best lag >= ``cfg.min_delay``."""
+    if kind == "zero-phase":
+        return float(cfg.delay), {"rule": "config (zero-phase: the lab's electromechanical "
+                                          "delay)", "delay_s": float(cfg.delay)}
+    if cfg.causal_delay != "auto":
+        d = float(cfg.causal_delay)
+        if not (np.isfinite(d) and d >= 0):
+            raise ValueError(f"causal_delay ({cfg.causal_delay}) must be 'auto' or a delay "
+                             "in seconds >= 0")
+        return d, {"rule": "config", "delay_s": d}
+    meas = measure_lead(trials, muscles, kind, fs=fs, max_lead=cfg.max_lead)
+    lags, r2 = meas["lags"], meas["r2"]
+    d_min = int(np.ceil(cfg.min_delay * fs - 1e-9))
+    ok = lags >= d_min
+    if not ok.any():
+        raise ValueError(f"min_delay ({cfg.min_delay} s) exceeds max_lead ({cfg.max_lead} s)")
+    i = int(np.flatnonzero(ok)[np.argmax(r2[ok])])
+    d = int(lags[i]) / fs
+    info = {"rule": f"auto: best linear-fit lag >= min_delay {cfg.min_delay:g} s",
+            "lead_s": float(meas["lead_s"]), "delay_s": d, "r2_at_delay": float(r2[i]),
+            "r2_at_lead": float(r2.max())}
+    log.debug("causal features lead the torque by %.2f s (R² %.3f); delay %.2f s (R² %.3f)",
+              meas["lead_s"], r2.max(), d, r2[i])
+    return d, info
+
+
+__all__ = ["lag_r2", "measure_lead", "resolve_delay"]
