@@ -6,10 +6,10 @@
 The model estimates the torque at t from the EMG up to t − delay (the delay it was trained
 with, ``model.delay``). The envelopes here are causal, so the model's bound covers them
 only when it was trained on causal envelopes (``train_model(envelope="causal")``, the
-default); a model trained on zero-phase envelopes is accepted with a warning. Each estimate is therefore ready ``delay`` before the
-moment it refers to, and the pipeline releases it on schedule: τ_r(t) is the modulated
-estimate of τ_h(t), the quantity the guarantee is about. EMG may arrive in packets, as
-long as a packet is younger than the delay. The watchdog (:mod:`emgdz.control.safety`)
+default); a model trained on zero-phase envelopes is accepted with a warning. Each
+estimate is ready ``delay`` before the moment it refers to, and the pipeline releases it on
+schedule: τ_r(t) is the modulated estimate of τ_h(t), the quantity the guarantee is about.
+EMG may arrive in packets no longer than the delay. The watchdog (:mod:`emgdz.control.safety`)
 ramps τ_r to 0 when the EMG goes stale or a feature/output is non-finite.
 """
 
