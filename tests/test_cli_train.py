@@ -56,3 +56,46 @@ def test_train_errors_are_one_line(tiny, tmp_path):
     res = runner.invoke(app, ["predict", "--run", str(tmp_path), "--data", str(tiny),
                               "--out", str(tmp_path / "x.csv")])
     assert res.exit_code == 1 and "model.json is missing" in res.stderr
+
+
+def test_default_train_is_causal_with_diagnostics_and_assistance(tiny, tmp_path):
+    """Issue 10: default training uses causal envelopes; metrics.json has, per joint, L_B*,
+    the premise diagnostics, the fraction of τ_r = 0 and mean |τ_r|."""
+    res = runner.invoke(app, ["-q", "train", "--data", str(tiny), "--subject", "S1",
+                              "--model", "mvlr", "--out", str(tmp_path), "--json"])
+    assert res.exit_code == 0, res.output
+    doc = json.loads(res.stdout)
+    m = json.load(open(f"{doc['run']}/metrics.json"))
+    meta = json.load(open(f"{doc['run']}/model.json"))
+    assert m["envelope"] == "causal" and meta["envelope"] == "causal"
+    assert meta["config"]["delay"] == pytest.approx(m["delay"]["delay_s"])
+    assert m["delay"]["delay_s"] >= 0.08 - 1e-12
+    for j in m["joints"]:
+        assert j["envelope"] == "causal"
+        for key in ("l_b_star", "frac_zero_dza", "mean_abs_tau_r_dza", "matched_ratio_dza",
+                    "pci_dza", "diag_n_eff", "diag_mean_ci_lo", "diag_acf_lag1",
+                    "diag_normaltest_p_thinned", "diag_gaussian", "diag_zero_mean",
+                    "diag_independent", "l_b_star_n_eff", "train_diag_n_eff"):
+            assert key in j, key
+        assert 0 <= j["frac_zero_dza"] <= 1
+        assert 0 < j["diag_n_eff"] <= j["n_test"]
+        # fewer effective samples -> a larger bound
+        assert j["l_b_star_n_eff"] >= j["l_b_star"]
+    b = meta["bounds"][0]
+    assert b["R_rule"] == "max-abs-y" and b["diagnostics"]["n_eff_estimator"].startswith("geyer")
+
+
+def test_train_zero_phase_and_R_options(tiny, tmp_path):
+    res = runner.invoke(app, ["-q", "train", "--data", str(tiny), "--subject", "S1",
+                              "--model", "mvlr", "--envelope", "zero-phase", "--R",
+                              "norm-ball", "--out", str(tmp_path), "--json"])
+    assert res.exit_code == 0, res.output
+    m = json.load(open(f"{json.loads(res.stdout)['run']}/model.json"))
+    assert m["envelope"] == "zero-phase" and m["config"]["delay"] == pytest.approx(0.1)
+    assert m["bounds"][0]["R_rule"] == "norm-ball"
+    res = runner.invoke(app, ["train", "--data", str(tiny), "--subject", "S1", "--envelope",
+                              "acausal", "--out", str(tmp_path)])
+    assert res.exit_code == 1 and "--envelope" in res.stderr
+    res = runner.invoke(app, ["train", "--data", str(tiny), "--subject", "S1", "--R",
+                              "big", "--out", str(tmp_path)])
+    assert res.exit_code == 1 and "--R" in res.stderr

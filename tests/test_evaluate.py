@@ -130,3 +130,27 @@ def test_conditions_share_noise_seeds(tmp_path):
     for col in ("isj", "activation", "cocontraction", "track_err_deg_shoulder"):
         assert a[col] == b[col], col
     assert df[df.condition == "da"].iloc[0].isj != a.isj          # DA really assists
+
+
+def test_online_guarantee_is_checked_on_what_runs(tmp_path):
+    """Issue 10: the closed loop records the online estimate; it equals the offline causal
+    prediction of the same model (trained with default options) on the same trial, and the
+    online L_test / P(M_a) / assistance are reported beside the offline L_B*."""
+    from emgdz.experiments.assistance import run_assistance
+
+    df, _ = run_assistance(tmp_path, n_subjects=1, duration=6.0, tasks=("rr",),
+                           conditions=("dza", "da", "tr"), n_jobs=1)
+    for _, r in df.iterrows():
+        assert r.online_samples > 400
+        # real-time pipeline == offline causal computation (fast envelope blocks: ~1e-11)
+        assert r.online_vs_offline_max_diff < 1e-6
+        for j in ("shoulder", "elbow"):
+            assert r[f"online_l_test_{j}"] > 0 and r[f"l_b_star_{j}"] > 0
+            assert r[f"online_bound_holds_{j}"] == (r[f"online_l_test_{j}"]
+                                                   <= r[f"l_b_star_{j}"])
+            total = r[f"p_ma_{j}"] + r[f"p_ra_{j}"] + r[f"p_ea_{j}"]
+            assert abs(total - 1) < 1e-12
+            assert 0 <= r[f"frac_zero_{j}"] <= 1
+    da = df[df.condition == "da"].iloc[0]
+    assert da.frac_zero_shoulder < 0.05          # DA assists almost always
+    assert df[df.condition == "tr"].iloc[0].frac_zero_shoulder == 1.0

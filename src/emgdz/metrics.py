@@ -67,6 +67,34 @@ def pci(tau_r, tau_h, *, mean: bool = False, axis=0):
     return out.mean(axis=axis) if mean else out
 
 
+def assistance_given(tau_r, tau_h) -> dict:
+    """What the assistance leaves, beside its safety (P(M_a) counts τ_r = 0 as matched).
+
+    For inputs of shape (n,) or (n, n_joints), per joint:
+
+    * ``frac_zero``: fraction of samples with τ_r = 0 (no assistance);
+    * ``mean_abs_tau_r``: mean |τ_r| (N·m);
+    * ``matched_ratio``: mean |τ_r| / |τ_h| over matched samples with τ_h ≠ 0 (the share
+      of the human's torque the robot provides when it helps correctly; 0 when none);
+    * ``pci``: mean PCI (N·m, Eq. PCI).
+
+    Values are floats (1-D input) or lists (one per joint).
+    """
+    r, h = _pair(tau_r, tau_h)
+    one = r.ndim == 1
+    r2, h2 = (r[:, None], h[:, None]) if one else (r, h)
+    ev = assistance_events(r2, h2)
+    m = (ev == MATCHED) & (h2 != 0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        ratio = np.where(m, np.abs(r2) / np.where(h2 != 0, np.abs(h2), 1.0), 0.0)
+    cnt = m.sum(axis=0)
+    out = {"frac_zero": (r2 == 0).mean(axis=0),
+           "mean_abs_tau_r": np.abs(r2).mean(axis=0),
+           "matched_ratio": np.where(cnt > 0, ratio.sum(axis=0) / np.maximum(cnt, 1), 0.0),
+           "pci": pci(r2, h2, mean=True)}
+    return {k: (float(v[0]) if one else [float(x) for x in v]) for k, v in out.items()}
+
+
 def l_test(tau_hat, tau_h, axis=0):
     """Test error: mean absolute error (N·m)."""
     p, h = _pair(tau_hat, tau_h)

@@ -15,10 +15,14 @@ log = logging.getLogger("emgdz")
 
 def train_run(data, subject: str, *, model: str = "4hnn", n_train: int = 3,
               protocol: str = "MJ", seed: int = 0, threads: int | None = None,
-              out="runs", progress: bool = False) -> tuple[Path, dict]:
+              out="runs", progress: bool = False, envelope: str = "causal",
+              R: str | float | None = None) -> tuple[Path, dict]:
     """Train ``model`` on the first ``n_train`` trials of ``subject``; evaluate on the rest;
-    write a run directory. Returns (run path, metrics summary)."""
-    from emgdz.experiments.offline import joint_rows
+    write a run directory. Returns (run path, metrics summary).
+
+    ``envelope`` picks the features (causal by default: what the real-time pipeline
+    computes); ``R`` the rule for Eq. (LB)'s loss bound (default: the model config's)."""
+    from emgdz.experiments.offline import diagnostic_fields, joint_rows
     from emgdz.models import model_config, train_model
     from emgdz.plots.bound import plot_lb_trace
 
@@ -27,21 +31,24 @@ def train_run(data, subject: str, *, model: str = "4hnn", n_train: int = 3,
     if len(trials) <= n_train:
         raise ValueError(f"subject {subject} has {len(trials)} trial(s); --train-trials "
                          f"{n_train} leaves none to test (need at least {n_train + 1})")
-    cfg = model_config(model)
-    config = {"data": str(data), "subject": subject, "protocol": protocol,
+    cfg = model_config(model) if R is None else model_config(model, R=R)
+    config = {"envelope": envelope,"data": str(data), "subject": subject, "protocol": protocol,
               "train_trials": [t.name for t in trials[:n_train]],
               "test_trials": [t.name for t in trials[n_train:]], "seed": seed,
               "threads": threads, "model": cfg}
     run = RunDir.create(out, "train", config=config, seed=seed)
     try:
         tm = train_model(trials[:n_train], model=cfg, random_state=seed, n_threads=threads,
-                         progress=progress)
+                         progress=progress, envelope=envelope)
         tm.save(run.path)
         log.info("trained %s on %s in %.1f s (%d epochs): L_B* = %s N·m", cfg.family,
                  ",".join(config["train_trials"]), tm.info["train_seconds"],
                  tm.info["epochs"], [round(float(v), 3) for v in tm.l_b_star])
         rows, _ = joint_rows(tm, trials[n_train:], split="test")
+        for row, b in zip(rows, tm.bounds, strict=True):
+            row.update(diagnostic_fields(b.diagnostics, prefix="train_diag_"))
         summary = {"subject": subject, "model": cfg.family, "joints": rows,
+                   "envelope": envelope, "delay": tm.info["delay"],
                    "train_seconds": tm.info["train_seconds"], "epochs": tm.info["epochs"]}
         run.write_json("metrics.json", summary)
         for j, b in zip(tm.joints, tm.bounds, strict=True):

@@ -21,23 +21,52 @@ def train(
     protocol: str = typer.Option("MJ", "--protocol", help="Protocol folder of the trials."),
     seed: int = typer.Option(0, "--seed", help="Random seed (recorded in env.json)."),
     threads: int = typer.Option(0, "--threads", min=0, help="torch threads (0: default)."),
+    envelope: str = typer.Option("causal", "--envelope",
+                                 help="Features: 'causal' (what runs online; needs "
+                                      "emgRaw.csv + MVC or emgCausal.csv) or 'zero-phase' "
+                                      "(emgFilt.csv, the paper's offline processing)."),
+    r_rule: str = typer.Option(None, "--R",
+                               help="Loss bound R of Eq. (LB): max-abs-y (default), "
+                                    "norm-ball, train-max-residual, or a number."),
     out: Path = typer.Option(Path("runs"), "--out", help="Root of run directories."),
     json_out: bool = typer.Option(False, "--json", help="One JSON document on stdout."),
 ):
     """Train a model on a subject, retrain its heads under the bound, write a run folder."""
     from emgdz.workflows import train_run
 
+    from emgdz._validation import check_option
+    from emgdz.bound.retrain import R_RULES
+    from emgdz.data.schema import ENVELOPE_KINDS
+
+    check_option("--envelope", envelope, list(ENVELOPE_KINDS))
+    R = r_rule
+    if r_rule is not None and r_rule not in R_RULES:
+        try:
+            R = float(r_rule)
+        except ValueError:
+            raise ValueError(f"--R ({r_rule!r}) must be one of {list(R_RULES)} or a "
+                             "number") from None
     run, summary = train_run(data, subject, model=model, n_train=train_trials,
                              protocol=protocol, seed=seed, threads=threads or None, out=out,
-                             progress=progress_enabled(json_out))
+                             progress=progress_enabled(json_out), envelope=envelope, R=R)
     if json_out:
         echo_json({"run": str(run), **summary})
         return
-    typer.echo(f"run: {run}")
+    typer.echo(f"run: {run}  ({summary['envelope']} envelopes, delay "
+               f"{summary['delay']['delay_s']:.2f} s)")
     for j in summary["joints"]:
         typer.echo(f"  {j['joint']:<14} L_B* {j['l_b_star']:7.3f} N·m  k* {j['k_star']:>6}  "
                    f"T_dz {j['t_dz']:7.3f}  L_test {j['l_test']:7.3f}  P(M_a) DA "
-                   f"{j['p_ma_da']:.3f} -> DZA {j['p_ma_dza']:.3f}")
+                   f"{j['p_ma_da']:.3f} -> DZA {j['p_ma_dza']:.3f}  τ_r=0 "
+                   f"{100 * j['frac_zero_dza']:.0f} %  mean|τ_r| "
+                   f"{j['mean_abs_tau_r_dza']:.2f} N·m")
+        fails = [p for p in ("zero_mean", "gaussian", "independent")
+                 if not j[f"diag_{p}"]]
+        typer.echo(f"  {'':<14} errors: mean {j['diag_mean']:+.2f} N·m [95 % "
+                   f"{j['diag_mean_ci_lo']:+.2f}, {j['diag_mean_ci_hi']:+.2f}], n_eff "
+                   f"{j['diag_n_eff']:.0f}/{j['n_test']}, lag-1 ACF {j['diag_acf_lag1']:.3f}, "
+                   f"L_B*(n_eff) {j['l_b_star_n_eff']:.2f} N·m; Theorem 1 premises failing: "
+                   f"{', '.join(fails) or 'none'}")
 
 
 @handle_errors

@@ -66,6 +66,7 @@ class AssistPipeline:
         self._cap = cap
         self.n_env = 0                        # envelope samples received
         self._pending: dict[int, tuple[bool, tuple[float, float]]] = {}
+        self.tau_hat_log: np.ndarray | None = None
         self.reset()
 
     def reset(self) -> None:
@@ -73,6 +74,14 @@ class AssistPipeline:
         self.watchdog.reset()
         self.n_env = 0
         self._pending.clear()
+        if self.tau_hat_log is not None:
+            self.tau_hat_log.fill(np.nan)
+
+    def record(self, n_samples: int) -> None:
+        """Keep the online estimate τ̂_h of every 100-Hz sample i < ``n_samples`` in
+        ``tau_hat_log[i]`` (N·m, NaN where none was made), preallocated here so that the
+        loop itself does not allocate. Used to check the guarantee online."""
+        self.tau_hat_log = np.full((int(n_samples), 2), np.nan)
 
     # --- input side (100 Hz or packets) ---------------------------------------------------
     def push_raw(self, chunk: np.ndarray) -> None:
@@ -100,6 +109,10 @@ class AssistPipeline:
             x = self._env[j % self._cap]
         tau_hat = self.predictor.predict_into(x)
         t1, t2 = float(tau_hat[0]), float(tau_hat[1])
+        i = j + self.delay
+        if self.tau_hat_log is not None and i < self.tau_hat_log.shape[0]:
+            self.tau_hat_log[i, 0] = t1
+            self.tau_hat_log[i, 1] = t2
         # a NaN/inf anywhere in the features propagates to the output: one check suffices
         if math.isfinite(t1) and math.isfinite(t2):
             self._pending[j + self.delay] = (True, self.modulation.pair(t1, t2))

@@ -117,6 +117,7 @@ def assistance_job(job: Job, context: dict) -> dict:
             row[f"p_ma_{name}"] = float(p_ma[j])
             row[f"pci_{name}"] = float(pc[j])
             row[f"track_err_deg_{name}"] = float(err[j])
+        row.update(online_guarantee(res, model, tr))
         rows.append(row)
         dec = slice(i0, i1, 10)
         series[f"{key}/wrist"] = wrist
@@ -124,6 +125,61 @@ def assistance_job(job: Job, context: dict) -> dict:
         series[f"{key}/tau_h"] = res.tau_h[dec]
     return {"rows": rows, "t_dz": model.t_dz.tolist(), "l_b_star": model.l_b_star.tolist(),
             "arrays": series}
+
+
+def online_guarantee(res, model, trial) -> dict:
+    """The guarantee checked where it is used: the online estimate τ̂_h that the real-time
+    pipeline computed during the trial (``pipeline.tau_hat_log``, one per 100-Hz sample),
+    against the human's muscle torque τ_h at the same instants, over the recorded part.
+
+    Returns, per joint (``_shoulder``, ``_elbow``): the online L_test (N·m) and whether it
+    stayed under the model's offline L_B*; P(M_a), P(R_a), P(E_a) of the applied τ_r
+    (1 kHz) and the Theorem-1 bound for the threshold used; the assistance given (fraction
+    of τ_r = 0, mean |τ_r|, matched |τ_r|/|τ_h|). Also the largest difference between the
+    online estimate and the offline causal prediction on the same trial (the identity the
+    real-time pipeline is tested for)."""
+    from emgdz.bound import matched_assistance_bound
+    from emgdz.metrics import (
+        assistance_given,
+        excessive_probability,
+        matched_probability,
+        reversed_probability,
+    )
+
+    log_hat = res.pipeline.tau_hat_log
+    tps = res.pipeline.ticks_per_sample
+    i0, i1 = res.ref.crop
+    s0, s1 = -(-i0 // tps), min(i1 // tps, log_hat.shape[0])
+    hat = log_hat[s0:s1]
+    h100 = res.tau_h[np.arange(s0, s1) * tps]
+    ok = np.isfinite(hat).all(axis=1)
+    sl = slice(i0, i1)
+    tau_r, tau_h = res.tau_r[sl], res.tau_h[sl]
+    given = assistance_given(tau_r, tau_h)
+    p_ma = matched_probability(tau_r, tau_h)
+    p_ra = reversed_probability(tau_r, tau_h)
+    p_ea = excessive_probability(tau_r, tau_h)
+    out = {"online_samples": int(ok.sum())}
+    # offline causal prediction on the recorded trial, aligned to loop samples
+    pred, first = model.predict(trial, pad=False)
+    t0 = -(-i0 // tps)            # loop sample of trial sample 0
+    idx = t0 + first + np.arange(pred.shape[0])
+    keep = idx < log_hat.shape[0]
+    diff = np.abs(log_hat[idx[keep]] - pred[keep])
+    out["online_vs_offline_max_diff"] = float(np.nanmax(diff)) if diff.size else float("nan")
+    for j, name in enumerate(("shoulder", "elbow")):
+        lt = float(np.abs(hat[ok, j] - h100[ok, j]).mean()) if ok.any() else float("nan")
+        lb = float(model.l_b_star[j])
+        out[f"l_b_star_{name}"] = lb
+        out[f"t_dz_{name}"] = float(model.t_dz[j])
+        out[f"online_l_test_{name}"] = lt
+        out[f"online_bound_holds_{name}"] = bool(lt <= lb)
+        out[f"p_ra_{name}"] = float(p_ra[j])
+        out[f"p_ea_{name}"] = float(p_ea[j])
+        out[f"p_ma_bound_{name}"] = float(matched_assistance_bound(float(model.t_dz[j]), lb))
+        for g in ("frac_zero", "mean_abs_tau_r", "matched_ratio"):
+            out[f"{g}_{name}"] = given[g][j]
+    return out
 
 
 def run_assistance(out: str | Path, *, n_subjects: int = 5, seed: int = 0,

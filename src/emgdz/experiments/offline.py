@@ -9,20 +9,44 @@ import numpy as np
 
 from emgdz.bound import P_B_STAR, matched_assistance_bound
 from emgdz.control import DeadZone, Direct, Scaled
-from emgdz.metrics import error_summary, l_test, matched_probability, pci
+from emgdz.bound.diagnostics import error_diagnostics, premises
+from emgdz.metrics import (
+    assistance_given,
+    error_summary,
+    excessive_probability,
+    l_test,
+    matched_probability,
+    pci,
+    reversed_probability,
+)
+
+#: Diagnostics copied into the per-joint rows (prefix ``diag_``).
+DIAG_FIELDS = ("mean", "std", "skewness", "excess_kurtosis", "n_eff", "tau_int", "acf_lag1",
+               "acf_first_zero_s", "normaltest_p_thinned", "n_thinned")
 
 #: Scaled-assistance factors of Molinaro et al. 2024 (0.15-0.2).
 SCA_FACTORS = (0.15, 0.2)
 
 
-def predictions(model, trials: Sequence) -> tuple[np.ndarray, np.ndarray]:
-    """Concatenated (τ̂_h, τ_h) of shape (n, n_joints) over trials (valid samples only)."""
+def predictions(model, trials: Sequence, *, counts: bool = False):
+    """Concatenated (τ̂_h, τ_h) of shape (n, n_joints) over trials (valid samples only);
+    with ``counts=True`` also the number of samples per trial."""
     P, Y = [], []
     for tr in trials:
         p, first = model.predict(tr, pad=False)
         P.append(p)
         Y.append(tr.tau[first:])
-    return np.concatenate(P), np.concatenate(Y)
+    out = np.concatenate(P), np.concatenate(Y)
+    return (*out, [p.shape[0] for p in P]) if counts else out
+
+
+def diagnostic_fields(diag: dict, prefix: str = "diag_") -> dict:
+    """The scalar diagnostics and premise verdicts of :func:`error_diagnostics` as flat
+    row fields."""
+    out = {f"{prefix}{k}": diag[k] for k in DIAG_FIELDS}
+    out[f"{prefix}mean_ci_lo"], out[f"{prefix}mean_ci_hi"] = diag["mean_ci95"]
+    out.update({f"{prefix}{k}": v for k, v in premises(diag).items()})
+    return out
 
 
 def joint_rows(model, trials: Sequence, *, split: str) -> tuple[list[dict], np.ndarray]:
@@ -30,7 +54,7 @@ def joint_rows(model, trials: Sequence, *, split: str) -> tuple[list[dict], np.n
     DA, DZA (T_dz = 2 L_B*) and SCA, the bound, and the error distribution.
 
     Returns the rows and the errors τ_h − τ̂_h of shape (n, n_joints)."""
-    pred, tau = predictions(model, trials)
+    pred, tau, counts = predictions(model, trials, counts=True)
     mods = {"da": Direct(), "dza": DeadZone(model.t_dz),
             **{f"sca{s:g}": Scaled(s) for s in SCA_FACTORS}}
     lt = l_test(pred, tau)
@@ -39,6 +63,10 @@ def joint_rows(model, trials: Sequence, *, split: str) -> tuple[list[dict], np.n
     for j, joint in enumerate(model.joints):
         b = model.bounds[j]
         row = {"joint": joint, "split": split, "n_test": int(tau.shape[0]),
+               "envelope": getattr(model, "envelope", "zero-phase"),
+               "delay_s": float(model.config.delay), "R_rule": b.R_rule,
+               "l_b_star_n_eff": b.l_b_star_n_eff,
+               "n_eff_train": (b.diagnostics or {}).get("n_eff"),
                "tau_abs_mean": float(np.abs(tau[:, j]).mean()),
                "l_b_star": b.l_b_star, "k_star": b.k_star, "t_dz": b.t_dz, "C": b.C,
                "R": b.R, "delta": b.delta, "n_train": b.n, "train_mae": b.train_mae,
@@ -49,8 +77,15 @@ def joint_rows(model, trials: Sequence, *, split: str) -> tuple[list[dict], np.n
         for k, out in outs.items():
             row[f"p_ma_{k}"] = float(matched_probability(out[:, j], tau[:, j]))
             row[f"pci_{k}"] = float(pci(out[:, j], tau[:, j], mean=True))
+            given = assistance_given(out[:, j], tau[:, j])
+            for g in ("frac_zero", "mean_abs_tau_r", "matched_ratio"):
+                row[f"{g}_{k}"] = given[g]
+        row["p_ra_dza"] = float(reversed_probability(outs["dza"][:, j], tau[:, j]))
+        row["p_ea_dza"] = float(excessive_probability(outs["dza"][:, j], tau[:, j]))
         row["guarantee_holds"] = bool(row["p_ma_dza"] >= P_B_STAR)
         es = error_summary(pred[:, j], tau[:, j])
         row.update({f"err_{k}": v for k, v in es.items() if k != "n"})
+        row.update(diagnostic_fields(error_diagnostics(tau[:, j] - pred[:, j], fs=model.fs,
+                                                       segments=counts)))
         rows.append(row)
     return rows, tau - pred

@@ -32,6 +32,7 @@ class SimulatedAssistSource:
     def bind(self, state) -> None:
         self.state = state
         self.pipeline.reset()
+        self.pipeline.record(state.n // self.pipeline.ticks_per_sample + 1)
         self.done = 0
         self.raw: list[np.ndarray] = []
         self.act: list[np.ndarray] = []
