@@ -32,11 +32,10 @@ def train(
     json_out: bool = typer.Option(False, "--json", help="One JSON document on stdout."),
 ):
     """Train a model on a subject, retrain its heads under the bound, write a run folder."""
-    from emgdz.workflows import train_run
-
     from emgdz._validation import check_option
     from emgdz.bound.retrain import R_RULES
     from emgdz.data.schema import ENVELOPE_KINDS
+    from emgdz.workflows import train_run
 
     check_option("--envelope", envelope, list(ENVELOPE_KINDS))
     R = r_rule

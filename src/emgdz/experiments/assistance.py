@@ -139,12 +139,7 @@ def online_guarantee(res, model, trial) -> dict:
     online estimate and the offline causal prediction on the same trial (the identity the
     real-time pipeline is tested for)."""
     from emgdz.bound import matched_assistance_bound
-    from emgdz.metrics import (
-        assistance_given,
-        excessive_probability,
-        matched_probability,
-        reversed_probability,
-    )
+    from emgdz.metrics import assistance_given, excessive_probability, reversed_probability
 
     log_hat = res.pipeline.tau_hat_log
     tps = res.pipeline.ticks_per_sample
@@ -156,7 +151,6 @@ def online_guarantee(res, model, trial) -> dict:
     sl = slice(i0, i1)
     tau_r, tau_h = res.tau_r[sl], res.tau_h[sl]
     given = assistance_given(tau_r, tau_h)
-    p_ma = matched_probability(tau_r, tau_h)
     p_ra = reversed_probability(tau_r, tau_h)
     p_ea = excessive_probability(tau_r, tau_h)
     out = {"online_samples": int(ok.sum())}

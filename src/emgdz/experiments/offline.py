@@ -8,8 +8,8 @@ from collections.abc import Sequence
 import numpy as np
 
 from emgdz.bound import P_B_STAR, matched_assistance_bound
-from emgdz.control import DeadZone, Direct, Scaled
 from emgdz.bound.diagnostics import error_diagnostics, premises
+from emgdz.control import DeadZone, Direct, Scaled
 from emgdz.metrics import (
     assistance_given,
     error_summary,
