@@ -99,18 +99,25 @@ def test_full_evaluation_writes_every_figure_and_the_report(tiny, tmp_path):
     run = evaluate("all", cfg, tmp_path)
     figs = {p.stem for p in (run / "figures").glob("*.png")}
     assert figs == {"assistance_types", "guarantee_a", "guarantee_b", "error_distributions",
-                    "pci_per_model", "assistance", "sca_vs_dza", "unseen_tasks"}
+                    "pci_per_model", "assistance", "sca_vs_dza", "unseen_tasks",
+                    "error_diagnostics", "online_vs_offline"}
     assert {p.suffix for p in (run / "figures").iterdir()} == {".png", ".pdf"}
     report = (run / "report.md").read_text()
     for needle in ("## Experiment 1", "**Violations**", "gain (paper)", "## The guarantee on "
                    "unseen tasks", "## SCA vs DZA", "## Experiment 2", "paper 8.12",
-                   "**Orderings in our simulation**", "## Where we differ"):
+                   "**Orderings in our simulation**", "## Where we differ", "## Headline",
+                   "receives assistance", "## Causal vs zero-phase features",
+                   "## Are Theorem 1's premises true here?", "**Which premises hold**",
+                   "## The guarantee online", "**Online error under the offline bound**"):
         assert needle in report, needle
     df = pd.read_parquet(run / "tables" / "assistance.parquet")
     assert set(df.condition) == {"dza", "da", "tr", "sca0.15", "sca0.2"}
     assert (df[df.condition == "tr"].p_ma_shoulder == 1.0).all()       # τ_r = 0 is matched
     rows = pd.read_csv(run / "tables" / "guarantee_rows.csv")
     assert set(rows.split) == {"test", "rr"}
+    assert set(rows.envelope) == {"causal", "zero-phase"}     # both kinds side by side
+    assert (rows[rows.envelope == "causal"].delay_s >= 0.08 - 1e-9).all()
+    assert (rows[rows.envelope == "zero-phase"].delay_s == 0.1).all()
     # the closed-loop thresholds are the model's T_dz = 2 L_B*
     import json
 

@@ -44,6 +44,8 @@ class EvalConfig:
     models: tuple[str, ...] = ("mvlr", "nlmap", "4hnn", "lstm", "cnn_lstm")
     assist_subjects: int | None = None    # experiment 2 subjects (None: 5 / 2)
     assist_tasks: tuple[str, ...] = ("ptt", "ltt", "rr", "pp")
+    #: experiment 1's envelope kinds; the first is the primary one (figures, headline)
+    envelopes: tuple[str, ...] = ("causal", "zero-phase")
     executor: str = "process"
     jobs: int = field(default_factory=lambda: os.cpu_count() or 1)
     address: str | None = None
@@ -55,8 +57,8 @@ class EvalConfig:
             subjects=self.subjects or (4 if q else 17), trials=self.trials,
             duration=self.duration or (15.0 if q else 30.0), models=tuple(self.models),
             assist_subjects=self.assist_subjects or (2 if q else 5),
-            assist_tasks=tuple(self.assist_tasks), executor=self.executor, jobs=self.jobs,
-            address=self.address)
+            assist_tasks=tuple(self.assist_tasks), envelopes=tuple(self.envelopes),
+            executor=self.executor, jobs=self.jobs, address=self.address)
 
     def key(self, kind: str) -> str:
         d = asdict(self.resolved())
@@ -151,11 +153,24 @@ def _experiment1(run: RunDir, data: Path, cfg: EvalConfig, kind: str, res: dict,
 
     sids = [p.name for p in _subject_dirs(data)][: cfg.subjects]
     models = list(cfg.models) if kind != "sca" else ["4hnn"]
-    df, hists = run_guarantee(data, run.path, models=models, subjects=sids, seed=cfg.seed,
-                              executor=cfg.executor, n_jobs=cfg.jobs, address=cfg.address,
-                              progress=progress)
+    from emgdz.data.schema import ENVELOPE_KINDS
+
+    for e in cfg.envelopes:
+        check_option("envelopes", e, list(ENVELOPE_KINDS))
+    primary = cfg.envelopes[0]
+    envelopes = cfg.envelopes if kind != "sca" else (primary,)
+    df_all, hists_all = run_guarantee(data, run.path, models=models, subjects=sids,
+                                      seed=cfg.seed, executor=cfg.executor, n_jobs=cfg.jobs,
+                                      address=cfg.address, progress=progress,
+                                      envelopes=envelopes)
+    run.write_table(df_all, "tables/guarantee_rows")
+    # figures, violations and the paper comparison use the primary kind; the envelope
+    # comparison table puts the kinds side by side
+    df = df_all[df_all.envelope == primary].reset_index(drop=True)
+    hists = {(s, m): h for (s, m, e), h in hists_all.items() if e == primary}
     res["guarantee"] = df
-    run.write_table(df, "tables/guarantee_rows")
+    res["guarantee_all"] = df_all
+    res["envelope"] = primary
     viol = violations(df)
     res["violations"] = viol
     run.write_table(viol, "tables/guarantee_violations")
@@ -168,8 +183,16 @@ def _experiment1(run: RunDir, data: Path, cfg: EvalConfig, kind: str, res: dict,
         if (df.split != "test").any():
             _save(run, "unseen_tasks", figs.unseen_tasks(df))
     _save(run, "sca_vs_dza", figs.sca_vs_dza(test))
+    from emgdz.experiments.guarantee import job_kind
+    from emgdz.plots import guarantee_online as gfigs
+
     model = "4hnn" if "4hnn" in models else models[0]
-    arrays = load_arrays(run.path, Job("guarantee", sids[0], model, cfg.seed))
+    arrays = load_arrays(run.path, Job(job_kind(primary), sids[0], model, cfg.seed))
+    if kind != "sca":
+        acfs = {s: load_arrays(run.path, Job(job_kind(primary), s, model, cfg.seed))
+                for s in sids}
+        _save(run, "error_diagnostics", gfigs.error_diagnostics(
+            acfs, test[test.model == model], model=model, fs=100.0))
     if arrays:
         row = test[(test.subject == sids[0]) & (test.model == model)
                    & (test.joint == "shoulder_elv")].iloc[0]
@@ -194,6 +217,9 @@ def _experiment2(run: RunDir, cfg: EvalConfig, res: dict, progress: bool) -> Non
     res["assistance_flat"] = flat
     run.write_table(flat, "tables/assistance")
     _save(run, "assistance", figs.assistance_figure(df))
+    from emgdz.plots import guarantee_online as gfigs
+
+    _save(run, "online_vs_offline", gfigs.online_vs_offline(df))
     atomic_write_text(run.file("tables/thresholds.json"), json.dumps(thresholds, indent=1))
 
 

@@ -1,5 +1,9 @@
 """Experiment 1: the general performance guarantee (paper Sec. III-A, Fig. guarantee).
 
+Every (subject, model) is run once per envelope kind (job kind ``guarantee-causal`` and
+``guarantee-zero-phase``): causal features are what the closed loop runs, zero-phase the
+paper's offline processing, so the cost of causality is measured on the same data.
+
 Per subject and model: train on the first 3 random-tracking trials, retrain the heads under
 the bound (L_B*, per joint), set T_dz = 2 L_B*, and evaluate on the other 7 trials:
 L_test vs L_B* (Proposition 1), P(M_a) without (DA) and with the dead-zone (DZA) against
@@ -33,6 +37,7 @@ def guarantee_job(job: Job, context: dict) -> dict:
     from emgdz.models import model_config, train_model
 
     torch.set_num_threads(int(context.get("threads", 1)))
+    envelope = envelope_of(job)
     root = context["data"]
     n_train = int(context.get("n_train", 3))
     overrides = context.get("model_overrides", {}).get(job.model, {})
@@ -47,7 +52,7 @@ def guarantee_job(job: Job, context: dict) -> dict:
         raise ValueError(f"subject {job.subject} has {len(mj)} random-tracking trials; "
                          f"need more than {n_train}")
     model = train_model(mj[:n_train], model=model_config(job.model, **overrides),
-                        random_state=job.seed)
+                        random_state=job.seed, envelope=envelope)
     rows, errors = joint_rows(model, mj[n_train:], split="test")
     hist = {j: np.histogram(errors[:, i], ERROR_BINS)[0].tolist()
             for i, j in enumerate(model.joints)}
@@ -55,33 +60,61 @@ def guarantee_job(job: Job, context: dict) -> dict:
 
     pred, tau = predictions(model, mj[n_train:])
     pairs = {"tau_h": tau[::5], "tau_hat": pred[::5]}     # for the illustration figure
+    from emgdz.bound.diagnostics import acf
+
+    _, _, counts = predictions(model, mj[n_train:], counts=True)
+    for i, j in enumerate(model.joints):                  # for the diagnostics figure
+        pairs[f"acf/{j}"] = acf(tau[:, i] - pred[:, i], segments=counts,
+                                max_lag=int(2 * model.fs))
     for task in [t for t in subj.tasks if t != "random_tracking"]:
         trials = subj.select(tasks=task)
         task_rows, _ = joint_rows(model, trials, split=task)
         rows += task_rows
     for r in rows:
-        r.update(subject=job.subject, model=job.model, seed=job.seed,
+        r.update(subject=job.subject, model=job.model, seed=job.seed, envelope=envelope,
                  train_seconds=model.info["train_seconds"], epochs=model.info["epochs"])
     return {"rows": rows, "error_hist": hist, "t_dz": model.t_dz.tolist(), "arrays": pairs}
+
+
+JOB_KIND = "guarantee"
+
+
+def job_kind(envelope: str) -> str:
+    """The sweep job kind of experiment 1 for an envelope kind."""
+    return f"{JOB_KIND}-{envelope}"
+
+
+def envelope_of(job: Job) -> str:
+    from emgdz.data.schema import ENVELOPE_KINDS
+
+    kind = job.kind[len(JOB_KIND) + 1:]
+    if not job.kind.startswith(JOB_KIND + "-") or kind not in ENVELOPE_KINDS:
+        raise ValueError(f"job kind {job.kind!r} is not one of "
+                         f"{[job_kind(k) for k in ENVELOPE_KINDS]}")
+    return kind
 
 
 def run_guarantee(data: str | Path, out: str | Path, *, models, subjects=None,
                   n_train: int = 3, seed: int = 0, executor: str = "process",
                   n_jobs: int = 2, address: str | None = None, progress: bool = False,
-                  model_overrides: dict | None = None) -> tuple[pd.DataFrame, dict]:
-    """Run experiment 1 as a resumable sweep; return (rows table, error histograms)."""
+                  model_overrides: dict | None = None,
+                  envelopes=("causal",)) -> tuple[pd.DataFrame, dict]:
+    """Run experiment 1 as a resumable sweep; return (rows table, error histograms).
+
+    ``envelopes``: the envelope kinds to train on (one job per subject × model × kind);
+    rows carry an ``envelope`` column and histograms are keyed (subject, model, kind)."""
     from emgdz.data.quesada import _subject_dirs
 
     data = Path(data)
     sids = subjects or [p.name for p in _subject_dirs(data)]
-    jobs = [Job("guarantee", s, m, seed) for s in sids for m in models]
+    jobs = [Job(job_kind(e), s, m, seed) for e in envelopes for s in sids for m in models]
     ctx = {"data": str(data), "n_train": n_train, "threads": 1,
            "model_overrides": model_overrides or {}}
     results = run_jobs(guarantee_job, jobs, out, context=ctx, executor=executor,
                        n_jobs=n_jobs, address=address, progress=progress)
     rows = [r for res in results for r in res["rows"]]
-    hists = {(res["job"]["subject"], res["job"]["model"]): res["error_hist"]
-             for res in results}
+    hists = {(res["job"]["subject"], res["job"]["model"],
+              envelope_of(Job(**res["job"]))): res["error_hist"] for res in results}
     return pd.DataFrame(rows), hists
 
 

@@ -43,11 +43,16 @@ def write_report(run, res: dict) -> None:
            f"({cfg['jobs']} worker(s), executor {cfg['executor']})", "",
            "Tables are in `tables/` as CSV and Parquet; figures in `figures/` as PNG and PDF.",
            ""]
+    from emgdz.experiments import report_guarantee as rg
+
+    out += rg.headline(res)
     differ: list[str] = []
     if "guarantee" in res:
         out += _guarantee_section(res, differ)
+        out += rg.envelope_section(res) + rg.premises_section(res)
     if "assistance" in res:
         out += _assistance_section(res, differ)
+        out += rg.online_section(res)
     out += ["## Where we differ from the paper, and why we think so", ""]
     out += [f"- {d}" for d in differ] or ["- (no comparison available in this run)"]
     out += ["", "Simulation parameters come from the reference facts or are documented "
