@@ -133,7 +133,7 @@ def premises_section(res: dict) -> list[str]:
         "model": g.model.map(MODEL_NAME), "joint": g.joint.map(JOINT_NAME),
         "mean error (N·m)": g["mean"],
         "CI ∋ 0": [_frac(int(a), int(b)) for a, b in zip(g.zero_mean, g.n, strict=True)],
-        "skew": g.skew, "excess kurtosis": g.kurt,
+        "skew": g["skew"], "excess kurtosis": g["kurt"],
         "Gaussian (thinned DP test)": [_frac(int(a), int(b))
                                        for a, b in zip(g.gaussian, g.n, strict=True)],
         "lag-1 ACF": g.lag1, "ACF first zero (s)": g.zero_s,
