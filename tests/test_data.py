@@ -133,3 +133,35 @@ def _trial(**kw):
 def test_trial_validation_names_trial_and_field(kw, pattern):
     with pytest.raises(ValueError, match=pattern):
         _trial(**kw)
+
+
+def test_causal_envelopes_from_raw_emg_and_mvc(public_dir):
+    """Without emgCausal.csv, the reader computes causal envelopes from emgRaw.csv with the
+    MVC of the subject's MVC recordings, exactly as emgdz.emg computes them; without raw
+    EMG a trial has none and says how to get them."""
+    from emgdz.emg import envelope, mvc_from_recordings
+    from tests.conftest import _write
+
+    root, _ = public_dir
+    rng = np.random.default_rng(7)
+    raw = rng.standard_normal((300 * 20, 12)) * (1 + np.sin(np.arange(6000) / 500))[:, None]
+    _write(root / "S1" / "MJ" / "T0" / "emgRaw.csv", ["TIME", *EMG_HEADER],
+           np.column_stack([np.arange(6000) / 2000.0, raw]))
+    ds = load_quesada(root, subjects=["S1"])
+    t0, t1 = ds.subject("S1").trials
+    assert t1.emg_causal is None
+    with pytest.raises(ValueError, match="no causal envelopes"):
+        t1.envelopes("causal")
+    cols = [EMG_HEADER.index(m) for m in PAPER_MUSCLES]
+    np.testing.assert_allclose(t0.emg_raw, raw[:, cols], rtol=1e-7)   # 8 digits in the CSV
+    mvc = mvc_from_recordings([r.emg_raw for r in ds.subject("S1").mvc], 2000.0)
+    expect = envelope(t0.emg_raw, 2000.0, causal=True, mvc=mvc)
+    np.testing.assert_allclose(t0.envelopes("causal"), expect[:300], rtol=1e-12)
+    assert not np.allclose(t0.envelopes("causal"), t0.envelopes("zero-phase"))
+    # emgCausal.csv is written and read back (it takes precedence over emgRaw.csv)
+    from emgdz.data import write_quesada
+
+    out = write_quesada(ds, root.parent / "copy", raw=False)
+    assert (out / "S1" / "MJ" / "T0" / "emgCausal.csv").is_file()
+    back = load_quesada(out).subject("S1").trials[0]
+    np.testing.assert_allclose(back.emg_causal, t0.emg_causal, rtol=1e-6, atol=1e-9)

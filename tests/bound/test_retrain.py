@@ -79,3 +79,34 @@ def test_defaults_and_validation():
         BoundedLinearHead().fit(H, y[:-1])
     with pytest.raises(ValueError, match="non-finite"):
         BoundedLinearHead().fit(np.where(H > 0.9, np.nan, H), y)
+
+
+def _problem(seed=0, n=400, m=6):
+    rng = np.random.default_rng(seed)
+    H = rng.standard_normal((n, m))
+    y = H @ rng.standard_normal(m) + 0.5 * rng.standard_normal(n)
+    return H, y
+
+
+def test_R_rules_follow_their_definitions():
+    from emgdz.bound import BoundedLinearHead, l_b
+
+    H, y = _problem()
+    base = BoundedLinearHead(max_steps=5000).fit(H, y)
+    assert base.R_rule_ == "max-abs-y" and base.R_ == pytest.approx(np.abs(y).max())
+    ball = BoundedLinearHead(R="norm-ball", max_steps=5000).fit(H, y)
+    k = ball.k_star_
+    assert ball.R_ == pytest.approx(np.abs(y).max() + ball.C_ * ball.trace_.norm_a[k])
+    assert ball.l_b_star_ == pytest.approx(float(l_b(ball.trace_.mae[k],
+                                                     ball.trace_.norm_a[k], C=ball.C_,
+                                                     R=ball.R_, n=H.shape[0], delta=0.05)))
+    assert ball.l_b_star_ > base.l_b_star_        # a larger R, a larger bound
+    # |a^T h - y| <= R(k) on the training set, for the head it selected
+    assert np.abs(H @ ball.coef_ - y).max() <= ball.R_
+    res = BoundedLinearHead(R="train-max-residual", max_steps=5000).fit(H, y)
+    assert res.R_ == pytest.approx(np.abs(H @ base.coef_ - y).max())
+    assert res.l_b_star_ < base.l_b_star_
+    user = BoundedLinearHead(R=7.5, max_steps=5000).fit(H, y)
+    assert user.R_rule_ == "user" and user.R_ == 7.5
+    with pytest.raises(ValueError, match="R"):
+        BoundedLinearHead(R="huge").fit(H, y)
