@@ -116,6 +116,10 @@ def test_full_evaluation_writes_every_figure_and_the_report(tiny, tmp_path):
     rows = pd.read_csv(run / "tables" / "guarantee_rows.csv")
     assert set(rows.split) == {"test", "rr"}
     assert set(rows.envelope) == {"causal", "zero-phase"}     # both kinds side by side
+    other = pd.read_csv(run / "tables" / "assistance_zero-phase.csv")
+    assert set(other.envelope) == {"zero-phase"} and set(other.condition) == {"dza", "da",
+                                                                             "tr"}
+    assert "model trained on" in report
     assert (rows[rows.envelope == "causal"].delay_s >= 0.08 - 1e-9).all()
     assert (rows[rows.envelope == "zero-phase"].delay_s == 0.1).all()
     # the closed-loop thresholds are the model's T_dz = 2 L_B*

@@ -76,7 +76,9 @@ def assistance_job(job: Job, context: dict) -> dict:
         rng = np.random.default_rng(seed)
         res = sim.run("random_tracking", "viscous", rng)
         trials.append(sim.to_trial(res, f"T{k}", rng, condition="viscous").trial)
-    model = train_model(trials, model=model_config(job.model), random_state=job.seed)
+    envelope = context.get("envelope", "causal")
+    model = train_model(trials, model=model_config(job.model), random_state=job.seed,
+                        envelope=envelope)
     # familiarisation in transparent mode
     sim.run("ptt", "transparent", np.random.default_rng(s_fam), session="familiarisation")
     w_fam = sim.adapt_w["familiarisation"].copy()
@@ -108,6 +110,7 @@ def assistance_job(job: Job, context: dict) -> dict:
         pc = pci(res.tau_r[sl], res.tau_h[sl], mean=True)
         err = np.degrees(np.sqrt(((res.q[sl] - res.ref.q[sl]) ** 2).mean(axis=0)))
         row = {"subject": job.subject, "task": task, "condition": cond, "order": rank,
+               "envelope": envelope,
                "isj": isj(wrist, tr.fs), "ldlj": ldlj(wrist, tr.fs),
                "emg_mean": tr.emg.mean(axis=0).tolist(), "emg_max": tr.emg.max(axis=0).tolist(),
                "cocontraction": float(res.c[sl].mean()),
@@ -154,8 +157,10 @@ def online_guarantee(res, model, trial) -> dict:
     p_ra = reversed_probability(tau_r, tau_h)
     p_ea = excessive_probability(tau_r, tau_h)
     out = {"online_samples": int(ok.sum())}
-    # offline causal prediction on the recorded trial, aligned to loop samples
-    pred, first = model.predict(trial, pad=False)
+    # the model on the recorded trial's causal envelopes (what the pipeline computes,
+    # whatever the envelopes the model was trained on), aligned to loop samples
+    model.check_compatible(trial)
+    pred, first = model.predict_emg(trial.select_muscles(model.muscles, "causal"), pad=False)
     t0 = -(-i0 // tps)            # loop sample of trial sample 0
     idx = t0 + first + np.arange(pred.shape[0])
     keep = idx < log_hat.shape[0]
@@ -180,14 +185,21 @@ def run_assistance(out: str | Path, *, n_subjects: int = 5, seed: int = 0,
                    cohort_seed: int = 0, duration: float = 30.0, tasks=TASK_ORDER,
                    conditions=CONDITIONS, executor: str = "process", n_jobs: int = 2,
                    address: str | None = None, progress: bool = False,
-                   model: str = "4hnn", human: dict | None = None
-                   ) -> tuple[pd.DataFrame, dict]:
+                   model: str = "4hnn", human: dict | None = None,
+                   envelope: str = "causal") -> tuple[pd.DataFrame, dict]:
     """Run experiment 2 as a resumable sweep (one job per subject). ``human`` overrides
     fields of :class:`~emgdz.sim.human.HumanParams` for every subject and condition alike
-    (for sensitivity studies; the default is the documented model)."""
-    jobs = [Job("assistance", f"S{i + 1}", model, seed) for i in range(int(n_subjects))]
+    (for sensitivity studies; the default is the documented model). ``envelope``: the
+    features the model is trained on (the pipeline always computes causal ones; a
+    zero-phase model shows what the paper's offline bound says about the online error)."""
+    from emgdz._validation import check_option
+    from emgdz.data.schema import ENVELOPE_KINDS
+
+    check_option("envelope", envelope, list(ENVELOPE_KINDS))
+    kind = "assistance" if envelope == "causal" else f"assistance-{envelope}"
+    jobs = [Job(kind, f"S{i + 1}", model, seed) for i in range(int(n_subjects))]
     ctx = {"cohort_seed": cohort_seed, "duration": duration, "tasks": list(tasks),
-           "conditions": list(conditions), "human": dict(human or {})}
+           "conditions": list(conditions), "human": dict(human or {}), "envelope": envelope}
     results = run_jobs(assistance_job, jobs, out, context=ctx, executor=executor,
                        n_jobs=n_jobs, address=address, progress=progress)
     df = normalise_activation(pd.DataFrame([r for res in results for r in res["rows"]]))

@@ -215,6 +215,18 @@ def _experiment2(run: RunDir, cfg: EvalConfig, res: dict, progress: bool) -> Non
         tau_h_abs_shoulder=[v[0] for v in df.tau_h_abs_mean],
         tau_h_abs_elbow=[v[1] for v in df.tau_h_abs_mean])
     res["assistance_flat"] = flat
+    if len(cfg.envelopes) > 1 and cfg.envelopes[1] != "causal":
+        # the same closed loop with a model trained on the other kind (zero-phase): what the
+        # paper's offline bound says about the online error (experiment-2 tables only)
+        other = cfg.envelopes[1]
+        df_o, _ = run_assistance(run.path, n_subjects=cfg.assist_subjects, seed=cfg.seed,
+                                 cohort_seed=cfg.seed, duration=cfg.duration,
+                                 tasks=cfg.assist_tasks, conditions=("dza", "da", "tr"),
+                                 executor=cfg.executor, n_jobs=cfg.jobs, address=cfg.address,
+                                 progress=progress, envelope=other)
+        flat_o = df_o.drop(columns=["emg_mean", "emg_max", "tau_h_abs_mean"])
+        res["assistance_other"] = flat_o
+        run.write_table(flat_o, f"tables/assistance_{other}")
     run.write_table(flat, "tables/assistance")
     _save(run, "assistance", figs.assistance_figure(df))
     from emgdz.plots import guarantee_online as gfigs

@@ -194,6 +194,28 @@ def online_section(res: dict) -> list[str]:
     n_all = int(len(df))
     held = int(df.online_bound_holds_shoulder.sum() + df.online_bound_holds_elbow.sum())
     diff = float(np.nanmax(df.online_vs_offline_max_diff)) if len(df) else float("nan")
+    comp = []
+    other = res.get("assistance_other")
+    if other is not None and len(other):
+        crow = []
+        for label, d0 in (("causal", df), (str(other.envelope.iloc[0]), other)):
+            for c in ("dza", "da", "tr"):
+                d = d0[d0.condition == c]
+                for j in ("shoulder", "elbow"):
+                    if len(d):
+                        crow.append({
+                            "model trained on": label, "condition": c.upper(), "joint": j,
+                            "L_B* (N·m)": d[f"l_b_star_{j}"].mean(),
+                            "online L_test (N·m)": d[f"online_l_test_{j}"].mean(),
+                            "online L_test ≤ L_B*": _frac(
+                                int(d[f"online_bound_holds_{j}"].sum()), len(d)),
+                            "P(M_a) ≥ 0.89": _frac(int((d[f"p_ma_{j}"] >= P_B_STAR).sum()),
+                                                   len(d)),
+                            "τ_r = 0": _pct(d[f"frac_zero_{j}"].mean())})
+        comp = ["The same loop with a model trained on zero-phase envelopes (the paper's "
+                "offline features; the pipeline still computes causal ones, so its L_B* "
+                "was computed on a signal that never runs):", "",
+                _md(pd.DataFrame(crow)), ""]
     return ["## The guarantee online (closed loop)", "",
             "The real-time pipeline records its estimate τ̂_h at every 100-Hz sample of "
             "each closed-loop trial; it equals the offline causal prediction of the same "
@@ -207,7 +229,7 @@ def online_section(res: dict) -> list[str]:
             "cases over all conditions.", "",
             "![Offline bound vs online error](figures/online_vs_offline.png)", "",
             "*Online L_test per closed-loop trial against the model's offline L_B*; the "
-            "diagonal is the bound* ([PDF](figures/online_vs_offline.pdf))", ""]
+            "diagonal is the bound* ([PDF](figures/online_vs_offline.pdf))", "", *comp]
 
 
 __all__ = ["envelope_section", "headline", "online_section", "premises_section"]
