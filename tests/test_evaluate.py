@@ -100,7 +100,7 @@ def test_full_evaluation_writes_every_figure_and_the_report(tiny, tmp_path):
     figs = {p.stem for p in (run / "figures").glob("*.png")}
     assert figs == {"assistance_types", "guarantee_a", "guarantee_b", "error_distributions",
                     "pci_per_model", "assistance", "sca_vs_dza", "unseen_tasks",
-                    "error_diagnostics", "online_vs_offline"}
+                    "error_diagnostics", "online_vs_offline", "assistance_given"}
     assert {p.suffix for p in (run / "figures").iterdir()} == {".png", ".pdf"}
     report = (run / "report.md").read_text()
     for needle in ("## Experiment 1", "**Violations**", "gain (paper)", "## The guarantee on "

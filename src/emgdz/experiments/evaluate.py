@@ -193,6 +193,7 @@ def _experiment1(run: RunDir, data: Path, cfg: EvalConfig, kind: str, res: dict,
                 for s in sids}
         _save(run, "error_diagnostics", gfigs.error_diagnostics(
             acfs, test[test.model == model], model=model, fs=100.0))
+        _save(run, "assistance_given", gfigs.assistance_given(test))
     if arrays:
         row = test[(test.subject == sids[0]) & (test.model == model)
                    & (test.joint == "shoulder_elv")].iloc[0]

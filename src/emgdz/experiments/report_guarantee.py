@@ -66,6 +66,10 @@ def headline(res: dict) -> list[str]:
                 f"{held['shoulder']}/{n} and {held['elbow']}/{n}; assistance on "
                 f"{_pct(1 - d.frac_zero_shoulder.mean())} (shoulder) and "
                 f"{_pct(1 - d.frac_zero_elbow.mean())} (elbow) of samples.")
+    if "guarantee" in res:
+        out += ["", "![Safety beside assistance](figures/assistance_given.png)", "",
+                "*P(M_a) with the dead-zone beside the fraction of samples assisted and the "
+                "mean |τ_r|, per model and joint* ([PDF](figures/assistance_given.pdf))"]
     return out + [""]
 
 
@@ -161,6 +165,17 @@ def premises_section(res: dict) -> list[str]:
            "![Error diagnostics](figures/error_diagnostics.png)", "",
            "*Error diagnostics: ACF per subject, QQ plot of the thinned errors, histogram "
            "with the fitted Gaussian (4HNN)* ([PDF](figures/error_diagnostics.pdf))", ""]
+    unseen = res["guarantee"][res["guarantee"].split != "test"]
+    if len(unseen):
+        u = unseen.groupby("split").agg(n=("subject", "size"), mean=("diag_mean", "mean"),
+                                        zero_mean=("diag_zero_mean", "sum"),
+                                        holds=("guarantee_holds", "sum"))
+        out += ["On unseen tasks the errors are biased: " + "; ".join(
+            f"{t.upper()} mean error {r['mean']:+.2f} N·m, interval ∋ 0 in "
+            f"{_frac(int(r.zero_mean), int(r.n))}" for t, r in u.iterrows()) + ". A "
+                "positive mean is an underestimate (|τ̂_h| below |τ_h| on average), and "
+                "the matched event counts underestimates as matched: P(M_a) can hold on "
+                "these tasks while the zero-mean premise fails.", ""]
     rule = sorted(set(test.R_rule)) if "R_rule" in test else ["max-abs-y"]
     out += [f"R of Eq. (LB): `{', '.join(rule)}` (the paper gives no value; `max-abs-y` is "
             "max |y| of the training set; `--R norm-ball` bounds |a^T h − y| over the "

@@ -4,6 +4,7 @@
   subject, a normal QQ plot of the thinned errors and their histogram with the fitted
   Gaussian: the three premises of Theorem 1 / Proposition 1 (independent, Gaussian,
   zero-mean) at a glance.
+* :func:`assistance_given`: P(M_a) beside the assistance the dead-zone leaves.
 * :func:`online_vs_offline`: the online L_test of every closed-loop trial against the
   model's offline bound L_B* (the diagonal is the bound).
 """
@@ -91,6 +92,41 @@ def error_diagnostics(arrays: dict, rows, *, model: str, fs: float = 100.0, ax=N
     return fig
 
 
+def assistance_given(df, ax=None):
+    """Safety beside assistance, offline (experiment-1 test rows of the primary envelope
+    kind): per model and joint, P(M_a) with the dead-zone, the fraction of samples that
+    receive assistance (τ_r ≠ 0) and the mean |τ_r|; a dot per subject, a bar for the
+    mean."""
+    from emgdz.plots.paper import MODEL_LABEL, _models
+
+    fig, ax = _axes(ax, 2, 3, (10, 5.5))
+    models = _models(df)
+    x = np.arange(len(models))
+    panels = (("p_ma_dza", "P(M_a) with DZ (–)", lambda v: v),
+              ("frac_zero_dza", "samples assisted, τ_r ≠ 0 (%)", lambda v: 100 * (1 - v)),
+              ("mean_abs_tau_r_dza", "mean |τ_r| (N·m)", lambda v: v))
+    for r, joint in enumerate(JOINTS):
+        d = df[df.joint == joint]
+        for c, (col, label, f) in enumerate(panels):
+            a = ax[r, c]
+            vals = [f(d[d.model == m][col].to_numpy()) for m in models]
+            a.bar(x, [v.mean() if v.size else np.nan for v in vals], color="#56B4E9",
+                  width=0.6, label="mean over subjects")
+            for i, v in enumerate(vals):
+                a.scatter(np.full(v.size, x[i]), v, s=8, color="k", zorder=3,
+                          label="one subject" if i == 0 else None)
+            if col == "p_ma_dza":
+                a.axhline(0.89, color="#D55E00", ls="--", lw=0.8, label="P_B* = 0.89")
+                a.set_ylim(0.8, 1.005)
+            a.set_xticks(x, [MODEL_LABEL[m] for m in models], fontsize=8)
+            a.set_ylabel(label, fontsize=8)
+            a.set_title(f"{JOINT_LABEL[joint].capitalize()}: {label.split(' (')[0]}",
+                        fontsize=9)
+    ax[0, 0].legend(fontsize=7, loc="lower left")
+    fig.tight_layout()
+    return fig
+
+
 def online_vs_offline(df, ax=None):
     """Online L_test per closed-loop trial against the offline L_B* of its model.
 
@@ -117,4 +153,4 @@ def online_vs_offline(df, ax=None):
     return fig
 
 
-__all__ = ["error_diagnostics", "online_vs_offline"]
+__all__ = ["assistance_given", "error_diagnostics", "online_vs_offline"]
