@@ -173,9 +173,9 @@ def premises_section(res: dict) -> list[str]:
         out += ["On unseen tasks the errors are biased: " + "; ".join(
             f"{t.upper()} mean error {r['mean']:+.2f} N·m, interval ∋ 0 in "
             f"{_frac(int(r.zero_mean), int(r.n))}" for t, r in u.iterrows()) + ". A "
-                "positive mean is an underestimate (|τ̂_h| below |τ_h| on average), and "
-                "the matched event counts underestimates as matched: P(M_a) can hold on "
-                "these tasks while the zero-mean premise fails.", ""]
+                "positive mean where τ_h is mostly positive (lifting against gravity) is an "
+                "underestimate, and the matched event counts underestimates as matched: "
+                "P(M_a) can hold on these tasks while the zero-mean premise fails.", ""]
     rule = sorted(set(test.R_rule)) if "R_rule" in test else ["max-abs-y"]
     out += [f"R of Eq. (LB): `{', '.join(rule)}` (the paper gives no value; `max-abs-y` is "
             "max |y| of the training set; `--R norm-ball` bounds |a^T h − y| over the "
