@@ -1,9 +1,24 @@
-"""Strict numeric CSV reading and atomic CSV writing for the public dataset layout."""
+"""Strict numeric CSV reading and atomic CSV writing for the public dataset layout.
+
+The reader refuses what it cannot read unambiguously (DESIGN.md, "validate once at the
+library boundary"): a file above the size limit (checked before reading), a header it
+cannot parse (unbalanced or embedded quotes), duplicated columns, ragged rows, non-numeric
+cells, NaN/inf, values outside the plausible range of the column's kind
+(:class:`ReadLimits`) and unsorted or duplicated ``TIME``. A UTF-8 byte-order mark is
+stripped. Files are read in chunks of rows, so memory follows the columns kept, not the
+file.
+"""
 
 from __future__ import annotations
 
+import csv
 import io
+import itertools
+import math
+import os
+from collections import Counter
 from collections.abc import Sequence
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -11,15 +26,200 @@ import pandas as pd
 
 from emgdz.data.errors import EMGFileError
 
+#: Channel kinds with a plausibility range, and what they hold (for messages).
+KINDS = {
+    "emg": "EMG envelopes (MVC units)",
+    "angle": "joint angles (rad)",
+    "velocity": "joint velocities (rad/s)",
+    "torque": "joint torques (N·m)",
+    "raw_emg": "raw EMG (V or arbitrary units)",
+}
+_DEFAULT_MAX_MB = 512.0
+
+
+def _default_max_bytes() -> int:
+    env = os.environ.get("EMGDZ_MAX_FILE_MB")
+    if env:
+        try:
+            mb = float(env)
+        except ValueError:
+            raise ValueError(f"EMGDZ_MAX_FILE_MB ({env!r}) must be a number of MiB") from None
+        if not math.isfinite(mb) or mb <= 0:
+            raise ValueError(f"EMGDZ_MAX_FILE_MB ({env!r}) must be a positive finite number")
+        return int(mb * 2**20)
+    return int(_DEFAULT_MAX_MB * 2**20)
+
+
+@dataclass(frozen=True)
+class ReadLimits:
+    """Plausibility and size limits of the dataset reader.
+
+    Each range is ``(low, high)``, inclusive, in the unit of the channel kind. The defaults
+    are deliberately wide: they refuse data that cannot be what the file claims (envelopes
+    of -100 that were never MVC-normalised, 1e300), not unusual subjects.
+
+    Parameters
+    ----------
+    emg : (float, float)
+        Processed EMG envelopes, MVC units (default [-0.05, 5]; a zero-phase low-pass may
+        undershoot 0 slightly, a maximal effort may exceed the MVC).
+    angle : (float, float)
+        Joint angles, rad (default ±2π).
+    velocity : (float, float)
+        Joint velocities, rad/s (default ±50; human joints stay below about 30).
+    torque : (float, float)
+        Joint torques, N·m (default ±500).
+    raw_emg : (float, float)
+        Raw EMG, V or arbitrary units (default ±1e6: only absurd values).
+    max_file_bytes : int
+        Files larger than this are refused before reading (default 512 MiB, or
+        ``$EMGDZ_MAX_FILE_MB``).
+    chunk_rows : int
+        Rows parsed at a time.
+    """
+
+    emg: tuple[float, float] = (-0.05, 5.0)
+    angle: tuple[float, float] = (-2 * math.pi, 2 * math.pi)
+    velocity: tuple[float, float] = (-50.0, 50.0)
+    torque: tuple[float, float] = (-500.0, 500.0)
+    raw_emg: tuple[float, float] = (-1e6, 1e6)
+    max_file_bytes: int = field(default_factory=_default_max_bytes)
+    chunk_rows: int = 100_000
+
+    def __post_init__(self) -> None:
+        for kind in KINDS:
+            lo, hi = (float(v) for v in getattr(self, kind))
+            if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
+                raise ValueError(f"ReadLimits.{kind} ({getattr(self, kind)}) must be finite "
+                                 f"(low, high) with low < high")
+        if int(self.max_file_bytes) <= 0:
+            raise ValueError(f"ReadLimits.max_file_bytes ({self.max_file_bytes}) must be "
+                             "positive")
+        if int(self.chunk_rows) < 1:
+            raise ValueError(f"ReadLimits.chunk_rows ({self.chunk_rows}) must be positive")
+
+    def range(self, kind: str) -> tuple[float, float]:
+        if kind not in KINDS:
+            raise ValueError(f"kind ({kind!r}) must be one of {sorted(KINDS)}")
+        lo, hi = getattr(self, kind)
+        return float(lo), float(hi)
+
+
+def check_size(path: Path, limits: ReadLimits) -> None:
+    """Refuse a file above ``limits.max_file_bytes`` (before anything is read)."""
+    size = Path(path).stat().st_size
+    if size > limits.max_file_bytes:
+        raise EMGFileError(path, f"is {size / 2**20:.1f} MiB, above the reader's limit of "
+                           f"{limits.max_file_bytes / 2**20:.1f} MiB (raise it with "
+                           "$EMGDZ_MAX_FILE_MB or ReadLimits(max_file_bytes=...))")
+
+
+def _parse_header(path: Path, line: str) -> list[str]:
+    line = line.lstrip("\ufeff").rstrip("\r\n")
+    if not line.strip():
+        raise EMGFileError(path, "file is empty")
+    if '"' in line:
+        try:
+            fields = next(csv.reader([line], strict=True))
+        except csv.Error as exc:
+            raise EMGFileError(path, f"header has unbalanced quotes ({exc}); column names "
+                               "must be plain or fully quoted") from None
+        odd = next((f for f in fields if any(c in f for c in ',"\r\n')), None)
+        if odd is not None:
+            raise EMGFileError(path, f"header field {odd!r} holds a quote, comma or line "
+                               "break; column names must be plain")
+    else:
+        fields = line.split(",")
+    header = [f.strip() for f in fields]
+    dup = [n for n, c in Counter(header).items() if c > 1 and n]
+    if dup:
+        raise EMGFileError(path, f"duplicated column(s) {dup} in the header (which copy is "
+                           "meant is ambiguous)")
+    return header
+
+
+def _resolve_columns(path: Path, header: list[str], required: Sequence[str],
+                     aliases: dict[str, Sequence[str]]) -> dict[str, str]:
+    columns = {}
+    for name in required:
+        cands = [c for c in (name, *aliases.get(name, ())) if c in header]
+        if not cands:
+            raise EMGFileError(path, f"missing required column {name!r} (header: "
+                               f"{','.join(header)})")
+        if len(cands) > 1:
+            raise EMGFileError(path, f"columns {cands} are alternative names of {name!r}; "
+                               "keep only one")
+        columns[name] = cands[0]
+    if "TIME" in header:
+        columns.setdefault("TIME", "TIME")
+    return columns
+
+
+def _parse_block(path: Path, block: list[str], first_line: int, header: list[str],
+                 columns: dict[str, str]) -> dict[str, np.ndarray]:
+    n_fields = len(header)
+    counts = np.fromiter((ln.count(",") + 1 for ln in block), dtype=np.int64,
+                         count=len(block))
+    bad = np.flatnonzero(counts != n_fields)
+    if bad.size:
+        raise EMGFileError(path, f"line {first_line + int(bad[0])} has {int(counts[bad[0]])} "
+                           f"fields, the header has {n_fields} (truncated or garbled file)")
+    used = list(dict.fromkeys(columns.values()))
+    try:
+        df = pd.read_csv(io.StringIO("".join(block)), header=None, names=header,
+                         usecols=used, dtype=str, keep_default_na=False,
+                         skipinitialspace=True, skip_blank_lines=False)
+    except Exception as exc:  # pandas raises several parser error types
+        raise EMGFileError(path, f"cannot be parsed as CSV ({exc})") from None
+    out = {}
+    for canon, col in columns.items():
+        raw = df[col].str.strip()
+        vals = pd.to_numeric(raw, errors="coerce").to_numpy(dtype=float)
+        lowered = raw.str.lower()
+        is_nan_text = lowered.isin(["nan", "inf", "-inf", "+inf", "infinity", "-infinity"])
+        garbled = np.isnan(vals) & ~is_nan_text.to_numpy() & (lowered != "").to_numpy()
+        if garbled.any():
+            i = int(np.flatnonzero(garbled)[0])
+            raise EMGFileError(path, f"non-numeric value {raw.iloc[i]!r} in column {col!r} at "
+                               f"line {first_line + i}")
+        out[canon] = vals
+    return out
+
+
+def _data_blocks(path: Path, fh, chunk_rows: int):
+    """Yield (first line number, lines) blocks of data rows; blank lines only at the end."""
+    line_no = 2
+    blank_at = None
+    while True:
+        block = list(itertools.islice(fh, chunk_rows))
+        if not block:
+            return
+        keep = []
+        for i, ln in enumerate(block):
+            if ln.strip():
+                if blank_at is not None:
+                    raise EMGFileError(path, f"line {blank_at} is empty inside the data "
+                                       "(garbled file)")
+                keep.append(ln if ln.endswith("\n") else ln + "\n")
+            elif blank_at is None:
+                blank_at = line_no + i
+        if keep:
+            yield line_no, keep
+        line_no += len(block)
+
 
 def read_numeric_csv(path: Path, required: Sequence[str] = (),
-                     aliases: dict[str, Sequence[str]] | None = None) -> dict[str, np.ndarray]:
+                     aliases: dict[str, Sequence[str]] | None = None, *,
+                     kind: str | None = None, limits: ReadLimits | None = None,
+                     header_only: bool = False) -> dict[str, np.ndarray]:
     """Read a header + numeric-rows CSV strictly.
 
-    Returns a mapping column name -> float64 array for ``TIME`` (if present) and each
-    ``required`` column. Every failure raises :class:`EMGFileError` naming the file:
-    missing file, missing column, ragged rows (a file cut off mid-row), non-numeric cells,
-    NaN/inf values (with column and count), unsorted or duplicated TIME.
+    Returns a mapping column name -> float64 array of shape (n_rows,) for ``TIME`` (if
+    present) and each ``required`` column. Every failure raises :class:`EMGFileError`
+    naming the file: missing file, file above the size limit, unparseable (quoted) header,
+    duplicated columns, missing column, ragged rows (a file cut off mid-row), non-numeric
+    cells, NaN/inf values (with column and count), values outside the plausible range of
+    ``kind`` (with column, line and value), unsorted or duplicated TIME.
 
     Parameters
     ----------
@@ -28,63 +228,55 @@ def read_numeric_csv(path: Path, required: Sequence[str] = (),
         Columns that must be present (any order; other columns are ignored).
     aliases : dict, optional
         ``{canonical: [alternative names]}`` accepted in the header.
+    kind : str, optional
+        Channel kind of the required columns (a key of :data:`KINDS`): their values must
+        lie in ``limits.range(kind)``. ``TIME`` is checked only for finiteness and order.
+    limits : ReadLimits, optional
+        Plausibility and size limits (default: ``ReadLimits()``).
+    header_only : bool
+        Check size, header and required columns only; return ``{}``.
     """
     path = Path(path)
+    limits = limits or ReadLimits()
     if not path.is_file():
         raise EMGFileError(path, "required file is missing")
+    check_size(path, limits)
+    lo, hi = limits.range(kind) if kind is not None else (-np.inf, np.inf)
     try:
-        text = path.read_text()
-    except (OSError, UnicodeDecodeError) as exc:
-        raise EMGFileError(path, f"cannot be read ({exc})") from None
-    lines = text.splitlines()
-    while lines and not lines[-1].strip():
-        lines.pop()
-    if not lines:
-        raise EMGFileError(path, "file is empty")
-    header = [h.strip() for h in lines[0].split(",")]
-    if len(lines) < 2:
+        with open(path, encoding="utf-8-sig", newline="") as fh:
+            header = _parse_header(path, fh.readline())
+            columns = _resolve_columns(path, header, required, aliases or {})
+            if header_only:
+                return {}
+            parts = {c: [] for c in columns}
+            n_rows = 0
+            for first, block in _data_blocks(path, fh, int(limits.chunk_rows)):
+                n_rows += len(block)
+                for c, v in _parse_block(path, block, first, header, columns).items():
+                    parts[c].append(v)
+    except OSError as exc:
+        raise EMGFileError(path, f"cannot be read ({exc.strerror or exc})") from None
+    except UnicodeDecodeError as exc:
+        raise EMGFileError(path, f"is not UTF-8 text ({exc.reason} at byte {exc.start})"
+                           ) from None
+    if not n_rows:
         raise EMGFileError(path, "has a header but no data rows")
-    n_fields = len(header)
-    counts = np.fromiter((ln.count(",") + 1 for ln in lines[1:]), dtype=np.int64,
-                         count=len(lines) - 1)
-    bad = np.flatnonzero(counts != n_fields)
-    if bad.size:
-        row = int(bad[0]) + 2
-        raise EMGFileError(path, f"line {row} has {int(counts[bad[0]])} fields, the header has "
-                           f"{n_fields} (truncated or garbled file)")
-    columns = {}
-    aliases = aliases or {}
-    for name in required:
-        cands = [name, *aliases.get(name, ())]
-        hit = next((c for c in cands if c in header), None)
-        if hit is None:
-            raise EMGFileError(path, f"missing required column {name!r} (header: "
-                               f"{','.join(header)})")
-        columns[name] = hit
-    if "TIME" in header:
-        columns.setdefault("TIME", "TIME")
-    try:
-        df = pd.read_csv(io.StringIO("\n".join(lines)), usecols=list(dict.fromkeys(
-            columns.values())), dtype=str, keep_default_na=False, skipinitialspace=True)
-    except Exception as exc:  # pandas raises several parser error types
-        raise EMGFileError(path, f"cannot be parsed as CSV ({exc})") from None
-    out: dict[str, np.ndarray] = {}
-    for canon, col in columns.items():
-        raw = df[col]
-        vals = pd.to_numeric(raw.str.strip(), errors="coerce").to_numpy(dtype=float)
-        lowered = raw.str.strip().str.lower()
-        is_nan_text = lowered.isin(["nan", "inf", "-inf", "+inf", "infinity", "-infinity"])
-        garbled = np.isnan(vals) & ~is_nan_text.to_numpy() & (lowered != "").to_numpy()
-        if garbled.any():
-            i = int(np.flatnonzero(garbled)[0])
-            raise EMGFileError(path, f"non-numeric value {raw.iloc[i]!r} in column {col!r} at "
-                               f"line {i + 2}")
+    out = {c: np.concatenate(v) for c, v in parts.items()}
+    for canon, vals in out.items():
+        col = columns[canon]
         nonfinite = ~np.isfinite(vals)
         if nonfinite.any():
             first = int(np.flatnonzero(nonfinite)[0]) + 2
             raise EMGFileError(path, f"column {col!r} has {int(nonfinite.sum())} NaN/inf or "
                                f"empty value(s) (first at line {first})")
-        out[canon] = vals
+        if canon != "TIME" and kind is not None:
+            out_of = (vals < lo) | (vals > hi)
+            if out_of.any():
+                i = int(np.flatnonzero(out_of)[0])
+                raise EMGFileError(path, f"column {col!r} line {i + 2}: value {vals[i]:.6g} is "
+                                   f"outside the plausible range [{lo:g}, {hi:g}] of "
+                                   f"{KINDS[kind]} ({int(out_of.sum())} value(s) outside; "
+                                   f"widen ReadLimits.{kind} if the data are right)")
     if "TIME" in out:
         d = np.diff(out["TIME"])
         if (d == 0).any():
@@ -98,7 +290,7 @@ def read_numeric_csv(path: Path, required: Sequence[str] = (),
 
 
 def write_csv(path: Path, columns: dict[str, np.ndarray], fmt: str = "%.10g") -> None:
-    """Write columns as a CSV atomically (temp file + rename)."""
+    """Write columns as a CSV atomically (temp file + fsync + rename)."""
     from emgdz.runs import atomic_write_bytes
 
     names = list(columns)

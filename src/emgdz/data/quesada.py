@@ -25,7 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
-from emgdz.data.csvio import read_numeric_csv, write_csv
+from emgdz.data.csvio import ReadLimits, check_size, read_numeric_csv, write_csv
 from emgdz.data.errors import EMGFileError
 from emgdz.data.schema import (
     PAPER_JOINTS,
@@ -49,15 +49,78 @@ def _natural_key(s: str) -> list:
     return [int(p) if p.isdigit() else p for p in re.split(r"(\d+)", s)]
 
 
+_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_-]*")
+_TRIAL_FILES = (*_FILES, "info.json", "emgRaw.csv")
+#: Channel kind of each file's data columns (plausibility limits, :class:`ReadLimits`).
+_KIND = {"emgFilt.csv": "emg", "humanPositions.csv": "angle",
+         "humanVelocities.csv": "velocity", "muscleTorque.csv": "torque",
+         "emgRaw.csv": "raw_emg", "exo_q.csv": "angle", "tau_i.csv": "torque"}
+
+
+def check_name(what: str, name) -> str:
+    """Refuse a subject or protocol name that is not a plain folder name (no paths)."""
+    if not isinstance(name, str) or not _NAME.fullmatch(name):
+        raise ValueError(f"{what} ({name!r}) must be a folder name (letters, digits, '_', "
+                         "'-'), not a path")
+    return name
+
+
+def _hidden(p: Path) -> bool:
+    return p.name.startswith((".", "__"))
+
+
 def _subject_dirs(root: Path) -> list[Path]:
-    return sorted((p for p in root.iterdir() if p.is_dir() and re.fullmatch(r"S\d+", p.name)),
-                  key=lambda p: _natural_key(p.name))
+    out = []
+    for p in root.iterdir():
+        if p.is_dir() and re.fullmatch(r"S\d+", p.name):
+            out.append(p)
+        elif p.is_dir():
+            log.debug("ignoring folder %s (not a subject folder S1, S2, ...)", p)
+    return sorted(out, key=lambda p: _natural_key(p.name))
+
+
+def _trial_dirs(pdir: Path) -> list[Path]:
+    """Trial folders of a protocol folder; hidden (``.ipynb_checkpoints``) and unrelated
+    folders (no dataset file, not named like ``T0``) are skipped with a debug log."""
+    out = []
+    for p in pdir.iterdir():
+        if not p.is_dir():
+            continue
+        if _hidden(p):
+            log.debug("ignoring hidden folder %s", p)
+        elif re.fullmatch(r"T\d+", p.name) or any((p / f).is_file() for f in _TRIAL_FILES):
+            out.append(p)
+        else:
+            log.debug("ignoring folder %s (no dataset files, not a trial folder)", p)
+    return sorted(out, key=lambda p: _natural_key(p.name))
+
+
+def _read_json(path: Path, limits: ReadLimits) -> dict:
+    check_size(path, limits)
+    try:
+        obj = json.loads(path.read_text(encoding="utf-8-sig"))
+    except json.JSONDecodeError as exc:
+        raise EMGFileError(path, f"invalid JSON ({exc.msg} at line {exc.lineno})") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise EMGFileError(path, f"cannot be read ({exc})") from None
+    if not isinstance(obj, dict):
+        raise EMGFileError(path, f"must hold a JSON object, got {type(obj).__name__}")
+    return obj
+
+
+def _warn_unread(path: Path, required, limits: ReadLimits) -> None:
+    """A file the command does not need: check its header only, warn if it is broken."""
+    try:
+        read_numeric_csv(path, required, limits=limits, header_only=True)
+    except EMGFileError as exc:
+        log.warning("not needed here, not read, but broken: %s", exc)
 
 
 def load_quesada(root: str | Path, *, muscles: Sequence[str] = PAPER_MUSCLES,
                  joints: Sequence[str] = PAPER_JOINTS, protocol: str | Sequence[str] = "MJ",
                  n_samples: int | None = None, subjects: Sequence[str] | None = None,
-                 raw: bool = True) -> Dataset:
+                 raw: bool = True, mvc: bool = True,
+                 limits: ReadLimits | None = None) -> Dataset:
     """Read a dataset in the public layout.
 
     Parameters
@@ -69,22 +132,38 @@ def load_quesada(root: str | Path, *, muscles: Sequence[str] = PAPER_MUSCLES,
     joints : sequence of str
         Kinematics/torque columns to keep (default: ``shoulder_elv``, ``elbow_flexion``).
     protocol : str or sequence of str
-        Protocol folder(s) to read (``"MJ"``; simulated cohorts add e.g. ``"PTT"``).
-        ``"all"`` reads every protocol folder present.
+        Protocol folder name(s) to read (``"MJ"``; simulated cohorts add e.g. ``"PTT"``).
+        ``"all"`` reads every protocol folder present. Names, not paths.
     n_samples : int, optional
         Truncate each trial to its first ``n_samples`` samples.
     subjects : sequence of str, optional
         Subject ids to read (default: all).
     raw : bool
-        Read ``emgRaw.csv`` when present.
+        Read ``emgRaw.csv`` when present. When False, only its header is checked and a
+        broken one is reported as a warning.
+    mvc : bool
+        Read the ``MVC/`` recordings (raw, 2 kHz). When False, as for ``raw``.
+    limits : ReadLimits, optional
+        Plausibility ranges per channel kind and the file-size limit.
 
     Raises
     ------
     EMGFileError
-        On a missing required file or column, a garbled CSV, NaN/inf values, mismatched
-        lengths or unsorted/duplicated TIME; the message names the file and the reason.
+        On a missing required file or column, a garbled CSV, NaN/inf or implausible
+        values, mismatched lengths, TIME grids that disagree between the files of a trial,
+        or unsorted/duplicated TIME; the message names the file(s) and the reason.
+    ValueError
+        On a protocol or subject name that is a path.
     """
     root = Path(root)
+    limits = limits or ReadLimits()
+    protos = [protocol] if isinstance(protocol, str) else list(protocol)
+    for p in protos:
+        if p != "all":
+            check_name("protocol", p)
+    if subjects is not None:
+        for sid in subjects:
+            check_name("subject", sid)
     if not root.is_dir():
         raise EMGFileError(root, "dataset folder does not exist")
     sdirs = _subject_dirs(root)
@@ -98,31 +177,41 @@ def load_quesada(root: str | Path, *, muscles: Sequence[str] = PAPER_MUSCLES,
         raise EMGFileError(root, "no subject folders (S1, S2, ...) found")
     if n_samples is not None and int(n_samples) < 2:
         raise ValueError(f"n_samples ({n_samples}) must be at least 2")
-    out = [_load_subject(p, muscles, joints, protocol, n_samples, raw) for p in sdirs]
+    opts = {"muscles": tuple(muscles), "joints": tuple(joints), "n_samples": n_samples,
+            "raw": raw, "mvc": mvc, "limits": limits}
+    out = [_load_subject(p, protocol, **opts) for p in sdirs]
     log.info("read %d subject(s), %d trial(s) from %s", len(out),
              sum(len(s.trials) for s in out), root)
     return Dataset(out, root=str(root))
 
 
-def _load_subject(sdir: Path, muscles, joints, protocol, n_samples, raw) -> Subject:
+def _load_subject(sdir: Path, protocol, *, muscles, joints, n_samples, raw, mvc,
+                  limits) -> Subject:
     sid = sdir.name
     anthro: dict = {}
     jpath = sdir / f"{sid}.json"
     if jpath.is_file():
-        try:
-            anthro = json.loads(jpath.read_text())
-        except json.JSONDecodeError as exc:
-            raise EMGFileError(jpath, f"invalid JSON ({exc.msg} at line {exc.lineno})") from None
-    mvc = []
+        anthro = _read_json(jpath, limits)
+    recs = []
     mdir = sdir / "MVC"
     if mdir.is_dir():
         for f in sorted(mdir.glob("emgMVC*.csv")):
-            cols = read_numeric_csv(f, muscles)
+            if not mvc:
+                _warn_unread(f, muscles, limits)
+                continue
+            cols = read_numeric_csv(f, muscles, kind="raw_emg", limits=limits)
             fs = _fs_from_time(f, cols.get("TIME"), default=2000.0)
-            mvc.append(MVCRecording(f.stem, np.column_stack([cols[m] for m in muscles]), fs,
-                                    tuple(muscles)))
+            recs.append(MVCRecording(f.stem, np.column_stack([cols[m] for m in muscles]), fs,
+                                     tuple(muscles)))
     if protocol == "all":
-        protos = sorted(p.name for p in sdir.iterdir() if p.is_dir() and p.name != "MVC")
+        protos = []
+        for p in sorted(sdir.iterdir()):
+            if not p.is_dir() or p.name == "MVC":
+                continue
+            if _hidden(p) or not _NAME.fullmatch(p.name) or not _trial_dirs(p):
+                log.debug("ignoring folder %s (hidden, or holds no trial folders)", p)
+                continue
+            protos.append(p.name)
     else:
         protos = [protocol] if isinstance(protocol, str) else list(protocol)
     trials = []
@@ -131,11 +220,10 @@ def _load_subject(sdir: Path, muscles, joints, protocol, n_samples, raw) -> Subj
         if not pdir.is_dir():
             raise EMGFileError(pdir, f"protocol folder {proto!r} is missing")
         task = PROTOCOL_TASKS.get(proto, proto.lower())
-        tdirs = sorted((p for p in pdir.iterdir() if p.is_dir()),
-                       key=lambda p: _natural_key(p.name))
-        for tdir in tdirs:
-            trials.append(_load_trial(tdir, sid, task, muscles, joints, n_samples, raw))
-    return Subject(sid, anthro, trials, mvc)
+        for tdir in _trial_dirs(pdir):
+            trials.append(_load_trial(tdir, sid, task, muscles, joints, n_samples, raw,
+                                      limits))
+    return Subject(sid, anthro, trials, recs)
 
 
 def _fs_from_time(path: Path, t: np.ndarray | None, default: float) -> float:
@@ -151,41 +239,71 @@ def _fs_from_time(path: Path, t: np.ndarray | None, default: float) -> float:
     return round(1.0 / med, 6)
 
 
-def _load_trial(tdir: Path, sid: str, task: str, muscles, joints, n_samples, raw) -> Trial:
-    emg = read_numeric_csv(tdir / "emgFilt.csv", muscles)
-    pos = read_numeric_csv(tdir / "humanPositions.csv", joints)
-    vel = read_numeric_csv(tdir / "humanVelocities.csv", joints, aliases=_VEL_ALIASES)
-    tq = read_numeric_csv(tdir / "muscleTorque.csv", joints)
-    lengths = {f: len(next(iter(c.values()))) for f, c in zip(_FILES, (emg, pos, vel, tq),
-                                                                strict=True)}
+def _check_grids(tdir: Path, cols: dict[str, dict[str, np.ndarray]]) -> tuple[np.ndarray, float]:
+    """One TIME grid for all the 100-Hz files of a trial (start, step, length).
+
+    ``cols`` maps file name -> its columns. Returns (time of shape (n,), fs in Hz); a
+    disagreement raises naming both files.
+    """
+    lengths = {f: len(next(iter(c.values()))) for f, c in cols.items()}
     if len(set(lengths.values())) > 1:
         desc = ", ".join(f"{f} {n}" for f, n in lengths.items())
         raise EMGFileError(tdir, f"files have different lengths ({desc} rows)")
-    if "TIME" in emg:
-        time = emg["TIME"]
-        fs = _fs_from_time(tdir / "emgFilt.csv", time, default=100.0)
-    else:
-        fs = 100.0
-        time = np.arange(lengths["emgFilt.csv"]) / fs
+    timed = {f: c["TIME"] for f, c in cols.items() if "TIME" in c}
+    if not timed:
+        log.warning("%s: no TIME column in %s; assuming 100 Hz", tdir, ", ".join(cols))
+        return np.arange(next(iter(lengths.values()))) / 100.0, 100.0
+    ref_name, ref = next(iter(timed.items()))
+    fs = _fs_from_time(tdir / ref_name, ref, default=100.0)
+    step = 1.0 / fs
+    tol = 0.25 * step
+    for name, t in timed.items():
+        if name == ref_name:
+            continue
+        fs_f = _fs_from_time(tdir / name, t, default=100.0)
+        if abs(fs_f - fs) > 1e-3 * fs:
+            raise EMGFileError(tdir, f"TIME grids disagree: {name} is sampled at {fs_f:g} Hz, "
+                               f"{ref_name} at {fs:g} Hz")
+        if abs(t[0] - ref[0]) > tol:
+            raise EMGFileError(tdir, f"TIME grids disagree: {name} starts at {t[0]:.6g} s, "
+                               f"{ref_name} at {ref[0]:.6g} s")
+        dev = np.abs(t - ref)
+        if dev.max() > tol:
+            i = int(np.argmax(dev > tol))
+            raise EMGFileError(tdir, f"TIME grids disagree: line {i + 2} of {name} is at "
+                               f"{t[i]:.6g} s, of {ref_name} at {ref[i]:.6g} s")
+    return ref, fs
+
+
+def _load_trial(tdir: Path, sid: str, task: str, muscles, joints, n_samples, raw,
+                limits: ReadLimits) -> Trial:
+    def read(fname, cols, **kw):
+        return read_numeric_csv(tdir / fname, cols, kind=_KIND[fname], limits=limits, **kw)
+
+    emg = read("emgFilt.csv", muscles)
+    pos = read("humanPositions.csv", joints)
+    vel = read("humanVelocities.csv", joints, aliases=_VEL_ALIASES)
+    tq = read("muscleTorque.csv", joints)
+    extra_cols = {}
+    for key in ("exo_q", "tau_i"):
+        if (tdir / f"{key}.csv").is_file():
+            extra_cols[key] = read(f"{key}.csv", joints)
+    cols = dict(zip(_FILES, (emg, pos, vel, tq), strict=True))
+    cols.update({f"{k}.csv": c for k, c in extra_cols.items()})
+    time, fs = _check_grids(tdir, cols)
     info = {}
     ipath = tdir / "info.json"
     if ipath.is_file():
-        try:
-            info = json.loads(ipath.read_text())
-        except json.JSONDecodeError as exc:
-            raise EMGFileError(ipath, f"invalid JSON ({exc.msg})") from None
+        info = _read_json(ipath, limits)
     emg_raw = fs_raw = None
     rpath = tdir / "emgRaw.csv"
-    if raw and rpath.is_file():
-        rc = read_numeric_csv(rpath, muscles)
+    if rpath.is_file() and not raw:
+        _warn_unread(rpath, muscles, limits)
+    elif rpath.is_file():
+        rc = read("emgRaw.csv", muscles)
         fs_raw = _fs_from_time(rpath, rc.get("TIME"), default=2000.0)
         emg_raw = np.column_stack([rc[m] for m in muscles])
-    extra = {}
-    for key in ("exo_q", "tau_i"):
-        p = tdir / f"{key}.csv"
-        if p.is_file():
-            c = read_numeric_csv(p, joints)
-            extra[key] = np.column_stack([c[j] for j in joints])
+    extra = {k: np.column_stack([c[j] for j in joints]) for k, c in extra_cols.items()}
     try:
         tr = Trial(
             emg=np.column_stack([emg[m] for m in muscles]),
@@ -193,8 +311,8 @@ def _load_trial(tdir: Path, sid: str, task: str, muscles, joints, n_samples, raw
             dq=np.column_stack([vel[j] for j in joints]),
             tau=np.column_stack([tq[j] for j in joints]),
             time=time, fs=fs, muscles=tuple(muscles), joints=tuple(joints), name=tdir.name,
-            task=info.get("task", task), condition=info.get("condition", ""), subject=sid,
-            emg_raw=emg_raw, fs_raw=fs_raw, extra=extra,
+            task=str(info.get("task", task)), condition=str(info.get("condition", "")),
+            subject=sid, emg_raw=emg_raw, fs_raw=fs_raw, extra=extra,
         )
     except ValueError as exc:
         raise EMGFileError(tdir, str(exc)) from None
