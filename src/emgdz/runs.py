@@ -2,7 +2,10 @@
 
 ``runs/<experiment>/<run_id>/`` holds ``config.yaml`` (fully resolved), ``env.json``
 (versions, git commit, seed, device), ``metrics.json``, tables, ``figures/``, ``log.txt``
-and checkpoints. Every write is atomic: a temp file in the same folder, then a rename.
+and checkpoints. Every write is atomic: a temp file in the same folder, fsync, a rename,
+then an fsync of the folder; files get the mode the umask gives (0644 under umask 022).
+A run folder is created with ``mkdir`` (never shared: a collision retries with a suffix)
+and gets a ``done`` marker last; :func:`require_complete` refuses a run without it.
 """
 
 from __future__ import annotations
@@ -14,6 +17,7 @@ import json
 import logging
 import os
 import platform
+import re
 import subprocess
 import tempfile
 from pathlib import Path
@@ -23,6 +27,9 @@ import numpy as np
 import yaml
 
 log = logging.getLogger("emgdz")
+
+#: The marker a run folder gets last, once everything in it is written.
+DONE = "done"
 
 
 def _jsonable(obj: Any) -> Any:
@@ -43,19 +50,56 @@ def _jsonable(obj: Any) -> Any:
     return obj
 
 
+def _umask() -> int:
+    """The process umask, read without changing it where the OS allows (Linux)."""
+    try:
+        with open("/proc/self/status") as fh:
+            for line in fh:
+                if line.startswith("Umask:"):
+                    return int(line.split()[1], 8)
+    except (OSError, ValueError):
+        pass
+    old = os.umask(0o022)       # elsewhere: the classic set-and-restore
+    os.umask(old)
+    return old
+
+
+def fsync_dir(path: str | Path) -> None:
+    """fsync a folder so a rename inside it survives a crash (no-op where unsupported)."""
+    try:
+        fd = os.open(path, os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    except OSError:
+        pass
+    finally:
+        os.close(fd)
+
+
 def atomic_write_bytes(path: str | Path, data: bytes) -> Path:
-    """Write ``data`` to ``path`` atomically (temp file in the same folder + rename)."""
+    """Write ``data`` to ``path`` atomically.
+
+    A temp file in the same folder gets the mode a plain ``open`` would give (0666 less
+    the umask), is written and fsynced, renamed over ``path``, and the folder is fsynced.
+    """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     try:
         with os.fdopen(fd, "wb") as fh:
+            if hasattr(os, "fchmod"):              # not on Windows
+                os.fchmod(fh.fileno(), 0o666 & ~_umask())
             fh.write(data)
+            fh.flush()
+            os.fsync(fh.fileno())
         os.replace(tmp, path)
     except BaseException:
         with contextlib.suppress(FileNotFoundError):
             os.unlink(tmp)
         raise
+    fsync_dir(path.parent)
     return path
 
 
@@ -128,6 +172,152 @@ def environment(seed: int | None = None) -> dict[str, Any]:
     }
 
 
+def pid_alive(pid: int) -> bool:
+    """Whether a process with this id runs on this machine."""
+    if pid <= 0:
+        return False
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    except OSError:
+        return False
+    return True
+
+
+def remove_stale(parent: str | Path, pattern: str) -> list[Path]:
+    """Remove entries of ``parent`` whose name matches ``pattern`` (a regex with a group
+    ``pid``) and whose process is gone: temporaries left by a killed writer."""
+    import shutil
+
+    parent = Path(parent)
+    removed = []
+    if not parent.is_dir():
+        return removed
+    rx = re.compile(pattern)
+    for p in parent.iterdir():
+        m = rx.fullmatch(p.name)
+        if not m or pid_alive(int(m.group("pid"))):
+            continue
+        if p.is_dir() and not p.is_symlink():
+            shutil.rmtree(p, ignore_errors=True)
+        else:
+            with contextlib.suppress(FileNotFoundError):
+                p.unlink()
+        log.info("removed %s, left by a killed process", p)
+        removed.append(p)
+    return removed
+
+
+@contextlib.contextmanager
+def exclusive_lock(lock: str | Path, what: str):
+    """Hold ``lock`` (created with ``O_EXCL``) for the block; a second writer is refused.
+
+    A lock whose process is gone (same machine) is stale and taken over. ``what`` names
+    the protected output in the error.
+    """
+    from emgdz.data.errors import EMGFileError
+
+    lock = Path(lock)
+    lock.parent.mkdir(parents=True, exist_ok=True)
+    host = platform.node()
+    for _ in range(2):
+        try:
+            fd = os.open(lock, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
+        except FileExistsError:
+            try:
+                pid_s, _, lock_host = lock.read_text().partition(" ")
+                pid = int(pid_s)
+            except (OSError, ValueError):
+                pid, lock_host = -1, host
+            if lock_host.strip() == host and not pid_alive(pid):
+                log.warning("removing the stale lock %s (process %d is gone)", lock, pid)
+                with contextlib.suppress(FileNotFoundError):
+                    lock.unlink()
+                continue
+            raise EMGFileError(what, f"another process (pid {pid} on {lock_host.strip()}) is "
+                               f"writing it (lock {lock}); wait for it, or remove the lock "
+                               "if that process no longer runs") from None
+        with os.fdopen(fd, "w") as fh:
+            fh.write(f"{os.getpid()} {host}\n")
+        break
+    else:  # pragma: no cover - a third process raced us twice
+        raise EMGFileError(what, f"could not take the lock {lock}")
+    try:
+        yield lock
+    finally:
+        with contextlib.suppress(FileNotFoundError):
+            lock.unlink()
+
+
+def _nearest_existing(path: Path) -> Path:
+    p = path
+    while not p.exists() and p != p.parent:
+        p = p.parent
+    return p
+
+
+def check_output(out: str | Path, *, expect: str = "dir", inputs=(),
+                 option: str = "--out") -> Path:
+    """Refuse an output path that would overwrite an input or is the wrong kind of path.
+
+    Parameters
+    ----------
+    out : path
+        The output folder (``expect="dir"``) or file (``expect="file"``).
+    inputs : sequence of path
+        Input folders (``out`` may not be inside one) and files (``out`` may not be one).
+    option : str
+        The option's name, for the message.
+
+    Raises
+    ------
+    ValueError
+        One line naming the option, the path and the reason.
+    """
+    out = Path(out)
+    real = out.resolve()
+    for inp in inputs:
+        if inp is None:
+            continue
+        inp_real = Path(inp).resolve()
+        if inp_real.is_dir() and (real == inp_real or inp_real in real.parents):
+            raise ValueError(f"{option} ({out}) is inside the input {inp}; outputs must go "
+                             "elsewhere (they would change or break the input)")
+        if real == inp_real:
+            raise ValueError(f"{option} ({out}) is the input file {inp}; it would be "
+                             "overwritten")
+    if expect == "dir" and out.exists() and not out.is_dir():
+        raise ValueError(f"{option} ({out}) is an existing file; a folder is expected")
+    if expect == "file" and out.is_dir():
+        raise ValueError(f"{option} ({out}) is a folder; a file name is expected (e.g. "
+                         f"{out / 'predictions.csv'})")
+    anc = _nearest_existing(out.parent if expect == "file" else out)
+    if anc.exists() and not anc.is_dir():
+        raise ValueError(f"{option} ({out}): {anc} is a file, not a folder")
+    return out
+
+
+def require_complete(path: str | Path) -> Path:
+    """Refuse a run folder without its ``done`` marker (interrupted or still running)."""
+    from emgdz.data.errors import EMGFileError
+
+    path = Path(path)
+    if not path.is_dir():
+        raise EMGFileError(path, "run folder does not exist")
+    if not (path / DONE).is_file():
+        raise EMGFileError(path, f"run is incomplete: no {DONE!r} marker (it was "
+                           "interrupted, failed or is still running); rerun it")
+    return path
+
+
+
+def _slug(part: Any) -> str:
+    return re.sub(r"[^A-Za-z0-9_.-]+", "_", str(part)).strip("_.") or "x"
+
+
 class RunDir:
     """A run directory: ``<root>/<experiment>/<run_id>/``.
 
@@ -144,22 +334,55 @@ class RunDir:
 
     @classmethod
     def create(cls, root: str | Path, experiment: str, *, run_id: str | None = None,
-               config: Any = None, seed: int | None = None) -> RunDir:
-        """Make a new run folder, write ``config.yaml`` and ``env.json``, start ``log.txt``."""
+               config: Any = None, seed: int | None = None, command: str | None = None,
+               subject: str | None = None, model: str | None = None) -> RunDir:
+        """Make a new run folder, write ``config.yaml`` and ``env.json``, start ``log.txt``.
+
+        Without ``run_id`` the folder is ``<time>-<command>-<subject>-<model>`` (the parts
+        given; ``command`` defaults to ``experiment``), made with ``mkdir`` without
+        ``exist_ok``: when another process made that name first, ``-1``, ``-2``... is
+        appended, so two runs never share a folder. With ``run_id`` (a resumable run keyed
+        by its settings) an existing folder is reused and its ``done`` marker removed until
+        :meth:`finish`.
+        """
+        parent = Path(root) / experiment
+        check_output(root, option="root of run directories")
+        parent.mkdir(parents=True, exist_ok=True)
         if run_id is None:
-            run_id = _dt.datetime.now().strftime("%Y%m%d-%H%M%S")
-            base = Path(root) / experiment / run_id
-            i = 1
-            while base.exists():
-                base = Path(root) / experiment / f"{run_id}-{i}"
-                i += 1
-            run_id = base.name
-        run = cls(Path(root) / experiment / run_id)
+            stamp = _dt.datetime.now().strftime("%Y%m%d-%H%M%S")
+            base = "-".join(_slug(p) for p in (stamp, command or experiment, subject, model)
+                            if p)
+            for i in range(10_000):
+                path = parent / (base if i == 0 else f"{base}-{i}")
+                try:
+                    path.mkdir()
+                except FileExistsError:
+                    continue
+                break
+            else:  # pragma: no cover
+                raise FileExistsError(f"{parent}: no free run folder name for {base}")
+            fsync_dir(parent)
+        else:
+            path = parent / _slug(run_id)
+            path.mkdir(exist_ok=True)
+            with contextlib.suppress(FileNotFoundError):
+                (path / DONE).unlink()
+        run = cls(path)
         if config is not None:
             write_yaml(run.path / "config.yaml", config)
         write_json(run.path / "env.json", environment(seed))
         run.start_log()
         return run
+
+    def finish(self) -> Path:
+        """Close the log and write the ``done`` marker, last: the run is complete."""
+        self.close()
+        return write_json(self.path / DONE, {
+            "finished": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")})
+
+    @property
+    def complete(self) -> bool:
+        return (self.path / DONE).is_file()
 
     def file(self, name: str) -> Path:
         p = self.path / name

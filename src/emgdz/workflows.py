@@ -8,7 +8,7 @@ from pathlib import Path
 import pandas as pd
 
 from emgdz.data import load_quesada
-from emgdz.runs import RunDir, atomic_write_text
+from emgdz.runs import RunDir, atomic_write_text, check_output, require_complete
 
 log = logging.getLogger("emgdz")
 
@@ -22,7 +22,8 @@ def train_run(data, subject: str, *, model: str = "4hnn", n_train: int = 3,
     from emgdz.models import model_config, train_model
     from emgdz.plots.bound import plot_lb_trace
 
-    ds = load_quesada(data, subjects=[subject], protocol=protocol)
+    check_output(out, expect="dir", inputs=[data])
+    ds = load_quesada(data, subjects=[subject], protocol=protocol, raw=False, mvc=False)
     trials = ds.subject(subject).trials
     if len(trials) <= n_train:
         raise ValueError(f"subject {subject} has {len(trials)} trial(s); --train-trials "
@@ -32,7 +33,8 @@ def train_run(data, subject: str, *, model: str = "4hnn", n_train: int = 3,
               "train_trials": [t.name for t in trials[:n_train]],
               "test_trials": [t.name for t in trials[n_train:]], "seed": seed,
               "threads": threads, "model": cfg}
-    run = RunDir.create(out, "train", config=config, seed=seed)
+    run = RunDir.create(out, "train", config=config, seed=seed, command="train",
+                        subject=subject, model=cfg.family)
     try:
         tm = train_model(trials[:n_train], model=cfg, random_state=seed, n_threads=threads,
                          progress=progress)
@@ -53,25 +55,39 @@ def train_run(data, subject: str, *, model: str = "4hnn", n_train: int = 3,
 
         plt.close(fig)
         log.info("run written to %s", run.path)
+        run.finish()                                # the done marker, last
     finally:
         run.close()
     return run.path, summary
 
 
 def predict_run(run, data, out, *, subject: str | None = None, protocol: str = "MJ") -> int:
-    """Apply the model of a train run to trials; write τ̂_h, τ_r (dead-zone) and τ_h."""
+    """Apply the model of a train run to trials; write τ̂_h, τ_r (dead-zone) and τ_h.
+
+    The run must be complete (its ``done`` marker); ``out`` must be a file outside the
+    dataset and not one of the run's files. Returns the number of rows written.
+    """
     import json
 
     from emgdz.control import DeadZone
     from emgdz.models import TrainedModel
 
+    from emgdz.data import EMGFileError
+
     run = Path(run)
+    if run.is_dir() and not (run / "model.json").is_file():
+        raise EMGFileError(run, "model.json is missing (not a train run, or one that was "
+                           "interrupted before the model was saved)")
+    require_complete(run)
+    check_output(out, expect="file", inputs=[data, *sorted(run.iterdir())])
     model = TrainedModel.load(run)
     cfg = json.loads((run / "model.json").read_text())
     subject = subject or cfg.get("info", {}).get("subject")
     if not subject:
         raise ValueError("--subject is required: the run does not record its subject")
-    ds = load_quesada(data, subjects=[subject], muscles=model.muscles, protocol=protocol)
+    protos = protocol if protocol == "all" else [p for p in protocol.split(",") if p]
+    ds = load_quesada(data, subjects=[subject], muscles=model.muscles, protocol=protos,
+                      raw=False, mvc=False)
     dz = DeadZone(model.t_dz)
     frames = []
     for tr in ds.subject(subject).trials:
@@ -84,7 +100,6 @@ def predict_run(run, data, out, *, subject: str | None = None, protocol: str = "
             cols[f"tau_{name}"] = tr.tau[:, j]
         frames.append(pd.DataFrame(cols))
     df = pd.concat(frames, ignore_index=True)
-    Path(out).parent.mkdir(parents=True, exist_ok=True)
     atomic_write_text(out, df.to_csv(index=False, float_format="%.6g"))
     return int(len(df))
 

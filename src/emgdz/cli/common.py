@@ -53,11 +53,18 @@ def handle_errors(fn: Callable) -> Callable:
             raise
         except EMGFileError as exc:
             fail(str(exc))
-        except (ValueError, TypeError, KeyError, FileNotFoundError) as exc:
+        except (ValueError, TypeError, KeyError) as exc:
             if STATE["verbosity"] > 0:
                 raise
             msg = exc.args[0] if isinstance(exc, KeyError) and exc.args else str(exc)
-            fail(str(msg))
+            fail(" ".join(str(msg).split()))
+        except OSError as exc:            # missing, unreadable, full disk, a file for a folder
+            if STATE["verbosity"] > 0:
+                raise
+            where = f"{exc.filename}: " if exc.filename else ""
+            fail(f"{where}{exc.strerror or exc}")
+        except MemoryError:
+            fail("out of memory (a file or a setting too large for this machine)")
 
     return wrapper
 

@@ -19,16 +19,21 @@ def cohort(
     out: Path = typer.Option(..., "--out", help="Folder to write S1/, S2/, ... into."),
     subjects: int = typer.Option(17, "--subjects", min=1, help="Number of subjects."),
     trials: int = typer.Option(10, "--trials", min=0, help="Random-tracking trials each."),
-    seed: int = typer.Option(0, "--seed", help="The same seed gives identical files."),
+    seed: int = typer.Option(0, "--seed", min=0, help="The same seed gives identical files."),
     tasks: str = typer.Option("", "--tasks", help="Test tasks to add, comma-separated "
                               "(ptt,ltt,rr,pp), or 'all'."),
     raw: bool = typer.Option(False, "--raw", help="Also write raw 2 kHz EMG (emgRaw.csv)."),
     duration: float = typer.Option(30.0, "--duration", help="Seconds per random-tracking "
                                    "trial (the paper's: 30)."),
     jobs: int = typer.Option(0, "--jobs", min=0, help="Worker processes (0: all CPUs)."),
+    overwrite: bool = typer.Option(False, "--overwrite", help="Replace a non-empty --out."),
     json_out: bool = typer.Option(False, "--json", help="One JSON document on stdout."),
 ):
-    """Simulate a cohort and write it in the public layout (readable by load_quesada)."""
+    """Simulate a cohort and write it in the public layout (readable by load_quesada).
+
+    The folder appears complete or not at all (written beside it, then renamed); a
+    non-empty --out is refused without --overwrite, and a second concurrent writer is
+    refused by a lock file."""
     from emgdz.sim.cohort import simulate_cohort
     from emgdz.sim.tasks import TEST_TASKS
 
@@ -40,7 +45,7 @@ def cohort(
         bar = tqdm(total=subjects, desc="subjects", unit="subj")
     t0 = time.perf_counter()
     simulate_cohort(subjects, trials, seed=seed, tasks=task_list, raw=raw,
-                    jobs=jobs or None, out=out, duration=duration,
+                    jobs=jobs or None, out=out, duration=duration, overwrite=overwrite,
                     progress=(lambda _: bar.update(1)) if bar else None)
     if bar:
         bar.close()
@@ -65,12 +70,19 @@ def plot(
     out: Path = typer.Option(None, "--out", help="Image file (default: <subject>_<trial>.png)."),
 ):
     """Draw one trial: joint angles, torques and the 8 EMG envelopes."""
+    import io
+
     from emgdz.data import load_quesada
     from emgdz.plots.trial import plot_trial
+    from emgdz.runs import atomic_write_bytes, check_output
 
-    ds = load_quesada(root, subjects=[subject], protocol=protocol)
+    out = out or Path(f"{subject}_{protocol}_{trial}.png")
+    check_output(out, expect="file", inputs=[root])
+    ds = load_quesada(root, subjects=[subject], protocol=protocol, raw=False, mvc=False)
     tr = ds.subject(subject).trial(trial)
     fig = plot_trial(tr)
-    out = out or Path(f"{subject}_{protocol}_{trial}.png")
-    fig.savefig(out, dpi=120, bbox_inches="tight")
+    buf = io.BytesIO()
+    fig.savefig(buf, format=out.suffix.lstrip(".").lower() or "png", dpi=120,
+                bbox_inches="tight")
+    atomic_write_bytes(out, buf.getvalue())
     typer.echo(f"wrote {out}")

@@ -19,7 +19,7 @@ def train(
                                      help="The first N random-tracking trials train; the "
                                           "others test."),
     protocol: str = typer.Option("MJ", "--protocol", help="Protocol folder of the trials."),
-    seed: int = typer.Option(0, "--seed", help="Random seed (recorded in env.json)."),
+    seed: int = typer.Option(0, "--seed", min=0, help="Random seed (recorded in env.json)."),
     threads: int = typer.Option(0, "--threads", min=0, help="torch threads (0: default)."),
     out: Path = typer.Option(Path("runs"), "--out", help="Root of run directories."),
     json_out: bool = typer.Option(False, "--json", help="One JSON document on stdout."),
@@ -46,7 +46,7 @@ def predict(
     data: Path = typer.Option(..., "--data", help="Dataset folder (public layout)."),
     subject: str = typer.Option(None, "--subject", help="Subject (default: the run's)."),
     protocol: str = typer.Option("MJ", "--protocol", help="Protocol folder(s), or 'all'."),
-    out: Path = typer.Option(..., "--out", help="CSV file to write."),
+    out: Path = typer.Option(..., "--out", help="CSV file to write (outside the dataset)."),
 ):
     """Apply a trained model (with its dead-zone) to trials; write τ̂_h and τ_r per sample."""
     from emgdz.workflows import predict_run

@@ -16,6 +16,7 @@ import hashlib
 import json
 import logging
 import os
+import re
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -24,7 +25,7 @@ import pandas as pd
 
 from emgdz import __version__
 from emgdz._validation import check_option
-from emgdz.runs import RunDir, atomic_write_text
+from emgdz.runs import RunDir, atomic_write_text, check_output, remove_stale
 
 log = logging.getLogger("emgdz")
 
@@ -84,17 +85,22 @@ def default_cohort(n_subjects: int, n_trials: int, duration: float, seed: int) -
     root = cache_dir() / name
     if (root / ".complete").is_file():
         return root
+    # temporaries of a build that was killed (their process is gone): <name>.tmp<pid> and
+    # what simulate_cohort left beside it (.<name>.tmp<pid>.lock, .<name>.tmp<pid>.tmp-...)
+    remove_stale(cache_dir(), rf"\.?{re.escape(name)}\.tmp(?P<pid>\d+)(\..*)?")
     log.info("simulating the default cohort (%d subjects x %d trials, cached in %s)",
              n_subjects, n_trials, root)
     tmp = root.with_name(root.name + f".tmp{os.getpid()}")
     simulate_cohort(n_subjects, n_trials, seed=seed, tasks=TEST_TASKS, out=tmp,
-                    duration=duration)
-    (tmp / ".complete").write_text("ok\n")
-    if root.exists():                       # another process finished first
-        import shutil
+                    duration=duration, overwrite=True)
+    atomic_write_text(tmp / ".complete", "ok\n")
+    import shutil
 
+    if (root / ".complete").is_file():      # another process finished first
         shutil.rmtree(tmp)
     else:
+        if root.exists():                   # an incomplete leftover of an old version
+            shutil.rmtree(root)
         os.replace(tmp, root)
     return root
 
@@ -105,6 +111,7 @@ def evaluate(kind: str = "all", config: EvalConfig = EvalConfig(), out: str | Pa
     ``report.md``, tables (CSV + Parquet) and ``figures/`` (PNG + PDF)."""
     check_option("kind", kind, KINDS)
     cfg = config.resolved()
+    check_output(out, expect="dir", inputs=[cfg.data])
     t0 = time.perf_counter()
     run = RunDir.create(out, "evaluate", run_id=config.key(kind), config=asdict(cfg),
                         seed=cfg.seed)
@@ -124,6 +131,7 @@ def evaluate(kind: str = "all", config: EvalConfig = EvalConfig(), out: str | Pa
         run.write_json("metrics.json", _summary(res))
         log.info("evaluation %s finished in %.1f s: %s", kind, res["seconds"],
                  run.path / "report.md")
+        run.finish()                                # the done marker, last
     finally:
         run.close()
     return run.path

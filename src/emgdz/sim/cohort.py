@@ -3,14 +3,23 @@
 ``simulate_cohort(n_subjects, n_trials, seed)`` draws subjects with
 :func:`emgdz.sim.subject.sample_subject` from one ``numpy.random.SeedSequence(seed)``
 (one child per subject, so results do not depend on the number of worker processes) and
-simulates them in parallel processes. ``write_cohort`` writes the layout that
+simulates them in parallel processes, writing the layout that
 :func:`emgdz.data.load_quesada` reads unchanged.
+
+Writing is all or nothing: the subjects go to a temporary sibling of ``out``
+(``.<name>.tmp-<pid>-<hex>``) that is renamed into place once complete, under a lock file
+(``.<name>.lock``) that refuses a second concurrent writer; an ``out`` that is not empty
+is refused unless ``overwrite``, so stale trials or another seed's subjects never mix in.
 """
 
 from __future__ import annotations
 
 import logging
+import math
 import os
+import re
+import secrets
+import shutil
 from collections.abc import Sequence
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import replace
@@ -20,6 +29,7 @@ import numpy as np
 
 from emgdz.data.quesada import write_quesada
 from emgdz.data.schema import Dataset, Subject
+from emgdz.runs import check_output, exclusive_lock, fsync_dir, remove_stale
 from emgdz.sim.subject import SimSettings, SubjectSpec, sample_subject, simulate_subject
 from emgdz.sim.tasks import TASKS
 
@@ -47,7 +57,8 @@ def _one(args) -> tuple[str, Subject | None]:
 def simulate_cohort(n_subjects: int = 17, n_trials: int = 10, *, seed: int = 0,
                     tasks: Sequence[str] = (), raw: bool = False, jobs: int | None = None,
                     out: str | Path | None = None, settings: SimSettings | None = None,
-                    duration: float | None = None, progress=None) -> Dataset | Path:
+                    duration: float | None = None, progress=None,
+                    overwrite: bool = False) -> Dataset | Path:
     """Simulate a cohort; return it as a Dataset, or write it to ``out`` and return the path.
 
     Parameters
@@ -67,6 +78,16 @@ def simulate_cohort(n_subjects: int = 17, n_trials: int = 10, *, seed: int = 0,
         Length of each random-tracking trial (s); default 30 (the paper's).
     progress : callable, optional
         Called with each finished subject id.
+    overwrite : bool
+        Replace a non-empty ``out`` (refused otherwise).
+
+    Raises
+    ------
+    ValueError
+        On a bad setting, an ``out`` that is a file, or a non-empty ``out`` without
+        ``overwrite``.
+    EMGFileError
+        When another process is writing ``out``.
     """
     valid = sorted(set(TASKS) - {"random_tracking"})
     for t in tasks:
@@ -77,10 +98,46 @@ def simulate_cohort(n_subjects: int = 17, n_trials: int = 10, *, seed: int = 0,
     specs = cohort_specs(n_subjects, seed)
     settings = settings or SimSettings()
     if duration is not None:
-        if not duration >= 2.0:
-            raise ValueError(f"duration ({duration}) must be at least 2 s")
+        if not (math.isfinite(duration) and duration >= 2.0):
+            raise ValueError(f"duration ({duration}) must be a finite number of seconds, "
+                             "at least 2")
         settings = replace(settings, tasks=replace(settings.tasks, duration=float(duration)))
     jobs = max(1, min(jobs or os.cpu_count() or 1, len(specs)))
+    if out is None:
+        results = _simulate(specs, n_trials, tasks, raw, settings, None, jobs, progress)
+        return Dataset([results[s.id] for s in specs])
+    out = check_output(out, expect="dir")
+    real = out.resolve()
+    with exclusive_lock(real.parent / f".{real.name}.lock", str(out)):
+        if real.is_dir() and any(real.iterdir()) and not overwrite:
+            raise ValueError(f"out ({out}) is not empty; pass --overwrite (overwrite=True) "
+                             "to replace it")
+        # we hold the lock: any other temporary of this output is a killed writer's
+        remove_stale(real.parent, rf"\.{re.escape(real.name)}\.(tmp|old)-(?P<pid>\d+)-\w+")
+        tmp = real.parent / f".{real.name}.tmp-{os.getpid()}-{secrets.token_hex(3)}"
+        tmp.mkdir()
+        try:
+            _simulate(specs, n_trials, tasks, raw, settings, tmp, jobs, progress)
+            _replace_dir(tmp, real)
+        except BaseException:
+            shutil.rmtree(tmp, ignore_errors=True)
+            raise
+    return out
+
+
+def _replace_dir(tmp: Path, dest: Path) -> None:
+    """Rename the finished folder ``tmp`` to ``dest``, replacing what is there."""
+    if dest.is_dir() and any(dest.iterdir()):
+        old = dest.parent / f".{dest.name}.old-{os.getpid()}-{secrets.token_hex(3)}"
+        os.rename(dest, old)
+        os.rename(tmp, dest)
+        shutil.rmtree(old, ignore_errors=True)
+    else:
+        os.replace(tmp, dest)             # dest absent, or an empty folder
+    fsync_dir(dest.parent)
+
+
+def _simulate(specs, n_trials, tasks, raw, settings, out, jobs, progress) -> dict:
     work = [(s, int(n_trials), tuple(tasks), raw, settings, out) for s in specs]
     log.info("simulating %d subject(s) x %d trial(s) (+%d test task(s)) on %d process(es)",
              len(specs), n_trials, len(tasks), jobs)
@@ -97,6 +154,4 @@ def simulate_cohort(n_subjects: int = 17, n_trials: int = 10, *, seed: int = 0,
                 results[sid] = subj
                 if progress:
                     progress(sid)
-    if out is not None:
-        return Path(out)
-    return Dataset([results[s.id] for s in specs])
+    return results
