@@ -70,9 +70,8 @@ def predict_run(run, data, out, *, subject: str | None = None, protocol: str = "
     import json
 
     from emgdz.control import DeadZone
-    from emgdz.models import TrainedModel
-
     from emgdz.data import EMGFileError
+    from emgdz.models import TrainedModel
 
     run = Path(run)
     if run.is_dir() and not (run / "model.json").is_file():

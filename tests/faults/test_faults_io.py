@@ -263,6 +263,10 @@ CASES = [
     Case("cohort_out_not_empty", lambda c: _cohort(c.tmp / "old"),
          r"out \(.*old\) is not empty; pass --overwrite",
          lambda c: (c.tmp / "old" / "S7").mkdir(parents=True)),
+    Case("cohort_overwrite_of_a_foreign_folder",
+         lambda c: _cohort(c.tmp / "home", "--overwrite"),
+         r"out \(.*home\) holds \['notes\.txt'\], which a simulated cohort does not",
+         lambda c: (c.tmp / "home").mkdir() or (c.tmp / "home" / "notes.txt").write_text("x")),
     Case("cohort_out_is_a_file", lambda c: _cohort(c.tmp / "afile"),
          r"--out \(.*afile\) is an existing file", lambda c: (c.tmp / "afile").write_text("x")),
     Case("cohort_out_locked_by_another_writer", lambda c: _cohort(c.tmp / "new"),
@@ -375,6 +379,26 @@ def test_chunked_reading_equals_whole_reading(cohort, tmp_path):
     _edit_cell(bad, "BRA", 40, "9")
     with pytest.raises(EMGFileError, match=r"column 'BRA' line 42: value 9 is outside"):
         read_numeric_csv(bad, ["BRA"], kind="emg", limits=ReadLimits(chunk_rows=7))
+
+
+def test_reading_is_chunked_not_whole(tmp_path):
+    """Peak memory follows the columns kept and the chunk, not the file (the old reader,
+    holding the whole text, its lines and a parsed frame, peaked at 7.4x the file's size
+    here; this one at about 0.3x, most of it the two float64 columns kept)."""
+    import tracemalloc
+
+    n = 100_000
+    f = tmp_path / "big.csv"
+    data = np.column_stack([np.arange(n) / 2000.0, np.full((n, 12), 0.123456789)])
+    np.savetxt(f, data, delimiter=",", fmt="%.9g", header="TIME," + ",".join(
+        f"c{i}" for i in range(12)), comments="")
+    size = f.stat().st_size
+    tracemalloc.start()
+    cols = read_numeric_csv(f, ["c3"], kind="raw_emg", limits=ReadLimits(chunk_rows=1000))
+    peak = tracemalloc.get_traced_memory()[1]
+    tracemalloc.stop()
+    assert cols["c3"].shape == (n,) and size > 10 * 2**20
+    assert peak < 0.5 * size, (peak, size)
 
 
 def test_limits_are_configurable(cohort, tmp_path):

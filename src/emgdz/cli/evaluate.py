@@ -50,6 +50,9 @@ def _run(kind, out, seed, quick, data, subjects, models, executor, jobs, address
     if json_out:
         import json
 
+        from emgdz.runs import require_complete
+
+        require_complete(path)
         echo_json({"run": str(path), "report": str(path / "report.md"),
                    **json.loads((path / "metrics.json").read_text())})
     else:

@@ -1,5 +1,6 @@
 """Data model, the public dataset reader/writer, and splits."""
 
+from emgdz.data.csvio import ReadLimits
 from emgdz.data.errors import EMGFileError
 from emgdz.data.quesada import load_quesada, write_quesada
 from emgdz.data.schema import (
@@ -14,5 +15,5 @@ from emgdz.data.schema import (
 
 __all__ = [
     "DATASET_MUSCLES", "PAPER_JOINTS", "PAPER_MUSCLES", "Dataset", "EMGFileError",
-    "MVCRecording", "Subject", "Trial", "load_quesada", "write_quesada",
+    "MVCRecording", "ReadLimits", "Subject", "Trial", "load_quesada", "write_quesada",
 ]

@@ -84,7 +84,7 @@ class ReadLimits:
     torque: tuple[float, float] = (-500.0, 500.0)
     raw_emg: tuple[float, float] = (-1e6, 1e6)
     max_file_bytes: int = field(default_factory=_default_max_bytes)
-    chunk_rows: int = 100_000
+    chunk_rows: int = 50_000
 
     def __post_init__(self) -> None:
         for kind in KINDS:

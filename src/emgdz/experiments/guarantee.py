@@ -40,7 +40,7 @@ def guarantee_job(job: Job, context: dict) -> dict:
 
     sdir = Path(root) / job.subject
     protocols = ["MJ"] + [t.upper() for t in TEST_TASKS if (sdir / t.upper()).is_dir()]
-    ds = load_quesada(root, subjects=[job.subject], protocol=protocols)
+    ds = load_quesada(root, subjects=[job.subject], protocol=protocols, raw=False, mvc=False)
     subj = ds.subject(job.subject)
     mj = subj.select(tasks="random_tracking")
     if len(mj) <= n_train:

@@ -109,9 +109,16 @@ def simulate_cohort(n_subjects: int = 17, n_trials: int = 10, *, seed: int = 0,
     out = check_output(out, expect="dir")
     real = out.resolve()
     with exclusive_lock(real.parent / f".{real.name}.lock", str(out)):
-        if real.is_dir() and any(real.iterdir()) and not overwrite:
-            raise ValueError(f"out ({out}) is not empty; pass --overwrite (overwrite=True) "
-                             "to replace it")
+        if real.is_dir() and any(real.iterdir()):
+            if not overwrite:
+                raise ValueError(f"out ({out}) is not empty; pass --overwrite "
+                                 "(overwrite=True) to replace it")
+            foreign = sorted(p.name for p in real.iterdir()
+                             if not (p.is_dir() and re.fullmatch(r"S\d+", p.name))
+                             and not p.name.startswith("."))
+            if foreign:
+                raise ValueError(f"out ({out}) holds {foreign[:3]}, which a simulated cohort "
+                                 "does not; refusing to replace it (choose another folder)")
         # we hold the lock: any other temporary of this output is a killed writer's
         remove_stale(real.parent, rf"\.{re.escape(real.name)}\.(tmp|old)-(?P<pid>\d+)-\w+")
         tmp = real.parent / f".{real.name}.tmp-{os.getpid()}-{secrets.token_hex(3)}"
