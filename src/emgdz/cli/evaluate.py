@@ -13,7 +13,7 @@ app = typer.Typer(help="Reproduce the paper: `emgdz evaluate` runs everything; t
                        "subcommands run one experiment.", invoke_without_command=True)
 
 Out = Annotated[Path, typer.Option("--out", help="Root of run directories.")]
-Seed = Annotated[int, typer.Option("--seed", help="Seed of the cohort and the training.")]
+Seed = Annotated[int, typer.Option("--seed", min=0, help="Seed of the cohort and the training.")]
 Quick = Annotated[bool, typer.Option("--quick", help="Reduced version for a first look "
                                                      "(few subjects, short trials).")]
 Data = Annotated[Path | None, typer.Option("--data", help="Dataset in the public layout "
@@ -50,6 +50,9 @@ def _run(kind, out, seed, quick, data, subjects, models, executor, jobs, address
     if json_out:
         import json
 
+        from emgdz.runs import require_complete
+
+        require_complete(path)
         echo_json({"run": str(path), "report": str(path / "report.md"),
                    **json.loads((path / "metrics.json").read_text())})
     else:

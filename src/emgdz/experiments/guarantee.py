@@ -45,7 +45,11 @@ def guarantee_job(job: Job, context: dict) -> dict:
 
     sdir = Path(root) / job.subject
     protocols = ["MJ"] + [t.upper() for t in TEST_TASKS if (sdir / t.upper()).is_dir()]
-    ds = load_quesada(root, subjects=[job.subject], protocol=protocols)
+    # causal envelopes come from emgCausal.csv or, where it is absent (the public data),
+    # from emgRaw.csv and the MVC recordings; zero-phase ones need neither
+    need_raw = envelope == "causal"
+    ds = load_quesada(root, subjects=[job.subject], protocol=protocols, raw=need_raw,
+                      mvc=need_raw)
     subj = ds.subject(job.subject)
     mj = subj.select(tasks="random_tracking")
     if len(mj) <= n_train:
