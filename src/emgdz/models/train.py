@@ -127,24 +127,22 @@ class TrainedModel:
 
     # --- persistence ---------------------------------------------------------------------
     def save(self, folder: str | Path) -> Path:
-        """Write ``model.safetensors`` (weights + retrained heads) and ``model.json``."""
-        from safetensors.torch import save_file
+        """Write ``model.safetensors`` (weights + retrained heads) and ``model.json``
+        (schema ``emgdz-model/2``, :mod:`emgdz.models.checkpoint`), the weights first."""
+        from safetensors.torch import save
 
-        from emgdz.runs import atomic_write_bytes, write_json
+        from emgdz.models.checkpoint import _CORE_KEY, FORMAT, core_of, sha256_bytes
+        from emgdz.runs import _jsonable, atomic_write_bytes, write_json
 
         folder = Path(folder)
         folder.mkdir(parents=True, exist_ok=True)
         tensors = {f"net.{k}": v.detach().cpu().contiguous()
                    for k, v in self.net.state_dict().items()}
-        tensors["bound.coef"] = torch.from_numpy(self.coef.copy())
-        tensors["input.mean"] = torch.from_numpy(self.x_mean.copy())
-        tensors["input.std"] = torch.from_numpy(self.x_std.copy())
-        tmp = folder / ".model.safetensors.tmp"
-        save_file(tensors, str(tmp))
-        atomic_write_bytes(folder / "model.safetensors", tmp.read_bytes())
-        tmp.unlink()
-        meta = {
-            "format": "emgdz-model/1", "config": asdict(self.config),
+        tensors["bound.coef"] = torch.from_numpy(np.ascontiguousarray(self.coef, dtype=float))
+        tensors["input.mean"] = torch.from_numpy(self.x_mean.astype(float).copy())
+        tensors["input.std"] = torch.from_numpy(self.x_std.astype(float).copy())
+        meta = _jsonable({
+            "format": FORMAT, "config": asdict(self.config),
             "muscles": list(self.muscles), "joints": list(self.joints), "fs": self.fs,
             "delay_samples": self.delay, "window_samples": self.window,
             "normalisation": {"mean": self.x_mean.tolist(), "std": self.x_std.tolist()},
@@ -152,33 +150,33 @@ class TrainedModel:
             "bounds": [{k: v for k, v in asdict(b).items() if k not in ("coef", "trace")}
                        | {"t_dz": b.t_dz} for b in self.bounds],
             "info": self.info,
-        }
+        })
+        core = json.dumps(core_of(meta), sort_keys=True)
+        blob = save(tensors, metadata={_CORE_KEY: core})
+        meta["weights_sha256"] = sha256_bytes(blob)
+        atomic_write_bytes(folder / "model.safetensors", blob)
         write_json(folder / "model.json", meta)
         return folder
 
     @classmethod
     def load(cls, folder: str | Path) -> TrainedModel:
-        """Load a checkpoint written by :meth:`save` (safetensors + JSON; never pickle)."""
-        from safetensors.torch import load_file
+        """Load a checkpoint written by :meth:`save` (safetensors + JSON; never pickle).
 
-        folder = Path(folder)
-        jpath, wpath = folder / "model.json", folder / "model.safetensors"
-        for p in (jpath, wpath):
-            if not p.is_file():
-                raise FileNotFoundError(f"checkpoint file {p} is missing")
-        meta = json.loads(jpath.read_text())
-        if meta.get("format") != "emgdz-model/1":
-            raise ValueError(f"{jpath}: unknown checkpoint format {meta.get('format')!r}")
-        cfg = ModelConfig(**{k: tuple(v) if isinstance(v, list) else v
-                             for k, v in meta["config"].items()})
+        Everything is validated before any tensor is allocated
+        (:func:`emgdz.models.checkpoint.read_checkpoint`); a bad checkpoint raises
+        :class:`~emgdz.models.checkpoint.CheckpointError` naming the file and the field.
+        """
+        from emgdz.models.checkpoint import CheckpointError, read_checkpoint
+
+        meta, cfg, tensors = read_checkpoint(folder)
         net = build_net(cfg, len(meta["muscles"]), len(meta["joints"]))
-        tensors = load_file(str(wpath))
         state = {k[4:]: v for k, v in tensors.items() if k.startswith("net.")}
-        net.load_state_dict(state)
+        try:
+            net.load_state_dict(state)
+        except RuntimeError as exc:  # pragma: no cover - shapes were checked above
+            raise CheckpointError(Path(folder) / "model.safetensors", "net",
+                                  str(exc).splitlines()[0]) from None
         coef = tensors["bound.coef"].numpy()
-        if coef.shape != (meta["n_features"], len(meta["joints"])):
-            raise ValueError(f"{wpath}: head shape {tuple(coef.shape)} does not match "
-                             f"model.json ({meta['n_features']}, {len(meta['joints'])})")
         bounds = [JointBound(coef=coef[:, j].astype(float), **{k: b[k] for k in (
             "l_b_star", "k_star", "C", "R", "delta", "lr", "n", "train_mae")})
                   for j, b in enumerate(meta["bounds"])]
