@@ -51,7 +51,7 @@ def main() -> None:
     for k in range(30000):
         t0 = clock()
         if k % 10 == 0:
-            pipe.push_raw(raw[2 * k: 2 * k + 20])
+            pipe.push_raw(raw[2 * k: 2 * k + 20], 2 * k)
         tr1, tr2 = pipe.tick(k)
         u = ctl.tick(tr1, tr2, 0.1, 0.1, 0.8, 1.0)
         lim(*u)

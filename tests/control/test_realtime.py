@@ -23,7 +23,7 @@ def test_pipeline_releases_causal_estimates_on_schedule(model):
     out = []
     for k in range(3000):
         if k % 10 == 0:
-            pipe.push_raw(raw[2 * k: 2 * k + 20])     # a 10-ms sensor packet
+            pipe.push_raw(raw[2 * k: 2 * k + 20], 2 * k)     # a 10-ms sensor packet
         out.append(pipe.tick(k))
     out = np.array(out)
     env = envelope(raw, 2000.0, causal=True, mvc=mvc)
@@ -45,7 +45,7 @@ def test_pipeline_nan_emg_goes_transparent_and_recovers(model):
             chunk = rng.standard_normal((20, 8))
             if 1500 <= k < 1600:
                 chunk[3, 2] = np.nan                     # a broken channel for 100 ms
-            pipe.push_raw(chunk)
+            pipe.push_raw(chunk, 2 * k)
         tau = pipe.tick(k)
         assert np.isfinite(tau).all()
         gains.append(pipe.watchdog.gain)
@@ -59,6 +59,26 @@ def test_pipeline_stale_emg(model):
     rng = np.random.default_rng(2)
     for k in range(2000):
         if k % 10 == 0 and k < 1000:
-            pipe.push_raw(rng.standard_normal((20, 8)))
+            pipe.push_raw(rng.standard_normal((20, 8)), 2 * k)
         pipe.tick(k)
     assert pipe.watchdog.gain == 0.0 and pipe.watchdog.faults == 1
+
+
+def test_pipeline_equals_offline_causal_with_direct_assistance(model):
+    """The same check with Direct() (no dead-zone), so the compared τ_r are not all 0."""
+    from emgdz.control import Direct
+
+    rng = np.random.default_rng(0)
+    raw = rng.standard_normal((2000 * 4, 8)) * (1 + np.sin(np.arange(8000) / 700))[:, None]
+    mvc = np.full(8, 0.8)
+    pipe = AssistPipeline(model, Direct(), mvc=mvc)
+    out = np.array([(pipe.push_raw(raw[2 * k: 2 * k + 20], 2 * k) if k % 10 == 0 else None,
+                     pipe.tick(k))[1] for k in range(4000)])
+    env = envelope(raw, 2000.0, causal=True, mvc=mvc)
+    tau_hat, first = model.predict_emg(env, pad=False)
+    # armed after the filter settles (pipe.warmup samples), 10 valid samples and the ramp
+    start = pipe.warmup + 10 + 6
+    idx = [(first + i) * 10 + 5 for i in range(start, 380)]
+    assert np.abs(tau_hat[start:380]).min() > 0
+    np.testing.assert_allclose(out[idx], tau_hat[start:380], atol=1e-6)
+    assert sum(pipe.fault_counts.values()) == 0 and pipe.pending <= pipe._cap

@@ -1,14 +1,47 @@
 """The real-time assistance pipeline (paper Fig. control strategy), torch-free per tick.
 
-    raw EMG chunks --EnvelopeStream (causal)--> envelopes at 100 Hz --numpy model-->
-    τ̂_h --modulation (DZ/DA/SCA/TR)--> τ_r --watchdog--> zero-order hold at 1 kHz
+    timestamped raw EMG packets --checks--> EnvelopeStream (causal) --> envelopes at 100 Hz
+    --checks--> numpy model --> τ̂_h --modulation (DZ/DA/SCA/TR)--> τ_r --watchdog-->
+    zero-order hold at 1 kHz
 
 The model estimates the torque at t from the EMG up to t − delay (the electromechanical
 delay it was trained with, 0.1 s). Each estimate is therefore ready ``delay`` before the
 moment it refers to, and the pipeline releases it on schedule: τ_r(t) is the modulated
-estimate of τ_h(t), the quantity the guarantee is about. EMG may arrive in packets, as
-long as a packet is younger than the delay. The watchdog (:mod:`emgdz.control.safety`)
-ramps τ_r to 0 when the EMG goes stale or a feature/output is non-finite.
+estimate of τ_h(t), the quantity the guarantee is about. EMG arrives in packets that carry
+the sample-clock index of their first raw sample (``start``); the envelope sample a packet
+completes is placed by that timestamp, so estimates stay on schedule across lost packets.
+
+Faults (each counted in :attr:`AssistPipeline.fault_counts` and reported to the watchdog,
+which ramps τ_r to 0 and re-arms once ``rearm_samples`` fresh valid estimates have been
+released, whatever the fault's length):
+
+``stale``
+    The newest valid raw sample is older than the watchdog's ``stale_after``: the stale
+    reaction (last valid sample to zero assistance) is at most ``stale_after + ramp_ticks
+    · dt`` plus one tick (defaults 90 + 50 = 140 ms, specified ≤ 150 ms).
+``nan``
+    A packet with a NaN/inf sample; it is dropped.
+``raw_range`` / ``feature_range``
+    A raw sample beyond ``±raw_limit`` or an envelope beyond ``env_limits`` (MVC units);
+    the packet is dropped and the envelope filter state is reset (a spike never poisons
+    the rest of the run).
+``output``
+    A non-finite model output or ``|τ̂_h| > tau_limit``.
+``replay``
+    A packet that starts before the end of the last one (replayed, duplicated or out of
+    order); it is dropped.
+``gap``
+    Missing raw samples (lost packets or dropped ones). A gap up to ``stale_after`` is
+    bridged (the filter state is kept); a longer one, or any reset, restarts the filter and
+    its estimates are held back until the filter has settled (``settle_tol``).
+``tick_jump``
+    The control tick index did not advance by exactly one.
+``dropped`` / ``late``
+    The release ring (bounded, preallocated) overwrote an estimate not yet due, or an
+    estimate was ready only after its release time.
+
+The 1 kHz :meth:`AssistPipeline.tick` allocates nothing; all buffers are rings of fixed
+size made at construction.
 """
 
 from __future__ import annotations
@@ -16,9 +49,33 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from scipy import signal
 
-from emgdz.control.safety import Watchdog
+from emgdz.control.safety import Watchdog, _check_limit
 from emgdz.emg import EnvelopeStream
+
+#: Default raw-EMG plausibility limit, in multiples of each channel's MVC envelope peak.
+RAW_LIMIT_MVC = 50.0
+#: Default envelope plausibility limits (MVC units).
+ENV_LIMITS = (-0.5, 10.0)
+#: Default |τ̂_h| plausibility limit (N·m).
+TAU_LIMIT = 500.0
+
+FAULT_KINDS = ("stale", "nan", "raw_range", "feature_range", "output", "replay", "gap",
+               "tick_jump", "dropped", "late")
+
+_EMPTY, _NOT_READY, _VALID, _INVALID = -1, 0, 1, 2
+
+
+def settle_samples(stream: EnvelopeStream, tol: float) -> int:
+    """Output samples after a filter restart until the envelope low-pass' step response
+    stays within ``tol`` of its final value."""
+    sos = stream._sos_lp
+    n = int(stream.fs * 5.0)
+    y = signal.sosfilt(sos, np.ones(n))
+    off = np.flatnonzero(np.abs(y - 1.0) > tol)
+    last = int(off[-1]) + 1 if off.size else 0
+    return int(math.ceil(last / stream.decimation))
 
 
 class AssistPipeline:
@@ -32,14 +89,26 @@ class AssistPipeline:
     mvc : array of shape (n_muscles,)
         MVC normalisation of the envelope stream.
     fs_raw : float
-        Raw EMG rate (Hz).
+        Raw EMG rate (Hz); ``fs_raw · tick_dt`` must be an integer.
     tick_dt : float
         Control tick (s), 1e-3.
     watchdog : Watchdog, optional
+        Default ``Watchdog(stale_after=0.09, ramp_ticks=50, rearm_samples=10)``.
+    raw_limit : float or array of shape (n_muscles,), optional
+        Plausible |raw EMG| per channel; default ``RAW_LIMIT_MVC · mvc``.
+    env_limits : (float, float)
+        Plausible envelope range (MVC units).
+    tau_limit : float
+        Plausible |τ̂_h| (N·m).
+    settle_tol : float
+        After a filter restart, estimates are held back until the envelope low-pass' step
+        response is within this fraction of its final value (0.05: 0.41 s at 3 Hz).
     """
 
     def __init__(self, model, modulation, *, mvc, fs_raw: float = 2000.0,
-                 tick_dt: float = 1e-3, watchdog: Watchdog | None = None):
+                 tick_dt: float = 1e-3, watchdog: Watchdog | None = None,
+                 raw_limit=None, env_limits=ENV_LIMITS, tau_limit: float = TAU_LIMIT,
+                 settle_tol: float = 0.05):
         self.model = model
         self.modulation = modulation
         self.predictor = model.numpy_predictor()
@@ -47,66 +116,200 @@ class AssistPipeline:
         self.stream = EnvelopeStream(fs_raw, n_ch, mvc=mvc, fs_out=model.fs,
                                      channels=model.muscles, fast_blocks=True)
         self.fs = float(model.fs)
+        self.fs_raw = float(fs_raw)
+        self.dt = _check_limit("tick_dt", tick_dt)
         self.delay = int(model.delay)
         self.window = int(model.window)
         self.sequence = bool(model.config.sequence)
         self.ticks_per_sample = int(round(1.0 / (self.fs * tick_dt)))
-        self.watchdog = watchdog or Watchdog(stale_after=0.1, dt=tick_dt)
+        rpt = self.fs_raw * self.dt
+        if abs(rpt - round(rpt)) > 1e-9 or round(rpt) < 1:
+            raise ValueError(f"fs_raw ({fs_raw}) · tick_dt ({tick_dt}) must be a positive "
+                             f"integer")
+        self.watchdog = watchdog or Watchdog(stale_after=0.09, ramp_ticks=50,
+                                             rearm_samples=10, dt=tick_dt)
+        m = np.ones(n_ch) if mvc is None else np.broadcast_to(
+            np.asarray(mvc, dtype=float), (n_ch,))
+        lim = RAW_LIMIT_MVC * m if raw_limit is None else np.broadcast_to(
+            np.asarray(raw_limit, dtype=float), (n_ch,))
+        for i, v in enumerate(lim):
+            _check_limit(f"raw_limit[{i}] ({model.muscles[i]})", v)
+        self.raw_limit = np.array(lim, dtype=float)
+        lo, hi = (float(v) for v in env_limits)
+        if not (math.isfinite(lo) and math.isfinite(hi) and lo < 0.0 < hi):
+            raise ValueError(f"env_limits ({env_limits}) must be finite with lo < 0 < hi")
+        self.env_limits = (lo, hi)
+        self.tau_limit = _check_limit("tau_limit", tau_limit)
+        tol = _check_limit("settle_tol", settle_tol)
+        if tol >= 1.0:
+            raise ValueError(f"settle_tol ({settle_tol}) must be < 1")
+        self.warmup = self.window + settle_samples(self.stream, tol)
+        self._bridge = int(self.watchdog.stale_after * self.fs_raw)
         cap = 1 << max(8, (self.window + self.delay + 64).bit_length())
-        self._env = np.zeros((cap, n_ch))     # ring buffer of envelope samples
         self._cap = cap
-        self.n_env = 0                        # envelope samples received
-        self._pending: dict[int, tuple[bool, tuple[float, float]]] = {}
+        self._env = np.zeros((cap, n_ch))          # ring of envelope samples, by index
+        self._idx = np.empty(self.window, dtype=np.int64)
+        self._seq = np.zeros((self.window, n_ch))
+        self._rel_i = np.full(cap, -1, dtype=np.int64)   # ring of estimates to release
+        self._rel_state = np.full(cap, _EMPTY, dtype=np.int8)
+        self._rel_v = np.zeros((cap, 2))
+        self.fault_counts = dict.fromkeys(FAULT_KINDS, 0)
         self.reset()
 
     def reset(self) -> None:
         self.stream.reset()
         self.watchdog.reset()
-        self.n_env = 0
-        self._pending.clear()
+        self.n_env = 0                 # envelope samples accepted
+        self._next_raw = None          # expected start of the next packet (raw index)
+        self._valid_end = None         # raw index after the last filtered sample
+        self._need_restart = True
+        self._run_start = 0            # envelope index where the current filter run began
+        self._t_newest = -math.inf     # time of the newest valid raw sample (s)
+        self._last_k = None
+        self._stale = True
+        self._rel_i.fill(-1)
+        self._rel_state.fill(_EMPTY)
+        for k in self.fault_counts:
+            self.fault_counts[k] = 0
 
-    # --- input side (100 Hz or packets) ---------------------------------------------------
-    def push_raw(self, chunk: np.ndarray) -> None:
-        """Feed a chunk of raw EMG (k, n_muscles); non-finite samples count as faults."""
+    @property
+    def pending(self) -> int:
+        """Estimates waiting for their release tick (bounded by the ring size)."""
+        return int((self._rel_i >= 0).sum())
+
+    def _fault(self, kind: str) -> None:
+        self.fault_counts[kind] += 1
+        self.watchdog.fault()
+
+    # --- input side (packets) ------------------------------------------------------------
+    def push_raw(self, chunk: np.ndarray, start: int) -> None:
+        """Feed one packet of raw EMG.
+
+        Parameters
+        ----------
+        chunk : array of shape (k, n_muscles)
+            Raw EMG at ``fs_raw``.
+        start : int
+            Sample-clock index of ``chunk[0]`` (raw samples since the start of the trial:
+            time ``start / fs_raw`` s, on the same clock as the control ticks).
+        """
         chunk = np.asarray(chunk, dtype=float)
         if chunk.ndim != 2 or chunk.shape[1] != self.stream.n_channels:
             raise ValueError(f"EMG chunk must have shape (k, {self.stream.n_channels}), got "
                              f"{chunk.shape}")
-        if not np.isfinite(chunk).all():
-            self.watchdog.sample(False)     # fault; the filter state skips the bad chunk
+        start = int(start)
+        n = chunk.shape[0]
+        if n == 0:
             return
-        for row in self.stream.process(chunk, validate=False):   # checked above
-            self._env[self.n_env % self._cap] = row
-            self.n_env += 1
-            self._predict_latest()
+        if self._next_raw is not None and start < self._next_raw:
+            self._fault("replay")               # replayed, duplicated or out of order
+            return
+        self._next_raw = start + n
+        hi = chunk.max(axis=0)
+        lo = chunk.min(axis=0)
+        if not (np.isfinite(hi).all() and np.isfinite(lo).all()):
+            self._fault("nan")                  # the samples are missing from the filter
+            return
+        if (hi > self.raw_limit).any() or (lo < -self.raw_limit).any():
+            self._fault("raw_range")
+            self._need_restart = True
+            return
+        self._accept(chunk, start)
 
-    def _predict_latest(self) -> None:
-        j = self.n_env - 1                     # newest envelope sample index
-        if j + 1 < self.window:
+    def _restart(self, start: int) -> None:
+        self.stream.reset()
+        self.stream.align(start)
+        self._run_start = -(-start // self.stream.decimation)
+        self._need_restart = False
+
+    def _accept(self, chunk: np.ndarray, start: int) -> None:
+        dec = self.stream.decimation
+        if self._valid_end is not None and start > self._valid_end:
+            self._fault("gap")
+            if start - self._valid_end > self._bridge:
+                self._need_restart = True
+            else:
+                self.stream.align(start)          # bridge: keep the filter state
+        if self._need_restart:
+            self._restart(start)
+        rows = self.stream.process(chunk, validate=False)     # checked above
+        j0 = -(-start // dec)
+        lo, hi = self.env_limits
+        for r in range(rows.shape[0]):
+            row = rows[r]
+            if row.min() < lo or row.max() > hi:
+                self._fault("feature_range")
+                self._need_restart = True
+                self.stream.reset()
+                self._valid_end = start + chunk.shape[0]
+                return
+            j = j0 + r
+            self._env[j % self._cap] = row
+            self.n_env += 1
+            self._predict(j)
+        self._valid_end = start + chunk.shape[0]
+        self._t_newest = (self._valid_end - 1) / self.fs_raw
+
+    def _predict(self, j: int) -> None:
+        i = j + self.delay                      # the 100-Hz sample this estimate is for
+        s = i % self._cap
+        now = -1 if self._last_k is None else self._last_k // self.ticks_per_sample
+        if i <= now:
+            self.fault_counts["late"] += 1
+            self.watchdog.fault()
+            return
+        old = self._rel_i[s]
+        if old >= 0 and old != i and old > now:
+            self._fault("dropped")             # drop the oldest undelivered estimate
+        self._rel_i[s] = i
+        if j - self._run_start + 1 < self.warmup:
+            self._rel_state[s] = _NOT_READY
             return
         if self.sequence:
-            idx = np.arange(j - self.window + 1, j + 1) % self._cap
-            x = self._env[idx]
+            np.arange(j - self.window + 1, j + 1, out=self._idx)
+            np.remainder(self._idx, self._cap, out=self._idx)
+            np.take(self._env, self._idx, axis=0, out=self._seq)
+            tau_hat = self.predictor.predict_into(self._seq)
         else:
-            x = self._env[j % self._cap]
-        tau_hat = self.predictor.predict_into(x)
+            tau_hat = self.predictor.predict_into(self._env[j % self._cap])
         t1, t2 = float(tau_hat[0]), float(tau_hat[1])
+        lim = self.tau_limit
         # a NaN/inf anywhere in the features propagates to the output: one check suffices
-        if math.isfinite(t1) and math.isfinite(t2):
-            self._pending[j + self.delay] = (True, self.modulation.pair(t1, t2))
+        if math.isfinite(t1) and math.isfinite(t2) and abs(t1) <= lim and abs(t2) <= lim:
+            v1, v2 = self.modulation.pair(t1, t2)
+            self._rel_state[s] = _VALID
+            self._rel_v[s, 0] = v1
+            self._rel_v[s, 1] = v2
         else:
-            self._pending[j + self.delay] = (False, (0.0, 0.0))
+            self._rel_state[s] = _INVALID
 
     # --- output side (1 kHz) -------------------------------------------------------------
     def tick(self, k: int) -> tuple[float, float]:
         """τ_r for control tick k (zero-order hold between 100 Hz samples)."""
+        wd = self.watchdog
+        last = self._last_k
+        if last is not None and k != last + 1:
+            self._fault("tick_jump")
+        self._last_k = k
+        stale = k * self.dt - self._t_newest > wd.stale_after
+        if stale and not self._stale:
+            self._fault("stale")
+        self._stale = stale
         if k % self.ticks_per_sample == 0:
             i = k // self.ticks_per_sample
-            item = self._pending.pop(i, None)
-            if item is not None:
-                self.watchdog.sample(item[0], item[1])
-        self.watchdog.tick()
-        out = self.watchdog.output()
+            s = i % self._cap
+            if self._rel_i[s] == i:
+                self._rel_i[s] = -1
+                state = self._rel_state[s]
+                if stale or state == _NOT_READY:
+                    wd.hold()
+                elif state == _VALID:
+                    wd.sample(True, (self._rel_v[s, 0], self._rel_v[s, 1]))
+                else:
+                    self.fault_counts["output"] += 1
+                    wd.sample(False)
+        wd.tick()
+        out = wd.output()
         if not (math.isfinite(out[0]) and math.isfinite(out[1])):   # pragma: no cover
             return 0.0, 0.0
         return out

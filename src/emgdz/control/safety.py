@@ -9,7 +9,8 @@
   fault clears, g ramps back up only once ``rearm_samples`` consecutive fresh, valid
   samples have arrived.
 
-Both are scalar and allocation-free per tick (the 1 kHz loop).
+Both are scalar and allocation-free per tick (the 1 kHz loop). Every limit is validated at
+construction: a NaN, infinite, zero or negative limit raises ``ValueError`` naming it.
 """
 
 from __future__ import annotations
@@ -17,15 +18,38 @@ from __future__ import annotations
 import math
 
 
+def _check_limit(name: str, value, *, integer: bool = False) -> float:
+    """A finite, strictly positive number (an integer when ``integer``)."""
+    if isinstance(value, bool):
+        raise TypeError(f"{name} must be a number, got {value!r}")
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise TypeError(f"{name} must be a number, got {value!r}") from None
+    if not math.isfinite(v) or v <= 0:
+        raise ValueError(f"{name} ({value!r}) must be finite and > 0")
+    if integer and not v.is_integer():
+        raise ValueError(f"{name} ({value!r}) must be a positive integer")
+    return v
+
+
+def _pair(name: str, value) -> tuple[float, float]:
+    try:
+        a, b = value
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a pair (joint 1, joint 2), got {value!r}") from None
+    return _check_limit(f"{name}[0]", a), _check_limit(f"{name}[1]", b)
+
+
 class CommandLimiter:
     """Per-joint saturation and slew-rate limit of a two-joint command."""
 
     def __init__(self, torque_limit=(40.0, 25.0), slew_limit=(400.0, 400.0),
                  dt: float = 1e-3):
-        self.limit = (float(torque_limit[0]), float(torque_limit[1]))
-        self.step = (float(slew_limit[0]) * dt, float(slew_limit[1]) * dt)
-        if min(self.limit) <= 0 or min(self.step) <= 0:
-            raise ValueError("torque_limit and slew_limit must be positive")
+        dt = _check_limit("dt", dt)
+        self.limit = _pair("torque_limit", torque_limit)
+        slew = _pair("slew_limit", slew_limit)
+        self.step = (slew[0] * dt, slew[1] * dt)
         self.reset()
 
     def reset(self, last=(0.0, 0.0)) -> None:
@@ -64,9 +88,13 @@ class Watchdog:
 
     def __init__(self, stale_after: float = 0.05, ramp_ticks: int = 50,
                  rearm_samples: int = 10, dt: float = 1e-3):
-        if stale_after <= 0 or ramp_ticks < 1 or rearm_samples < 1:
-            raise ValueError("stale_after, ramp_ticks and rearm_samples must be positive")
-        self.stale_ticks = int(math.ceil(stale_after / dt))
+        dt = _check_limit("dt", dt)
+        self.stale_after = _check_limit("stale_after", stale_after)
+        _check_limit("ramp_ticks", ramp_ticks, integer=True)
+        _check_limit("rearm_samples", rearm_samples, integer=True)
+        self.dt = dt
+        self.stale_ticks = int(math.ceil(self.stale_after / dt - 1e-9))
+        self.ramp_ticks = int(ramp_ticks)
         self.ramp = 1.0 / int(ramp_ticks)
         self.rearm_samples = int(rearm_samples)
         self.reset()
@@ -90,6 +118,20 @@ class Watchdog:
                 self.armed = True
         else:
             self._fault()
+
+    def hold(self) -> None:
+        """Report a fresh sample that must not be used yet (e.g. while the envelope filter
+        settles after a restart): it keeps the watchdog from going stale but restarts the
+        count of consecutive valid samples. Not a fault."""
+        self.since = 0
+        self.good = 0
+
+    def fault(self) -> None:
+        """Report a fault detected outside the watchdog (stale data by timestamp, a
+        replayed packet, an implausible value...): ramp to transparent, re-arm only after
+        ``rearm_samples`` fresh valid samples. ``faults`` counts the armed-to-faulted
+        transitions."""
+        self._fault()
 
     def _fault(self) -> None:
         if self.armed:

@@ -211,6 +211,13 @@ class EnvelopeStream:
         self.last = np.zeros(self.n_channels)  # latest output sample (MVC units)
         self.n_in = 0
 
+    def align(self, phase: int) -> None:
+        """Set the index within the decimation period of the next input sample (output
+        samples are the inputs at phase 0), keeping the filter state: a caller that
+        restarts the stream on a timestamped packet, or bridges a short gap, keeps the
+        output samples on the ``fs_out`` grid of its clock."""
+        self._phase = int(phase) % self.decimation
+
     def process(self, chunk, *, validate: bool = True) -> np.ndarray:
         """Filter one chunk of shape (k, n_channels); return the output samples it completes,
         of shape (j, n_channels) with j in {floor(k/dec), ceil(k/dec)}.

@@ -24,6 +24,7 @@ class SimulatedAssistSource:
         self.pipeline = pipeline
         self.gen = generator
         self.block = int(block)
+        self._raw_per_tick = int(round(pipeline.fs_raw * pipeline.dt))
 
     def bind(self, state) -> None:
         self.state = state
@@ -42,7 +43,7 @@ class SimulatedAssistSource:
         self.raw.append(raw)
         self.act.append(act)
         self.infeasible.append(inf)
-        self.pipeline.push_raw(raw)
+        self.pipeline.push_raw(raw, a * self._raw_per_tick)   # timestamped packet
         self.done = end
 
     def reference(self, k: int, q1: float, q2: float) -> tuple[float, float]:
