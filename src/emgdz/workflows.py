@@ -60,12 +60,15 @@ def train_run(data, subject: str, *, model: str = "4hnn", n_train: int = 3,
 
 def predict_run(run, data, out, *, subject: str | None = None, protocol: str = "MJ") -> int:
     """Apply the model of a train run to trials; write τ̂_h, τ_r (dead-zone) and τ_h."""
+    import json
+
     from emgdz.control import DeadZone
     from emgdz.models import TrainedModel
 
     run = Path(run)
     model = TrainedModel.load(run)
-    subject = subject or model.info.get("subject")
+    cfg = json.loads((run / "model.json").read_text())
+    subject = subject or cfg.get("info", {}).get("subject")
     if not subject:
         raise ValueError("--subject is required: the run does not record its subject")
     ds = load_quesada(data, subjects=[subject], muscles=model.muscles, protocol=protocol)

@@ -65,6 +65,11 @@ def guarantee_job(job: Job, context: dict) -> dict:
     return {"rows": rows, "error_hist": hist, "t_dz": model.t_dz.tolist(), "arrays": pairs}
 
 
+def guarantee_inputs(job: Job, context: dict) -> list[Path]:
+    """The files a guarantee job reads: its subject's folder (all protocols, MVC, json)."""
+    return [Path(context["data"]) / job.subject]
+
+
 def run_guarantee(data: str | Path, out: str | Path, *, models, subjects=None,
                   n_train: int = 3, seed: int = 0, executor: str = "process",
                   n_jobs: int = 2, address: str | None = None, progress: bool = False,
@@ -78,7 +83,8 @@ def run_guarantee(data: str | Path, out: str | Path, *, models, subjects=None,
     ctx = {"data": str(data), "n_train": n_train, "threads": 1,
            "model_overrides": model_overrides or {}}
     results = run_jobs(guarantee_job, jobs, out, context=ctx, executor=executor,
-                       n_jobs=n_jobs, address=address, progress=progress)
+                       n_jobs=n_jobs, address=address, progress=progress,
+                       inputs=guarantee_inputs)
     rows = [r for res in results for r in res["rows"]]
     hists = {(res["job"]["subject"], res["job"]["model"]): res["error_hist"]
              for res in results}

@@ -1,14 +1,27 @@
 """Sweeps of independent jobs that resume.
 
 A job is one (kind, subject, model, seed) tuple; it writes its own folder
-``<root>/jobs/<key>/`` with ``result.json`` and, last, a ``done`` marker. A rerun loads the
-results of completed jobs instead of recomputing them and redoes partial ones (a folder
-without its marker). Executors: ``process`` (a local process pool, ``jobs`` workers) or
-``dask`` (``dask.distributed`` at ``address``; an optional extra).
+``<root>/jobs/<key>/`` with ``result.json``, optionally ``arrays.npz``, and, last, a
+``done`` marker. A rerun reuses the result of a job only if all of these hold (else it
+logs a warning naming the reason and recomputes the job):
+
+* the marker exists (a folder without it is a partial run);
+* ``result.json`` parses and its ``checksum`` (SHA-256 of its canonical JSON without the
+  checksum) matches: a tampered result is never trusted;
+* its ``input_key`` equals the job's input key now: a SHA-256 over the job, the job
+  function's name, the context (the job's config), the emgdz version,
+  :data:`emgdz.sim.SIM_VERSION`, and the path, size and SHA-256 of every input file the job
+  reads (``inputs(job, context)``; folders are walked, hidden entries skipped). After the
+  dataset or the code version changed, old results are recomputed;
+* ``arrays.npz``, when the result records one, exists and matches ``arrays_sha256``.
+
+Executors: ``process`` (a local process pool, ``jobs`` workers) or ``dask``
+(``dask.distributed`` at ``address``; an optional extra).
 """
 
 from __future__ import annotations
 
+import hashlib
 import json
 import logging
 import shutil
@@ -18,7 +31,7 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 
 from emgdz._validation import check_option
-from emgdz.runs import atomic_write_text, write_json
+from emgdz.runs import _jsonable, atomic_write_text, write_json
 
 log = logging.getLogger("emgdz")
 
@@ -39,15 +52,55 @@ def _job_dir(root: Path, job: Job) -> Path:
     return Path(root) / "jobs" / job.key
 
 
-def _run_one(fn: Callable, job: Job, context: dict, root: str) -> dict:
+def _canonical(obj) -> bytes:
+    return json.dumps(_jsonable(obj), sort_keys=True, separators=(",", ":"),
+                      allow_nan=False).encode()
+
+
+def _file_sha256(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def _input_files(paths) -> list[Path]:
+    out: list[Path] = []
+    for p in paths or ():
+        p = Path(p)
+        if p.is_dir():
+            out += sorted(q for q in p.rglob("*") if q.is_file() and not any(
+                part.startswith(".") for part in q.relative_to(p).parts))
+        elif p.is_file():
+            out.append(p)
+        else:
+            raise FileNotFoundError(f"{p}: input of a sweep job does not exist")
+    return out
+
+
+def input_key(fn: Callable, job: Job, context: dict, inputs: Callable | None = None) -> str:
+    """SHA-256 of everything a job's result depends on (see the module docstring)."""
+    from emgdz import __version__
+    from emgdz.sim import SIM_VERSION
+
+    files = _input_files(inputs(job, context) if inputs else ())
+    doc = {"job": asdict(job), "fn": f"{fn.__module__}.{fn.__qualname__}",
+           "context": context, "emgdz": __version__, "sim_version": SIM_VERSION,
+           "files": [[str(f), f.stat().st_size, _file_sha256(f)] for f in files]}
+    return hashlib.sha256(_canonical(doc)).hexdigest()
+
+
+def _run_one(fn: Callable, job: Job, context: dict, root: str, key: str = "") -> dict:
     """Execute one job in a worker and write its folder (marker last)."""
     folder = _job_dir(Path(root), job)
     if folder.exists():
-        shutil.rmtree(folder)              # partial leftovers of an interrupted run
+        shutil.rmtree(folder)              # partial, stale or invalid leftovers
     folder.mkdir(parents=True)
     t0 = time.perf_counter()
     result = fn(job, context)
     arrays = result.pop("arrays", None)
+    extra = {}
     if arrays:
         import io
 
@@ -57,46 +110,98 @@ def _run_one(fn: Callable, job: Job, context: dict, root: str) -> dict:
 
         buf = io.BytesIO()
         np.savez_compressed(buf, **{k: np.asarray(v, dtype=float) for k, v in arrays.items()})
-        atomic_write_bytes(folder / "arrays.npz", buf.getvalue())
-    result = {"job": asdict(job), "seconds": round(time.perf_counter() - t0, 3), **result}
+        blob = buf.getvalue()
+        atomic_write_bytes(folder / "arrays.npz", blob)
+        extra["arrays_sha256"] = hashlib.sha256(blob).hexdigest()
+    result = _jsonable({"job": asdict(job), "seconds": round(time.perf_counter() - t0, 3),
+                        "input_key": key, **extra, **result})
+    result["checksum"] = hashlib.sha256(_canonical(result)).hexdigest()
     write_json(folder / "result.json", result)
     atomic_write_text(folder / "done", "ok\n")
     return result
 
 
 def load_arrays(root: str | Path, job: Job) -> dict:
-    """The arrays a job saved (``arrays.npz``; loaded without pickle)."""
+    """The arrays a job saved (``arrays.npz``; loaded without pickle), checked against the
+    ``arrays_sha256`` recorded in its ``result.json``."""
     import numpy as np
 
-    p = _job_dir(Path(root), job) / "arrays.npz"
+    folder = _job_dir(Path(root), job)
+    p = folder / "arrays.npz"
     if not p.is_file():
         return {}
+    res, why = _validated(folder, job, None)
+    if res is None:
+        raise ValueError(f"{p}: {why}")
     with np.load(p, allow_pickle=False) as z:
         return {k: z[k] for k in z.files}
 
 
-def load_done(root: Path, job: Job) -> dict | None:
-    folder = _job_dir(root, job)
-    if (folder / "done").is_file() and (folder / "result.json").is_file():
-        return json.loads((folder / "result.json").read_text())
-    return None
+def _validated(folder: Path, job: Job, key: str | None) -> tuple[dict | None, str]:
+    """(result, "") if the job folder holds a complete, untampered result for ``key``
+    (any key when None); else (None, reason)."""
+    rpath = folder / "result.json"
+    if not (folder / "done").is_file() or not rpath.is_file():
+        return None, "incomplete (no done marker or no result.json)"
+    try:
+        res = json.loads(rpath.read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        return None, f"{rpath.name} is unreadable ({exc.__class__.__name__})"
+    if not isinstance(res, dict) or not isinstance(res.get("checksum"), str):
+        return None, f"{rpath.name} has no checksum"
+    body = {k: v for k, v in res.items() if k != "checksum"}
+    try:
+        ok = hashlib.sha256(_canonical(body)).hexdigest() == res["checksum"]
+    except (TypeError, ValueError):
+        ok = False
+    if not ok:
+        return None, f"{rpath.name} does not match its checksum (modified or corrupted)"
+    if res.get("job") != asdict(job):
+        return None, f"{rpath.name} belongs to another job ({res.get('job')})"
+    if key is not None and res.get("input_key") != key:
+        return None, ("its inputs changed (data files, config, emgdz or simulator "
+                      "version)")
+    sha = res.get("arrays_sha256")
+    if sha is not None:
+        apath = folder / "arrays.npz"
+        if not apath.is_file():
+            return None, "arrays.npz is missing"
+        if _file_sha256(apath) != sha:
+            return None, "arrays.npz does not match its checksum (truncated or modified)"
+    return res, ""
+
+
+def load_done(root: Path, job: Job, key: str | None = None) -> dict | None:
+    """The validated result of a completed job, or None (with a warning when a folder is
+    there but its result cannot be trusted)."""
+    folder = _job_dir(Path(root), job)
+    if not folder.exists():
+        return None
+    res, why = _validated(folder, job, key)
+    if res is None:
+        log.warning("sweep job %s: %s; recomputing it", job.key, why)
+    return res
 
 
 def run_jobs(fn: Callable[[Job, dict], dict], jobs: Sequence[Job], root: str | Path, *,
              context: dict | None = None, executor: str = "process", n_jobs: int = 1,
-             address: str | None = None, progress: bool = False) -> list[dict]:
+             address: str | None = None, progress: bool = False,
+             inputs: Callable[[Job, dict], Sequence] | None = None) -> list[dict]:
     """Run ``fn(job, context)`` for every job not already completed under ``root``.
 
     ``fn`` must be a module-level function (it is pickled to the workers) returning a
-    JSON-serialisable dict. Results come back in the order of ``jobs``.
+    JSON-serialisable dict. ``inputs(job, context)`` lists the files or folders the job
+    reads; their contents enter the job's input key (module docstring). Results come back
+    in the order of ``jobs``.
     """
     check_option("executor", executor, ["process", "dask"])
     root = Path(root)
     context = context or {}
     results: dict[str, dict] = {}
     todo = []
+    keys = {job.key: input_key(fn, job, context, inputs) for job in jobs}
     for job in jobs:
-        done = load_done(root, job)
+        done = load_done(root, job, keys[job.key])
         if done is not None:
             results[job.key] = done
         else:
@@ -116,15 +221,16 @@ def run_jobs(fn: Callable[[Job, dict], dict], jobs: Sequence[Job], root: str | P
 
     if todo:
         if executor == "dask":
-            _run_dask(fn, todo, context, root, address, finished)
+            _run_dask(fn, todo, context, root, address, finished, keys)
         elif n_jobs <= 1:
             for job in todo:
-                finished(_run_one(fn, job, context, str(root)))
+                finished(_run_one(fn, job, context, str(root), keys[job.key]))
         else:
             from concurrent.futures import ProcessPoolExecutor, as_completed
 
             with ProcessPoolExecutor(max_workers=n_jobs) as ex:
-                futs = [ex.submit(_run_one, fn, job, context, str(root)) for job in todo]
+                futs = [ex.submit(_run_one, fn, job, context, str(root), keys[job.key])
+                        for job in todo]
                 for f in as_completed(futs):
                     finished(f.result())
     if bar:
@@ -132,7 +238,7 @@ def run_jobs(fn: Callable[[Job, dict], dict], jobs: Sequence[Job], root: str | P
     return [results[j.key] for j in jobs]
 
 
-def _run_dask(fn, todo, context, root, address, finished) -> None:
+def _run_dask(fn, todo, context, root, address, finished, keys) -> None:
     try:
         from dask.distributed import Client, as_completed
     except ImportError as exc:  # pragma: no cover - depends on the optional extra
@@ -141,10 +247,11 @@ def _run_dask(fn, todo, context, root, address, finished) -> None:
     if not address:
         raise ValueError("--executor dask needs --address tcp://HOST:PORT of a scheduler")
     with Client(address) as client:
-        futs = [client.submit(_run_one, fn, job, context, str(root), pure=False)
+        futs = [client.submit(_run_one, fn, job, context, str(root), keys[job.key],
+                              pure=False)
                 for job in todo]
         for f in as_completed(futs):
             finished(f.result())
 
 
-__all__ = ["Job", "load_arrays", "load_done", "run_jobs"]
+__all__ = ["Job", "input_key", "load_arrays", "load_done", "run_jobs"]

@@ -240,7 +240,7 @@ def _nbytes(dtype: str, shape: tuple) -> int:
 
 def _exists(path: Path) -> None:
     if not path.is_file():
-        raise FileNotFoundError(f"{path}: (file): checkpoint file is missing")
+        raise FileNotFoundError(f"checkpoint file {path} is missing")
 
 
 def read_meta(path: Path) -> dict:
