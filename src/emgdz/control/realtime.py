@@ -56,8 +56,9 @@ from emgdz.emg import EnvelopeStream
 
 #: Default raw-EMG plausibility limit, in multiples of each channel's MVC envelope peak.
 RAW_LIMIT_MVC = 50.0
-#: Default envelope plausibility limits (MVC units).
-ENV_LIMITS = (-0.5, 10.0)
+#: Default envelope plausibility limits (MVC units): the reader's upper limit (5 MVC); the
+#: causal low-pass undershoots by up to 13 % of a drop, hence -0.5 below.
+ENV_LIMITS = (-0.5, 5.0)
 #: Default |τ̂_h| plausibility limit (N·m).
 TAU_LIMIT = 500.0
 

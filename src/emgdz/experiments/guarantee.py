@@ -84,7 +84,7 @@ def run_guarantee(data: str | Path, out: str | Path, *, models, subjects=None,
            "model_overrides": model_overrides or {}}
     results = run_jobs(guarantee_job, jobs, out, context=ctx, executor=executor,
                        n_jobs=n_jobs, address=address, progress=progress,
-                       inputs=guarantee_inputs)
+                       inputs=guarantee_inputs, location_keys=("data",))
     rows = [r for res in results for r in res["rows"]]
     hists = {(res["job"]["subject"], res["job"]["model"]): res["error_hist"]
              for res in results}

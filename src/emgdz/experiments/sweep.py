@@ -79,15 +79,27 @@ def _input_files(paths) -> list[Path]:
     return out
 
 
-def input_key(fn: Callable, job: Job, context: dict, inputs: Callable | None = None) -> str:
-    """SHA-256 of everything a job's result depends on (see the module docstring)."""
+def input_key(fn: Callable, job: Job, context: dict, inputs: Callable | None = None,
+              location_keys: Sequence[str] = ()) -> str:
+    """SHA-256 of everything a job's result depends on (see the module docstring).
+
+    Input files enter by their path relative to the input they were listed under, size and
+    SHA-256; ``location_keys`` name context entries that only locate the inputs (a dataset
+    folder): they are left out, so a moved but identical dataset keeps its results.
+    """
     from emgdz import __version__
     from emgdz.sim import SIM_VERSION
 
-    files = _input_files(inputs(job, context) if inputs else ())
+    files = []
+    for i, top in enumerate(inputs(job, context) if inputs else ()):
+        top = Path(top)
+        for f in _input_files([top]):
+            rel = f.relative_to(top).as_posix() if top.is_dir() else f.name
+            files.append([i, rel, f.stat().st_size, _file_sha256(f)])
+    ctx = {k: v for k, v in context.items() if k not in set(location_keys)}
     doc = {"job": asdict(job), "fn": f"{fn.__module__}.{fn.__qualname__}",
-           "context": context, "emgdz": __version__, "sim_version": SIM_VERSION,
-           "files": [[str(f), f.stat().st_size, _file_sha256(f)] for f in files]}
+           "context": ctx, "emgdz": __version__, "sim_version": SIM_VERSION,
+           "files": files}
     return hashlib.sha256(_canonical(doc)).hexdigest()
 
 
@@ -186,20 +198,21 @@ def load_done(root: Path, job: Job, key: str | None = None) -> dict | None:
 def run_jobs(fn: Callable[[Job, dict], dict], jobs: Sequence[Job], root: str | Path, *,
              context: dict | None = None, executor: str = "process", n_jobs: int = 1,
              address: str | None = None, progress: bool = False,
-             inputs: Callable[[Job, dict], Sequence] | None = None) -> list[dict]:
+             inputs: Callable[[Job, dict], Sequence] | None = None,
+             location_keys: Sequence[str] = ()) -> list[dict]:
     """Run ``fn(job, context)`` for every job not already completed under ``root``.
 
     ``fn`` must be a module-level function (it is pickled to the workers) returning a
     JSON-serialisable dict. ``inputs(job, context)`` lists the files or folders the job
-    reads; their contents enter the job's input key (module docstring). Results come back
-    in the order of ``jobs``.
+    reads; their contents enter the job's input key (module docstring), the context entries
+    named in ``location_keys`` do not. Results come back in the order of ``jobs``.
     """
     check_option("executor", executor, ["process", "dask"])
     root = Path(root)
     context = context or {}
     results: dict[str, dict] = {}
     todo = []
-    keys = {job.key: input_key(fn, job, context, inputs) for job in jobs}
+    keys = {job.key: input_key(fn, job, context, inputs, location_keys) for job in jobs}
     for job in jobs:
         done = load_done(root, job, keys[job.key])
         if done is not None:
