@@ -98,6 +98,11 @@ def envelope_of(job: Job) -> str:
     return kind
 
 
+def guarantee_inputs(job: Job, context: dict) -> list[Path]:
+    """The files a guarantee job reads: its subject's folder (all protocols, MVC, json)."""
+    return [Path(context["data"]) / job.subject]
+
+
 def run_guarantee(data: str | Path, out: str | Path, *, models, subjects=None,
                   n_train: int = 3, seed: int = 0, executor: str = "process",
                   n_jobs: int = 2, address: str | None = None, progress: bool = False,
@@ -115,7 +120,8 @@ def run_guarantee(data: str | Path, out: str | Path, *, models, subjects=None,
     ctx = {"data": str(data), "n_train": n_train, "threads": 1,
            "model_overrides": model_overrides or {}}
     results = run_jobs(guarantee_job, jobs, out, context=ctx, executor=executor,
-                       n_jobs=n_jobs, address=address, progress=progress)
+                       n_jobs=n_jobs, address=address, progress=progress,
+                       inputs=guarantee_inputs, location_keys=("data",))
     rows = [r for res in results for r in res["rows"]]
     hists = {(res["job"]["subject"], res["job"]["model"],
               envelope_of(Job(**res["job"]))): res["error_hist"] for res in results}
