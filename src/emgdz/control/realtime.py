@@ -9,9 +9,10 @@ with, ``model.delay``). The envelopes here are causal, so the model's bound cove
 only when it was trained on causal envelopes (``train_model(envelope="causal")``, the
 default); a model trained on zero-phase envelopes is accepted with a warning. Each
 estimate is ready ``delay`` before the moment it refers to, and the pipeline releases it on
-schedule: τ_r(t) is the modulated estimate of τ_h(t), the quantity the guarantee is about. EMG arrives in packets that carry
-the sample-clock index of their first raw sample (``start``); the envelope sample a packet
-completes is placed by that timestamp, so estimates stay on schedule across lost packets.
+schedule: τ_r(t) is the modulated estimate of τ_h(t), the quantity the guarantee is about.
+EMG arrives in packets that carry the sample-clock index of their first raw sample
+(``start``); the envelope sample a packet completes is placed by that timestamp, so
+estimates stay on schedule across lost packets.
 
 Faults (each counted in :attr:`AssistPipeline.fault_counts` and reported to the watchdog,
 which ramps τ_r to 0 and re-arms once ``rearm_samples`` fresh valid estimates have been
