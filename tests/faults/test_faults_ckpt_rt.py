@@ -362,12 +362,13 @@ def test_sweep_untouched_is_reused_without_warning(sweep_base, tmp_path, caplog)
 
 
 def test_load_arrays_refuses_a_tampered_file(sweep_base, tmp_path):
+    from emgdz.experiments.guarantee import job_kind
     from emgdz.experiments.sweep import Job, load_arrays
 
     base, _ = sweep_base
     shutil.copytree(base / "out", tmp_path / "out")
-    job = Job("guarantee", "S1", "mvlr", 0)
-    assert set(load_arrays(tmp_path / "out", job)) == {"tau_h", "tau_hat"}
+    job = Job(job_kind("causal"), "S1", "mvlr", 0)
+    assert {"tau_h", "tau_hat"} <= set(load_arrays(tmp_path / "out", job))
     p = _job(tmp_path / "out") / "arrays.npz"
     p.write_bytes(p.read_bytes()[:-10])
     with pytest.raises(ValueError, match="arrays.npz"):

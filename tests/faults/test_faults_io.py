@@ -325,8 +325,8 @@ def test_bom_does_not_hide_time(cohort, tmp_path):
     hide TIME, and the rate defaulted to 100 Hz)."""
     data = _copy(cohort, tmp_path)
     t0 = data / T0
-    for f in ("emgFilt.csv", "humanPositions.csv", "humanVelocities.csv", "muscleTorque.csv",
-              "tau_i.csv"):
+    for f in ("emgFilt.csv", "emgCausal.csv", "humanPositions.csv", "humanVelocities.csv",
+              "muscleTorque.csv", "tau_i.csv"):
         _shift_time(t0 / f, lambda t: 2 * t)
         (t0 / f).write_bytes(b"\xef\xbb\xbf" + (t0 / f).read_bytes())
     tr = load_quesada(data).subject("S1").trial("T0")
