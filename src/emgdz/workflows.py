@@ -5,6 +5,7 @@ from __future__ import annotations
 import logging
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 
 from emgdz.data import load_quesada
@@ -13,36 +14,115 @@ from emgdz.runs import RunDir, atomic_write_text
 log = logging.getLogger("emgdz")
 
 
+#: Calibration trials a rule that needs them takes by default (``trial-pac`` at its default
+#: beta = 0.2 needs 4).
+DEFAULT_CALIBRATION_TRIALS = 4
+
+
+def split_trials(trials, n_train: int, calibration=None, *, extra=()) -> tuple[list, list,
+                                                                              list]:
+    """(train, calibration, test) trials.
+
+    ``calibration`` is ``None`` or 0 (none), an int N (the N trials after the training
+    ones), or a sequence of trial names: ``"T5"`` for a trial of ``trials``, or
+    ``"PTT/T0"`` (protocol folder / name) for one of ``extra`` (the subject's other
+    tasks, for pooling). Test trials are the others of ``trials``.
+    """
+    trials = list(trials)
+    train = trials[:n_train]
+    rest = trials[n_train:]
+    if calibration is None or (isinstance(calibration, int) and calibration == 0):
+        cal = []
+    elif isinstance(calibration, int):
+        if calibration < 0 or calibration >= len(rest):
+            raise ValueError(f"--calibration-trials {calibration} leaves "
+                             f"{len(rest) - calibration} test trial(s) of {len(trials)} "
+                             f"after {n_train} training one(s); need at least one")
+        cal = rest[:calibration]
+    else:
+        from emgdz.data.quesada import protocol_folder
+
+        by_name = {t.name: t for t in rest}
+        by_id = {f"{protocol_folder(t.task)}/{t.name}": t for t in extra}
+        cal = []
+        for name in calibration:
+            if name in by_name:
+                cal.append(by_name[name])
+            elif name.upper() in {k.upper() for k in by_id}:
+                cal.append(next(v for k, v in by_id.items() if k.upper() == name.upper()))
+            elif name in {t.name for t in train}:
+                raise ValueError(f"--calibration-trials: {name} is a training trial; "
+                                 "calibration trials must be held out")
+            else:
+                raise ValueError(f"--calibration-trials: no trial {name!r}; valid: "
+                                 f"{sorted(by_name) + sorted(by_id)}")
+    test = [t for t in rest if not any(t is c for c in cal)]
+    if not test:
+        raise ValueError("the calibration trials leave no trial to test")
+    return train, cal, test
+
+
 def train_run(data, subject: str, *, model: str = "4hnn", n_train: int = 3,
               protocol: str = "MJ", seed: int = 0, threads: int | None = None,
-              out="runs", progress: bool = False) -> tuple[Path, dict]:
+              out="runs", progress: bool = False, threshold: str = "paper",
+              level: float | None = None, beta: float | None = None,
+              calibration_trials=None) -> tuple[Path, dict]:
     """Train ``model`` on the first ``n_train`` trials of ``subject``; evaluate on the rest;
-    write a run directory. Returns (run path, metrics summary)."""
+    write a run directory. Returns (run path, metrics summary).
+
+    ``threshold``/``level``/``beta`` choose the dead-zone rule
+    (:data:`emgdz.bound.THRESHOLDS`; the paper's by default); rules that calibrate use
+    ``calibration_trials`` (see :func:`split_trials`; default
+    :data:`DEFAULT_CALIBRATION_TRIALS` for them, none otherwise), which are then not
+    tested. The rule changes nothing but T_dz."""
+    from emgdz.bound import P_B_STAR
+    from emgdz.bound.thresholds import check_certifiable, threshold_rule
     from emgdz.experiments.offline import joint_rows
     from emgdz.models import model_config, train_model
     from emgdz.plots.bound import plot_lb_trace
 
+    rule = threshold_rule(threshold)
     ds = load_quesada(data, subjects=[subject], protocol=protocol)
     trials = ds.subject(subject).trials
     if len(trials) <= n_train:
         raise ValueError(f"subject {subject} has {len(trials)} trial(s); --train-trials "
                          f"{n_train} leaves none to test (need at least {n_train + 1})")
+    if calibration_trials is None and rule.needs_calibration:
+        calibration_trials = DEFAULT_CALIBRATION_TRIALS
+    extra = []
+    if calibration_trials is not None and not isinstance(calibration_trials, int):
+        protos = sorted({n.split("/")[0].upper() for n in calibration_trials if "/" in n})
+        if protos:
+            extra = load_quesada(data, subjects=[subject], protocol=protos).subject(
+                subject).trials
+    train, cal, test = split_trials(trials, n_train, calibration_trials, extra=extra)
+    if rule.needs_calibration:
+        per = float(np.mean([t.tau.shape[0] for t in cal])) if cal else None
+        check_certifiable(rule.name, P_B_STAR if level is None else level,
+                          n_trials=len(cal), beta=beta, samples_per_trial=per)
+    elif level is not None:
+        check_certifiable(rule.name, level, n_trials=0)
     cfg = model_config(model)
     config = {"data": str(data), "subject": subject, "protocol": protocol,
-              "train_trials": [t.name for t in trials[:n_train]],
-              "test_trials": [t.name for t in trials[n_train:]], "seed": seed,
-              "threads": threads, "model": cfg}
+              "train_trials": [t.name for t in train],
+              "calibration_trials": [_tid(t) for t in cal],
+              "test_trials": [t.name for t in test], "seed": seed,
+              "threads": threads, "model": cfg,
+              "threshold": {"rule": rule.name, "level": level, "beta": beta}}
     run = RunDir.create(out, "train", config=config, seed=seed)
     try:
-        tm = train_model(trials[:n_train], model=cfg, random_state=seed, n_threads=threads,
+        tm = train_model(train, model=cfg, random_state=seed, n_threads=threads,
                          progress=progress)
+        if rule.name != "paper" or level is not None:
+            tm.set_threshold(rule.name, level, calibration_trials=cal, beta=beta)
         tm.save(run.path)
         log.info("trained %s on %s in %.1f s (%d epochs): L_B* = %s N·m", cfg.family,
                  ",".join(config["train_trials"]), tm.info["train_seconds"],
                  tm.info["epochs"], [round(float(v), 3) for v in tm.l_b_star])
-        rows, _ = joint_rows(tm, trials[n_train:], split="test")
+        rows, _ = joint_rows(tm, test, split="test")
         summary = {"subject": subject, "model": cfg.family, "joints": rows,
-                   "train_seconds": tm.info["train_seconds"], "epochs": tm.info["epochs"]}
+                   "train_seconds": tm.info["train_seconds"], "epochs": tm.info["epochs"],
+                   "threshold": tm.threshold_info.to_dict()}
         run.write_json("metrics.json", summary)
         for j, b in zip(tm.joints, tm.bounds, strict=True):
             atomic_write_text(run.file(f"lb_trace_{j}.csv"), b.trace.to_frame()
@@ -89,4 +169,10 @@ def predict_run(run, data, out, *, subject: str | None = None, protocol: str = "
     return int(len(df))
 
 
-__all__ = ["predict_run", "train_run"]
+def _tid(t) -> str:
+    from emgdz.models.train import _trial_id
+
+    return _trial_id(t)
+
+
+__all__ = ["DEFAULT_CALIBRATION_TRIALS", "predict_run", "split_trials", "train_run"]

@@ -23,21 +23,54 @@ def train(
     threads: int = typer.Option(0, "--threads", min=0, help="torch threads (0: default)."),
     out: Path = typer.Option(Path("runs"), "--out", help="Root of run directories."),
     json_out: bool = typer.Option(False, "--json", help="One JSON document on stdout."),
+    threshold: str = typer.Option("paper", "--threshold",
+                                  help="Dead-zone rule: paper (T_dz = 2 L_B*), dependent, "
+                                       "dependent-trials, conformal or trial-pac."),
+    level: float = typer.Option(None, "--level", help="Promised level 1 - alpha (default: "
+                                "the paper's 0.89 = P_B*)."),
+    beta: float = typer.Option(None, "--beta", help="trial-pac: probability a new trial "
+                               "misses the level (default 0.2; needs ceil(1/beta - 1) "
+                               "calibration trials)."),
+    calibration_trials: str = typer.Option(None, "--calibration-trials",
+                                           help="Held-out calibration trials: N (the N "
+                                                "after the training ones; default 4 for "
+                                                "conformal/trial-pac, else 0) or names, "
+                                                "e.g. T3,T4,PTT/T0 (pools other tasks)."),
 ):
     """Train a model on a subject, retrain its heads under the bound, write a run folder."""
     from emgdz.workflows import train_run
 
+    cal = _calibration(calibration_trials)
     run, summary = train_run(data, subject, model=model, n_train=train_trials,
                              protocol=protocol, seed=seed, threads=threads or None, out=out,
-                             progress=progress_enabled(json_out))
+                             progress=progress_enabled(json_out), threshold=threshold,
+                             level=level, beta=beta, calibration_trials=cal)
     if json_out:
         echo_json({"run": str(run), **summary})
         return
     typer.echo(f"run: {run}")
+    th = summary["threshold"]
+    typer.echo(f"  threshold rule {th['rule']} at level {th['level']:.4g}"
+               + (f", beta {th['beta']:g}" if th.get("beta") else "")
+               + (f", calibrated on {','.join(th['calibration_trials'])}"
+                  if th["calibration_trials"] else ""))
     for j in summary["joints"]:
         typer.echo(f"  {j['joint']:<14} L_B* {j['l_b_star']:7.3f} N·m  k* {j['k_star']:>6}  "
                    f"T_dz {j['t_dz']:7.3f}  L_test {j['l_test']:7.3f}  P(M_a) DA "
                    f"{j['p_ma_da']:.3f} -> DZA {j['p_ma_dza']:.3f}")
+
+
+def _calibration(text: str | None):
+    """``--calibration-trials``: None, an int, or a list of names."""
+    if text is None:
+        return None
+    text = text.strip()
+    if text.isdigit():
+        return int(text)
+    names = [t.strip() for t in text.split(",") if t.strip()]
+    if not names:
+        raise ValueError(f"--calibration-trials ({text!r}) must be a number or trial names")
+    return names
 
 
 @handle_errors

@@ -37,6 +37,11 @@ class JointBound:
     n: int
     train_mae: float
     trace: object = field(default=None, repr=False)
+    #: Per training trial: samples, MAE at k* (N·m) and the effective size of the losses
+    #: |v_i(k*)| (Geyer) -- what the dependence-aware rules of :mod:`emgdz.bound` need.
+    train_trial_sizes: list | None = None
+    train_trial_mae: list | None = None
+    train_trial_loss_ess: list | None = None
 
     @property
     def t_dz(self) -> float:
@@ -64,6 +69,9 @@ class TrainedModel:
         self.delay = lag_samples(config.delay, fs)
         self.window = lag_samples(config.window, fs) if config.sequence else 1
         self._numpy = None
+        #: The chosen dead-zone thresholds (:class:`emgdz.bound.Threshold`); ``None`` is
+        #: the paper's rule, T_dz = 2 L_B* (Remark 1).
+        self.threshold = None
 
     # --- inference -----------------------------------------------------------------------
     @property
@@ -77,7 +85,51 @@ class TrainedModel:
 
     @property
     def t_dz(self) -> np.ndarray:
+        """T_dz per joint (N·m): the chosen rule's, or the paper's 2 L_B*."""
+        if self.threshold is not None:
+            return np.asarray(self.threshold.t_dz, dtype=float)
         return 2.0 * self.l_b_star
+
+    @property
+    def threshold_info(self):
+        """The threshold record (rule, level, promise, assumptions, T_dz per joint)."""
+        from emgdz.bound.thresholds import choose_threshold
+
+        if self.threshold is not None:
+            return self.threshold
+        return choose_threshold("paper", None, self.bounds)
+
+    def errors(self, trials) -> list[np.ndarray]:
+        """Errors τ_h − τ̂_h of shape (n_j, n_joints) per trial (valid samples only)."""
+        out = []
+        for tr in trials:
+            p, first = self.predict(tr, pad=False)
+            out.append(tr.tau[first:] - p)
+        return out
+
+    def set_threshold(self, rule: str = "paper", level: float | None = None, *,
+                      calibration_trials=(), beta: float | None = None):
+        """Choose T_dz by ``rule`` (:data:`emgdz.bound.THRESHOLDS`) at ``level``; rules
+        that need it calibrate on ``calibration_trials`` (held out from training). Only the
+        threshold changes. ``rule="paper"`` with ``level=None`` restores the default.
+        Returns the :class:`~emgdz.bound.Threshold`."""
+        from emgdz.bound.thresholds import choose_threshold, threshold_rule
+
+        r = threshold_rule(rule)
+        trials = list(calibration_trials) if r.needs_calibration else []
+        train_names = set(self.info.get("train_trials", ()))
+        used = sorted(t.name for t in trials
+                      if t.task == "random_tracking" and t.name in train_names)
+        if used:
+            raise ValueError(f"calibration trial(s) {used} also trained the model; "
+                             "calibration trials must be held out")
+        errs = self.errors(trials) if trials else None
+        th = choose_threshold(r.name, level, self.bounds, calibration_errors=errs,
+                              calibration_names=[_trial_id(t) for t in trials], beta=beta)
+        self.threshold = None if (r.name == "paper" and level is None) else th
+        log.info("threshold rule %s at level %.4g: T_dz = %s N·m", th.rule, th.level,
+                 np.round(th.t_dz, 3).tolist())
+        return th
 
     def features(self, X: np.ndarray) -> np.ndarray:
         """Frozen features h(x) of shape (n, m) for raw model inputs X (normalised here
@@ -150,7 +202,9 @@ class TrainedModel:
             "normalisation": {"mean": self.x_mean.tolist(), "std": self.x_std.tolist()},
             "n_features": int(self.coef.shape[0]),
             "bounds": [{k: v for k, v in asdict(b).items() if k not in ("coef", "trace")}
-                       | {"t_dz": b.t_dz} for b in self.bounds],
+                       | {"t_dz": float(t)} for b, t in zip(self.bounds, self.t_dz,
+                                                           strict=True)],
+            "threshold": self.threshold_info.to_dict(),
             "info": self.info,
         }
         write_json(folder / "model.json", meta)
@@ -180,11 +234,41 @@ class TrainedModel:
             raise ValueError(f"{wpath}: head shape {tuple(coef.shape)} does not match "
                              f"model.json ({meta['n_features']}, {len(meta['joints'])})")
         bounds = [JointBound(coef=coef[:, j].astype(float), **{k: b[k] for k in (
-            "l_b_star", "k_star", "C", "R", "delta", "lr", "n", "train_mae")})
+            "l_b_star", "k_star", "C", "R", "delta", "lr", "n", "train_mae")},
+            **{k: b.get(k) for k in ("train_trial_sizes", "train_trial_mae",
+                                     "train_trial_loss_ess")})
                   for j, b in enumerate(meta["bounds"])]
-        return cls(cfg, net, meta["muscles"], meta["joints"], meta["fs"],
-                   tensors["input.mean"].numpy(), tensors["input.std"].numpy(), bounds,
-                   meta.get("info", {}))
+        model = cls(cfg, net, meta["muscles"], meta["joints"], meta["fs"],
+                    tensors["input.mean"].numpy(), tensors["input.std"].numpy(), bounds,
+                    meta.get("info", {}))
+        th = meta.get("threshold")
+        if th and not (th.get("rule") == "paper" and th.get("t_dz") == [
+                float(v) for v in 2.0 * model.l_b_star]):
+            from emgdz.bound.thresholds import Threshold
+
+            model.threshold = Threshold.from_dict(th)
+            if len(model.threshold.t_dz) != len(model.joints):
+                raise ValueError(f"{jpath}: threshold has {len(model.threshold.t_dz)} "
+                                 f"values for {len(model.joints)} joints")
+        return model
+
+
+def _trial_id(trial) -> str:
+    from emgdz.data.quesada import protocol_folder
+
+    if trial.task == "random_tracking":
+        return trial.name
+    return f"{protocol_folder(trial.task)}/{trial.name}"
+
+
+def _trial_summary(residuals) -> dict:
+    """Per-trial sizes, MAE and loss effective sizes of training residuals v_i(k*)."""
+    from emgdz.bound.thresholds import loss_ess_per_trial
+
+    ok = all(r.size >= 4 for r in residuals)
+    return {"train_trial_sizes": [int(r.size) for r in residuals],
+            "train_trial_mae": [float(np.abs(r).mean()) for r in residuals],
+            "train_trial_loss_ess": loss_ess_per_trial(residuals) if ok else None}
 
 
 def build_net(cfg: ModelConfig, n_in: int, n_joints: int) -> TorqueModel:
@@ -249,14 +333,17 @@ def train_model(trials: Sequence, *, model: str | ModelConfig = "4hnn",
         model = TrainedModel(cfg, net, muscles, trials[0].joints, fs, x_mean, x_std, [])
         H = model.features(X)
         bounds = []
+        cuts = np.cumsum(counts)[:-1]
         for j in range(Y.shape[1]):
             head = BoundedLinearHead(delta=cfg.delta, max_steps=cfg.max_steps,
                                      stop=cfg.stop).fit(H, Y[:, j])
+            v = np.split(H @ head.coef_ - Y[:, j], cuts)
             bounds.append(JointBound(coef=head.coef_, l_b_star=head.l_b_star_,
                                      k_star=head.k_star_, C=head.C_, R=head.R_,
                                      delta=head.delta_, lr=head.lr_, n=head.n_samples_,
                                      train_mae=float(head.trace_.mae[head.k_star_]),
-                                     trace=head.trace_))
+                                     trace=head.trace_,
+                                     **_trial_summary(v)))
         model.bounds = bounds
         model.info = {"train_trials": [t.name for t in trials], "epochs": epochs,
                       "random_state": int(random_state), "n_train": int(X.shape[0]),
