@@ -1,0 +1,130 @@
+"""`emgdz train --threshold ...` end to end: every rule records itself, the paper's rule is
+bit-identical to no option, refusals are one line and write nothing."""
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+from typer.testing import CliRunner
+
+from emgdz.cli.app import app
+from tests.conftest import make_public_layout
+
+runner = CliRunner()
+
+
+@pytest.fixture(scope="module")
+def sim8(tmp_path_factory):
+    root = tmp_path_factory.mktemp("sim8") / "c"
+    res = runner.invoke(app, ["-q", "simulate", "cohort", "--subjects", "1", "--trials", "8",
+                              "--duration", "6", "--seed", "5", "--out", str(root)])
+    assert res.exit_code == 0, res.output
+    return root
+
+
+def _train(data, out, *extra):
+    res = runner.invoke(app, ["-q", "train", "--data", str(data), "--subject", "S1",
+                              "--model", "mvlr", "--out", str(out), "--json", *extra])
+    return res
+
+
+def _run(res):
+    assert res.exit_code == 0, res.output
+    doc = json.loads(res.stdout)
+    run = Path(doc["run"])
+    return run, json.loads((run / "metrics.json").read_text()), json.loads(
+        (run / "model.json").read_text())
+
+
+@pytest.mark.parametrize("rule,level", [("conformal", "0.95"), ("trial-pac", "0.9"),
+                                        ("dependent", "0.89")])
+def test_rules_record_rule_level_and_assumptions(sim8, tmp_path, rule, level):
+    run, metrics, model = _run(_train(sim8, tmp_path, "--threshold", rule, "--level", level))
+    for rec in (metrics["threshold"], model["threshold"]):
+        assert rec["rule"] == rule and rec["level"] == float(level)
+        assert rec["assumptions"] and rec["promise"]
+    th = metrics["threshold"]
+    if rule == "dependent":
+        assert th["calibration_trials"] == []
+    else:
+        assert th["calibration_trials"] == ["T3", "T4", "T5", "T6"]
+        cfg = (run / "config.yaml").read_text()
+        assert "test_trials:\n- T7" in cfg
+    assert [j["t_dz"] for j in metrics["joints"]] == th["t_dz"]
+    assert [b["t_dz"] for b in model["bounds"]] == th["t_dz"]
+    # the checkpoint restores the rule; predict applies that threshold
+    from emgdz.models import TrainedModel
+
+    tm = TrainedModel.load(run)
+    assert tm.t_dz.tolist() == th["t_dz"] and tm.threshold.rule == rule
+    out = tmp_path / "p.csv"
+    res = runner.invoke(app, ["-q", "predict", "--run", str(run), "--data", str(sim8),
+                              "--out", str(out)])
+    assert res.exit_code == 0, res.output
+    df = pd.read_csv(out)
+    inside = df["tau_hat_shoulder_elv"].abs() < th["t_dz"][0] * (1 - 1e-6)
+    assert inside.any() and (df.loc[inside, "tau_r_shoulder_elv"] == 0).all()
+
+
+def test_paper_rule_is_bit_identical_to_no_option(sim8, tmp_path):
+    from emgdz.control import DeadZone
+    from emgdz.data import load_quesada
+    from emgdz.experiments.offline import predictions
+    from emgdz.metrics import matched_probability, pci
+    from emgdz.models import TrainedModel
+
+    a, ma, ja = _run(_train(sim8, tmp_path / "a"))
+    b, mb, jb = _run(_train(sim8, tmp_path / "b", "--threshold", "paper"))
+    assert ma["joints"] == mb["joints"] and ma["threshold"] == mb["threshold"]
+    assert ja["bounds"] == jb["bounds"]
+    assert (a / "model.safetensors").read_bytes() == (b / "model.safetensors").read_bytes()
+    # and the numbers are the paper's rule from first principles: T_dz = 2 L_B* exactly
+    tm = TrainedModel.load(a)
+    assert tm.threshold is None and ma["threshold"]["rule"] == "paper"
+    trials = load_quesada(sim8, subjects=["S1"]).subject("S1").trials[3:]
+    pred, tau = predictions(tm, trials)
+    tau_r = DeadZone(2.0 * tm.l_b_star)(pred)
+    for j, row in enumerate(ma["joints"]):
+        assert row["t_dz"] == 2.0 * row["l_b_star"]
+        assert row["p_ma_dza"] == float(matched_probability(tau_r[:, j], tau[:, j]))
+        assert row["pci_dza"] == float(pci(tau_r[:, j], tau[:, j], mean=True))
+    # with the same split a rule changes nothing but the threshold
+    c, mc, jc = _run(_train(sim8, tmp_path / "c", "--threshold", "conformal",
+                            "--calibration-trials", "4"))
+    d, md, jd = _run(_train(sim8, tmp_path / "d", "--calibration-trials", "4"))
+    assert (c / "model.safetensors").read_bytes() == (d / "model.safetensors").read_bytes()
+    for rc, rd in zip(mc["joints"], md["joints"], strict=True):
+        same = {k for k in rc if not (k.startswith("p_ma_dza") or k.startswith("pci_dza")
+                                      or k in ("t_dz", "p_ma_bound", "p_ma_bound_any_mean",
+                                               "guarantee_holds"))}
+        assert {k: rc[k] for k in same} == {k: rd[k] for k in same}
+        assert rc["t_dz"] != rd["t_dz"]
+
+
+def test_refusals_are_one_line_and_write_nothing(sim8, tmp_path):
+    res = _train(sim8, tmp_path, "--threshold", "trial-pac", "--level", "0.9", "--beta", "0.1")
+    assert res.exit_code == 1
+    line = res.stderr.strip()
+    assert "\n" not in line and "needs at least 9" in line and "4 calibration trial" in line
+    assert not (tmp_path / "train").exists()
+    res = _train(sim8, tmp_path, "--threshold", "conformal", "--calibration-trials", "T1,T4")
+    assert res.exit_code == 1 and "T1 is a training trial" in res.stderr
+    res = _train(sim8, tmp_path, "--threshold", "conformal", "--calibration-trials", "5")
+    assert res.exit_code == 1 and "leaves 0 test trial(s)" in res.stderr
+    res = _train(sim8, tmp_path, "--threshold", "bogus")
+    assert res.exit_code == 1 and "unknown threshold rule 'bogus'" in res.stderr
+    res = _train(sim8, tmp_path, "--threshold", "paper", "--level", "1.5")
+    assert res.exit_code == 1 and "level (1.5)" in res.stderr
+    assert not (tmp_path / "train").exists()
+
+
+def test_public_layout_reader_data(tmp_path):
+    root = tmp_path / "ds"
+    make_public_layout(root, n_subjects=1, n_trials=8, n=300)
+    run, metrics, _ = _run(_train(root, tmp_path / "o", "--threshold", "conformal", "--level",
+                                  "0.95", "--calibration-trials", "T3,T4"))
+    th = metrics["threshold"]
+    assert th["rule"] == "conformal" and th["calibration_trials"] == ["T3", "T4"]
+    assert np.all(np.array(th["t_dz"]) > 0)
