@@ -21,9 +21,15 @@ import pytest
 from scipy import signal, stats
 
 from emgdz.bound import P_B_STAR, matched_assistance_bound
-from emgdz.bound.conformal import (adaptive_thresholds, conformal_rank, conformal_threshold,
-                                   samples_needed, trial_pac_threshold, trial_quantiles,
-                                   trials_needed)
+from emgdz.bound.conformal import (
+    adaptive_thresholds,
+    conformal_rank,
+    conformal_threshold,
+    samples_needed,
+    trial_pac_threshold,
+    trial_quantiles,
+    trials_needed,
+)
 from emgdz.metrics import matched_probability
 
 

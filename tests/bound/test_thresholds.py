@@ -11,10 +11,18 @@ from scipy import signal
 
 from emgdz.bound import P_B_STAR, THRESHOLDS, choose_threshold, l_b, threshold_for
 from emgdz.bound.conformal import conformal_threshold, trial_pac_threshold
-from emgdz.bound.dependent import (effective_sample_size, integrated_autocorrelation_time,
-                                   l_b_ess, l_b_trials)
-from emgdz.bound.thresholds import (Threshold, calibration_trials_needed, check_certifiable,
-                                    loss_ess_per_trial)
+from emgdz.bound.dependent import (
+    effective_sample_size,
+    integrated_autocorrelation_time,
+    l_b_ess,
+    l_b_trials,
+)
+from emgdz.bound.thresholds import (
+    Threshold,
+    calibration_trials_needed,
+    check_certifiable,
+    loss_ess_per_trial,
+)
 
 
 def _ar1(rho, n, rng):
