@@ -70,11 +70,14 @@ def _command(kind: str):
         "assistance": "Experiment 2: closed-loop DZA, DA, TR and SCA with the simulated "
                       "human on PTT, LTT, RR and PP (ISJ, muscle activation).",
         "sca": "SCA vs DZA offline (P(M_a) and PCI per subject).",
+        "thresholds": "Beyond the paper: the dead-zone threshold rules (paper, dependent, "
+                      "conformal, trial-pac) at levels 0.80/0.89/0.95/0.99 on seen and "
+                      "unseen tasks: coverage, PCI, T_dz.",
     }[kind]
     return cmd
 
 
-for _kind in ("guarantee", "assistance", "sca"):
+for _kind in ("guarantee", "assistance", "sca", "thresholds"):
     app.command(_kind)(_command(_kind))
 
 

@@ -28,7 +28,7 @@ from emgdz.runs import RunDir, atomic_write_text
 
 log = logging.getLogger("emgdz")
 
-KINDS = ("all", "guarantee", "assistance", "sca")
+KINDS = ("all", "guarantee", "assistance", "sca", "thresholds")
 
 
 @dataclass(frozen=True)
@@ -117,6 +117,13 @@ def evaluate(kind: str = "all", config: EvalConfig = EvalConfig(), out: str | Pa
             _experiment1(run, data, cfg, kind, res, progress)
         if kind in ("all", "assistance"):
             _experiment2(run, cfg, res, progress)
+        if kind == "thresholds":                 # beyond the paper: not part of "all"
+            from emgdz.experiments.thresholds import run_thresholds_experiment
+
+            data = Path(cfg.data) if cfg.data else default_cohort(
+                cfg.subjects, cfg.trials, cfg.duration, cfg.seed)
+            res["data"] = str(data)
+            run_thresholds_experiment(run, data, cfg, res, progress)
         res["seconds"] = round(time.perf_counter() - t0, 1)
         from emgdz.experiments.report import write_report
 

@@ -48,6 +48,10 @@ def write_report(run, res: dict) -> None:
         out += _guarantee_section(res, differ)
     if "assistance" in res:
         out += _assistance_section(res, differ)
+    if "thresholds_summary" in res:
+        from emgdz.experiments.report_thresholds import thresholds_section
+
+        out += thresholds_section(res, differ)
     out += ["## Where we differ from the paper, and why we think so", ""]
     out += [f"- {d}" for d in differ] or ["- (no comparison available in this run)"]
     out += ["", "Simulation parameters come from the reference facts or are documented "

@@ -1,0 +1,121 @@
+"""The report section of the threshold study (``emgdz evaluate thresholds``): every number
+is computed here from :func:`emgdz.experiments.thresholds.summarise`."""
+
+from __future__ import annotations
+
+import pandas as pd
+
+from emgdz.bound import P_B_STAR, THRESHOLDS
+
+
+def _lvl(x: float) -> str:
+    return "0.89" if x == P_B_STAR else f"{x:.2f}"
+
+
+def thresholds_section(res: dict, differ: list[str]) -> list[str]:
+    """Markdown lines of the threshold-study section (appends to ``differ``)."""
+    from emgdz.experiments.report import _fig, _md
+    from emgdz.experiments.thresholds import N_CALIBRATION
+
+    s: pd.DataFrame = res["thresholds_summary"]
+    rows: pd.DataFrame = res["thresholds_rows"]
+    rules = [r for r in THRESHOLDS if r in set(s.rule)]
+    out = ["## Beyond the paper: threshold rules at equal promised level", "",
+           f"{rows.subject.nunique()} subject(s) × {rows.model.nunique()} model(s) × 2 joints. "
+           f"Per subject and model one model is trained (3 random-tracking trials); the next "
+           f"{N_CALIBRATION} random-tracking trials calibrate the rules that need it; every "
+           "rule is tested on the same trials: the remaining random-tracking trials (*seen*) "
+           "and the test tasks (*unseen*, calibrated on random tracking only). A *case* is "
+           "(subject, model, joint, task); a coverage failure is P(M_a) below the promised "
+           "level. Only T_dz differs between rules.", "",
+           "| rule | promise | premises |", "|---|---|---|"]
+    for r in rules:
+        e = THRESHOLDS[r]
+        out.append(f"| {r} | {e.promise} | {'; '.join(e.assumptions)} |")
+    out.append("")
+    cols = {"rule": "rule", "cases": "cases", "failures": "failures",
+            "mean_p_ma": "mean P(M_a)", "min_p_ma": "min P(M_a)", "mean_t_dz": "T_dz (N·m)",
+            "mean_pci": "PCI (N·m)", "frac_zero": "τ_r = 0",
+            "frac_trials_below": "trials below level"}
+    for lv in sorted(set(s.level)):
+        out += [f"### Level {_lvl(lv)}", ""]
+        for g in ("seen", "unseen"):
+            d = s[(s.level == lv) & (s.group == g)]
+            if not len(d):
+                continue
+            t = d[list(cols)].rename(columns=cols)
+            t["failures"] = [f"{f}/{c}" for f, c in zip(d.failures, d.cases, strict=True)]
+            out += [f"*{g}*:", "", _md(t), ""]
+    out += [_fig("thresholds_coverage", "Empirical P(M_a) against the promised level per "
+                 "rule (mean; dashed: 10 % quantile of the cases); dotted: the promise"),
+            _fig("thresholds_pci", "Mean PCI against the promised level per rule")]
+    out += _closing(s, differ)
+    return out
+
+
+def _closing(s: pd.DataFrame, differ: list[str]) -> list[str]:
+    lv = P_B_STAR if P_B_STAR in set(s.level) else sorted(set(s.level))[0]
+    d = s[s.level == lv].set_index(["group", "rule"])
+    lines = [f"**At level {_lvl(lv)}** (coverage failures / cases; mean PCI, paper's rule "
+             "beside):", ""]
+    for g in ("seen", "unseen"):
+        if (g, "paper") not in d.index:
+            continue
+        p = d.loc[(g, "paper")]
+        parts = []
+        for r in [r for r in THRESHOLDS if (g, r) in d.index]:
+            x = d.loc[(g, r)]
+            parts.append(f"{r} {int(x.failures)}/{int(x.cases)}, PCI {x.mean_pci:.2f} "
+                         f"(paper {p.mean_pci:.2f}) N·m")
+        lines.append(f"- {g}: " + "; ".join(parts) + ".")
+    if ("seen", "trial-pac") in d.index:
+        x = d.loc[("seen", "trial-pac")]
+        beta = float(x.beta) if x.beta == x.beta else float("nan")
+        lines.append(f"- trial-pac, seen task: {x.frac_trials_below:.3f} of test trials have "
+                     f"a matched fraction below the level (promise: at most beta = "
+                     f"{beta:g}, in expectation over trials).")
+    lines.append("")
+    for g in ("seen", "unseen"):
+        if (g, "paper") in d.index and d.loc[(g, "paper")].failures > 0:
+            x = d.loc[(g, "paper")]
+            differ.append(f"Threshold study, {g}: the paper's rule (T_dz = 2 L_B*) fell below "
+                          f"0.89 in {int(x.failures)} of {int(x.cases)} cases here (the paper "
+                          "reports none): its Gaussian and i.i.d. premises are not tested by "
+                          "the paper and do not hold in our data.")
+    best = _best_free(s, lv)
+    if best:
+        lines.append(best)
+        lines.append("")
+    return lines
+
+
+def kept_promise(row) -> bool:
+    """Whether a summary row kept its rule's own promise: trial-pac, at most a fraction beta
+    of test trials below the level; conformal (a marginal promise), mean P(M_a) >= level;
+    the Gaussian rules (promised for every case), no case below the level."""
+    if row.rule == "trial-pac":
+        return bool(row.frac_trials_below <= row.beta)
+    if row.rule == "conformal":
+        return bool(row.mean_p_ma >= row.level)
+    return bool(row.failures == 0)
+
+
+def _best_free(s: pd.DataFrame, lv: float) -> str:
+    """The distribution-free rule with the highest seen-task PCI among those that kept their
+    own promise on the seen task (:func:`kept_promise`)."""
+    d = s[(s.level == lv) & (s.group == "seen")
+          & s.rule.isin([r for r, e in THRESHOLDS.items() if e.needs_calibration])]
+    ok = d[[kept_promise(r) for r in d.itertuples()]] if len(d) else d
+    if not len(ok):
+        return ("No distribution-free rule kept its own promise on the seen task at this "
+                "level.")
+    b = ok.sort_values("mean_pci", ascending=False).iloc[0]
+    paper = s[(s.level == lv) & (s.group == "seen") & (s.rule == "paper")]
+    ref = f" vs the paper's {float(paper.mean_pci.iloc[0]):.2f} N·m" if len(paper) else ""
+    return (f"Best distribution-free rule on the seen task that kept its own promise: "
+            f"**{b.rule}** (case failure rate "
+            f"{b.failure_rate:.3f}, mean PCI {b.mean_pci:.2f} N·m{ref}; τ_r = 0 on "
+            f"{100 * b.frac_zero:.0f} % of samples, T_dz {b.mean_t_dz:.2f} N·m).")
+
+
+__all__ = ["kept_promise", "thresholds_section"]

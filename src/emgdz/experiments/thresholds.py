@@ -1,0 +1,174 @@
+"""Beyond the paper: dead-zone threshold rules compared at equal promised level.
+
+Per subject and model: train on the first 3 random-tracking trials (as experiment 1), hold
+out the next :data:`N_CALIBRATION` random-tracking trials for the rules that calibrate, and
+test every rule of :data:`emgdz.bound.THRESHOLDS` at every level of :data:`LEVELS` on the
+same test sets: the remaining random-tracking trials ("seen" task) and each test task
+recorded in transparent mode ("unseen", calibrated on random tracking only). The model,
+its heads and L_B* are the same for every rule; only T_dz changes.
+
+A *case* is (subject, model, joint, split). Per case and rule: the empirical P(M_a), its
+shortfall below the promised level (a coverage failure), the fraction of test trials whose
+own matched fraction is below the level (what the trial-level rule bounds by beta), T_dz,
+the mean PCI and the fraction of samples with τ_r = 0.
+"""
+
+from __future__ import annotations
+
+import logging
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from emgdz.bound import P_B_STAR
+from emgdz.experiments.sweep import Job, run_jobs
+
+log = logging.getLogger("emgdz")
+
+#: Promised levels compared; the paper's P_B* = 0.8895 stands for "0.89" (T_dz = 2 L_B*).
+LEVELS = (0.80, P_B_STAR, 0.95, 0.99)
+#: Rules compared (keys of :data:`emgdz.bound.THRESHOLDS`).
+RULES = ("paper", "dependent", "dependent-trials", "conformal", "trial-pac")
+#: Held-out calibration trials (after the 3 training ones); trial-pac at beta = 0.2 needs 4.
+N_CALIBRATION = 4
+
+
+def _case_metrics(t: float, preds: list, taus: list, j: int, level: float) -> dict:
+    from emgdz.control import DeadZone
+    from emgdz.metrics import assistance_events, pci
+
+    dz = DeadZone(t)
+    matched, zero, contrib, fracs = 0, 0, 0.0, []
+    n = 0
+    for p, y in zip(preds, taus, strict=True):
+        r = dz(p[:, j])
+        m = assistance_events(r, y[:, j]) == 0
+        matched += int(m.sum())
+        zero += int((r == 0).sum())
+        contrib += float(pci(r, y[:, j]).sum())
+        fracs.append(float(m.mean()))
+        n += r.size
+    p_ma = matched / n
+    fr = np.asarray(fracs)
+    return {"t_dz": float(t), "p_ma": p_ma, "covered": bool(p_ma >= level),
+            "pci": contrib / n, "frac_zero": zero / n, "n_test": n, "n_trials": fr.size,
+            "trials_below": int((fr < level).sum()), "min_trial_p_ma": float(fr.min())}
+
+
+def thresholds_job(job: Job, context: dict) -> dict:
+    """One (subject, model, seed): train once, then every rule x level on the same tests."""
+    import torch
+
+    from emgdz.bound.thresholds import choose_threshold
+    from emgdz.data import load_quesada
+    from emgdz.models import model_config, train_model
+    from emgdz.sim.tasks import TEST_TASKS
+
+    torch.set_num_threads(int(context.get("threads", 1)))
+    root = Path(context["data"])
+    n_train = int(context.get("n_train", 3))
+    n_cal = int(context.get("n_calibration", N_CALIBRATION))
+    sdir = root / job.subject
+    protocols = ["MJ"] + [t.upper() for t in TEST_TASKS if (sdir / t.upper()).is_dir()]
+    subj = load_quesada(root, subjects=[job.subject], protocol=protocols).subject(job.subject)
+    mj = subj.select(tasks="random_tracking")
+    if len(mj) <= n_train + n_cal:
+        raise ValueError(f"subject {job.subject} has {len(mj)} random-tracking trials; the "
+                         f"threshold study needs more than {n_train} training + {n_cal} "
+                         "calibration trials")
+    overrides = context.get("model_overrides", {}).get(job.model, {})
+    model = train_model(mj[:n_train], model=model_config(job.model, **overrides),
+                        random_state=job.seed)
+    cal = mj[n_train:n_train + n_cal]
+    cal_err = model.errors(cal)
+    splits = {"test": mj[n_train + n_cal:]}
+    for task in [t for t in subj.tasks if t != "random_tracking"]:
+        splits[task] = subj.select(tasks=task)
+    data = {}
+    for split, trials in splits.items():
+        pairs = [model.predict(tr, pad=False) for tr in trials]
+        data[split] = ([p for p, _ in pairs], [tr.tau[f:] for tr, (_, f) in
+                                               zip(trials, pairs, strict=True)])
+    rows = []
+    for rule in context.get("rules", RULES):
+        for level in context.get("levels", LEVELS):
+            lvl = None if level == P_B_STAR else float(level)
+            th = choose_threshold(rule, lvl, model.bounds, calibration_errors=cal_err,
+                                  calibration_names=[t.name for t in cal])
+            for split, (preds, taus) in data.items():
+                for j, joint in enumerate(model.joints):
+                    rows.append({"subject": job.subject, "model": job.model, "seed": job.seed,
+                                 "rule": rule, "level": th.level, "beta": th.beta,
+                                 "split": split, "joint": joint,
+                                 "l_b_star": model.bounds[j].l_b_star,
+                                 **{f"detail_{k}": v for k, v in th.details[j].items()},
+                                 **_case_metrics(th.t_dz[j], preds, taus, j, th.level)})
+    return {"rows": rows, "train_seconds": model.info["train_seconds"]}
+
+
+def run_thresholds(data: str | Path, out: str | Path, *, models, subjects=None, seed: int = 0,
+                   executor: str = "process", n_jobs: int = 2, address: str | None = None,
+                   progress: bool = False, model_overrides: dict | None = None
+                   ) -> pd.DataFrame:
+    """Run the threshold study as a resumable sweep; return one row per case, rule and
+    level."""
+    from emgdz.data.quesada import _subject_dirs
+
+    data = Path(data)
+    sids = subjects or [p.name for p in _subject_dirs(data)]
+    jobs = [Job("thresholds", s, m, seed) for s in sids for m in models]
+    ctx = {"data": str(data), "n_train": 3, "n_calibration": N_CALIBRATION, "threads": 1,
+           "rules": list(RULES), "levels": list(LEVELS),
+           "model_overrides": model_overrides or {}}
+    results = run_jobs(thresholds_job, jobs, out, context=ctx, executor=executor,
+                       n_jobs=n_jobs, address=address, progress=progress)
+    return pd.DataFrame([r for res in results for r in res["rows"]])
+
+
+def summarise(df: pd.DataFrame) -> pd.DataFrame:
+    """Per group (seen = held-out random tracking, unseen = the test tasks), rule and level:
+    cases, coverage failures, P(M_a), PCI, T_dz, fraction of τ_r = 0, and the fraction of
+    test trials whose matched fraction is below the level."""
+    d = df.assign(group=np.where(df.split == "test", "seen", "unseen"))
+    g = d.groupby(["group", "rule", "level"], sort=False)
+    out = g.agg(cases=("p_ma", "size"), failures=("covered", lambda s: int((~s).sum())),
+                mean_p_ma=("p_ma", "mean"), min_p_ma=("p_ma", "min"),
+                q10_p_ma=("p_ma", lambda s: float(np.quantile(s, 0.1))),
+                mean_pci=("pci", "mean"), mean_t_dz=("t_dz", "mean"),
+                frac_zero=("frac_zero", "mean"), trials=("n_trials", "sum"),
+                trials_below=("trials_below", "sum"), beta=("beta", "first")).reset_index()
+    out["failure_rate"] = out.failures / out.cases
+    out["frac_trials_below"] = out.trials_below / out.trials
+    return out
+
+
+def run_thresholds_experiment(run, data: Path, cfg, res: dict, progress: bool) -> None:
+    """The ``emgdz evaluate thresholds`` driver: tables, figures, results for the report."""
+    import matplotlib.pyplot as plt
+
+    from emgdz.data.quesada import _subject_dirs
+    from emgdz.plots.thresholds import coverage_vs_level, pci_vs_level
+
+    sids = [p.name for p in _subject_dirs(data)][: cfg.subjects]
+    df = run_thresholds(data, run.path, models=list(cfg.models), subjects=sids, seed=cfg.seed,
+                        executor=cfg.executor, n_jobs=cfg.jobs, address=cfg.address,
+                        progress=progress)
+    summary = summarise(df)
+    res["thresholds_rows"] = df
+    res["thresholds_summary"] = summary
+    at = summary[summary.level == P_B_STAR]
+    res["thresholds_at_p_b_star"] = at[["group", "rule", "cases", "failures", "mean_p_ma",
+                                        "mean_pci", "mean_t_dz", "frac_zero",
+                                        "frac_trials_below"]].to_dict("records")
+    run.write_table(df, "tables/thresholds_rows")
+    run.write_table(summary, "tables/thresholds_summary")
+    for name, fn in (("thresholds_coverage", coverage_vs_level),
+                     ("thresholds_pci", pci_vs_level)):
+        fig = fn(summary)
+        run.save_figure(fig, name)
+        plt.close(fig)
+
+
+__all__ = ["LEVELS", "N_CALIBRATION", "RULES", "run_thresholds", "run_thresholds_experiment",
+           "summarise", "thresholds_job"]
