@@ -1,0 +1,83 @@
+"""`emgdz evaluate thresholds` on a tiny simulated cohort: tables, figures, report section,
+and the invariants that make the comparison fair (one model per case, only T_dz varies)."""
+
+import json
+
+import numpy as np
+import pandas as pd
+import pytest
+from typer.testing import CliRunner
+
+from emgdz.bound import P_B_STAR, threshold_for
+from emgdz.cli.app import app
+
+runner = CliRunner()
+
+
+@pytest.fixture(scope="module")
+def cohort(tmp_path_factory):
+    root = tmp_path_factory.mktemp("thr") / "c"
+    res = runner.invoke(app, ["-q", "simulate", "cohort", "--subjects", "1", "--trials", "9",
+                              "--duration", "6", "--seed", "3", "--tasks", "rr",
+                              "--out", str(root)])
+    assert res.exit_code == 0, res.output
+    return root
+
+
+@pytest.fixture(scope="module")
+def run(cohort, tmp_path_factory):
+    out = tmp_path_factory.mktemp("out")
+    res = runner.invoke(app, ["-q", "evaluate", "thresholds", "--data", str(cohort),
+                              "--models", "mvlr", "--jobs", "1", "--out", str(out), "--json"])
+    assert res.exit_code == 0, res.output
+    return json.loads(res.stdout), out
+
+
+def test_outputs(run):
+    doc, _ = run
+    from pathlib import Path
+
+    path = Path(doc["run"])
+    assert {p.name for p in (path / "figures").iterdir()} == {
+        f"thresholds_{n}.{e}" for n in ("coverage", "pci") for e in ("png", "pdf")}
+    report = (path / "report.md").read_text()
+    for needle in ("## Beyond the paper: threshold rules", "### Level 0.89", "*unseen*",
+                   "**At level 0.89**", "trial-pac, seen task", "kept its own promise"):
+        assert needle in report, needle
+    rows = pd.read_csv(path / "tables" / "thresholds_rows.csv")
+    summ = pd.read_csv(path / "tables" / "thresholds_summary.csv")
+    assert set(rows.rule) == {"paper", "dependent", "dependent-trials", "conformal",
+                              "trial-pac"}
+    assert set(rows.split) == {"test", "rr"} and set(summ.group) == {"seen", "unseen"}
+    assert sorted(set(rows.level.round(4))) == [0.8, 0.8895, 0.95, 0.99]
+    # at 0.89 the closing note is in metrics.json, one record per group and rule
+    assert len(doc["thresholds_at_p_b_star"]) == 10
+
+
+def test_only_the_threshold_varies(run):
+    doc, _ = run
+    from pathlib import Path
+
+    rows = pd.read_csv(Path(doc["run"]) / "tables" / "thresholds_rows.csv")
+    for _, d in rows.groupby(["split", "joint"]):
+        assert d.l_b_star.nunique() == 1 and d.n_test.nunique() == 1
+        lb = float(d.l_b_star.iloc[0])
+        paper = d[d.rule == "paper"].set_index("level").t_dz
+        assert paper[P_B_STAR] == 2.0 * lb                                # Remark 1, exact
+        assert paper[0.95] == pytest.approx(threshold_for(0.95, lb), abs=1e-12)
+        for rule in ("conformal", "trial-pac", "dependent"):
+            t = d[d.rule == rule].sort_values("level").t_dz.to_numpy()
+            assert np.all(np.diff(t) >= 0)                    # higher level, larger T_dz
+        # a larger threshold never assists more samples
+        p = d[d.rule == "paper"].sort_values("level")
+        assert np.all(np.diff(p.frac_zero.to_numpy()) >= 0)
+    tp = rows[rows.rule == "trial-pac"]
+    assert (tp.beta == 0.2).all() and rows[rows.rule != "trial-pac"].beta.isna().all()
+
+
+def test_rerun_resumes(cohort, run):
+    doc, out = run
+    res = runner.invoke(app, ["evaluate", "thresholds", "--data", str(cohort), "--models",
+                              "mvlr", "--jobs", "1", "--out", str(out), "--json"])
+    assert res.exit_code == 0, res.output
+    assert "1 already done, 0 to run" in res.stderr
