@@ -24,13 +24,21 @@ def cohort(tmp_path_factory):
     return root
 
 
+def _cfg(cohort):
+    from emgdz.experiments.evaluate import EvalConfig
+
+    return EvalConfig(data=str(cohort), models=("mvlr",), assist_subjects=1,
+                      assist_tasks=("rr",), duration=6.0, jobs=1)
+
+
 @pytest.fixture(scope="module")
 def run(cohort, tmp_path_factory):
+    from emgdz.experiments.evaluate import evaluate
+
     out = tmp_path_factory.mktemp("out")
-    res = runner.invoke(app, ["-q", "evaluate", "thresholds", "--data", str(cohort),
-                              "--models", "mvlr", "--jobs", "1", "--out", str(out), "--json"])
-    assert res.exit_code == 0, res.output
-    return json.loads(res.stdout), out
+    path = evaluate("thresholds", _cfg(cohort), out)
+    doc = {"run": str(path), **json.loads((path / "metrics.json").read_text())}
+    return doc, out
 
 
 def test_outputs(run):
@@ -75,9 +83,36 @@ def test_only_the_threshold_varies(run):
     assert (tp.beta == 0.2).all() and rows[rows.rule != "trial-pac"].beta.isna().all()
 
 
-def test_rerun_resumes(cohort, run):
+def test_rerun_resumes(cohort, run, caplog):
+    from emgdz.experiments.evaluate import evaluate
+
     doc, out = run
-    res = runner.invoke(app, ["evaluate", "thresholds", "--data", str(cohort), "--models",
-                              "mvlr", "--jobs", "1", "--out", str(out), "--json"])
-    assert res.exit_code == 0, res.output
-    assert "1 already done, 0 to run" in res.stderr
+    with caplog.at_level("INFO", logger="emgdz"):
+        evaluate("thresholds", _cfg(cohort), out)
+    assert "1 job(s), 1 already done, 0 to run" in caplog.text          # offline + closed
+    assert caplog.text.count("already done, 0 to run") == 2
+    res = runner.invoke(app, ["evaluate", "thresholds", "--models", "mvlr,bogus"])
+    assert res.exit_code == 1 and "unknown model 'bogus'" in res.stderr
+
+
+def test_closed_loop_dzc_leaves_the_other_conditions_unchanged(run, tmp_path):
+    """DZC (trial-pac) runs beside TR and DZA; its calibration trials use their own seed
+    stream, so TR and DZA equal a run without it."""
+    from pathlib import Path
+
+    from emgdz.experiments.assistance import run_assistance
+
+    doc, _ = run
+    path = Path(doc["run"])
+    rows = pd.read_csv(path / "tables" / "thresholds_closed_loop_rows.csv")
+    assert set(rows.condition) == {"tr", "dza", "dzc"}
+    report = (path / "report.md").read_text()
+    assert "### Closed loop: the paper's DZA against DZC (trial-pac" in report
+    plain, th = run_assistance(tmp_path, n_subjects=1, duration=6.0, tasks=("rr",),
+                               conditions=("tr", "dza"), n_jobs=1)
+    cols = ["isj", "activation", "p_ma_shoulder", "pci_shoulder", "p_ma_elbow", "pci_elbow"]
+    for cond in ("tr", "dza"):
+        a = rows[rows.condition == cond][cols].to_numpy()
+        b = plain[plain.condition == cond][cols].to_numpy()
+        assert np.allclose(a, b, rtol=1e-9, atol=1e-12), cond
+    assert "S1/dzc" not in th

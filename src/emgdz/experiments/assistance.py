@@ -77,6 +77,7 @@ def assistance_job(job: Job, context: dict) -> dict:
         res = sim.run("random_tracking", "viscous", rng)
         trials.append(sim.to_trial(res, f"T{k}", rng, condition="viscous").trial)
     model = train_model(trials, model=model_config(job.model), random_state=job.seed)
+    alt = _alternative_threshold(sim, model, context.get("threshold"), job)
     # familiarisation in transparent mode
     sim.run("ptt", "transparent", np.random.default_rng(s_fam), session="familiarisation")
     w_fam = sim.adapt_w["familiarisation"].copy()
@@ -97,7 +98,8 @@ def assistance_job(job: Job, context: dict) -> dict:
                                    settings.tasks)
         key = f"{task}-{cond}"
         sim.adapt_w[key] = w_fam.copy()
-        res = sim.run_assist(task, model, modulation_for(cond, model),
+        mod = modulation_for(cond, model) if cond != "dzc" else _dzc(alt)
+        res = sim.run_assist(task, model, mod,
                              np.random.default_rng(s_loop), np.random.default_rng(s_emg),
                              session=key, ref=refs[task])
         tr = sim.to_trial(res, "T0", np.random.default_rng(s_post), condition=cond).trial
@@ -122,26 +124,65 @@ def assistance_job(job: Job, context: dict) -> dict:
         series[f"{key}/wrist"] = wrist
         series[f"{key}/tau_r"] = res.tau_r[dec]
         series[f"{key}/tau_h"] = res.tau_h[dec]
-    return {"rows": rows, "t_dz": model.t_dz.tolist(), "l_b_star": model.l_b_star.tolist(),
-            "arrays": series}
+    out = {"rows": rows, "t_dz": model.t_dz.tolist(), "l_b_star": model.l_b_star.tolist(),
+           "arrays": series}
+    if alt is not None:
+        out["threshold_alt"] = alt.to_dict()
+    return out
+
+
+def _alternative_threshold(sim, model, spec: dict | None, job: Job):
+    """Condition ``dzc``: the dead-zone with another rule of :data:`emgdz.bound.THRESHOLDS`
+    (``spec = {"rule", "level", "beta", "n_calibration"}``), calibrated on extra
+    random-tracking trials recorded in session 1 (viscous mode, like the training ones)
+    from their own seed stream, so every other condition is unchanged."""
+    if not spec:
+        return None
+    from emgdz.bound.thresholds import choose_threshold, threshold_rule
+
+    rule = threshold_rule(spec["rule"])
+    cal = []
+    if rule.needs_calibration:
+        ss = np.random.SeedSequence([int(job.seed), int(job.subject[1:]) - 1, 7919])
+        for k, seed in enumerate(ss.spawn(int(spec.get("n_calibration", 4)))):
+            rng = np.random.default_rng(seed)
+            res = sim.run("random_tracking", "viscous", rng, session="calibration")
+            cal.append(sim.to_trial(res, f"C{k}", rng, condition="viscous").trial)
+    return choose_threshold(rule.name, spec.get("level"), model.bounds,
+                            calibration_errors=model.errors(cal) if cal else None,
+                            calibration_names=[t.name for t in cal], beta=spec.get("beta"))
+
+
+def _dzc(alt):
+    from emgdz.control import DeadZone
+
+    if alt is None:
+        raise ValueError("condition 'dzc' needs a threshold rule (threshold=...)")
+    return DeadZone(alt.t_dz)
 
 
 def run_assistance(out: str | Path, *, n_subjects: int = 5, seed: int = 0,
                    cohort_seed: int = 0, duration: float = 30.0, tasks=TASK_ORDER,
                    conditions=CONDITIONS, executor: str = "process", n_jobs: int = 2,
                    address: str | None = None, progress: bool = False,
-                   model: str = "4hnn", human: dict | None = None
-                   ) -> tuple[pd.DataFrame, dict]:
+                   model: str = "4hnn", human: dict | None = None,
+                   threshold: dict | None = None) -> tuple[pd.DataFrame, dict]:
     """Run experiment 2 as a resumable sweep (one job per subject). ``human`` overrides
     fields of :class:`~emgdz.sim.human.HumanParams` for every subject and condition alike
-    (for sensitivity studies; the default is the documented model)."""
+    (for sensitivity studies; the default is the documented model). ``threshold``
+    (``{"rule", "level", "beta", "n_calibration"}``) enables condition ``dzc``, the
+    dead-zone with that rule's T_dz (thresholds in ``thresholds["<S>/dzc"]``)."""
     jobs = [Job("assistance", f"S{i + 1}", model, seed) for i in range(int(n_subjects))]
     ctx = {"cohort_seed": cohort_seed, "duration": duration, "tasks": list(tasks),
            "conditions": list(conditions), "human": dict(human or {})}
+    if threshold:
+        ctx["threshold"] = dict(threshold)
     results = run_jobs(assistance_job, jobs, out, context=ctx, executor=executor,
                        n_jobs=n_jobs, address=address, progress=progress)
     df = normalise_activation(pd.DataFrame([r for res in results for r in res["rows"]]))
     thresholds = {res["job"]["subject"]: res["t_dz"] for res in results}
+    thresholds.update({f"{res['job']['subject']}/dzc": res["threshold_alt"]["t_dz"]
+                       for res in results if "threshold_alt" in res})
     return df, thresholds
 
 

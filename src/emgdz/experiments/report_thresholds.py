@@ -50,6 +50,34 @@ def thresholds_section(res: dict, differ: list[str]) -> list[str]:
                  "rule (mean; dashed: 10 % quantile of the cases); dotted: the promise"),
             _fig("thresholds_pci", "Mean PCI against the promised level per rule")]
     out += _closing(s, differ)
+    if "thresholds_closed_loop" in res:
+        out += _closed_loop(res)
+    return out
+
+
+def _closed_loop(res: dict) -> list[str]:
+    from emgdz.experiments.report import _md
+    from emgdz.experiments.thresholds import CLOSED_LOOP_RULE
+
+    m = res["thresholds_closed_loop"]
+    th = res["thresholds_closed_loop_t_dz"]
+    paper = [v for k, v in th.items() if "/" not in k]
+    alt = [v for k, v in th.items() if k.endswith("/dzc")]
+    t = m.assign(condition=m.condition.str.upper())
+    out = ["### Closed loop: the paper's DZA against DZC "
+           f"({CLOSED_LOOP_RULE['rule']}, level 0.89, beta {CLOSED_LOOP_RULE['beta']:g})", "",
+           f"Experiment 2's machinery (simulated human, 4HNN), {len(paper)} subject(s); DZC "
+           f"calibrates on {CLOSED_LOOP_RULE['n_calibration']} extra random-tracking trials "
+           "of session 1 (viscous mode) from their own seed stream, so TR and DZA are the "
+           "same trials as without it. The rule was fixed before the run (the distribution-"
+           "free rule whose premise survives dependent samples), not picked from results.", ""]
+    if paper and alt:
+        import numpy as np
+
+        p, a = np.asarray(paper), np.asarray(alt)
+        out += [f"Mean T_dz: DZA shoulder {p[:, 0].mean():.2f} / elbow {p[:, 1].mean():.2f} "
+                f"N·m; DZC shoulder {a[:, 0].mean():.2f} / elbow {a[:, 1].mean():.2f} N·m.", ""]
+    out += [_md(t), ""]
     return out
 
 
@@ -65,8 +93,9 @@ def _closing(s: pd.DataFrame, differ: list[str]) -> list[str]:
         parts = []
         for r in [r for r in THRESHOLDS if (g, r) in d.index]:
             x = d.loc[(g, r)]
-            parts.append(f"{r} {int(x.failures)}/{int(x.cases)}, PCI {x.mean_pci:.2f} "
-                         f"(paper {p.mean_pci:.2f}) N·m")
+            ref = "" if r == "paper" else f" (paper {p.mean_pci:.2f})"
+            parts.append(f"{r} {int(x.failures)}/{int(x.cases)}, PCI {x.mean_pci:.2f}{ref} "
+                         "N·m")
         lines.append(f"- {g}: " + "; ".join(parts) + ".")
     if ("seen", "trial-pac") in d.index:
         x = d.loc[("seen", "trial-pac")]

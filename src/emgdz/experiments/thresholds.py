@@ -32,6 +32,12 @@ LEVELS = (0.80, P_B_STAR, 0.95, 0.99)
 RULES = ("paper", "dependent", "dependent-trials", "conformal", "trial-pac")
 #: Held-out calibration trials (after the 3 training ones); trial-pac at beta = 0.2 needs 4.
 N_CALIBRATION = 4
+#: Closed loop (experiment 2 machinery): the paper's DZA against DZC, the dead-zone with
+#: this rule -- fixed in advance, not picked from results: trial-pac is the distribution-
+#: free rule whose premise (exchangeable trials) survives dependent samples.
+CLOSED_LOOP_RULE = {"rule": "trial-pac", "level": None, "beta": 0.2,
+                    "n_calibration": N_CALIBRATION}
+CLOSED_LOOP_CONDITIONS = ("tr", "dza", "dzc")
 
 
 def _case_metrics(t: float, preds: list, taus: list, j: int, level: float) -> dict:
@@ -143,8 +149,21 @@ def summarise(df: pd.DataFrame) -> pd.DataFrame:
     return out
 
 
+def closed_loop_summary(df: pd.DataFrame) -> pd.DataFrame:
+    """Averages over subjects and tasks per closed-loop condition (TR, DZA, DZC)."""
+    m = df.groupby("condition").agg(
+        isj=("isj", "mean"), ldlj=("ldlj", "mean"), activation=("activation", "mean"),
+        p_ma_shoulder=("p_ma_shoulder", "mean"), p_ma_elbow=("p_ma_elbow", "mean"),
+        min_p_ma_shoulder=("p_ma_shoulder", "min"), min_p_ma_elbow=("p_ma_elbow", "min"),
+        pci_shoulder=("pci_shoulder", "mean"), pci_elbow=("pci_elbow", "mean"),
+        n=("isj", "size"))
+    return m.reindex([c for c in CLOSED_LOOP_CONDITIONS if c in m.index]).reset_index()
+
+
 def run_thresholds_experiment(run, data: Path, cfg, res: dict, progress: bool) -> None:
-    """The ``emgdz evaluate thresholds`` driver: tables, figures, results for the report."""
+    """The ``emgdz evaluate thresholds`` driver: tables, figures, results for the report;
+    then the closed-loop comparison DZA (paper) vs DZC (:data:`CLOSED_LOOP_RULE`) with the
+    simulated human on ``cfg.assist_subjects`` subjects and ``cfg.assist_tasks``."""
     import matplotlib.pyplot as plt
 
     from emgdz.data.quesada import _subject_dirs
@@ -168,7 +187,20 @@ def run_thresholds_experiment(run, data: Path, cfg, res: dict, progress: bool) -
         fig = fn(summary)
         run.save_figure(fig, name)
         plt.close(fig)
+    if cfg.assist_subjects and cfg.assist_tasks:
+        from emgdz.experiments.assistance import run_assistance
+
+        cl, th = run_assistance(run.path, n_subjects=cfg.assist_subjects, seed=cfg.seed,
+                                cohort_seed=cfg.seed, duration=cfg.duration,
+                                tasks=cfg.assist_tasks, conditions=CLOSED_LOOP_CONDITIONS,
+                                executor=cfg.executor, n_jobs=cfg.jobs, address=cfg.address,
+                                progress=progress, threshold=CLOSED_LOOP_RULE)
+        flat = cl.drop(columns=["emg_mean", "emg_max", "tau_h_abs_mean"])
+        res["thresholds_closed_loop"] = closed_loop_summary(flat)
+        res["thresholds_closed_loop_t_dz"] = th
+        run.write_table(flat, "tables/thresholds_closed_loop_rows")
+        run.write_table(res["thresholds_closed_loop"], "tables/thresholds_closed_loop")
 
 
-__all__ = ["LEVELS", "N_CALIBRATION", "RULES", "run_thresholds", "run_thresholds_experiment",
-           "summarise", "thresholds_job"]
+__all__ = ["CLOSED_LOOP_RULE", "LEVELS", "N_CALIBRATION", "RULES", "closed_loop_summary",
+           "run_thresholds", "run_thresholds_experiment", "summarise", "thresholds_job"]
