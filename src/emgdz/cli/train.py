@@ -30,6 +30,19 @@ def train(
                                     "norm-ball, train-max-residual, or a number."),
     out: Path = typer.Option(Path("runs"), "--out", help="Root of run directories."),
     json_out: bool = typer.Option(False, "--json", help="One JSON document on stdout."),
+    threshold: str = typer.Option("paper", "--threshold",
+                                  help="Dead-zone rule: paper (T_dz = 2 L_B*), dependent, "
+                                       "dependent-trials, conformal or trial-pac."),
+    level: float = typer.Option(None, "--level", help="Promised level 1 - alpha (default: "
+                                "the paper's 0.89 = P_B*)."),
+    beta: float = typer.Option(None, "--beta", help="trial-pac: probability a new trial "
+                               "misses the level (default 0.2; needs ceil(1/beta - 1) "
+                               "calibration trials)."),
+    calibration_trials: str = typer.Option(None, "--calibration-trials",
+                                           help="Held-out calibration trials: N (the N "
+                                                "after the training ones; default 4 for "
+                                                "conformal/trial-pac, else 0) or names, "
+                                                "e.g. T3,T4,PTT/T0 (pools other tasks)."),
 ):
     """Train a model on a subject, retrain its heads under the bound, write a run folder."""
     from emgdz._validation import check_option
@@ -45,14 +58,22 @@ def train(
         except ValueError:
             raise ValueError(f"--R ({r_rule!r}) must be one of {list(R_RULES)} or a "
                              "number") from None
+    cal = _calibration(calibration_trials)
     run, summary = train_run(data, subject, model=model, n_train=train_trials,
                              protocol=protocol, seed=seed, threads=threads or None, out=out,
-                             progress=progress_enabled(json_out), envelope=envelope, R=R)
+                             progress=progress_enabled(json_out), envelope=envelope, R=R,
+                             threshold=threshold, level=level, beta=beta,
+                             calibration_trials=cal)
     if json_out:
         echo_json({"run": str(run), **summary})
         return
     typer.echo(f"run: {run}  ({summary['envelope']} envelopes, delay "
                f"{summary['delay']['delay_s']:.2f} s)")
+    th = summary["threshold"]
+    typer.echo(f"  threshold rule {th['rule']} at level {th['level']:.4g}"
+               + (f", beta {th['beta']:g}" if th.get("beta") else "")
+               + (f", calibrated on {','.join(th['calibration_trials'])}"
+                  if th["calibration_trials"] else ""))
     for j in summary["joints"]:
         typer.echo(f"  {j['joint']:<14} L_B* {j['l_b_star']:7.3f} N·m  k* {j['k_star']:>6}  "
                    f"T_dz {j['t_dz']:7.3f}  L_test {j['l_test']:7.3f}  P(M_a) DA "
@@ -66,6 +87,19 @@ def train(
                    f"{j['diag_n_eff']:.0f}/{j['n_test']}, lag-1 ACF {j['diag_acf_lag1']:.3f}, "
                    f"L_B*(n_eff) {j['l_b_star_n_eff']:.2f} N·m; Theorem 1 premises failing: "
                    f"{', '.join(fails) or 'none'}")
+
+
+def _calibration(text: str | None):
+    """``--calibration-trials``: None, an int, or a list of names."""
+    if text is None:
+        return None
+    text = text.strip()
+    if text.isdigit():
+        return int(text)
+    names = [t.strip() for t in text.split(",") if t.strip()]
+    if not names:
+        raise ValueError(f"--calibration-trials ({text!r}) must be a number or trial names")
+    return names
 
 
 @handle_errors

@@ -51,29 +51,36 @@ def diagnostic_fields(diag: dict, prefix: str = "diag_") -> dict:
 
 def joint_rows(model, trials: Sequence, *, split: str) -> tuple[list[dict], np.ndarray]:
     """Per-joint metrics of ``model`` on ``trials``: L_test vs L_B*, P(M_a) and PCI under
-    DA, DZA (T_dz = 2 L_B*) and SCA, the bound, and the error distribution.
+    DA, DZA (the model's T_dz: 2 L_B* unless another rule was chosen, see
+    :meth:`~emgdz.models.TrainedModel.set_threshold`) and SCA, the bound, and the error
+    distribution. ``guarantee_holds`` compares P(M_a) with the rule's promised level.
 
     Returns the rows and the errors τ_h − τ̂_h of shape (n, n_joints)."""
     pred, tau, counts = predictions(model, trials, counts=True)
     mods = {"da": Direct(), "dza": DeadZone(model.t_dz),
             **{f"sca{s:g}": Scaled(s) for s in SCA_FACTORS}}
     lt = l_test(pred, tau)
+    t_dz = model.t_dz
+    th = getattr(model, "threshold", None)
+    promised = P_B_STAR if th is None else th.level
     rows = []
     outs = {k: m(pred) for k, m in mods.items()}
     for j, joint in enumerate(model.joints):
         b = model.bounds[j]
+        t = float(t_dz[j])
         row = {"joint": joint, "split": split, "n_test": int(tau.shape[0]),
                "envelope": getattr(model, "envelope", "zero-phase"),
                "delay_s": float(model.config.delay), "R_rule": b.R_rule,
                "l_b_star_n_eff": b.l_b_star_n_eff,
                "n_eff_train": (b.diagnostics or {}).get("n_eff"),
                "tau_abs_mean": float(np.abs(tau[:, j]).mean()),
-               "l_b_star": b.l_b_star, "k_star": b.k_star, "t_dz": b.t_dz, "C": b.C,
+               "l_b_star": b.l_b_star, "k_star": b.k_star, "t_dz": t, "C": b.C,
                "R": b.R, "delta": b.delta, "n_train": b.n, "train_mae": b.train_mae,
                "l_test": float(lt[j]), "bound_holds": bool(lt[j] <= b.l_b_star),
-               "p_ma_bound": matched_assistance_bound(b.t_dz, b.l_b_star),
-               "p_ma_bound_any_mean": matched_assistance_bound(b.t_dz, b.l_b_star,
-                                                               zero_mean=False)}
+               "p_ma_bound": matched_assistance_bound(t, b.l_b_star),
+               "p_ma_bound_any_mean": matched_assistance_bound(t, b.l_b_star,
+                                                               zero_mean=False)
+               if t >= b.l_b_star else float("nan")}
         for k, out in outs.items():
             row[f"p_ma_{k}"] = float(matched_probability(out[:, j], tau[:, j]))
             row[f"pci_{k}"] = float(pci(out[:, j], tau[:, j], mean=True))
@@ -82,7 +89,7 @@ def joint_rows(model, trials: Sequence, *, split: str) -> tuple[list[dict], np.n
                 row[f"{g}_{k}"] = given[g]
         row["p_ra_dza"] = float(reversed_probability(outs["dza"][:, j], tau[:, j]))
         row["p_ea_dza"] = float(excessive_probability(outs["dza"][:, j], tau[:, j]))
-        row["guarantee_holds"] = bool(row["p_ma_dza"] >= P_B_STAR)
+        row["guarantee_holds"] = bool(row["p_ma_dza"] >= promised)
         es = error_summary(pred[:, j], tau[:, j])
         row.update({f"err_{k}": v for k, v in es.items() if k != "n"})
         row.update(diagnostic_fields(error_diagnostics(tau[:, j] - pred[:, j], fs=model.fs,

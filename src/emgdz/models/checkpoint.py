@@ -58,7 +58,7 @@ MAX_HEADER_BYTES = 1 << 20
 _DTYPES = {"F32": 4, "F64": 8}
 _CORE_KEY = "emgdz.core"
 _CORE_FIELDS = ("config", "envelope", "muscles", "joints", "fs", "delay_samples",
-                "window_samples", "normalisation", "n_features", "bounds")
+                "window_samples", "normalisation", "n_features", "bounds", "threshold")
 _BOUND_FIELDS = ("l_b_star", "k_star", "C", "R", "delta", "lr", "n", "train_mae", "t_dz")
 
 
@@ -208,6 +208,20 @@ def validate_meta(meta: Any, path: Path):
     bounds = c.get(meta, "bounds")
     if not isinstance(bounds, list) or len(bounds) != len(joints):
         raise c.fail("bounds", f"must be a list of {len(joints)} entries (one per joint)")
+    th = c.get(meta, "threshold")
+    if not isinstance(th, dict):
+        raise c.fail("threshold", "must be an object")
+    from emgdz.bound.thresholds import THRESHOLDS
+
+    if th.get("rule") not in THRESHOLDS:
+        raise c.fail("threshold.rule", f"{th.get('rule')!r} must be one of "
+                                       f"{sorted(THRESHOLDS)}")
+    c.number("threshold.level", th.get("level"), 0.0, 1.0, lo_open=True)
+    th_t = th.get("t_dz")
+    if not isinstance(th_t, list) or len(th_t) != len(joints):
+        raise c.fail("threshold.t_dz", f"must be a list of {len(joints)} numbers")
+    for j, v in enumerate(th_t):
+        c.number(f"threshold.t_dz[{j}]", v, 0.0, 2 * L_B_RANGE[1])
     for j, b in enumerate(bounds):
         p = f"bounds[{j}] ({joints[j]})."
         lb = c.number(p + "l_b_star", c.get(b, "l_b_star", p), *L_B_RANGE)
@@ -219,8 +233,14 @@ def validate_meta(meta: Any, path: Path):
         c.number(p + "n", c.get(b, "n", p), 1, 1e12, integer=True)
         c.number(p + "train_mae", c.get(b, "train_mae", p), 0.0, 1e6)
         tdz = c.number(p + "t_dz", c.get(b, "t_dz", p), 0.0, 2 * L_B_RANGE[1])
-        if abs(tdz - 2.0 * lb) > 1e-9 * max(1.0, lb):
-            raise c.fail(p + "t_dz", f"{tdz} is not 2 L_B* = {2.0 * lb}")
+        from emgdz.bound import P_B_STAR
+
+        want, what = float(th_t[j]), f"threshold.t_dz[{j}] ({th['rule']} rule)"
+        if th["rule"] == "paper" and abs(float(th["level"]) - P_B_STAR) < 1e-12:
+            want, what = 2.0 * lb, "2 L_B* (the paper's rule)"
+        if abs(tdz - want) > 1e-9 * max(1.0, want) or abs(float(th_t[j]) - tdz) > 1e-9 * max(
+                1.0, tdz):
+            raise c.fail(p + "t_dz", f"{tdz} is not {what} = {want}")
     info = meta.get("info", {})
     if not isinstance(info, dict):
         raise c.fail("info", "must be an object")

@@ -42,6 +42,11 @@ class JointBound:
     diagnostics: dict | None = field(default=None, repr=False)
     #: Eq. (LB) at k* with the effective sample size n_eff in place of n
     l_b_star_n_eff: float | None = None
+    #: Per training trial: samples, MAE at k* (N·m) and the effective size of the losses
+    #: |v_i(k*)| (Geyer) -- what the dependence-aware rules of :mod:`emgdz.bound` need.
+    train_trial_sizes: list | None = None
+    train_trial_mae: list | None = None
+    train_trial_loss_ess: list | None = None
 
     @property
     def t_dz(self) -> float:
@@ -71,6 +76,9 @@ class TrainedModel:
         self.delay = lag_samples(config.delay, fs)
         self.window = lag_samples(config.window, fs) if config.sequence else 1
         self._numpy = None
+        #: The chosen dead-zone thresholds (:class:`emgdz.bound.Threshold`); ``None`` is
+        #: the paper's rule, T_dz = 2 L_B* (Remark 1).
+        self.threshold = None
 
     # --- inference -----------------------------------------------------------------------
     @property
@@ -84,7 +92,51 @@ class TrainedModel:
 
     @property
     def t_dz(self) -> np.ndarray:
+        """T_dz per joint (N·m): the chosen rule's, or the paper's 2 L_B*."""
+        if self.threshold is not None:
+            return np.asarray(self.threshold.t_dz, dtype=float)
         return 2.0 * self.l_b_star
+
+    @property
+    def threshold_info(self):
+        """The threshold record (rule, level, promise, assumptions, T_dz per joint)."""
+        from emgdz.bound.thresholds import choose_threshold
+
+        if self.threshold is not None:
+            return self.threshold
+        return choose_threshold("paper", None, self.bounds)
+
+    def errors(self, trials) -> list[np.ndarray]:
+        """Errors τ_h − τ̂_h of shape (n_j, n_joints) per trial (valid samples only)."""
+        out = []
+        for tr in trials:
+            p, first = self.predict(tr, pad=False)
+            out.append(tr.tau[first:] - p)
+        return out
+
+    def set_threshold(self, rule: str = "paper", level: float | None = None, *,
+                      calibration_trials=(), beta: float | None = None):
+        """Choose T_dz by ``rule`` (:data:`emgdz.bound.THRESHOLDS`) at ``level``; rules
+        that need it calibrate on ``calibration_trials`` (held out from training). Only the
+        threshold changes. ``rule="paper"`` with ``level=None`` restores the default.
+        Returns the :class:`~emgdz.bound.Threshold`."""
+        from emgdz.bound.thresholds import choose_threshold, threshold_rule
+
+        r = threshold_rule(rule)
+        trials = list(calibration_trials) if r.needs_calibration else []
+        train_names = set(self.info.get("train_trials", ()))
+        used = sorted(t.name for t in trials
+                      if t.task == "random_tracking" and t.name in train_names)
+        if used:
+            raise ValueError(f"calibration trial(s) {used} also trained the model; "
+                             "calibration trials must be held out")
+        errs = self.errors(trials) if trials else None
+        th = choose_threshold(r.name, level, self.bounds, calibration_errors=errs,
+                              calibration_names=[_trial_id(t) for t in trials], beta=beta)
+        self.threshold = None if (r.name == "paper" and level is None) else th
+        log.info("threshold rule %s at level %.4g: T_dz = %s N·m", th.rule, th.level,
+                 np.round(th.t_dz, 3).tolist())
+        return th
 
     def features(self, X: np.ndarray) -> np.ndarray:
         """Frozen features h(x) of shape (n, m) for raw model inputs X (normalised here
@@ -156,7 +208,9 @@ class TrainedModel:
             "normalisation": {"mean": self.x_mean.tolist(), "std": self.x_std.tolist()},
             "n_features": int(self.coef.shape[0]),
             "bounds": [{k: v for k, v in asdict(b).items() if k not in ("coef", "trace")}
-                       | {"t_dz": b.t_dz} for b in self.bounds],
+                       | {"t_dz": float(t)} for b, t in zip(self.bounds, self.t_dz,
+                                                           strict=True)],
+            "threshold": self.threshold_info.to_dict(),
             "info": self.info,
         })
         core = json.dumps(core_of(meta), sort_keys=True)
@@ -188,11 +242,42 @@ class TrainedModel:
         bounds = [JointBound(coef=coef[:, j].astype(float), **{k: b[k] for k in (
             "l_b_star", "k_star", "C", "R", "delta", "lr", "n", "train_mae")},
                              **{k: b[k] for k in ("R_rule", "diagnostics", "l_b_star_n_eff")
-                                if k in b})
+                                if k in b},
+                             **{k: b.get(k) for k in ("train_trial_sizes", "train_trial_mae",
+                                                      "train_trial_loss_ess")})
                   for j, b in enumerate(meta["bounds"])]
-        return cls(cfg, net, meta["muscles"], meta["joints"], meta["fs"],
-                   tensors["input.mean"].numpy(), tensors["input.std"].numpy(), bounds,
-                   meta.get("info", {}), envelope=meta.get("envelope", "zero-phase"))
+        model = cls(cfg, net, meta["muscles"], meta["joints"], meta["fs"],
+                    tensors["input.mean"].numpy(), tensors["input.std"].numpy(), bounds,
+                    meta.get("info", {}), envelope=meta.get("envelope", "zero-phase"))
+        th = meta.get("threshold")
+        if th and not (th.get("rule") == "paper" and th.get("t_dz") == [
+                float(v) for v in 2.0 * model.l_b_star]):
+            from emgdz.bound.thresholds import Threshold
+
+            model.threshold = Threshold.from_dict(th)
+            if len(model.threshold.t_dz) != len(model.joints):
+                raise CheckpointError(Path(folder) / "model.json", "threshold.t_dz",
+                                      f"has {len(model.threshold.t_dz)} values for "
+                                      f"{len(model.joints)} joints")
+        return model
+
+
+def _trial_id(trial) -> str:
+    from emgdz.data.quesada import protocol_folder
+
+    if trial.task == "random_tracking":
+        return trial.name
+    return f"{protocol_folder(trial.task)}/{trial.name}"
+
+
+def _trial_summary(residuals) -> dict:
+    """Per-trial sizes, MAE and loss effective sizes of training residuals v_i(k*)."""
+    from emgdz.bound.thresholds import loss_ess_per_trial
+
+    ok = all(r.size >= 4 for r in residuals)
+    return {"train_trial_sizes": [int(r.size) for r in residuals],
+            "train_trial_mae": [float(np.abs(r).mean()) for r in residuals],
+            "train_trial_loss_ess": loss_ess_per_trial(residuals) if ok else None}
 
 
 def build_net(cfg: ModelConfig, n_in: int, n_joints: int) -> TorqueModel:
@@ -303,10 +388,12 @@ def _bounded_head(H: np.ndarray, y: np.ndarray, cfg: ModelConfig, counts, fs: fl
     diag = error_diagnostics(resid, fs=fs, segments=counts)
     lb_eff = float(l_b(head.trace_.mae[k], head.trace_.norm_a[k], C=head.C_, R=head.R_,
                        n=max(diag["n_eff"], 1.0), delta=head.delta_))
+    per_trial = _trial_summary(np.split(-resid, np.cumsum(counts)[:-1]))
     return JointBound(coef=head.coef_, l_b_star=head.l_b_star_, k_star=k, C=head.C_,
                       R=head.R_, delta=head.delta_, lr=head.lr_, n=head.n_samples_,
                       train_mae=float(head.trace_.mae[k]), trace=head.trace_,
-                      R_rule=head.R_rule_, diagnostics=diag, l_b_star_n_eff=lb_eff)
+                      R_rule=head.R_rule_, diagnostics=diag, l_b_star_n_eff=lb_eff,
+                      **per_trial)
 
 
 def _stage1(net, Xn, Yn, n_val, cfg: ModelConfig, gen, progress) -> int:
