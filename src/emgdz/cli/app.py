@@ -9,6 +9,7 @@ from emgdz.cli import data as data_cmd
 from emgdz.cli import evaluate as evaluate_cmd
 from emgdz.cli import simulate as simulate_cmd
 from emgdz.cli.common import STATE, setup_logging
+from emgdz.cli.export import export
 from emgdz.cli.info import info
 from emgdz.cli.train import predict, train
 
@@ -41,6 +42,7 @@ def _main(
 app.command("info")(info)
 app.command("train")(train)
 app.command("predict")(predict)
+app.command("export")(export)
 app.add_typer(data_cmd.app, name="data")
 app.add_typer(simulate_cmd.app, name="simulate")
 app.add_typer(evaluate_cmd.app, name="evaluate")

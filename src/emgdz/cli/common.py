@@ -11,6 +11,7 @@ from typing import Any
 
 import typer
 
+from emgdz._extras import MissingExtraError
 from emgdz.data.errors import EMGFileError
 
 STATE: dict[str, Any] = {"verbosity": 0, "json": False}
@@ -52,6 +53,8 @@ def handle_errors(fn: Callable) -> Callable:
         except typer.Exit:
             raise
         except EMGFileError as exc:
+            fail(str(exc))
+        except MissingExtraError as exc:
             fail(str(exc))
         except (ValueError, TypeError, KeyError, FileNotFoundError) as exc:
             if STATE["verbosity"] > 0:

@@ -1,0 +1,36 @@
+"""``emgdz export``: a trained model for deployment outside Python."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import typer
+
+from emgdz.cli.common import echo_json, handle_errors
+
+
+@handle_errors
+def export(
+    out: Path = typer.Argument(..., help="File to write, e.g. model.onnx."),
+    run: Path = typer.Option(..., "--run", help="A run folder written by 'emgdz train'."),
+    fmt: str = typer.Option("onnx", "--format", help="Export format: onnx."),
+    opset: int = typer.Option(17, "--opset", min=13, help="ONNX opset."),
+    json_out: bool = typer.Option(False, "--json", help="One JSON document on stdout."),
+):
+    """Export the feature extractor, the bounded linear head and the dead-zone (T_dz per
+    joint) as one ONNX graph, with the controller's contract in its metadata."""
+    from emgdz._validation import check_option
+    from emgdz.models import TrainedModel
+    from emgdz.models.onnx_export import export_onnx, onnx_metadata
+
+    check_option("--format", fmt, ["onnx"])
+    model = TrainedModel.load(run)
+    path = export_onnx(model, out, opset=opset)
+    if json_out:
+        import json
+
+        echo_json({"out": str(path), **{k: json.loads(v) if v[:1] in "[{" else v
+                                         for k, v in onnx_metadata(model).items()}})
+    else:
+        typer.echo(f"wrote {path} ({model.config.family}; T_dz "
+                   f"{', '.join(f'{t:.3f}' for t in model.t_dz)} N·m)")

@@ -1,0 +1,234 @@
+"""ONNX export of a trained model for deployment (a C++ / ros2_control controller).
+
+The exported graph is the whole per-sample computation after the envelope stage::
+
+    envelope x (MVC units) --(x - mean) / std--> h(x) --a^T h--> τ̂_h --DZ(·; T_dz)--> τ_r
+
+* input ``emg_envelope``: float32 of shape (batch, n_muscles) for MVLR, NLMap and 4HNN, or
+  (batch, window, n_muscles) for LSTM and CNN-LSTM (oldest sample first). The newest
+  sample of the input is the envelope at t - delay; the outputs refer to time t
+  (the electromechanical delay the model was trained with, ``delay_s`` in the metadata).
+* output ``tau_hat_h``: float64 (batch, n_joints), the estimate τ̂_h (N·m);
+* output ``tau_r``: float64 (batch, n_joints), the dead-zone (Eq. dz) with the per-joint
+  threshold T_dz = 2 L_B* (Remark 1) as graph constants: ``sign(τ̂) max(|τ̂| - T_dz, 0)``.
+
+The features run in float32 (as the torch model does; NLMap's shape in float64, see
+``NLMapFloat64``), the linear head and the dead-zone in float64 (as
+:meth:`TrainedModel.predict_emg` does). The metadata (``metadata_props``,
+string key/values; JSON where structured) carries everything a controller must match:
+muscle order, rate, delay, window, the envelope chain and MVC convention, L_B*, T_dz.
+
+Exporter: torch's TorchScript-based ``torch.onnx.export(..., dynamo=False)``, which needs
+only the ``onnx`` package (the ``export`` extra), not onnxscript.
+"""
+
+from __future__ import annotations
+
+import copy
+import io
+import json
+import logging
+import warnings
+from dataclasses import asdict
+from pathlib import Path
+
+import numpy as np
+
+from emgdz._extras import require
+
+log = logging.getLogger("emgdz")
+
+FORMAT = "emgdz-onnx/1"
+INPUT = "emg_envelope"
+OUTPUTS = ("tau_hat_h", "tau_r")
+OPSET = 17
+
+
+def _deployed_module(model, t_dz):
+    """A torch module computing (τ̂_h, τ_r) from raw envelopes (normalisation inside)."""
+    import torch
+    from torch import nn
+
+    class NLMapFloat64(nn.Module):
+        """NLMap's shape ``expm1(A x) / expm1(A)`` without ``expm1`` (no ONNX operator):
+        ``exp(A x) - 1`` in float64, whose cancellation error (~1e-16) stays far below the
+        float32 ``expm1`` of the torch model for any A in [-5, -1e-3]."""
+
+        def __init__(self, shape):
+            super().__init__()
+            self.register_buffer("A", torch.clamp(shape.detach().to(torch.float64),
+                                                  -5.0, -1e-3))
+
+        def forward(self, x):
+            x = x.to(torch.float64)
+            a = (torch.exp(self.A * x) - 1.0) / (torch.exp(self.A) - 1.0)
+            return torch.cat([a, torch.ones_like(a[:, :1])], dim=1)
+
+    class Deployed(nn.Module):
+        def __init__(self):
+            super().__init__()
+            if model.config.family == "nlmap":
+                self.features = NLMapFloat64(model.net.features.shape)
+            else:
+                self.features = copy.deepcopy(model.net.features).eval()
+            self.register_buffer("x_mean", torch.from_numpy(
+                model.x_mean.astype(np.float32)))
+            self.register_buffer("x_std", torch.from_numpy(model.x_std.astype(np.float32)))
+            self.register_buffer("coef", torch.from_numpy(model.coef.astype(np.float64)))
+            self.register_buffer("t_dz", torch.from_numpy(
+                np.asarray(t_dz, dtype=np.float64)))
+
+        def forward(self, x):
+            h = self.features((x - self.x_mean) / self.x_std).to(torch.float64)
+            tau_hat = h @ self.coef
+            tau_r = torch.sign(tau_hat) * torch.relu(tau_hat.abs() - self.t_dz)
+            return tau_hat, tau_r
+
+    return Deployed().eval()
+
+
+def onnx_metadata(model, t_dz=None) -> dict[str, str]:
+    """The ``metadata_props`` of an exported model (string values; JSON where structured)."""
+    t_dz = _threshold(model, t_dz)
+    from emgdz.emg.envelope import EnvelopeParams
+
+    cfg = model.config
+    shape = (["batch", int(model.window), len(model.muscles)] if cfg.sequence
+             else ["batch", len(model.muscles)])
+    meta = {
+        "emgdz.format": FORMAT,
+        "family": cfg.family,
+        "input_name": INPUT,
+        "input_shape": shape,
+        "input_units": "EMG envelope, MVC-normalised (dimensionless), muscle order below",
+        "output_names": list(OUTPUTS),
+        "output_units": "N·m",
+        "muscles": list(model.muscles),
+        "joints": list(model.joints),
+        "fs_hz": float(model.fs),
+        "delay_samples": int(model.delay),
+        "delay_s": float(model.delay / model.fs),
+        "window_samples": int(model.window),
+        "envelope": {**asdict(EnvelopeParams()), "mvc_normalised": True,
+                     "causal": True, "chain": "remove first-sample offset (band-pass steady "
+                     "state) -> Butterworth band-pass -> |.| -> Butterworth low-pass -> "
+                     "/ MVC -> keep every fs_raw/fs_out-th sample"},
+        "l_b_star": [float(v) for v in model.l_b_star],
+        "t_dz": [float(v) for v in t_dz],
+        "k_star": [int(b.k_star) for b in model.bounds],
+        "delta": [float(b.delta) for b in model.bounds],
+        "threshold_rule": ("T_dz = 2 L_B* (Remark 1), dead-zone Eq. (dz)"
+                           if np.array_equal(t_dz, model.t_dz) else
+                           "user-set T_dz (not 2 L_B*), dead-zone Eq. (dz)"),
+        "normalisation": "inside the graph: (x - mean) / std with the training statistics",
+    }
+    return {k: v if isinstance(v, str) else json.dumps(v) for k, v in meta.items()}
+
+
+def _threshold(model, t_dz) -> np.ndarray:
+    n = len(model.joints)
+    t = np.asarray(model.t_dz if t_dz is None else t_dz, dtype=float)
+    t = np.broadcast_to(t, (n,)) if t.ndim == 0 else t
+    if t.shape != (n,) or not np.isfinite(t).all() or (t < 0).any():
+        raise ValueError(f"t_dz ({t_dz}) must be {n} non-negative finite thresholds (N·m)")
+    return np.array(t, dtype=float)
+
+
+def export_onnx(model, path: str | Path, *, opset: int = OPSET, t_dz=None) -> Path:
+    """Write a :class:`~emgdz.models.TrainedModel` as an ONNX file.
+
+    Parameters
+    ----------
+    model : TrainedModel
+        Any of the five families, with its bounded heads.
+    path : str or Path
+        Output ``.onnx`` file (written atomically).
+    opset : int
+        ONNX opset (default 17).
+    t_dz : float or array of shape (n_joints,), optional
+        Dead-zone thresholds (N·m); default the model's T_dz = 2 L_B* (Remark 1). The
+        metadata records the one used and says when it is not 2 L_B*.
+
+    Returns
+    -------
+    Path
+        The file written.
+    """
+    onnx = require("onnx", "export")
+    import torch
+
+    from emgdz.runs import atomic_write_bytes
+
+    if not model.bounds:
+        raise ValueError("the model has no bounded heads (train it with train_model first)")
+    t_dz = _threshold(model, t_dz)
+    module = _deployed_module(model, t_dz)
+    n_in = len(model.muscles)
+    example = torch.zeros((2, model.window, n_in) if model.config.sequence else (2, n_in))
+    buf = io.BytesIO()
+    with warnings.catch_warnings():
+        # the legacy exporter's deprecation notice and its LSTM batch-size note (no initial
+        # state is exported, so the ONNX LSTM starts from zeros for any batch size)
+        warnings.simplefilter("ignore")
+        torch.onnx.export(module, (example,), buf, dynamo=False, opset_version=int(opset),
+                          input_names=[INPUT], output_names=list(OUTPUTS),
+                          dynamic_axes={INPUT: {0: "batch"}, OUTPUTS[0]: {0: "batch"},
+                                        OUTPUTS[1]: {0: "batch"}})
+    proto = onnx.load_from_string(buf.getvalue())
+    for k, v in onnx_metadata(model, t_dz).items():
+        entry = proto.metadata_props.add()
+        entry.key, entry.value = k, v
+    proto.producer_name = "emgdz"
+    onnx.checker.check_model(proto)
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    atomic_write_bytes(path, proto.SerializeToString())
+    log.info("exported %s to %s (T_dz = %s N·m)", model.config.family, path,
+             np.round(t_dz, 4).tolist())
+    return path
+
+
+class OnnxPredictor:
+    """Run an exported model with onnxruntime (the call a C++ controller makes).
+
+    Parameters
+    ----------
+    path : str or Path
+        A file written by :func:`export_onnx`.
+
+    Attributes
+    ----------
+    metadata : dict
+        The metadata, JSON values decoded.
+    """
+
+    def __init__(self, path: str | Path):
+        ort = require("onnxruntime", "export")
+        path = Path(path)
+        if not path.is_file():
+            raise FileNotFoundError(f"ONNX file {path} is missing")
+        opts = ort.SessionOptions()
+        opts.intra_op_num_threads = 1
+        self.session = ort.InferenceSession(str(path), opts,
+                                            providers=["CPUExecutionProvider"])
+        raw = self.session.get_modelmeta().custom_metadata_map
+        if raw.get("emgdz.format") != FORMAT:
+            raise ValueError(f"{path}: metadata 'emgdz.format' is {raw.get('emgdz.format')!r}, "
+                             f"expected {FORMAT!r} (not written by emgdz export)")
+        self.metadata = {k: (v if k in ("emgdz.format", "family", "input_name", "input_units",
+                                        "output_units", "threshold_rule", "normalisation")
+                             else json.loads(v)) for k, v in raw.items()}
+
+    def run(self, x) -> tuple[np.ndarray, np.ndarray]:
+        """(τ̂_h, τ_r), each of shape (batch, n_joints) in N·m, for envelopes ``x`` of the
+        input shape in the metadata."""
+        x = np.ascontiguousarray(x, dtype=np.float32)
+        want = self.metadata["input_shape"][1:]
+        if list(x.shape[1:]) != want:
+            raise ValueError(f"{INPUT} must have shape (batch, {', '.join(map(str, want))}), "
+                             f"got {x.shape}")
+        tau_hat, tau_r = self.session.run(list(OUTPUTS), {INPUT: x})
+        return tau_hat, tau_r
+
+
+__all__ = ["FORMAT", "INPUT", "OUTPUTS", "OnnxPredictor", "export_onnx", "onnx_metadata"]
