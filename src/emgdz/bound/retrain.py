@@ -35,6 +35,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from emgdz._estimator import BaseEstimator, RegressorMixin
 from emgdz._validation import check_option
 
 log = logging.getLogger("emgdz")
@@ -65,8 +66,13 @@ class BoundTrace:
         return int(self.k.size)
 
 
-class BoundedLinearHead:
+class BoundedLinearHead(RegressorMixin, BaseEstimator):
     """Linear head ``f(h) = a^T h`` retrained by gradient descent under the bound L_B(k).
+
+    A scikit-learn estimator (``sklearn.base.BaseEstimator`` when scikit-learn is
+    installed: ``clone``, ``get_params``/``set_params``, pipelines, ``check_estimator``;
+    see :mod:`emgdz._estimator`). There is no intercept: append a constant feature to H
+    (the model's feature extractors end with 1).
 
     Parameters
     ----------
@@ -93,6 +99,8 @@ class BoundedLinearHead:
     l_b_star_, k_star_, C_, R_, delta_, lr_, n_samples_ :
         L_B*, k*, C, R, delta, the step, n.
     trace_ : BoundTrace
+    n_features_in_ : int
+        m, the number of features seen in ``fit``.
     """
 
     def __init__(self, *, delta: float = 0.05, R: float | None = None, lr: float | None = None,
@@ -113,6 +121,7 @@ class BoundedLinearHead:
         self.R_ = float(np.abs(y).max()) if self.R is None else float(self.R)
         self.delta_ = float(self.delta)
         self.n_samples_ = n
+        self.n_features_in_ = m
         U, s, Vt = np.linalg.svd(H, full_matrices=False)
         keep = s > s[0] * 1e-12 if s.size and s[0] > 0 else np.zeros_like(s, bool)
         U, s, Vt = U[:, keep], s[keep], Vt[keep]
@@ -134,10 +143,19 @@ class BoundedLinearHead:
         return self
 
     def predict(self, H) -> np.ndarray:
+        """τ̂ = H a(k*) of shape (n,) for features H of shape (n, m)."""
         self._check_fitted()
-        H = np.asarray(H, dtype=float)
-        if H.ndim != 2 or H.shape[1] != self.coef_.size:
-            raise ValueError(f"H must have shape (n, {self.coef_.size}), got {H.shape}")
+        H = _as_float("H", H)
+        if H.ndim != 2:
+            raise ValueError(f"H must have shape (n, {self.coef_.size}), got {H.shape}; "
+                             "Reshape your data (H.reshape(1, -1) for a single sample)")
+        if H.shape[1] != self.coef_.size:
+            raise ValueError(f"X has {H.shape[1]} features, but BoundedLinearHead is "
+                             f"expecting {self.coef_.size} features as input (H of shape "
+                             f"(n, {self.coef_.size}))")
+        if not np.isfinite(H).all():
+            raise ValueError(f"H has {int((~np.isfinite(H)).sum())} non-finite values "
+                             "(NaN or inf)")
         return H @ self.coef_
 
     def coef_at(self, k: int) -> np.ndarray:
@@ -145,10 +163,18 @@ class BoundedLinearHead:
         self._check_fitted()
         return self._spectral.coef(int(k))
 
+    def __sklearn_tags__(self):
+        tags = super().__sklearn_tags__()
+        # poor_score: early stopping at the first increase of L_B(k) (and no intercept
+        # unless H has a constant column) trades training fit for the bound on purpose; the
+        # R² > 0.5 of check_regressors_train on its generic data is not the objective
+        tags.regressor_tags.poor_score = True
+        return tags
+
     # -- internals --------------------------------------------------------------------------
     def _check_fitted(self) -> None:
         if not hasattr(self, "coef_"):
-            raise RuntimeError("BoundedLinearHead is not fitted yet: call fit(H, y) first")
+            raise _not_fitted("BoundedLinearHead is not fitted yet: call fit(H, y) first")
 
     def _validate(self, H, y):
         check_option("stop", self.stop, ["first", "min"])
@@ -157,17 +183,30 @@ class BoundedLinearHead:
             raise ValueError(f"delta ({self.delta}) must be in (0, 1)")
         if int(self.max_steps) != self.max_steps or self.max_steps < 1:
             raise ValueError(f"max_steps ({self.max_steps}) must be a positive integer")
-        H = np.asarray(H, dtype=float)
-        y = np.asarray(y, dtype=float).reshape(-1)
+        if y is None:
+            raise ValueError("BoundedLinearHead requires y to be passed, but the target y "
+                             "is None")
+        H = _as_float("H", H)
+        y = _as_float("y", y)
+        if y.ndim == 2 and y.shape[1] == 1:
+            _warn_column_y()
+            y = y[:, 0]
+        if y.ndim != 1:
+            raise ValueError(f"y must have shape (n_samples,), got {y.shape} (one head per "
+                             "joint: fit each column separately)")
         if H.ndim != 2:
             raise ValueError(f"H must have shape (n_samples, n_features), got {H.shape}")
         if H.shape[0] != y.shape[0]:
             raise ValueError(f"H has {H.shape[0]} samples but y has {y.shape[0]}")
         if H.shape[0] < 2:
-            raise ValueError("at least 2 samples are needed")
+            raise ValueError(f"n_samples = {H.shape[0]}: at least 2 samples are needed")
+        if H.shape[1] < 1:
+            raise ValueError(f"H has 0 feature(s) (shape={H.shape}) while a minimum of 1 is "
+                             "required.")
         for name, a in (("H", H), ("y", y)):
             if not np.isfinite(a).all():
-                raise ValueError(f"{name} has {int((~np.isfinite(a)).sum())} non-finite values")
+                raise ValueError(f"{name} has {int((~np.isfinite(a)).sum())} non-finite values "
+                                 "(NaN or inf)")
         if self.R is not None and not (np.isfinite(float(self.R)) and float(self.R) >= 0):
             raise ValueError(f"R ({self.R}) must be a non-negative number")
         return H, y
@@ -204,6 +243,43 @@ class BoundedLinearHead:
         end = done if self.trace == "full" else min(done, k_star + 2)
         tr = BoundTrace(np.arange(end), lb[:end], mae[:end], norm_a[:end])
         return tr, k_star
+
+
+def _as_float(name: str, a) -> np.ndarray:
+    """A float64 array; complex input is refused (``np.asarray`` would drop the imaginary
+    part silently)."""
+    if hasattr(a, "toarray") or hasattr(a, "tocsr"):
+        raise TypeError(f"{name} is a sparse matrix; pass a dense array (np.asarray or "
+                        ".toarray())")
+    arr = np.asarray(a)
+    if np.iscomplexobj(arr):
+        raise ValueError(f"Complex data not supported: {name} has dtype {arr.dtype}")
+    return np.asarray(arr, dtype=float)
+
+
+def _warn_column_y() -> None:
+    import warnings
+
+    try:
+        from sklearn.exceptions import DataConversionWarning as category
+    except ImportError:  # pragma: no cover - without scikit-learn
+        category = UserWarning
+    warnings.warn("A column-vector y was passed when a 1d array was expected; using y.ravel()",
+                  category, stacklevel=3)
+
+
+def _not_fitted(msg: str) -> Exception:
+    """A RuntimeError (as before) that is also sklearn's NotFittedError (a ValueError and
+    AttributeError) when scikit-learn is installed."""
+    try:
+        from sklearn.exceptions import NotFittedError
+    except ImportError:  # pragma: no cover - without scikit-learn
+        return RuntimeError(msg)
+
+    class HeadNotFittedError(NotFittedError, RuntimeError):
+        pass
+
+    return HeadNotFittedError(msg)
 
 
 class _Spectral:

@@ -226,19 +226,54 @@ def train_model(trials: Sequence, *, model: str | ModelConfig = "4hnn",
     delay = lag_samples(cfg.delay, fs)
     window = lag_samples(cfg.window, fs) if cfg.sequence else 1
     t0 = time.perf_counter()
+    X, Y, counts = stack_trials(trials, muscles, delay=delay, window=window,
+                                sequence=cfg.sequence)
+    n_val = sum(counts[-val_trials:]) if len(trials) > val_trials else 0
+    model = fit_arrays(X, Y, model=cfg, muscles=muscles, joints=trials[0].joints, fs=fs,
+                       n_val=n_val, random_state=random_state, n_threads=n_threads,
+                       progress=progress)
+    model.info = {"train_trials": [t.name for t in trials], **model.info,
+                  "train_seconds": round(time.perf_counter() - t0, 3),
+                  "subject": trials[0].subject}
+    log.debug("trained %s on %s (%d samples, %d epochs) in %.1f s: L_B* = %s N·m",
+              cfg.family, ",".join(t.name for t in trials), X.shape[0],
+              model.info["epochs"], time.perf_counter() - t0,
+              np.round(model.l_b_star, 3).tolist())
+    return model
+
+
+def fit_arrays(X: np.ndarray, Y: np.ndarray, *, model: ModelConfig, muscles: Sequence[str],
+               joints: Sequence[str], fs: float, n_val: int = 0, random_state: int = 0,
+               n_threads: int | None = None, progress: bool = False) -> TrainedModel:
+    """Stage 1 + stage 2 on ready model inputs (what :func:`train_model` does after
+    building them from trials).
+
+    Parameters
+    ----------
+    X : ndarray of shape (n, n_muscles) or (n, window, n_muscles)
+        Model inputs (delayed envelopes, or windows of them for sequence models).
+    Y : ndarray of shape (n, n_joints)
+        Torque targets (N·m).
+    model : ModelConfig
+    muscles, joints : sequence of str
+        Channel and joint names (n_muscles and n_joints of them).
+    fs : float
+        Envelope rate (Hz), recorded in the model.
+    n_val : int
+        The last ``n_val`` rows are stage-1's validation split (0: validate on the
+        training rows); stage 2 (the bound) uses every row.
+    """
+    cfg = model
     old_threads = torch.get_num_threads()
     if n_threads:
         torch.set_num_threads(int(n_threads))
     try:
-        X, Y, counts = stack_trials(trials, muscles, delay=delay, window=window,
-                                    sequence=cfg.sequence)
         flat = X.reshape(-1, X.shape[-1])
         x_mean = flat.mean(axis=0)
         x_std = flat.std(axis=0) + 1e-6
         if cfg.family in ("mvlr", "nlmap"):
             # keep envelopes in MVC units (NLMap's shape acts on [0, 1] activations)
             x_mean, x_std = np.zeros_like(x_mean), np.ones_like(x_std)
-        n_val = sum(counts[-val_trials:]) if len(trials) > val_trials else 0
         gen = torch.Generator().manual_seed(int(random_state))
         torch.manual_seed(int(random_state))
         net = build_net(cfg, len(muscles), Y.shape[1])
@@ -246,7 +281,7 @@ def train_model(trials: Sequence, *, model: str | ModelConfig = "4hnn",
         Xn = ((X - x_mean) / x_std).astype(np.float32)
         Yn = (Y / y_scale).astype(np.float32)
         epochs = _stage1(net, Xn, Yn, n_val, cfg, gen, progress)
-        model = TrainedModel(cfg, net, muscles, trials[0].joints, fs, x_mean, x_std, [])
+        model = TrainedModel(cfg, net, muscles, joints, fs, x_mean, x_std, [])
         H = model.features(X)
         bounds = []
         for j in range(Y.shape[1]):
@@ -258,13 +293,8 @@ def train_model(trials: Sequence, *, model: str | ModelConfig = "4hnn",
                                      train_mae=float(head.trace_.mae[head.k_star_]),
                                      trace=head.trace_))
         model.bounds = bounds
-        model.info = {"train_trials": [t.name for t in trials], "epochs": epochs,
-                      "random_state": int(random_state), "n_train": int(X.shape[0]),
-                      "train_seconds": round(time.perf_counter() - t0, 3),
-                      "subject": trials[0].subject}
-        log.debug("trained %s on %s (%d samples, %d epochs) in %.1f s: L_B* = %s N·m",
-                 cfg.family, ",".join(t.name for t in trials), X.shape[0], epochs,
-                 time.perf_counter() - t0, np.round(model.l_b_star, 3).tolist())
+        model.info = {"epochs": epochs, "random_state": int(random_state),
+                      "n_train": int(X.shape[0])}
         return model
     finally:
         torch.set_num_threads(old_threads)
