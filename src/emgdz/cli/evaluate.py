@@ -21,16 +21,24 @@ Data = Annotated[Path | None, typer.Option("--data", help="Dataset in the public
 Subjects = Annotated[int | None, typer.Option("--subjects", min=1, help="Number of subjects "
                                               "(experiment 1: 17; experiment 2: 5).")]
 Models = Annotated[str, typer.Option("--models", help="Comma-separated model families.")]
-Executor = Annotated[str, typer.Option("--executor", help="'process' or 'dask'.")]
+Executor = Annotated[str, typer.Option("--executor", help="'process', 'dask', 'slurm' "
+                                      "(submitit) or 'submitit-local'.")]
 Jobs = Annotated[int, typer.Option("--jobs", min=1, help="Worker processes (process "
                                                          "executor).")]
 Address = Annotated[str | None, typer.Option("--address", help="dask scheduler address, "
                                              "tcp://HOST:PORT.")]
+Partition = Annotated[str | None, typer.Option("--partition", help="SLURM partition "
+                                              "(--executor slurm).")]
+TimeMin = Annotated[int, typer.Option("--time", min=1, help="Minutes per job (--executor "
+                                      "slurm / submitit-local).")]
+MemGb = Annotated[float, typer.Option("--mem", min=0.1, help="GB of memory per job "
+                                      "(--executor slurm).")]
 Json = Annotated[bool, typer.Option("--json", help="Print the summary as one JSON document.")]
 ALL = "mvlr,nlmap,4hnn,lstm,cnn_lstm"
 
 
-def _run(kind, out, seed, quick, data, subjects, models, executor, jobs, address, json_out):
+def _run(kind, out, seed, quick, data, subjects, models, executor, jobs, address, json_out,
+         partition=None, time_min=60, mem_gb=4.0):
     from emgdz.experiments.evaluate import EvalConfig, evaluate
 
     kw = {}
@@ -41,7 +49,13 @@ def _run(kind, out, seed, quick, data, subjects, models, executor, jobs, address
     cfg = EvalConfig(quick=quick, seed=seed, data=str(data) if data else None,
                      models=tuple(m.strip() for m in models.split(",") if m.strip()),
                      executor=executor, jobs=jobs, address=address,
-                     **kw)
+                     submitit=(("partition", partition), ("time_min", time_min),
+                               ("mem_gb", mem_gb)), **kw)
+    from emgdz._validation import check_option
+    from emgdz.experiments.sweep import EXECUTORS
+
+    check_option("--executor", executor, list(EXECUTORS))
+    cfg.submitit_options()                                # bad resources fail fast
     from emgdz.models.config import model_config
 
     for m in cfg.models:
@@ -60,9 +74,10 @@ def _command(kind: str):
     @handle_errors
     def cmd(out: Out = Path("runs"), seed: Seed = 0, quick: Quick = False, data: Data = None,
             subjects: Subjects = None, models: Models = ALL, executor: Executor = "process",
-            jobs: Jobs = 2, address: Address = None, json_out: Json = False):
+            jobs: Jobs = 2, address: Address = None, partition: Partition = None,
+            time_min: TimeMin = 60, mem_gb: MemGb = 4.0, json_out: Json = False):
         _run(kind, out, seed, quick, data, subjects, models, executor, jobs, address,
-             json_out)
+             json_out, partition, time_min, mem_gb)
 
     cmd.__doc__ = {
         "guarantee": "Experiment 1: L_test vs L_B*, P(M_a) with and without the dead-zone, "
@@ -83,8 +98,9 @@ for _kind in ("guarantee", "assistance", "sca"):
 def evaluate_all(ctx: typer.Context, out: Out = Path("runs"), seed: Seed = 0,
                  quick: Quick = False, data: Data = None, subjects: Subjects = None,
                  models: Models = ALL, executor: Executor = "process", jobs: Jobs = 2,
-                 address: Address = None, json_out: Json = False):
+                 address: Address = None, partition: Partition = None,
+                 time_min: TimeMin = 60, mem_gb: MemGb = 4.0, json_out: Json = False):
     """Run every experiment (the paper's figures and a report) when no subcommand is given."""
     if ctx.invoked_subcommand is None:
         _run("all", out, seed, quick, data, subjects, models, executor, jobs, address,
-             json_out)
+             json_out, partition, time_min, mem_gb)

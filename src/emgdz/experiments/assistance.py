@@ -130,7 +130,7 @@ def run_assistance(out: str | Path, *, n_subjects: int = 5, seed: int = 0,
                    cohort_seed: int = 0, duration: float = 30.0, tasks=TASK_ORDER,
                    conditions=CONDITIONS, executor: str = "process", n_jobs: int = 2,
                    address: str | None = None, progress: bool = False,
-                   model: str = "4hnn", human: dict | None = None
+                   model: str = "4hnn", human: dict | None = None, submitit=None
                    ) -> tuple[pd.DataFrame, dict]:
     """Run experiment 2 as a resumable sweep (one job per subject). ``human`` overrides
     fields of :class:`~emgdz.sim.human.HumanParams` for every subject and condition alike
@@ -139,7 +139,8 @@ def run_assistance(out: str | Path, *, n_subjects: int = 5, seed: int = 0,
     ctx = {"cohort_seed": cohort_seed, "duration": duration, "tasks": list(tasks),
            "conditions": list(conditions), "human": dict(human or {})}
     results = run_jobs(assistance_job, jobs, out, context=ctx, executor=executor,
-                       n_jobs=n_jobs, address=address, progress=progress)
+                       n_jobs=n_jobs, address=address, progress=progress,
+                       submitit=submitit)
     df = normalise_activation(pd.DataFrame([r for res in results for r in res["rows"]]))
     thresholds = {res["job"]["subject"]: res["t_dz"] for res in results}
     return df, thresholds

@@ -47,6 +47,8 @@ class EvalConfig:
     executor: str = "process"
     jobs: int = field(default_factory=lambda: os.cpu_count() or 1)
     address: str | None = None
+    #: SubmititOptions fields for --executor slurm / submitit-local (not part of the key)
+    submitit: tuple[tuple[str, object], ...] = ()
 
     def resolved(self) -> EvalConfig:
         q = self.quick
@@ -56,11 +58,16 @@ class EvalConfig:
             duration=self.duration or (15.0 if q else 30.0), models=tuple(self.models),
             assist_subjects=self.assist_subjects or (2 if q else 5),
             assist_tasks=tuple(self.assist_tasks), executor=self.executor, jobs=self.jobs,
-            address=self.address)
+            address=self.address, submitit=tuple(self.submitit))
+
+    def submitit_options(self):
+        from emgdz.experiments.sweep import SubmititOptions
+
+        return SubmititOptions(**dict(self.submitit))
 
     def key(self, kind: str) -> str:
         d = asdict(self.resolved())
-        for k in ("executor", "jobs", "address"):
+        for k in ("executor", "jobs", "address", "submitit"):
             d.pop(k)
         from emgdz.sim import SIM_VERSION
 
@@ -153,6 +160,7 @@ def _experiment1(run: RunDir, data: Path, cfg: EvalConfig, kind: str, res: dict,
     models = list(cfg.models) if kind != "sca" else ["4hnn"]
     df, hists = run_guarantee(data, run.path, models=models, subjects=sids, seed=cfg.seed,
                               executor=cfg.executor, n_jobs=cfg.jobs, address=cfg.address,
+                              submitit=cfg.submitit_options(),
                               progress=progress)
     res["guarantee"] = df
     run.write_table(df, "tables/guarantee_rows")
@@ -184,7 +192,8 @@ def _experiment2(run: RunDir, cfg: EvalConfig, res: dict, progress: bool) -> Non
     df, thresholds = run_assistance(run.path, n_subjects=cfg.assist_subjects, seed=cfg.seed,
                                     cohort_seed=cfg.seed, duration=cfg.duration,
                                     tasks=cfg.assist_tasks, executor=cfg.executor,
-                                    n_jobs=cfg.jobs, address=cfg.address, progress=progress)
+                                    n_jobs=cfg.jobs, address=cfg.address, progress=progress,
+                                    submitit=cfg.submitit_options())
     res["assistance"] = df
     res["thresholds"] = thresholds
     res["orderings"] = orderings(df)

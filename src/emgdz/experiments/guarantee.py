@@ -68,8 +68,11 @@ def guarantee_job(job: Job, context: dict) -> dict:
 def run_guarantee(data: str | Path, out: str | Path, *, models, subjects=None,
                   n_train: int = 3, seed: int = 0, executor: str = "process",
                   n_jobs: int = 2, address: str | None = None, progress: bool = False,
-                  model_overrides: dict | None = None) -> tuple[pd.DataFrame, dict]:
-    """Run experiment 1 as a resumable sweep; return (rows table, error histograms)."""
+                  model_overrides: dict | None = None,
+                  submitit=None) -> tuple[pd.DataFrame, dict]:
+    """Run experiment 1 as a resumable sweep; return (rows table, error histograms).
+    ``executor``, ``n_jobs``, ``address``, ``submitit``: as for
+    :func:`~emgdz.experiments.sweep.run_jobs`."""
     from emgdz.data.quesada import _subject_dirs
 
     data = Path(data)
@@ -78,7 +81,8 @@ def run_guarantee(data: str | Path, out: str | Path, *, models, subjects=None,
     ctx = {"data": str(data), "n_train": n_train, "threads": 1,
            "model_overrides": model_overrides or {}}
     results = run_jobs(guarantee_job, jobs, out, context=ctx, executor=executor,
-                       n_jobs=n_jobs, address=address, progress=progress)
+                       n_jobs=n_jobs, address=address, progress=progress,
+                       submitit=submitit)
     rows = [r for res in results for r in res["rows"]]
     hists = {(res["job"]["subject"], res["job"]["model"]): res["error_hist"]
              for res in results}

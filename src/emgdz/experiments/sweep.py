@@ -3,8 +3,20 @@
 A job is one (kind, subject, model, seed) tuple; it writes its own folder
 ``<root>/jobs/<key>/`` with ``result.json`` and, last, a ``done`` marker. A rerun loads the
 results of completed jobs instead of recomputing them and redoes partial ones (a folder
-without its marker). Executors: ``process`` (a local process pool, ``jobs`` workers) or
-``dask`` (``dask.distributed`` at ``address``; an optional extra).
+without its marker). Executors:
+
+* ``process``: a local process pool, ``n_jobs`` workers;
+* ``dask``: ``dask.distributed`` at ``address`` (the ``dask`` extra);
+* ``slurm``: submitit on a SLURM cluster (the ``slurm`` extra), one job array with
+  ``SubmititOptions`` (partition, time, memory, CPUs; ``n_jobs`` running at once);
+* ``submitit-local``: the same submitit path with its local backend (subprocesses on this
+  machine), for tests and for a workstation;
+* any object with a ``concurrent.futures``-style ``submit(fn, *args)`` whose futures
+  have ``result()`` (``ThreadPoolExecutor``, ``ProcessPoolExecutor``, a submitit
+  executor, a ``dask`` client...).
+
+Whatever runs a job, it writes the same folder; resume reads only those folders, so a sweep
+started with one executor resumes with any other.
 """
 
 from __future__ import annotations
@@ -17,10 +29,49 @@ from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
+from emgdz._extras import require
 from emgdz._validation import check_option
 from emgdz.runs import atomic_write_text, write_json
 
 log = logging.getLogger("emgdz")
+
+
+EXECUTORS = ("process", "dask", "slurm", "submitit-local")
+
+
+@dataclass(frozen=True)
+class SubmititOptions:
+    """Resources of each submitit job (``--executor slurm`` / ``submitit-local``).
+
+    Attributes
+    ----------
+    partition : str, optional
+        SLURM partition (``slurm_partition``); ignored by the local backend.
+    time_min : int
+        Wall-clock limit per job (minutes).
+    mem_gb : float
+        Memory per job (GB); ignored by the local backend.
+    cpus_per_task : int
+        CPUs per job.
+    folder : str, optional
+        Where submitit keeps its scripts, pickles and logs (default ``<root>/submitit``).
+    """
+
+    partition: str | None = None
+    time_min: int = 60
+    mem_gb: float = 4.0
+    cpus_per_task: int = 1
+    folder: str | None = None
+
+    def __post_init__(self):
+        if int(self.time_min) != self.time_min or self.time_min < 1:
+            raise ValueError(f"time_min ({self.time_min}) must be a positive integer "
+                             "(minutes)")
+        if not float(self.mem_gb) > 0:
+            raise ValueError(f"mem_gb ({self.mem_gb}) must be positive")
+        if int(self.cpus_per_task) != self.cpus_per_task or self.cpus_per_task < 1:
+            raise ValueError(f"cpus_per_task ({self.cpus_per_task}) must be a positive "
+                             "integer")
 
 
 @dataclass(frozen=True)
@@ -83,14 +134,29 @@ def load_done(root: Path, job: Job) -> dict | None:
 
 
 def run_jobs(fn: Callable[[Job, dict], dict], jobs: Sequence[Job], root: str | Path, *,
-             context: dict | None = None, executor: str = "process", n_jobs: int = 1,
-             address: str | None = None, progress: bool = False) -> list[dict]:
+             context: dict | None = None, executor="process", n_jobs: int = 1,
+             address: str | None = None, progress: bool = False,
+             submitit: SubmititOptions | None = None) -> list[dict]:
     """Run ``fn(job, context)`` for every job not already completed under ``root``.
 
     ``fn`` must be a module-level function (it is pickled to the workers) returning a
     JSON-serialisable dict. Results come back in the order of ``jobs``.
+
+    Parameters
+    ----------
+    executor : str or executor object
+        One of :data:`EXECUTORS`, or any object with ``submit(fn, *args)`` returning a
+        future with ``result()`` (used as given, not shut down here).
+    n_jobs : int
+        Workers of ``process``; jobs running at once for ``slurm`` / ``submitit-local``.
+    submitit : SubmititOptions, optional
+        Resources for ``slurm`` / ``submitit-local``.
     """
-    check_option("executor", executor, ["process", "dask"])
+    if isinstance(executor, str):
+        check_option("executor", executor, list(EXECUTORS))
+    elif not callable(getattr(executor, "submit", None)):
+        raise TypeError(f"executor must be one of {list(EXECUTORS)} or an object with a "
+                        f"submit(fn, *args) method, got {type(executor).__name__}")
     root = Path(root)
     context = context or {}
     results: dict[str, dict] = {}
@@ -102,7 +168,8 @@ def run_jobs(fn: Callable[[Job, dict], dict], jobs: Sequence[Job], root: str | P
         else:
             todo.append(job)
     log.info("sweep %s: %d job(s), %d already done, %d to run (%s executor)", root,
-             len(jobs), len(results), len(todo), executor)
+             len(jobs), len(results), len(todo),
+             executor if isinstance(executor, str) else type(executor).__name__)
     bar = None
     if progress and todo:
         from tqdm import tqdm
@@ -115,21 +182,83 @@ def run_jobs(fn: Callable[[Job, dict], dict], jobs: Sequence[Job], root: str | P
             bar.update(1)
 
     if todo:
-        if executor == "dask":
+        if not isinstance(executor, str):
+            _run_futures(executor, fn, todo, context, root, finished, window=None)
+        elif executor == "dask":
             _run_dask(fn, todo, context, root, address, finished)
+        elif executor in ("slurm", "submitit-local"):
+            opts = submitit or SubmititOptions()
+            ex = submitit_executor(executor, root, opts, n_jobs=n_jobs)
+            if executor == "slurm":     # one job array, n_jobs running at once
+                _run_futures(ex, fn, todo, context, root, finished, window=None,
+                             batch=True)
+            else:   # the local backend starts every submitted job at once: n_jobs in flight
+                _run_futures(ex, fn, todo, context, root, finished, window=max(1, n_jobs))
         elif n_jobs <= 1:
             for job in todo:
                 finished(_run_one(fn, job, context, str(root)))
         else:
-            from concurrent.futures import ProcessPoolExecutor, as_completed
+            from concurrent.futures import ProcessPoolExecutor
 
             with ProcessPoolExecutor(max_workers=n_jobs) as ex:
-                futs = [ex.submit(_run_one, fn, job, context, str(root)) for job in todo]
-                for f in as_completed(futs):
-                    finished(f.result())
+                _run_futures(ex, fn, todo, context, root, finished, window=None)
     if bar:
         bar.close()
     return [results[j.key] for j in jobs]
+
+
+def submitit_executor(kind: str, root: str | Path, opts: SubmititOptions, *,
+                      n_jobs: int = 1):
+    """A ``submitit.AutoExecutor`` for ``slurm`` or ``submitit-local`` (same parameters;
+    only the backend differs)."""
+    check_option("executor", kind, ["slurm", "submitit-local"])
+    submitit = require("submitit", "slurm")
+    folder = Path(opts.folder) if opts.folder else Path(root) / "submitit"
+    cluster = "slurm" if kind == "slurm" else "local"
+    try:
+        ex = submitit.AutoExecutor(folder=folder / "%j", cluster=cluster)
+    except RuntimeError as exc:        # e.g. no srun/sbatch: not on a SLURM cluster
+        raise ValueError(f"--executor {kind}: {exc}") from exc
+    params = {"timeout_min": int(opts.time_min), "cpus_per_task": int(opts.cpus_per_task),
+              "name": "emgdz-sweep"}
+    if kind == "slurm":
+        params.update(mem_gb=float(opts.mem_gb), slurm_array_parallelism=max(1, n_jobs))
+        if opts.partition:
+            params["slurm_partition"] = opts.partition
+    ex.update_parameters(**params)
+    log.info("submitit %s executor: %s (folder %s)", cluster, params, folder)
+    return ex
+
+
+def _run_futures(ex, fn, todo, context, root, finished, window: int | None,
+                 batch: bool = False) -> None:
+    """Submit ``_run_one`` per job to a futures-style executor, at most ``window`` in
+    flight (None: all at once; ``batch``: all in one submitit job array), and collect each
+    result as it completes."""
+    from concurrent.futures import FIRST_COMPLETED, Future, wait
+
+    queue = list(todo)
+    running: list = []
+    if batch:
+        with ex.batch():
+            running = [ex.submit(_run_one, fn, job, context, str(root)) for job in queue]
+        queue = []
+    while queue or running:
+        while queue and (window is None or len(running) < window):
+            running.append(ex.submit(_run_one, fn, queue.pop(0), context, str(root)))
+        if all(isinstance(f, Future) for f in running):
+            done, _ = wait(running, return_when=FIRST_COMPLETED)
+            done = list(done)
+        elif all(callable(getattr(f, "done", None)) for f in running):
+            done = [f for f in running if f.done()]
+            if not done:
+                time.sleep(0.2)
+                continue
+        else:                              # futures without done(): wait in order
+            done = [running[0]]
+        for f in done:
+            running.remove(f)
+            finished(f.result())
 
 
 def _run_dask(fn, todo, context, root, address, finished) -> None:
@@ -147,4 +276,5 @@ def _run_dask(fn, todo, context, root, address, finished) -> None:
             finished(f.result())
 
 
-__all__ = ["Job", "load_arrays", "load_done", "run_jobs"]
+__all__ = ["EXECUTORS", "Job", "SubmititOptions", "load_arrays", "load_done", "run_jobs",
+           "submitit_executor"]
