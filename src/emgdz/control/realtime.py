@@ -80,6 +80,21 @@ class AssistPipeline:
             self.n_env += 1
             self._predict_latest()
 
+    def push_envelope(self, rows: np.ndarray) -> None:
+        """Feed envelope samples (k, n_muscles) at the model rate, MVC-normalised, from a
+        source that computes envelopes itself; a non-finite chunk counts as a fault."""
+        rows = np.asarray(rows, dtype=float)
+        if rows.ndim != 2 or rows.shape[1] != self.stream.n_channels:
+            raise ValueError(f"envelope chunk must have shape (k, {self.stream.n_channels}), "
+                             f"got {rows.shape}")
+        if not np.isfinite(rows).all():
+            self.watchdog.sample(False)
+            return
+        for row in rows:
+            self._env[self.n_env % self._cap] = row
+            self.n_env += 1
+            self._predict_latest()
+
     def _predict_latest(self) -> None:
         j = self.n_env - 1                     # newest envelope sample index
         if j + 1 < self.window:

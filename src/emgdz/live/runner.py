@@ -1,0 +1,259 @@
+"""Live assistance from a timestamped EMG stream (the transport-free core of ``emgdz run``).
+
+:class:`StreamMonitor` checks the timestamps of each incoming chunk against the stream's
+declared rate, at the adapter level (the pipeline itself sees only samples):
+
+* **reordering**: a timestamp not after the previous one; the sample is dropped;
+* **dropout**: a gap longer than 1.5 sample periods; the missing samples are filled by
+  holding the last value, so that the sample count stays aligned with the clock;
+* **rate mismatch**: a gap shorter than half a period, or a rate over the last second that
+  differs from the declared one by more than ``rate_tolerance`` (relative).
+
+Each is a watchdog fault (:meth:`emgdz.control.safety.Watchdog.sample` with
+``valid=False``): τ_r ramps to 0 and re-arms only after fresh valid samples.
+
+:class:`LiveRunner` feeds the checked samples to :class:`~emgdz.control.realtime.AssistPipeline`
+and lets the **stream's timestamps drive the tick clock**: tick k is due at stream time
+``t0 + k dt`` (t0 the first sample's timestamp), and a chunk whose newest sample is
+stamped t runs every tick up to t. If no data comes for ``stale_grace`` seconds of the
+local clock, ticks advance with the local clock instead, so the watchdog's stale-EMG
+timeout still fires. At each model sample (100 Hz) it emits one output row, stamped with
+the instant the values refer to::
+
+    (timestamp, τ̂_h (n_joints), τ_r (n_joints), watchdog gain, armed, faults,
+     stream faults)
+
+τ̂_h is the model's estimate for that instant (NaN before the first one), τ_r the
+pipeline's output at that tick (modulated, watchdog-gated).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+
+import numpy as np
+
+from emgdz.control.modulation import DeadZone
+from emgdz.control.realtime import AssistPipeline
+
+log = logging.getLogger("emgdz")
+
+
+class StreamMonitor:
+    """Timestamp checks of one stream (dropout, reordering, rate mismatch).
+
+    Parameters
+    ----------
+    fs : float
+        Declared (nominal) sampling rate of the stream (Hz).
+    rate_tolerance : float
+        Allowed relative deviation of the measured rate over ``rate_window`` seconds.
+    rate_window : float
+        Seconds of timestamps the rate is measured over.
+    """
+
+    def __init__(self, fs: float, *, rate_tolerance: float = 0.02, rate_window: float = 1.0):
+        if not (math.isfinite(fs) and fs > 0):
+            raise ValueError(f"stream rate ({fs}) must be a positive number of Hz (an "
+                             "irregular-rate stream cannot drive the control clock)")
+        if not 0 < rate_tolerance < 1:
+            raise ValueError(f"rate_tolerance ({rate_tolerance}) must be in (0, 1)")
+        self.fs = float(fs)
+        self.period = 1.0 / self.fs
+        self.rate_tolerance = float(rate_tolerance)
+        self.n_window = max(2, int(round(rate_window * self.fs)))
+        self.last: float | None = None
+        self._recent: list[float] = []
+        self._hold: np.ndarray | None = None
+        self.counts = {"reorder": 0, "dropout": 0, "rate": 0}
+
+    @property
+    def faults(self) -> int:
+        return sum(self.counts.values())
+
+    def check(self, data: np.ndarray, ts: np.ndarray) -> tuple[np.ndarray, list[str]]:
+        """Check a chunk; return (the samples to feed, the faults seen).
+
+        The samples to feed are in order, without reordered ones, with gaps filled by the
+        last value (shape (m, n_channels)).
+        """
+        faults: list[str] = []
+        rows: list[np.ndarray] = []
+        for x, t in zip(data, ts, strict=True):
+            t = float(t)
+            if self.last is None:
+                self.last = t
+                self._recent = [t]
+                rows.append(x)
+                continue
+            d = t - self.last
+            if not d > 0:
+                faults.append("reorder")
+                continue
+            if d > 1.5 * self.period:
+                missing = int(round(d * self.fs)) - 1
+                faults.append("dropout")
+                hold = rows[-1] if rows else self._hold
+                rows.extend([hold] * missing)
+                self._recent = []                  # the rate window restarts after a gap
+            elif d < 0.5 * self.period:
+                faults.append("rate")
+            self.last = t
+            rows.append(x)
+            self._recent.append(t)
+            if len(self._recent) > self.n_window:
+                del self._recent[: len(self._recent) - self.n_window]
+        if len(self._recent) >= self.n_window:
+            span = self._recent[-1] - self._recent[0]
+            rate = (len(self._recent) - 1) / span if span > 0 else math.inf
+            if abs(rate / self.fs - 1.0) > self.rate_tolerance:
+                faults.append("rate")
+        for f in faults:
+            self.counts[f] += 1
+        out = np.asarray(rows, dtype=float).reshape(-1, data.shape[1])
+        if out.shape[0]:
+            self._hold = out[-1]
+        return out, faults
+
+
+class _RecordingModulation:
+    """Wraps a modulation to remember τ̂_h per release index (public pipeline fields)."""
+
+    def __init__(self, inner):
+        self.inner = inner
+        self.pipe: AssistPipeline | None = None
+        self.estimates: dict[int, tuple[float, float]] = {}
+
+    def pair(self, t1: float, t2: float) -> tuple[float, float]:
+        pipe = self.pipe
+        self.estimates[pipe.n_env - 1 + pipe.delay] = (t1, t2)
+        return self.inner.pair(t1, t2)
+
+    def __call__(self, tau_hat):
+        return self.inner(tau_hat)
+
+
+class LiveRunner:
+    """Timestamped EMG chunks in, timestamped (τ̂_h, τ_r, watchdog) rows out.
+
+    Parameters
+    ----------
+    model : emgdz.models.TrainedModel
+        Two joints (the real-time pipeline's layout).
+    mvc : array of shape (n_muscles,)
+        MVC normalisation of raw EMG (ignored for envelope input).
+    fs_in : float
+        The stream's declared rate (Hz): raw EMG (an integer multiple of ``model.fs``)
+        or, for ``kind="envelope"``, exactly ``model.fs``.
+    kind : {"raw", "envelope"}
+    modulation : optional
+        Default ``DeadZone(model.t_dz)`` (T_dz = 2 L_B*).
+    tick_dt : float
+        Control tick (s).
+    stale_grace : float
+        Seconds of local clock without data after which ticks follow the local clock.
+    rate_tolerance : float
+        See :class:`StreamMonitor`.
+    """
+
+    def __init__(self, model, *, mvc=None, fs_in: float = 2000.0, kind: str = "raw",
+                 modulation=None, tick_dt: float = 1e-3, stale_grace: float = 0.05,
+                 rate_tolerance: float = 0.02):
+        from emgdz._validation import check_option
+
+        check_option("kind", kind, ["raw", "envelope"])
+        if len(model.joints) != 2:
+            raise ValueError(f"the real-time pipeline drives 2 joints; the model has "
+                             f"{len(model.joints)}")
+        self.kind = kind
+        if kind == "envelope":
+            if abs(float(fs_in) - model.fs) > 1e-9:
+                raise ValueError(f"an envelope stream must run at the model rate "
+                                 f"{model.fs} Hz, its declared rate is {fs_in} Hz")
+            mvc, fs_raw = np.ones(len(model.muscles)), 2000.0
+        else:
+            if mvc is None:
+                raise ValueError("raw EMG needs the MVC of each muscle (mvc); none given")
+            fs_raw = float(fs_in)
+        self.recorder = _RecordingModulation(modulation or DeadZone(model.t_dz))
+        self.pipe = AssistPipeline(model, self.recorder, mvc=mvc, fs_raw=fs_raw,
+                                   tick_dt=tick_dt)
+        self.recorder.pipe = self.pipe
+        self.monitor = StreamMonitor(fs_in, rate_tolerance=rate_tolerance)
+        self.tick_dt = float(tick_dt)
+        self.stale_grace = float(stale_grace)
+        self.n_joints = 2
+        self.t0: float | None = None
+        self.k_next = 0                      # next tick to run
+        self.offset: float | None = None     # min(local receipt time - stream time)
+        self._last_local: float | None = None
+
+    # -- clock ----------------------------------------------------------------------------
+    def _run_ticks_until(self, t: float) -> list[tuple]:
+        rows = []
+        k_end = int(math.floor((t - self.t0) / self.tick_dt + 1e-6))
+        tps = self.pipe.ticks_per_sample
+        wd = self.pipe.watchdog
+        est = self.recorder.estimates
+        while self.k_next <= k_end:
+            k = self.k_next
+            tau_r = self.pipe.tick(k)
+            if k % tps == 0:
+                i = k // tps
+                hat = est.pop(i, (math.nan, math.nan))
+                for old in [j for j in est if j < i]:      # bounded: drop unreleased past
+                    del est[old]
+                rows.append((self.t0 + k * self.tick_dt, *hat, *tau_r, wd.gain,
+                             float(wd.armed), float(wd.faults), float(self.monitor.faults)))
+            self.k_next += 1
+        return rows
+
+    def feed(self, data, timestamps, local_now: float | None = None) -> list[tuple]:
+        """Process one chunk (k, n_channels) with its timestamps (k,) (s, the local LSL
+        clock); return the output rows due up to its newest timestamp."""
+        data = np.asarray(data, dtype=float)
+        ts = np.asarray(timestamps, dtype=float).reshape(-1)
+        if data.ndim != 2 or data.shape[0] != ts.shape[0]:
+            raise ValueError(f"chunk of shape {data.shape} does not match {ts.shape[0]} "
+                             "timestamps")
+        if data.shape[0] == 0:
+            return []
+        if self.t0 is None:
+            self.t0 = float(ts[0])
+        rows, faults = self.monitor.check(data, ts)
+        if faults:
+            log.debug("stream faults: %s", ",".join(sorted(set(faults))))
+            self.pipe.watchdog.sample(False)
+        if rows.shape[0]:
+            bad = ~np.isfinite(rows).all(axis=1)
+            if bad.any():           # keep the sample clock: hold, and report the fault
+                self.pipe.watchdog.sample(False)
+                rows = rows.copy()
+                for r in np.flatnonzero(bad):
+                    rows[r] = rows[r - 1] if r else 0.0
+            if self.kind == "raw":
+                self.pipe.push_raw(rows)
+            else:
+                self.pipe.push_envelope(rows)
+        if local_now is not None:
+            off = local_now - float(self.monitor.last)
+            self.offset = off if self.offset is None else min(self.offset, off)
+            self._last_local = local_now
+        return self._run_ticks_until(float(self.monitor.last))
+
+    def idle(self, local_now: float) -> list[tuple]:
+        """No data: after ``stale_grace`` s of local clock, run the ticks of the elapsed
+        time (the watchdog then sees stale EMG)."""
+        if self.t0 is None or self.offset is None or self._last_local is None:
+            return []
+        if local_now - self._last_local < self.stale_grace:
+            return []
+        return self._run_ticks_until(local_now - self.offset)
+
+    def channel_labels(self, joints) -> list[str]:
+        return ([f"tau_hat_h_{j}" for j in joints] + [f"tau_r_{j}" for j in joints]
+                + ["watchdog_gain", "watchdog_armed", "watchdog_faults", "stream_faults"])
+
+
+__all__ = ["LiveRunner", "StreamMonitor"]
