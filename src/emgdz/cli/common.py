@@ -11,6 +11,7 @@ from typing import Any
 
 import typer
 
+from emgdz._extras import MissingExtraError
 from emgdz.data.errors import EMGFileError
 
 STATE: dict[str, Any] = {"verbosity": 0, "json": False}
@@ -53,7 +54,9 @@ def handle_errors(fn: Callable) -> Callable:
             raise
         except EMGFileError as exc:
             fail(str(exc))
-        except (ValueError, TypeError, KeyError) as exc:
+        except MissingExtraError as exc:
+            fail(str(exc))
+        except (ValueError, TypeError, KeyError, FileNotFoundError) as exc:
             if STATE["verbosity"] > 0:
                 raise
             msg = exc.args[0] if isinstance(exc, KeyError) and exc.args else str(exc)

@@ -173,6 +173,8 @@ class AssistPipeline:
         self.watchdog.reset()
         self.n_env = 0                 # envelope samples accepted
         self._next_raw = None          # expected start of the next packet (raw index)
+        self._next_env = None          # the same for envelope packets (envelope index)
+        self._env_end = None           # envelope index after the last accepted envelope row
         self._valid_end = None         # raw index after the last filtered sample
         self._need_restart = True
         self._run_start = 0            # envelope index where the current filter run began
@@ -235,6 +237,48 @@ class AssistPipeline:
             self._need_restart = True
             return
         self._accept(chunk, start)
+
+    def push_envelope(self, rows: np.ndarray, start: int) -> None:
+        """Feed envelope samples (k, n_muscles) at the model rate, MVC-normalised, from a
+        source that computes envelopes itself (e.g. an LSL envelope stream).
+
+        ``start`` is the envelope-sample index of ``rows[0]`` (samples at ``fs`` since the
+        start of the stream, on the clock of the control ticks). The same faults as for raw
+        packets apply (``replay``, ``nan``, ``feature_range``, ``gap``); there is no filter
+        to settle, so estimates are released once a model window is full."""
+        rows = np.asarray(rows, dtype=float)
+        if rows.ndim != 2 or rows.shape[1] != self.stream.n_channels:
+            raise ValueError(f"envelope chunk must have shape (k, {self.stream.n_channels}), "
+                             f"got {rows.shape}")
+        start = int(start)
+        n = rows.shape[0]
+        if n == 0:
+            return
+        if self._next_env is not None and start < self._next_env:
+            self._fault("replay")
+            return
+        self._next_env = start + n
+        lo_r, hi_r = rows.min(axis=0), rows.max(axis=0)
+        if not (np.isfinite(lo_r).all() and np.isfinite(hi_r).all()):
+            self._fault("nan")
+            return
+        lo, hi = self.env_limits
+        if lo_r.min() < lo or hi_r.max() > hi:
+            self._fault("feature_range")
+            self._env_end = None                # the window restarts after the bad rows
+            return
+        if self._env_end is None or start > self._env_end:
+            if self._env_end is not None:
+                self._fault("gap")
+            # no filter to settle: only a full window is needed after a break
+            self._run_start = start - (self.warmup - self.window)
+        for r in range(n):
+            j = start + r
+            self._env[j % self._cap] = rows[r]
+            self.n_env += 1
+            self._predict(j)
+        self._env_end = start + n
+        self._t_newest = (start + n - 1) / self.fs
 
     def _restart(self, start: int) -> None:
         self.stream.reset()

@@ -221,7 +221,7 @@ def run_assistance(out: str | Path, *, n_subjects: int = 5, seed: int = 0,
                    conditions=CONDITIONS, executor: str = "process", n_jobs: int = 2,
                    address: str | None = None, progress: bool = False,
                    model: str = "4hnn", human: dict | None = None,
-                   envelope: str = "causal", threshold: dict | None = None
+                   envelope: str = "causal", threshold: dict | None = None, submitit=None
                    ) -> tuple[pd.DataFrame, dict]:
     """Run experiment 2 as a resumable sweep (one job per subject). ``human`` overrides
     fields of :class:`~emgdz.sim.human.HumanParams` for every subject and condition alike
@@ -242,7 +242,8 @@ def run_assistance(out: str | Path, *, n_subjects: int = 5, seed: int = 0,
     if threshold:
         ctx["threshold"] = dict(threshold)
     results = run_jobs(assistance_job, jobs, out, context=ctx, executor=executor,
-                       n_jobs=n_jobs, address=address, progress=progress)
+                       n_jobs=n_jobs, address=address, progress=progress,
+                       submitit=submitit)
     df = normalise_activation(pd.DataFrame([r for res in results for r in res["rows"]]))
     thresholds = {res["job"]["subject"]: res["t_dz"] for res in results}
     thresholds.update({f"{res['job']['subject']}/dzc": res["threshold_alt"]["t_dz"]

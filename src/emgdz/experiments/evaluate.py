@@ -50,6 +50,8 @@ class EvalConfig:
     executor: str = "process"
     jobs: int = field(default_factory=lambda: os.cpu_count() or 1)
     address: str | None = None
+    #: SubmititOptions fields for --executor slurm / submitit-local (not part of the key)
+    submitit: tuple[tuple[str, object], ...] = ()
 
     def resolved(self) -> EvalConfig:
         q = self.quick
@@ -59,11 +61,17 @@ class EvalConfig:
             duration=self.duration or (15.0 if q else 30.0), models=tuple(self.models),
             assist_subjects=self.assist_subjects or (2 if q else 5),
             assist_tasks=tuple(self.assist_tasks), envelopes=tuple(self.envelopes),
-            executor=self.executor, jobs=self.jobs, address=self.address)
+            executor=self.executor, jobs=self.jobs, address=self.address,
+            submitit=tuple(self.submitit))
+
+    def submitit_options(self):
+        from emgdz.experiments.sweep import SubmititOptions
+
+        return SubmititOptions(**dict(self.submitit))
 
     def key(self, kind: str) -> str:
         d = asdict(self.resolved())
-        for k in ("executor", "jobs", "address"):
+        for k in ("executor", "jobs", "address", "submitit"):
             d.pop(k)
         from emgdz.sim import SIM_VERSION
 
@@ -177,7 +185,8 @@ def _experiment1(run: RunDir, data: Path, cfg: EvalConfig, kind: str, res: dict,
     df_all, hists_all = run_guarantee(data, run.path, models=models, subjects=sids,
                                       seed=cfg.seed, executor=cfg.executor, n_jobs=cfg.jobs,
                                       address=cfg.address, progress=progress,
-                                      envelopes=envelopes)
+                                      envelopes=envelopes,
+                                      submitit=cfg.submitit_options())
     run.write_table(df_all, "tables/guarantee_rows")
     # figures, violations and the paper comparison use the primary kind; the envelope
     # comparison table puts the kinds side by side
@@ -223,7 +232,8 @@ def _experiment2(run: RunDir, cfg: EvalConfig, res: dict, progress: bool) -> Non
     df, thresholds = run_assistance(run.path, n_subjects=cfg.assist_subjects, seed=cfg.seed,
                                     cohort_seed=cfg.seed, duration=cfg.duration,
                                     tasks=cfg.assist_tasks, executor=cfg.executor,
-                                    n_jobs=cfg.jobs, address=cfg.address, progress=progress)
+                                    n_jobs=cfg.jobs, address=cfg.address, progress=progress,
+                                    submitit=cfg.submitit_options())
     res["assistance"] = df
     res["thresholds"] = thresholds
     res["orderings"] = orderings(df)
@@ -239,7 +249,8 @@ def _experiment2(run: RunDir, cfg: EvalConfig, res: dict, progress: bool) -> Non
                                  cohort_seed=cfg.seed, duration=cfg.duration,
                                  tasks=cfg.assist_tasks, conditions=("dza", "da", "tr"),
                                  executor=cfg.executor, n_jobs=cfg.jobs, address=cfg.address,
-                                 progress=progress, envelope=other)
+                                 progress=progress, envelope=other,
+                                 submitit=cfg.submitit_options())
         flat_o = df_o.drop(columns=["emg_mean", "emg_max", "tau_h_abs_mean"])
         res["assistance_other"] = flat_o
         run.write_table(flat_o, f"tables/assistance_{other}")
