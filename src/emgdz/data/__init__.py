@@ -1,6 +1,8 @@
 """Data model, the public dataset reader/writer, and splits."""
 
-from emgdz.data.errors import EMGFileError
+from emgdz.data.errors import EMGFileError, MissingExtraError
+from emgdz.data.load import FORMATS, convert, load
+from emgdz.data.mapping import Mapping, load_mapping
 from emgdz.data.quesada import load_quesada, write_quesada
 from emgdz.data.schema import (
     DATASET_MUSCLES,
@@ -13,6 +15,7 @@ from emgdz.data.schema import (
 )
 
 __all__ = [
-    "DATASET_MUSCLES", "PAPER_JOINTS", "PAPER_MUSCLES", "Dataset", "EMGFileError",
-    "MVCRecording", "Subject", "Trial", "load_quesada", "write_quesada",
+    "DATASET_MUSCLES", "FORMATS", "PAPER_JOINTS", "PAPER_MUSCLES", "Dataset", "EMGFileError",
+    "MVCRecording", "Mapping", "MissingExtraError", "Subject", "Trial", "convert", "load",
+    "load_mapping", "load_quesada", "write_quesada",
 ]

@@ -1,0 +1,258 @@
+"""BIDS datasets: EMG recordings (BIDS-EMG, read and written with ``mne-bids``) and joint
+angles, velocities and torques as BIDS-Motion files.
+
+Layout written by :func:`write_bids` and read by :func:`load_bids`::
+
+    dataset_description.json, participants.tsv
+    sub-S1/emg/sub-S1_task-randomtracking_run-1_emg.edf      (+ _emg.json, _channels.tsv)
+    sub-S1/emg/sub-S1_task-mvc_run-1_emg.edf                 MVC recordings (task "mvc")
+    sub-S1/motion/sub-S1_task-randomtracking_tracksys-emgdz_run-1_motion.tsv
+                 (+ _motion.json with SamplingFrequency, _channels.tsv with name/type/units)
+
+EMG: the raw recording when every trial of the subject has one and MVC recordings exist
+(emgdz recomputes envelopes when reading); otherwise the MVC-normalised envelopes, marked
+by ``"EMGDZEnvelope": true`` in ``_emg.json`` and "envelope" in the channels' description.
+``_emg.json`` also keeps the full task name (``TaskName``), the trial name (``TrialName``)
+and the condition (``Condition``); BIDS allows such extra sidecar keys. Motion channels:
+``JNTANG`` (rad), ``ANGVEL`` (rad/s) and ``MISC`` torques (N.m). Both modalities of a run
+start at t = 0. MNE's EDF export pads the last data record; the reader crops to
+``RecordingDuration``.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import re
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from emgdz.data.errors import EMGFileError, require
+from emgdz.data.mapping import Mapping
+from emgdz.data.schema import Dataset, Subject
+from emgdz.data.signals import Signals, assemble_trial, mvc_from_files, mvc_from_mapping
+
+log = logging.getLogger("emgdz")
+TRACKSYS = "emgdz"
+
+
+def _label(s: str) -> str:
+    """A BIDS label: letters and digits only."""
+    out = re.sub(r"[^A-Za-z0-9]", "", s)
+    if not out:
+        raise ValueError(f"{s!r} has no letters or digits to make a BIDS label of")
+    return out
+
+
+def _sidecar(path: Path, suffix: str, ext: str) -> Path:
+    stem = path.name[: path.name.rindex("_")]
+    return path.with_name(f"{stem}_{suffix}{ext}")
+
+
+def _read_tsv(path: Path) -> pd.DataFrame:
+    if not path.is_file():
+        raise EMGFileError(path, "required BIDS file is missing")
+    try:
+        return pd.read_csv(path, sep="\t", dtype=str, keep_default_na=False)
+    except Exception as exc:  # pandas parser errors
+        raise EMGFileError(path, f"cannot be parsed as TSV ({exc})") from None
+
+
+def _read_json(path: Path) -> dict:
+    if not path.is_file():
+        return {}
+    try:
+        return json.loads(path.read_text())
+    except json.JSONDecodeError as exc:
+        raise EMGFileError(path, f"invalid JSON ({exc.msg})") from None
+
+
+def _emg_signals(bp, fpath: Path) -> tuple[list[Signals], dict]:
+    mne_bids = require("mne_bids", "io", "reading BIDS datasets")
+    side = _read_json(_sidecar(fpath, "emg", ".json"))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # no events.tsv, no electrode positions
+        try:
+            raw = mne_bids.read_raw_bids(bp, verbose=False)
+        except Exception as exc:  # mne raises many types on a garbled recording
+            raise EMGFileError(fpath, f"cannot be read by mne-bids ({exc})") from None
+    data = raw.get_data().T
+    fs = float(raw.info["sfreq"])
+    dur = side.get("RecordingDuration")
+    if isinstance(dur, (int, float)) and dur > 0:
+        n = int(round(dur * fs)) + 1
+        if n < data.shape[0]:
+            data = data[:n]  # drop the padding of the last EDF data record
+    chans = _read_tsv(_sidecar(fpath, "channels", ".tsv"))
+    desc = dict(zip(chans["name"], chans.get("description", [""] * len(chans)), strict=True))
+    env = bool(side.get("EMGDZEnvelope"))
+    units = tuple("mvc" if env or "envelope" in str(desc.get(c, "")).lower() else "V"
+                  for c in raw.ch_names)
+    return [Signals(fpath, tuple(raw.ch_names), data, fs=fs, units=units, group="emg")], side
+
+
+def _motion_signals(path: Path) -> list[Signals]:
+    tsv = path
+    df = _read_tsv(_sidecar(tsv, "channels", ".tsv"))
+    side = _read_json(_sidecar(tsv, "motion", ".json"))
+    fs = side.get("SamplingFrequency")
+    if not isinstance(fs, (int, float)) or fs <= 0:
+        raise EMGFileError(_sidecar(tsv, "motion", ".json"), "SamplingFrequency is missing "
+                           "or not a positive number")
+    try:
+        data = pd.read_csv(tsv, sep="\t", header=None, dtype=float).to_numpy()
+    except (ValueError, pd.errors.ParserError) as exc:
+        raise EMGFileError(tsv, f"rows are not numeric ({exc})") from None
+    if data.shape[1] != len(df):
+        raise EMGFileError(tsv, f"has {data.shape[1]} columns, channels.tsv lists {len(df)}")
+    units = tuple(None if u in ("", "n/a") else u for u in df.get("units", [""] * len(df)))
+    return [Signals(tsv, tuple(df["name"]), data, fs=float(fs), units=units, group="motion")]
+
+
+def _with_speeds(mapping: Mapping, labels) -> Mapping:
+    """Use the ``<angle>_speed`` columns emgdz writes when the mapping names no velocity."""
+    from dataclasses import replace
+
+    if any(j.velocity for j in mapping.joints):
+        return mapping
+    if all(f"{j.angle}_speed" in labels for j in mapping.joints):
+        return replace(mapping, joints=tuple(replace(j, velocity=f"{j.angle}_speed")
+                                             for j in mapping.joints))
+    return mapping
+
+
+def load_bids(root: str | Path, mapping: Mapping, *, subjects=None) -> Dataset:
+    """Read a BIDS dataset's EMG recordings and motion files into a :class:`Dataset`."""
+    mne_bids = require("mne_bids", "io", "reading BIDS datasets")
+    root = Path(root)
+    if not (root / "dataset_description.json").is_file():
+        raise EMGFileError(root, "not a BIDS dataset (no dataset_description.json)")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        paths = mne_bids.find_matching_paths(root, datatypes="emg", suffixes="emg",
+                                             extensions=[".edf", ".bdf", ".vhdr", ".set"])
+    by_sub: dict[str, list] = {}
+    for bp in sorted(paths, key=lambda p: (p.subject, p.session or "", p.task or "",
+                                           int(p.run or 0))):
+        by_sub.setdefault(bp.subject, []).append(bp)
+    if subjects is not None:
+        by_sub = {s: v for s, v in by_sub.items() if s in set(subjects)}
+    if not by_sub:
+        raise EMGFileError(root, "no EMG recordings (sub-*/emg/*_emg.edf|bdf) found")
+    out = []
+    for sid, bps in by_sub.items():
+        mvc_bps = [b for b in bps if b.task == _label(mapping.trials.mvc_task)]
+        mvc = recs = None
+        if mvc_bps:
+            groups = [_emg_signals(b, Path(b.fpath))[0] for b in mvc_bps]
+            mvc, recs = mvc_from_files(groups, [Path(b.fpath) for b in mvc_bps], mapping)
+        trials = []
+        for bp in (b for b in bps if b not in mvc_bps):
+            fpath = Path(bp.fpath)
+            emg, side = _emg_signals(bp, fpath)
+            if mapping.mvc_values() is not None:
+                mvc = mvc_from_mapping(emg, fpath, mapping)
+            ents = f"sub-{sid}" + (f"_ses-{bp.session}" if bp.session else "") + \
+                f"_task-{bp.task}"
+            mdir = fpath.parent.parent / "motion"
+            run = f"_run-{bp.run}" if bp.run else ""
+            cands = sorted(mdir.glob(f"{ents}_tracksys-*{run}_motion.tsv"))
+            if len(cands) != 1:
+                raise EMGFileError(mdir / f"{ents}_tracksys-*{run}_motion.tsv",
+                                   f"expected one motion file for {fpath.name}, found "
+                                   f"{len(cands)}")
+            motion = _motion_signals(cands[0])
+            tmap = _with_speeds(mapping, motion[0].labels)
+            if emg[0].units[0] != "mvc" and mvc is None and mapping.emg.mvc != "none":
+                raise EMGFileError(fpath, "raw EMG needs an MVC: add MVC recordings (task "
+                                   f"{mapping.trials.mvc_task!r}) or emg.mvc to the mapping")
+            trials.append(assemble_trial(
+                {"emg": (fpath, emg), "angle": (cands[0], motion),
+                 "torque": (cands[0], motion)}, tmap,
+                name=str(side.get("TrialName") or f"run-{bp.run or 1}"), subject=sid,
+                mvc=mvc if emg[0].units[0] != "mvc" else None,
+                task=str(side.get("TaskName") or bp.task),
+                condition=str(side.get("Condition", mapping.trials.condition))))
+        out.append(Subject(sid, {}, trials, recs or []))
+    log.info("read %d subject(s), %d trial(s) from BIDS %s", len(out),
+             sum(len(s.trials) for s in out), root)
+    return Dataset(out, root=str(root))
+
+
+def _raw_array(data: np.ndarray, fs: float, names):
+    mne = require("mne", "io", "writing BIDS datasets")
+    info = mne.create_info(list(names), float(fs), ch_types="emg")
+    raw = mne.io.RawArray(np.asarray(data, float).T, info, verbose=False)
+    raw.set_meas_date(None)
+    return raw
+
+
+def _write_emg(root: Path, sid: str, task: str, run: int, raw, extra: dict) -> Path:
+    mne_bids = require("mne_bids", "io", "writing BIDS datasets")
+    bp = mne_bids.BIDSPath(subject=sid, task=task, run=run, datatype="emg", root=root)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # no events, no electrode positions
+        mne_bids.write_raw_bids(raw, bp, format="EDF", allow_preload=True, overwrite=True,
+                                emg_placement="Measured", verbose=False)
+    side = bp.copy().update(suffix="emg", extension=".json").fpath
+    doc = json.loads(Path(side).read_text())
+    doc.update(extra)
+    Path(side).write_text(json.dumps(doc, indent=4))
+    if extra.get("EMGDZEnvelope"):
+        ch = bp.copy().update(suffix="channels", extension=".tsv").fpath
+        df = pd.read_csv(ch, sep="\t", dtype=str, keep_default_na=False)
+        df["description"] = "EMG envelope, MVC-normalised (emgdz)"
+        df.to_csv(ch, sep="\t", index=False)
+    return Path(bp.fpath)
+
+
+def _write_motion(root: Path, sid: str, task: str, run: int, tr) -> None:
+    from emgdz.runs import atomic_write_text
+
+    stem = f"sub-{sid}_task-{task}_tracksys-{TRACKSYS}_run-{run}"
+    mdir = root / f"sub-{sid}" / "motion"
+    cols, rows = [], []
+    for i, j in enumerate(tr.joints):
+        cols += [tr.q[:, i], tr.dq[:, i], tr.tau[:, i]]
+        rows += [(j, "JNTANG", "rad"), (f"{j}_speed", "ANGVEL", "rad/s"),
+                 (f"{j}_moment", "MISC", "N.m")]
+    data = np.column_stack(cols)
+    body = "\n".join("\t".join(f"{v:.10g}" for v in r) for r in data) + "\n"
+    atomic_write_text(mdir / f"{stem}_motion.tsv", body)
+    ch = "name\tcomponent\ttype\ttracked_point\tunits\n" + "".join(
+        f"{n}\tn/a\t{t}\t{n.split('_')[0]}\t{u}\n" for n, t, u in rows)
+    atomic_write_text(mdir / f"{stem}_channels.tsv", ch)
+    atomic_write_text(mdir / f"{stem}_motion.json", json.dumps({
+        "TaskName": tr.task, "SamplingFrequency": tr.fs, "TrackingSystemName": TRACKSYS,
+        "RecordingDuration": (tr.n_samples - 1) / tr.fs, "MotionChannelCount": len(rows)},
+        indent=4))
+
+
+def write_bids(dataset: Dataset, root: str | Path) -> Path:
+    """Write a :class:`Dataset` as BIDS (EMG via mne-bids, kinematics as BIDS-Motion)."""
+    root = Path(root)
+    for s in dataset:
+        sid = _label(s.id)
+        use_raw = bool(s.mvc) and all(t.emg_raw is not None for t in s.trials)
+        runs: dict[str, int] = {}
+        for tr in s.trials:
+            task = _label(tr.task)
+            runs[task] = runs.get(task, 0) + 1
+            extra = {"TaskName": tr.task, "TrialName": tr.name, "Condition": tr.condition}
+            if use_raw:
+                raw = _raw_array(tr.emg_raw, tr.fs_raw, tr.muscles)
+            else:
+                raw = _raw_array(tr.emg, tr.fs, tr.muscles)
+                extra["EMGDZEnvelope"] = True
+            _write_emg(root, sid, task, runs[task], raw, extra)
+            _write_motion(root, sid, task, runs[task], tr)
+        if use_raw:
+            for i, rec in enumerate(s.mvc):
+                _write_emg(root, sid, "mvc", i + 1, _raw_array(rec.emg_raw, rec.fs, rec.muscles),
+                           {"TaskName": "mvc", "TrialName": rec.name})
+        log.info("wrote subject %s to BIDS %s (%s EMG)", s.id, root,
+                 "raw" if use_raw else "envelope")
+    return root

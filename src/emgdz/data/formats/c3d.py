@@ -1,0 +1,78 @@
+"""C3D files (motion capture), read with ``ezc3d``.
+
+Two groups: the analog channels at ``ANALOG:RATE`` (labels ``ANALOG:LABELS``, units
+``ANALOG:UNITS``; ezc3d applies the scale and offset), and the points at ``POINT:RATE``, each
+as three columns ``LABEL.x``, ``LABEL.y``, ``LABEL.z``. Points listed in ``POINT:ANGLES`` get
+``POINT:ANGLE_UNITS`` (deg by the C3D convention), those in ``POINT:MOMENTS`` get
+``POINT:MOMENT_UNITS`` (Vicon writes N·mm). Both groups start at the header's first frame.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from emgdz.data.errors import EMGFileError, require
+from emgdz.data.signals import Signals
+
+
+def _param(c, group: str, name: str, default=None):
+    try:
+        v = c["parameters"][group][name]["value"]
+    except KeyError:
+        return default
+    return v
+
+
+def _first(v, default=None):
+    if v is None:
+        return default
+    if isinstance(v, (list, tuple, np.ndarray)):
+        return v[0] if len(v) else default
+    return v
+
+
+def read_c3d(path: str | Path) -> list[Signals]:
+    """Read a C3D file into an analog group and a point group (when present)."""
+    ezc3d = require("ezc3d", "io", "reading C3D files")
+    path = Path(path)
+    if not path.is_file():
+        raise EMGFileError(path, "file does not exist")
+    try:
+        c = ezc3d.c3d(str(path))
+    except Exception as exc:  # ezc3d raises RuntimeError on a garbled file
+        raise EMGFileError(path, f"cannot be read as C3D ({exc})") from None
+    pt_rate = float(c["header"]["points"]["frame_rate"])
+    first = int(c["header"]["points"]["first_frame"])
+    t0 = first / pt_rate if pt_rate > 0 else 0.0
+    out = []
+    analogs = np.asarray(c["data"]["analogs"], dtype=float)
+    labels = list(_param(c, "ANALOG", "LABELS", []) or [])
+    if analogs.size and labels:
+        rate = float(c["header"]["analogs"]["frame_rate"])
+        units = list(_param(c, "ANALOG", "UNITS", []) or [])
+        units = [str(units[i]).strip() or None if i < len(units) else None
+                 for i in range(len(labels))]
+        out.append(Signals(path, tuple(s.strip() for s in labels), analogs[0].T, fs=rate,
+                           units=tuple(units), t0=t0, group="analog"))
+    points = np.asarray(c["data"]["points"], dtype=float)
+    plabels = [s.strip() for s in (_param(c, "POINT", "LABELS", []) or [])]
+    if points.size and plabels:
+        angles = {s.strip() for s in (_param(c, "POINT", "ANGLES", []) or [])}
+        moments = {s.strip() for s in (_param(c, "POINT", "MOMENTS", []) or [])}
+        u_len = _first(_param(c, "POINT", "UNITS"), None)
+        u_ang = _first(_param(c, "POINT", "ANGLE_UNITS"), "deg") if angles else None
+        u_mom = _first(_param(c, "POINT", "MOMENT_UNITS"), None)
+        cols, labs, units = [], [], []
+        for i, lab in enumerate(plabels):
+            unit = u_ang if lab in angles else u_mom if lab in moments else u_len
+            for k, ax in enumerate("xyz"):
+                cols.append(points[k, i])
+                labs.append(f"{lab}.{ax}")
+                units.append(str(unit).strip() if unit else None)
+        out.append(Signals(path, tuple(labs), np.column_stack(cols), fs=pt_rate,
+                           units=tuple(units), t0=t0, group="points"))
+    if not out:
+        raise EMGFileError(path, "has neither analog channels nor points")
+    return out

@@ -1,0 +1,46 @@
+"""EDF / EDF+ / BDF files, read with ``edfio`` (the EDF library MNE exports with).
+
+Signals are grouped by sampling rate: EDF allows a different rate per signal, and each
+group keeps its own (MNE's reader would upsample every signal to the highest rate). The
+physical dimension of each signal (``uV``, ``mV``, ``deg``, ``Nm``...) is its declared unit.
+Annotations are ignored; discontinuous (EDF+D) files are refused.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from emgdz.data.errors import EMGFileError, require
+from emgdz.data.signals import Signals
+
+
+def read_edf(path: str | Path) -> list[Signals]:
+    """Read an EDF/BDF file into one :class:`Signals` group per sampling rate."""
+    edfio = require("edfio", "io", "reading EDF/BDF files")
+    path = Path(path)
+    if not path.is_file():
+        raise EMGFileError(path, "file does not exist")
+    reader = edfio.read_bdf if path.suffix.lower() == ".bdf" else edfio.read_edf
+    try:
+        edf = reader(path)
+    except Exception as exc:  # edfio raises ValueError/struct errors on a garbled header
+        raise EMGFileError(path, f"cannot be read as {path.suffix[1:].upper()} ({exc})"
+                           ) from None
+    if not getattr(edf, "is_continuous", True):
+        raise EMGFileError(path, "is a discontinuous EDF+D/BDF+D file; only continuous "
+                           "recordings can be read")
+    by_rate: dict[float, list] = {}
+    for sig in edf.signals:
+        by_rate.setdefault(float(sig.sampling_frequency), []).append(sig)
+    out = []
+    for fs, sigs in by_rate.items():
+        n = min(s.data.size for s in sigs)
+        data = np.column_stack([np.asarray(s.data[:n], dtype=float) for s in sigs])
+        out.append(Signals(path, tuple(s.label.strip() for s in sigs), data, fs=fs,
+                           units=tuple(s.physical_dimension.strip() or None for s in sigs),
+                           group=f"{fs:g} Hz signals"))
+    if not out:
+        raise EMGFileError(path, "has no signals")
+    return out
