@@ -15,20 +15,25 @@ log = logging.getLogger("emgdz")
 
 def train_run(data, subject: str, *, model: str = "4hnn", n_train: int = 3,
               protocol: str = "MJ", seed: int = 0, threads: int | None = None,
-              out="runs", progress: bool = False) -> tuple[Path, dict]:
+              out="runs", progress: bool = False, fmt: str = "auto",
+              mapping=None) -> tuple[Path, dict]:
     """Train ``model`` on the first ``n_train`` trials of ``subject``; evaluate on the rest;
-    write a run directory. Returns (run path, metrics summary)."""
+    write a run directory. Returns (run path, metrics summary).
+
+    ``fmt`` and ``mapping`` are passed to :func:`emgdz.data.load`; outside the public layout
+    the trials of the task ``protocol`` names (``MJ`` -> ``random_tracking``) are used."""
     from emgdz.experiments.offline import joint_rows
     from emgdz.models import model_config, train_model
     from emgdz.plots.bound import plot_lb_trace
 
-    ds = load_quesada(data, subjects=[subject], protocol=protocol)
-    trials = ds.subject(subject).trials
+    trials = _subject_trials(data, subject, protocol, fmt, mapping)
     if len(trials) <= n_train:
         raise ValueError(f"subject {subject} has {len(trials)} trial(s); --train-trials "
                          f"{n_train} leaves none to test (need at least {n_train + 1})")
     cfg = model_config(model)
-    config = {"data": str(data), "subject": subject, "protocol": protocol,
+    config = {"data": str(data), "format": fmt,
+              "mapping": None if mapping is None else str(mapping),
+              "subject": subject, "protocol": protocol,
               "train_trials": [t.name for t in trials[:n_train]],
               "test_trials": [t.name for t in trials[n_train:]], "seed": seed,
               "threads": threads, "model": cfg}
@@ -56,6 +61,23 @@ def train_run(data, subject: str, *, model: str = "4hnn", n_train: int = 3,
     finally:
         run.close()
     return run.path, summary
+
+
+def _subject_trials(data, subject: str, protocol: str, fmt: str, mapping) -> list:
+    from emgdz.data import load
+    from emgdz.data.load import detect_format
+    from emgdz.data.quesada import PROTOCOL_TASKS
+
+    if fmt == "quesada" or (fmt == "auto" and mapping is None
+                            and detect_format(data) == "quesada"):
+        return load_quesada(data, subjects=[subject], protocol=protocol).subject(subject).trials
+    subj = load(data, format=fmt, mapping=mapping, subjects=[subject]).subject(subject)
+    task = PROTOCOL_TASKS.get(protocol, protocol.lower())
+    trials = subj.select(tasks=task)
+    if not trials:
+        raise ValueError(f"subject {subject} has no trials of task {task!r} (--protocol "
+                         f"{protocol}); its tasks: {subj.tasks}")
+    return trials
 
 
 def predict_run(run, data, out, *, subject: str | None = None, protocol: str = "MJ") -> int:

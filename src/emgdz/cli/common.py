@@ -11,7 +11,7 @@ from typing import Any
 
 import typer
 
-from emgdz.data.errors import EMGFileError
+from emgdz.data.errors import EMGFileError, MissingExtraError
 
 STATE: dict[str, Any] = {"verbosity": 0, "json": False}
 
@@ -51,7 +51,7 @@ def handle_errors(fn: Callable) -> Callable:
             return fn(*args, **kwargs)
         except typer.Exit:
             raise
-        except EMGFileError as exc:
+        except (EMGFileError, MissingExtraError) as exc:
             fail(str(exc))
         except (ValueError, TypeError, KeyError, FileNotFoundError) as exc:
             if STATE["verbosity"] > 0:

@@ -1,4 +1,5 @@
-"""``emgdz data check DIR``: read a dataset in the public layout and summarise it."""
+"""``emgdz data check PATH``: read a dataset (any supported format) and summarise it;
+``emgdz data convert SRC --to quesada|bids OUT``: write it in the public layout or BIDS."""
 
 from __future__ import annotations
 
@@ -8,23 +9,31 @@ import typer
 
 from emgdz.cli.common import echo_json, handle_errors
 
-app = typer.Typer(help="Inspect datasets in the public (Quesada et al.) layout.",
+_FORMAT_HELP = "auto, quesada, bids, edf, c3d, opensim or mat."
+
+app = typer.Typer(help="Inspect and convert datasets (public layout, BIDS, EDF, C3D, OpenSim, "
+                       ".mat).",
                   no_args_is_help=True)
 
 
 @app.command("check")
 @handle_errors
 def check(
-    root: Path = typer.Argument(..., help="Dataset folder holding S1/, S2/, ..."),
-    protocol: str = typer.Option("MJ", help="Protocol folder(s), comma-separated, or 'all'."),
+    root: Path = typer.Argument(..., help="Dataset folder (or one recording file)."),
+    protocol: str = typer.Option("MJ", help="Protocol folder(s), comma-separated, or 'all' "
+                                            "(public layout)."),
+    fmt: str = typer.Option("auto", "--format", help=_FORMAT_HELP),
+    mapping: Path = typer.Option(None, "--mapping", help="Mapping file (YAML): channels, "
+                                                          "units, rates, file names."),
     json_out: bool = typer.Option(False, "--json", help="One JSON document on stdout."),
 ):
     """Read every trial and print subjects, trials, durations, rates and value ranges."""
-    from emgdz.data import load_quesada
+    from emgdz.data import load
     from emgdz.data.summary import summarise
 
     proto = protocol if protocol == "all" else [p for p in protocol.split(",") if p]
-    ds = load_quesada(root, protocol=proto if len(proto) != 1 else proto[0])
+    ds = load(root, format=fmt, mapping=mapping,
+              protocol=proto if len(proto) != 1 else proto[0])
     summary = summarise(ds)
     if json_out:
         echo_json(summary)
@@ -41,3 +50,20 @@ def check(
         for name, r in summary[group].items():
             typer.echo(f"  {group + ':' + name:<16} {r['min']:>9.3f} {r['p50']:>9.3f} "
                        f"{r['p99']:>9.3f} {r['max']:>9.3f}  {unit}")
+
+
+@app.command("convert")
+@handle_errors
+def convert(
+    src: Path = typer.Argument(..., help="Dataset folder (or one recording file)."),
+    out: Path = typer.Argument(..., help="Output folder (must not exist or be empty)."),
+    to: str = typer.Option(..., "--to", help="quesada (the public layout) or bids."),
+    fmt: str = typer.Option("auto", "--format", help="Format of SRC: " + _FORMAT_HELP),
+    mapping: Path = typer.Option(None, "--mapping", help="Mapping file (YAML)."),
+    protocol: str = typer.Option("all", help="Protocol folder(s) of a public-layout SRC."),
+):
+    """Convert recordings to the public layout or to BIDS (EMG + motion)."""
+    from emgdz.data import convert as convert_data
+
+    path = convert_data(src, to, out, format=fmt, mapping=mapping, protocol=protocol)
+    typer.echo(f"wrote {to} dataset to {path}")

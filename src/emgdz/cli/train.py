@@ -19,6 +19,9 @@ def train(
                                      help="The first N random-tracking trials train; the "
                                           "others test."),
     protocol: str = typer.Option("MJ", "--protocol", help="Protocol folder of the trials."),
+    fmt: str = typer.Option("auto", "--format",
+                            help="auto, quesada, bids, edf, c3d, opensim or mat."),
+    mapping: Path = typer.Option(None, "--mapping", help="Mapping file (YAML) for --data."),
     seed: int = typer.Option(0, "--seed", help="Random seed (recorded in env.json)."),
     threads: int = typer.Option(0, "--threads", min=0, help="torch threads (0: default)."),
     out: Path = typer.Option(Path("runs"), "--out", help="Root of run directories."),
@@ -28,7 +31,8 @@ def train(
     from emgdz.workflows import train_run
 
     run, summary = train_run(data, subject, model=model, n_train=train_trials,
-                             protocol=protocol, seed=seed, threads=threads or None, out=out,
+                             protocol=protocol, fmt=fmt, mapping=mapping, seed=seed,
+                             threads=threads or None, out=out,
                              progress=progress_enabled(json_out))
     if json_out:
         echo_json({"run": str(run), **summary})
