@@ -156,7 +156,7 @@ def find_channels(groups: list[Signals], labels: list[str], stream: str,
     """
     idx: dict[str, tuple[int, int]] = {}
     for lab in labels:
-        hits = [(g, g.labels.index(lab)) for g, grp in enumerate(groups) if lab in grp.labels]
+        hits = [(g, grp.labels.index(lab)) for g, grp in enumerate(groups) if lab in grp.labels]
         if not hits:
             low = lab.lower()
             hits = [(g, [x.lower() for x in grp.labels].index(low))
@@ -322,18 +322,18 @@ def mvc_from_mapping(groups: list[Signals], path: Path, mapping: Mapping) -> np.
     return np.asarray(mapping.mvc_values(), dtype=float) * scale
 
 
-def _on_grid(s: _Stream, grid: np.ndarray, fs_out: float) -> np.ndarray:
-    """Stream values at the grid times (exact take when the stream is on the grid)."""
+def _on_grid(s: _Stream, grid: np.ndarray, *, smooth: bool = False) -> np.ndarray:
+    """Stream values at the grid times: an exact take when every grid time is a sample
+    time, else linear interpolation (after the anti-alias low-pass unless ``smooth``)."""
     step = 1.0 / s.fs
-    k = (grid - s.time[0]) / step
-    ki = np.rint(k).astype(np.int64)
-    tol = 1e-6
-    if (abs(s.fs - fs_out) <= RATE_TOLERANCE * fs_out and ki.min() >= 0
-            and ki.max() < s.time.size and np.all(np.abs(s.time[ki] - grid) <= tol * step)):
+    ki = np.rint((grid - s.time[0]) / step).astype(np.int64)
+    if ki.min() >= 0 and ki.max() < s.time.size and \
+            np.all(np.abs(s.time[ki] - grid) <= 1e-6 * step):
         return s.data[ki]
     x = s.data
-    if s.fs > 1.01 * fs_out and s.data.shape[0] > 30:
-        sos = signal.butter(4, 0.4 * fs_out, fs=s.fs, output="sos")
+    fs_grid = 1.0 / float(np.median(np.diff(grid)))
+    if not smooth and s.fs > 1.01 * fs_grid and s.data.shape[0] > 30:
+        sos = signal.butter(4, 0.4 * fs_grid, fs=s.fs, output="sos")
         x = signal.sosfiltfilt(sos, x, axis=0)
     return np.column_stack([np.interp(grid, s.time, x[:, c]) for c in range(x.shape[1])])
 
@@ -395,10 +395,10 @@ def assemble_trial(sources: dict[str, tuple[Path, list[Signals]]], mapping: Mapp
     if grid.size < 2:
         raise EMGFileError(emg.path, f"emg and {tq.path.name} overlap on {grid.size} sample(s) "
                            f"of the {fs_out:g}-Hz grid")
-    q = _on_grid(ang, grid, fs_out)
-    dq = _on_grid(vel, grid, fs_out) if vel is not None else np.gradient(q, grid, axis=0)
+    q = _on_grid(ang, grid)
+    dq = _on_grid(vel, grid) if vel is not None else np.gradient(q, grid, axis=0)
     try:
-        tr = Trial(emg=_on_grid(emg, grid, fs_out), q=q, dq=dq, tau=_on_grid(tq, grid, fs_out),
+        tr = Trial(emg=_on_grid(emg, grid, smooth=True), q=q, dq=dq, tau=_on_grid(tq, grid),
                    time=grid - grid[0], fs=fs_out, muscles=mapping.muscles,
                    joints=mapping.joint_names, name=name,
                    task=task if task is not None else mapping.trials.task,

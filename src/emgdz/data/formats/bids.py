@@ -21,6 +21,7 @@ start at t = 0. MNE's EDF export pads the last data record; the reader crops to
 
 from __future__ import annotations
 
+import contextlib
 import json
 import logging
 import re
@@ -37,6 +38,17 @@ from emgdz.data.signals import Signals, assemble_trial, mvc_from_files, mvc_from
 
 log = logging.getLogger("emgdz")
 TRACKSYS = "emgdz"
+
+
+@contextlib.contextmanager
+def _quiet():
+    """Silence mne/mne-bids' expected warnings (no events.tsv, no electrode positions);
+    mne reports them through its own logger on stdout as well as ``warnings``."""
+    import mne
+
+    with warnings.catch_warnings(), mne.utils.use_log_level("ERROR"):
+        warnings.simplefilter("ignore")
+        yield
 
 
 def _label(s: str) -> str:
@@ -73,10 +85,9 @@ def _read_json(path: Path) -> dict:
 def _emg_signals(bp, fpath: Path) -> tuple[list[Signals], dict]:
     mne_bids = require("mne_bids", "io", "reading BIDS datasets")
     side = _read_json(_sidecar(fpath, "emg", ".json"))
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")  # no events.tsv, no electrode positions
+    with _quiet():
         try:
-            raw = mne_bids.read_raw_bids(bp, verbose=False)
+            raw = mne_bids.read_raw_bids(bp, verbose="error")
         except Exception as exc:  # mne raises many types on a garbled recording
             raise EMGFileError(fpath, f"cannot be read by mne-bids ({exc})") from None
     data = raw.get_data().T
@@ -112,6 +123,12 @@ def _motion_signals(path: Path) -> list[Signals]:
     return [Signals(tsv, tuple(df["name"]), data, fs=float(fs), units=units, group="motion")]
 
 
+def _task(name: str, mapping: Mapping) -> str:
+    """A BIDS task label back to emgdz's task name (``randomtracking`` -> ``random_tracking``)."""
+    known = {_label(t): t for t in ("random_tracking", "single_joint", mapping.trials.task)}
+    return known.get(_label(name), name)
+
+
 def _with_speeds(mapping: Mapping, labels) -> Mapping:
     """Use the ``<angle>_speed`` columns emgdz writes when the mapping names no velocity."""
     from dataclasses import replace
@@ -130,8 +147,7 @@ def load_bids(root: str | Path, mapping: Mapping, *, subjects=None) -> Dataset:
     root = Path(root)
     if not (root / "dataset_description.json").is_file():
         raise EMGFileError(root, "not a BIDS dataset (no dataset_description.json)")
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
+    with _quiet():
         paths = mne_bids.find_matching_paths(root, datatypes="emg", suffixes="emg",
                                              extensions=[".edf", ".bdf", ".vhdr", ".set"])
     by_sub: dict[str, list] = {}
@@ -174,7 +190,7 @@ def load_bids(root: str | Path, mapping: Mapping, *, subjects=None) -> Dataset:
                  "torque": (cands[0], motion)}, tmap,
                 name=str(side.get("TrialName") or f"run-{bp.run or 1}"), subject=sid,
                 mvc=mvc if emg[0].units[0] != "mvc" else None,
-                task=str(side.get("TaskName") or bp.task),
+                task=_task(str(side.get("TaskName") or bp.task), mapping),
                 condition=str(side.get("Condition", mapping.trials.condition))))
         out.append(Subject(sid, {}, trials, recs or []))
     log.info("read %d subject(s), %d trial(s) from BIDS %s", len(out),
@@ -185,7 +201,7 @@ def load_bids(root: str | Path, mapping: Mapping, *, subjects=None) -> Dataset:
 def _raw_array(data: np.ndarray, fs: float, names):
     mne = require("mne", "io", "writing BIDS datasets")
     info = mne.create_info(list(names), float(fs), ch_types="emg")
-    raw = mne.io.RawArray(np.asarray(data, float).T, info, verbose=False)
+    raw = mne.io.RawArray(np.asarray(data, float).T, info, verbose="error")
     raw.set_meas_date(None)
     return raw
 
@@ -193,10 +209,9 @@ def _raw_array(data: np.ndarray, fs: float, names):
 def _write_emg(root: Path, sid: str, task: str, run: int, raw, extra: dict) -> Path:
     mne_bids = require("mne_bids", "io", "writing BIDS datasets")
     bp = mne_bids.BIDSPath(subject=sid, task=task, run=run, datatype="emg", root=root)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")  # no events, no electrode positions
+    with _quiet():
         mne_bids.write_raw_bids(raw, bp, format="EDF", allow_preload=True, overwrite=True,
-                                emg_placement="Measured", verbose=False)
+                                emg_placement="Measured", verbose="error")
     side = bp.copy().update(suffix="emg", extension=".json").fpath
     doc = json.loads(Path(side).read_text())
     doc.update(extra)

@@ -1,0 +1,89 @@
+"""Done-when of the readers: one simulated subject written in every format by the
+ecosystem's own writers trains with ``emgdz train`` to the same L_B* as the public layout.
+
+Tolerances (relative, on L_B*), from each format's storage precision:
+
+* EDF (edfio) and BIDS (mne-bids, EDF inside): 16-bit integers over each signal's range, a
+  quantisation step of range / 65535 (~3e-5 of full scale) on the raw EMG; the envelopes it
+  gives differ by ~1e-5 relative, so L_B* is asked to agree to 1e-3.
+* C3D (ezc3d): float32 samples (relative 6e-8): 1e-4.
+* MATLAB v5 and v7.3: float64, exact storage; the only differences are float rounding in
+  unit scaling (mV, degrees): 1e-6.
+"""
+
+import json
+
+import numpy as np
+import pytest
+import yaml
+from typer.testing import CliRunner
+
+from emgdz.cli.app import app
+from emgdz.data import Dataset, Subject, Trial, load_quesada, write_quesada
+from emgdz.emg import envelope, mvc_from_recordings
+from tests.data import writers
+
+pytest.importorskip("edfio")
+pytest.importorskip("ezc3d")
+pytest.importorskip("h5py")
+pytest.importorskip("mne_bids")
+
+runner = CliRunner()
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory):
+    """A tiny simulated subject whose envelopes are the emgdz chain applied to its raw EMG
+    with the MVC of its MVC recordings (what any reader must reproduce from raw EMG)."""
+    tmp = tmp_path_factory.mktemp("fmt")
+    res = runner.invoke(app, ["-q", "simulate", "cohort", "--subjects", "1", "--trials", "3",
+                              "--duration", "6", "--seed", "5", "--raw", "--out",
+                              str(tmp / "sim")])
+    assert res.exit_code == 0, res.output
+    s = load_quesada(tmp / "sim").subject("S1")
+    mvc = mvc_from_recordings([r.emg_raw for r in s.mvc], s.mvc[0].fs)
+    trials = []
+    for t in s.trials:
+        env = envelope(t.emg_raw, t.fs_raw, mvc=mvc)
+        trials.append(Trial(emg=env, q=t.q, dq=t.dq, tau=t.tau, time=t.time, fs=t.fs,
+                            muscles=t.muscles, joints=t.joints, name=t.name, task=t.task,
+                            subject=t.subject, emg_raw=t.emg_raw, fs_raw=t.fs_raw))
+    ds = Dataset([Subject("S1", s.anthropometrics, trials, s.mvc)])
+    write_quesada(ds, tmp / "quesada")
+    lb = _train(tmp / "quesada", tmp / "runs", [])
+    return tmp, ds, lb
+
+
+def _train(data, out, extra):
+    res = runner.invoke(app, ["-q", "train", "--data", str(data), "--subject", "S1", "--model",
+                              "mvlr", "--train-trials", "2", "--out", str(out), "--json",
+                              *extra])
+    assert res.exit_code == 0, res.output
+    start = res.stdout.index("{")
+    assert start == 0, res.stdout[:start]
+    return np.array([j["l_b_star"] for j in json.loads(res.stdout)["joints"]])
+
+
+def _mapping(path, m):
+    path.write_text(yaml.safe_dump(m, sort_keys=False))
+    return ["--mapping", str(path)]
+
+
+@pytest.mark.parametrize("fmt,writer,rtol", [
+    ("edf", writers.write_edf_sto, 1e-3),
+    ("c3d", writers.write_c3d, 1e-4),
+    ("mat", writers.write_mat_v5, 1e-6),
+    ("mat", "v73", 1e-6),
+    ("bids", writers.write_bids_ecosystem, 1e-3),
+])
+def test_same_l_b_star_as_public_layout(reference, fmt, writer, rtol, request):
+    tmp, ds, lb_ref = reference
+    name = request.node.callspec.id.replace("-", "_")
+    root = tmp / name
+    root.mkdir()
+    m = writers.write_mat_v73(ds, root)[0] if writer == "v73" else writer(ds, root)
+    lb = _train(root, tmp / f"runs_{name}",
+                ["--format", fmt, *_mapping(tmp / f"{name}.yaml", m)])
+    rel = np.abs(lb - lb_ref) / lb_ref
+    print(f"L_B* {name}: {lb} vs public layout {lb_ref}; relative difference {rel}")
+    assert rel.max() <= rtol
