@@ -163,3 +163,14 @@ def test_round_trip_raw_emg_with_mvc(tmp_path):
     assert rel < 1e-4  # 16-bit EDF raw EMG through the envelope chain
     res = runner.invoke(app, ["-q", "data", "check", str(tmp_path / "b"), "--mapping", str(m)])
     assert res.exit_code == 0 and "1 trial(s)" in res.output
+
+
+def test_readme_mapping_example_is_valid():
+    from pathlib import Path
+
+    text = (Path(__file__).parents[2] / "README.md").read_text()
+    section = text.split("## Your own recordings", 1)[1]
+    block = section.split("```yaml\n", 1)[1].split("```", 1)[0]
+    m = parse_mapping(yaml.safe_load(block), "README.md")
+    assert m.muscles[:2] == ("BRD", "BRA") and m.emg.fs == 2000.0
+    assert m.joints[1].velocity == "elbow_flexion_speed" and m.files.mvc == "{subject}/mvc_*.edf"

@@ -162,7 +162,7 @@ def load(path: str | Path, format: str = "auto", mapping: Mapping | str | Path |
     if not path.exists():
         raise EMGFileError(path, "does not exist")
     fmt = detect_format(path, mp) if format == "auto" else format
-    log.info("reading %s as %s (mapping: %s)", path, fmt, mp.source)
+    log.debug("reading %s as %s (mapping: %s)", path, fmt, mp.source)
     if fmt == "quesada":
         from emgdz.data.quesada import load_quesada
 
