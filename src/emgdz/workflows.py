@@ -80,8 +80,12 @@ def _subject_trials(data, subject: str, protocol: str, fmt: str, mapping) -> lis
     return trials
 
 
-def predict_run(run, data, out, *, subject: str | None = None, protocol: str = "MJ") -> int:
-    """Apply the model of a train run to trials; write τ̂_h, τ_r (dead-zone) and τ_h."""
+def predict_run(run, data, out, *, subject: str | None = None, protocol: str = "MJ",
+                fmt: str = "auto", mapping=None) -> int:
+    """Apply the model of a train run to trials; write τ̂_h, τ_r (dead-zone) and τ_h.
+
+    ``fmt`` and ``mapping`` are passed to :func:`emgdz.data.load` (every trial of the
+    subject is used outside the public layout)."""
     import json
 
     from emgdz.control import DeadZone
@@ -93,7 +97,14 @@ def predict_run(run, data, out, *, subject: str | None = None, protocol: str = "
     subject = subject or cfg.get("info", {}).get("subject")
     if not subject:
         raise ValueError("--subject is required: the run does not record its subject")
-    ds = load_quesada(data, subjects=[subject], muscles=model.muscles, protocol=protocol)
+    from emgdz.data import load
+    from emgdz.data.load import detect_format
+
+    if fmt == "quesada" or (fmt == "auto" and mapping is None
+                            and detect_format(data) == "quesada"):
+        ds = load_quesada(data, subjects=[subject], muscles=model.muscles, protocol=protocol)
+    else:
+        ds = load(data, format=fmt, mapping=mapping, subjects=[subject])
     dz = DeadZone(model.t_dz)
     frames = []
     for tr in ds.subject(subject).trials:

@@ -174,3 +174,123 @@ def test_readme_mapping_example_is_valid():
     m = parse_mapping(yaml.safe_load(block), "README.md")
     assert m.muscles[:2] == ("BRD", "BRA") and m.emg.fs == 2000.0
     assert m.joints[1].velocity == "elbow_flexion_speed" and m.files.mvc == "{subject}/mvc_*.edf"
+
+
+def _one_file_edf(path, *, bdf=False, fs_emg=2000.0, n=300, ang_unit="deg", tq_unit="Nm",
+                  record=1.0):
+    """One EDF/BDF holding 8 raw EMG signals at fs_emg and two joints at 100 Hz."""
+    edfio = pytest.importorskip("edfio")
+    from emgdz.data import PAPER_MUSCLES
+
+    Sig, File = (edfio.BdfSignal, edfio.Bdf) if bdf else (edfio.EdfSignal, edfio.Edf)
+    rng = np.random.default_rng(3)
+    n_raw = int(round(n * fs_emg / 100))
+    t = np.arange(n) / 100
+    raw = rng.standard_normal((n_raw, 8)) * 50.0
+    sigs = [Sig(raw[:, i], fs_emg, label=m, physical_dimension="uV")
+            for i, m in enumerate(PAPER_MUSCLES)]
+    kin = {"shoulder_elv": 30 + 10 * np.sin(t), "elbow_flexion": 60 + 5 * np.cos(t),
+           "tau_shoulder": 4 * np.sin(2 * t), "tau_elbow": 2 * np.cos(t)}  # EDF: 16 chars
+    sigs += [Sig(v, 100.0, label=k, physical_dimension=tq_unit if k.startswith("tau")
+                 else ang_unit) for k, v in kin.items()]
+    File(sigs, data_record_duration=record).write(path)
+    return raw, kin
+
+
+def _m(**kw):
+    return parse_mapping({"emg": {"mvc": "none"}, **kw, "joints": {
+        "shoulder_elv": {"angle": "shoulder_elv", "torque": "tau_shoulder"},
+        "elbow_flexion": {"angle": "elbow_flexion", "torque": "tau_elbow"}}})
+
+
+@pytest.mark.parametrize("bdf", [False, True])
+def test_one_edf_or_bdf_with_mixed_rates(tmp_path, bdf):
+    path = tmp_path / ("rec.bdf" if bdf else "rec.edf")
+    raw, kin = _one_file_edf(path, bdf=bdf)
+    ds = load(path, mapping=_m())
+    tr = ds.subject("S1").trial("rec")
+    from emgdz.emg import envelope
+
+    assert tr.joints == ("shoulder_elv", "elbow_flexion") and tr.n_samples == 300
+    rel = 2 ** -23 if bdf else 2 ** -15  # 24-bit BDF vs 16-bit EDF, of the signal's range
+    np.testing.assert_allclose(tr.q[:, 1], np.deg2rad(kin["elbow_flexion"]),
+                               atol=rel * np.deg2rad(10.0) * 2)
+    np.testing.assert_allclose(tr.tau[:, 0], kin["tau_shoulder"], atol=rel * 8 * 2)
+    env = envelope(raw * 1e-6, 2000.0)
+    assert np.abs(tr.emg - env).max() <= 1e-3 * env.max()
+    with pytest.raises(EMGFileError, match="raw EMG needs MVC normalisation"):
+        load(path, mapping=parse_mapping({"joints": {"elbow_flexion": {
+            "angle": "elbow_flexion", "torque": "tau_elbow"}}}))
+
+
+def test_non_integer_emg_rate_is_interpolated_onto_the_grid(tmp_path):
+    """Delsys-like 1111.1 Hz: no integer decimation exists; the envelope is taken at the
+    raw rate and interpolated at the 100-Hz grid times."""
+    from emgdz.emg import envelope
+
+    fs = 10000.0 / 9.0
+    path = tmp_path / "rec.edf"
+    raw, _ = _one_file_edf(path, fs_emg=fs, n=270, record=0.9)
+    tr = load(path, mapping=_m()).trials()[0]
+    assert tr.n_samples == 270
+    t_raw = np.arange(raw.shape[0]) / fs
+    ref = envelope(raw * 1e-6, fs, fs_out=fs)
+    want = np.column_stack([np.interp(tr.time, t_raw, ref[:, c]) for c in range(8)])
+    assert np.abs(tr.emg - want).max() <= 1e-3 * want.max()
+
+
+def test_unit_contradictions_and_unknown_units(tmp_path):
+    path = tmp_path / "rec.edf"
+    _one_file_edf(path)
+    with pytest.raises(EMGFileError, match=r"angle unit 'deg' in the file differs from the "
+                                           r"mapping's angle.unit 'rad'"):
+        load(path, mapping=_m(angle={"unit": "rad"}))
+    with pytest.raises(EMGFileError, match=r"emg unit 'uv' in the file differs"):
+        load(path, mapping=parse_mapping({"emg": {"mvc": "none", "unit": "mV"}}))  # first
+    path2 = tmp_path / "rec2.edf"
+    _one_file_edf(path2, tq_unit="kgf")
+    with pytest.raises(ValueError, match="unknown torque unit 'kgf'"):
+        load(path2, mapping=_m())
+
+
+def test_duration_mismatch_names_both_files(tmp_path):
+    m = _edf_sto_trial(tmp_path, n=300)
+    mot = tmp_path / "S1" / "T0_ik.mot"
+    lines = mot.read_text().splitlines()
+    mot.write_text("\n".join(lines[:-150]) + "\n")  # 1.5 s shorter than the EMG
+    with pytest.raises(EMGFileError, match=r"durations of emg .*T0_emg.edf.* and angle "
+                                           r".*T0_ik.mot.* differ"):
+        load(tmp_path, "edf", parse_mapping(m))
+
+
+def test_missing_extra_is_one_line_on_the_command_line(tmp_path, monkeypatch):
+    import sys
+
+    path = tmp_path / "rec.edf"
+    _one_file_edf(path)
+    monkeypatch.setitem(sys.modules, "edfio", None)  # import edfio now raises ImportError
+    res = runner.invoke(app, ["-q", "data", "check", str(path)])
+    assert res.exit_code == 1
+    assert res.stderr.strip() == ("error: reading EDF/BDF files needs the optional package "
+                                  "'edfio': pip install 'emgdz[io]'")
+
+
+def test_c3d_missing_markers_are_an_error(tmp_path):
+    ezc3d = pytest.importorskip("ezc3d")
+    c = ezc3d.c3d()
+    c["parameters"]["POINT"]["RATE"]["value"] = [100.0]
+    c["parameters"]["POINT"]["LABELS"]["value"] = ("ElbowAngles", "ElbowMoment")
+    p = np.ones((4, 2, 50))
+    p[0, 0, 10:12] = np.nan  # a gap in the angle
+    c["data"]["points"] = p
+    c["parameters"]["ANALOG"]["RATE"]["value"] = [2000.0]
+    c["parameters"]["ANALOG"]["LABELS"]["value"] = ("EMG",)
+    c["data"]["analogs"] = np.random.default_rng(0).standard_normal((1, 1, 1000))
+    c.write(str(tmp_path / "t.c3d"))
+    m = parse_mapping({"emg": {"channels": {"BRD": "EMG"}, "mvc": "none"},
+                       "angle": {"unit": "deg"}, "torque": {"unit": "N.mm"},
+                       "joints": {"elbow_flexion": {"angle": "ElbowAngles.x",
+                                                    "torque": "ElbowMoment.x"}}})
+    with pytest.raises(EMGFileError, match=r"t.c3d: angle channel 'ElbowAngles.x' has 2 "
+                                           r"non-finite value\(s\)"):
+        load(tmp_path / "t.c3d", mapping=m)

@@ -11,7 +11,7 @@ from emgdz.cli.common import echo_json, handle_errors, progress_enabled
 
 @handle_errors
 def train(
-    data: Path = typer.Option(..., "--data", help="Dataset folder (public layout)."),
+    data: Path = typer.Option(..., "--data", help="Dataset folder or file (see --format)."),
     subject: str = typer.Option(..., "--subject", help="Subject id, e.g. S1."),
     model: str = typer.Option("4hnn", "--model",
                               help="mvlr, nlmap, 4hnn, lstm or cnn_lstm."),
@@ -47,13 +47,17 @@ def train(
 @handle_errors
 def predict(
     run: Path = typer.Option(..., "--run", help="A run folder written by 'emgdz train'."),
-    data: Path = typer.Option(..., "--data", help="Dataset folder (public layout)."),
+    data: Path = typer.Option(..., "--data", help="Dataset folder or file (see --format)."),
     subject: str = typer.Option(None, "--subject", help="Subject (default: the run's)."),
     protocol: str = typer.Option("MJ", "--protocol", help="Protocol folder(s), or 'all'."),
+    fmt: str = typer.Option("auto", "--format",
+                            help="auto, quesada, bids, edf, c3d, opensim or mat."),
+    mapping: Path = typer.Option(None, "--mapping", help="Mapping file (YAML) for --data."),
     out: Path = typer.Option(..., "--out", help="CSV file to write."),
 ):
     """Apply a trained model (with its dead-zone) to trials; write τ̂_h and τ_r per sample."""
     from emgdz.workflows import predict_run
 
-    n = predict_run(run, data, out, subject=subject, protocol=protocol)
+    n = predict_run(run, data, out, subject=subject, protocol=protocol, fmt=fmt,
+                    mapping=mapping)
     typer.echo(f"wrote {n} samples to {out}")

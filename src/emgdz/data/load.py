@@ -80,7 +80,9 @@ def detect_format(path: str | Path, mapping: Mapping | None = None) -> str:
         if fmt:
             return fmt
     exts = {p.suffix.lower() for p in path.rglob("*") if p.suffix.lower() in _EXT}
-    fmts = {_EXT[e] for e in exts} - {"opensim"}
+    fmts = {_EXT[e] for e in exts}
+    if len(fmts) > 1:
+        fmts.discard("opensim")  # OpenSim tables accompany EMG files of another format
     if len(fmts) == 1:
         return fmts.pop()
     raise EMGFileError(path, f"cannot tell the format (recording files: {sorted(exts) or 'none'})"

@@ -123,6 +123,15 @@ def _motion_signals(path: Path) -> list[Signals]:
     return [Signals(tsv, tuple(df["name"]), data, fs=float(fs), units=units, group="motion")]
 
 
+def _trial_name(bp) -> str:
+    """A trial name from the entities when the sidecar gives none (``ses-2_run-1``)."""
+    parts = [f"ses-{bp.session}"] if bp.session else []
+    parts.append(f"run-{bp.run or 1}")
+    if bp.acquisition:
+        parts.append(f"acq-{bp.acquisition}")
+    return "_".join(parts)
+
+
 def _task(name: str, mapping: Mapping) -> str:
     """A BIDS task label back to emgdz's task name (``randomtracking`` -> ``random_tracking``)."""
     known = {_label(t): t for t in ("random_tracking", "single_joint", mapping.trials.task)}
@@ -188,7 +197,7 @@ def load_bids(root: str | Path, mapping: Mapping, *, subjects=None) -> Dataset:
             trials.append(assemble_trial(
                 {"emg": (fpath, emg), "angle": (cands[0], motion),
                  "torque": (cands[0], motion)}, tmap,
-                name=str(side.get("TrialName") or f"run-{bp.run or 1}"), subject=sid,
+                name=str(side.get("TrialName") or _trial_name(bp)), subject=sid,
                 mvc=mvc if emg[0].units[0] != "mvc" else None,
                 task=_task(str(side.get("TaskName") or bp.task), mapping),
                 condition=str(side.get("Condition", mapping.trials.condition))))
