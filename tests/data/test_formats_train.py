@@ -4,11 +4,12 @@ ecosystem's own writers trains with ``emgdz train`` to the same L_B* as the publ
 Tolerances (relative, on L_B*), from each format's storage precision:
 
 * EDF (edfio) and BIDS (mne-bids, EDF inside): 16-bit integers over each signal's range, a
-  quantisation step of range / 65535 (~3e-5 of full scale) on the raw EMG; the envelopes it
-  gives differ by ~1e-5 relative, so L_B* is asked to agree to 1e-3.
-* C3D (ezc3d): float32 samples (relative 6e-8): 1e-4.
+  quantisation step of range / 65535 (~1.5e-5 of full scale) on the raw EMG; per-sample
+  envelope differences stay below ~1e-5 relative, and L_B* (a mean over samples) moves
+  less: asked to agree to 1e-4 (measured ~2e-7).
+* C3D (ezc3d): float32 samples (relative 6e-8): 1e-6 (measured ~2e-8).
 * MATLAB v5 and v7.3: float64, exact storage; the only differences are float rounding in
-  unit scaling (mV, degrees): 1e-6.
+  unit scaling (mV, degrees) and the CSV's 10 significant digits: 1e-9 (measured ~1e-11).
 """
 
 import json
@@ -19,7 +20,7 @@ import yaml
 from typer.testing import CliRunner
 
 from emgdz.cli.app import app
-from emgdz.data import Dataset, Subject, Trial, load_quesada, write_quesada
+from emgdz.data import Dataset, Subject, Trial, load, load_quesada, write_quesada
 from emgdz.emg import envelope, mvc_from_recordings
 from tests.data import writers
 
@@ -37,7 +38,7 @@ def reference(tmp_path_factory):
     with the MVC of its MVC recordings (what any reader must reproduce from raw EMG)."""
     tmp = tmp_path_factory.mktemp("fmt")
     res = runner.invoke(app, ["-q", "simulate", "cohort", "--subjects", "1", "--trials", "3",
-                              "--duration", "6", "--seed", "5", "--raw", "--out",
+                              "--duration", "4", "--seed", "5", "--raw", "--out",
                               str(tmp / "sim")])
     assert res.exit_code == 0, res.output
     s = load_quesada(tmp / "sim").subject("S1")
@@ -70,11 +71,11 @@ def _mapping(path, m):
 
 
 @pytest.mark.parametrize("fmt,writer,rtol", [
-    ("edf", writers.write_edf_sto, 1e-3),
-    ("c3d", writers.write_c3d, 1e-4),
-    ("mat", writers.write_mat_v5, 1e-6),
-    ("mat", "v73", 1e-6),
-    ("bids", writers.write_bids_ecosystem, 1e-3),
+    ("edf", writers.write_edf_sto, 1e-4),
+    ("c3d", writers.write_c3d, 1e-6),
+    ("mat", writers.write_mat_v5, 1e-9),
+    ("mat", "v73", 1e-9),
+    ("bids", writers.write_bids_ecosystem, 1e-4),
 ])
 def test_same_l_b_star_as_public_layout(reference, fmt, writer, rtol, request):
     tmp, ds, lb_ref = reference
@@ -82,8 +83,17 @@ def test_same_l_b_star_as_public_layout(reference, fmt, writer, rtol, request):
     root = tmp / name
     root.mkdir()
     m = writers.write_mat_v73(ds, root)[0] if writer == "v73" else writer(ds, root)
-    lb = _train(root, tmp / f"runs_{name}",
-                ["--format", fmt, *_mapping(tmp / f"{name}.yaml", m)])
+    mapping = _mapping(tmp / f"{name}.yaml", m)
+    # the data themselves, not only the L_B* they give (a scale error could cancel in it)
+    got = load(root, fmt, mapping[1]).subject("S1").trials
+    for a, b in zip(got, ds.subject("S1").trials, strict=True):
+        name_b = f"run-{b.name[1:] and int(b.name[1:]) + 1}" if fmt == "bids" else b.name
+        assert (a.name, a.muscles, a.joints, a.n_samples) == (name_b, b.muscles, b.joints,
+                                                              b.n_samples)
+        for f in ("emg", "tau", "q"):
+            x, y = getattr(a, f), getattr(b, f)
+            assert np.abs(x - y).max() <= rtol * np.abs(y).max(), f
+    lb = _train(root, tmp / f"runs_{name}", ["--format", fmt, *mapping])
     rel = np.abs(lb - lb_ref) / lb_ref
     print(f"L_B* {name}: {lb} vs public layout {lb_ref}; relative difference {rel}")
     assert rel.max() <= rtol

@@ -262,7 +262,7 @@ def _need_mvc(mvc, emg_src: tuple[Path, list[Signals]], mp: Mapping):
         return mvc
     path, groups = emg_src
     grp, _ = find_channels(groups, [lab for _, lab in mp.emg.channels], "emg", path)
-    _, fs = grp.timestamps(mp.emg.fs, "emg")
+    _, fs = grp.timestamps(mp.emg.fs, "emg", mp.source)
     if emg_kind(mp, fs) == "envelope":
         return None
     raise EMGFileError(path, "raw EMG needs MVC normalisation: give files.mvc (MVC "

@@ -114,7 +114,8 @@ class Signals:
                 raise EMGFileError(self.path, f"{self.group or 'signals'}: {self.time.size} "
                                    f"timestamps for {self.data.shape[0]} samples")
 
-    def timestamps(self, declared: float | None, stream: str) -> tuple[np.ndarray, float]:
+    def timestamps(self, declared: float | None, stream: str, source: str = "the mapping"
+                   ) -> tuple[np.ndarray, float]:
         """(time of shape (n,), rate in Hz), checking the declared rate against the file."""
         n = self.data.shape[0]
         where = f"{stream} ({self.group})" if self.group else stream
@@ -143,7 +144,8 @@ class Signals:
                                f"declare {stream}.fs in the mapping")
         if declared is not None and abs(fs - declared) > RATE_TOLERANCE * declared:
             raise EMGFileError(self.path, f"{where}: sampling rate {fs:.6g} Hz in the file "
-                               f"differs from the declared {stream}.fs = {declared:g} Hz")
+                               f"differs from the declared {stream}.fs = {declared:g} Hz "
+                               f"({source})")
         return t, fs
 
 
@@ -215,7 +217,7 @@ def _kin_stream(groups: list[Signals], path: Path, stream: str, cols: list[str],
                 mapping: Mapping, kind: str) -> _Stream:
     sm = getattr(mapping, "angle" if kind in ("angle", "velocity") else "torque")
     grp, idx = find_channels(groups, cols, stream, path)
-    t, fs = grp.timestamps(sm.fs, stream)
+    t, fs = grp.timestamps(sm.fs, stream, mapping.source)
     unit = _declared_unit(grp, idx, (sm.unit + "/s" if kind == "velocity" and sm.unit
                                      else sm.unit), kind, stream)
     if unit is None:
@@ -264,7 +266,7 @@ def _emg_stream(groups: list[Signals], path: Path, mapping: Mapping,
 
     labels = [lab for _, lab in mapping.emg.channels]
     grp, idx = find_channels(groups, labels, "emg", path)
-    t, fs = grp.timestamps(mapping.emg.fs, "emg")
+    t, fs = grp.timestamps(mapping.emg.fs, "emg", mapping.source)
     kind = emg_kind(mapping, fs)
     if kind == "envelope":
         u = _declared_unit(grp, idx, mapping.emg.unit, "emg", "emg")
@@ -293,7 +295,7 @@ def mvc_from_files(recordings: list[list[Signals]], paths: list[Path], mapping: 
     peaks, recs = [], []
     for groups, path in zip(recordings, paths, strict=True):
         grp, idx = find_channels(groups, labels, "mvc", path)
-        _, fs = grp.timestamps(mapping.emg.fs, "mvc")
+        _, fs = grp.timestamps(mapping.emg.fs, "mvc", mapping.source)
         raw, _ = emg_raw_si(grp, idx, mapping, "mvc")
         _finite(path, "mvc", labels, raw)
         try:
