@@ -76,18 +76,33 @@ def _mapping(path, m):
     ("mat", writers.write_mat_v5, 1e-9),
     ("mat", "v73", 1e-9),
     ("bids", writers.write_bids_ecosystem, 1e-4),
+    ("bids", "convert", 1e-4),
 ])
 def test_same_l_b_star_as_public_layout(reference, fmt, writer, rtol, request):
     tmp, ds, lb_ref = reference
     name = request.node.callspec.id.replace("-", "_")
     root = tmp / name
     root.mkdir()
-    m = writers.write_mat_v73(ds, root)[0] if writer == "v73" else writer(ds, root)
+    if writer == "convert":  # EDF + OpenSim -> `emgdz data convert --to bids` -> train
+        m = writers.write_edf_sto(ds, tmp / f"{name}_edf")
+        args = _mapping(tmp / f"{name}_edf.yaml", m)
+        root.rmdir()
+        res = runner.invoke(app, ["-q", "data", "convert", str(tmp / f"{name}_edf"), str(root),
+                                  "--to", "bids", *args])
+        assert res.exit_code == 0, res.output
+        assert sorted(p.name for p in (root / "sub-S1" / "emg").glob("*task-mvc*.edf"))
+        m = {"emg": {"channels": m["emg"]["channels"]}}  # the muscles' order
+        m["emg"]["channels"] = {k: k for k in m["emg"]["channels"]}
+    elif writer == "v73":
+        m = writers.write_mat_v73(ds, root)[0]
+    else:
+        m = writer(ds, root)
     mapping = _mapping(tmp / f"{name}.yaml", m)
     # the data themselves, not only the L_B* they give (a scale error could cancel in it)
     got = load(root, fmt, mapping[1]).subject("S1").trials
     for a, b in zip(got, ds.subject("S1").trials, strict=True):
-        name_b = f"run-{b.name[1:] and int(b.name[1:]) + 1}" if fmt == "bids" else b.name
+        ecosystem_bids = writer is writers.write_bids_ecosystem  # names runs, not trials
+        name_b = f"run-{int(b.name[1:]) + 1}" if ecosystem_bids else b.name
         assert (a.name, a.muscles, a.joints, a.n_samples) == (name_b, b.muscles, b.joints,
                                                               b.n_samples)
         for f in ("emg", "tau", "q"):

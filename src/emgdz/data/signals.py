@@ -5,7 +5,8 @@ file, a C3D file's analog block or its point block, an OpenSim table, a MATLAB s
 :func:`assemble_trial` picks the mapped channels, converts units (angles to rad, torques to
 N·m, raw EMG to V), turns raw EMG at any rate into MVC-normalised envelopes with
 :func:`emgdz.emg.envelope`, and resamples every stream by its timestamps onto one common
-grid at ``fs_out`` (100 Hz).
+grid at ``fs_out`` (100 Hz). Raw EMG is kept on the trial (``emg_raw``, V, at its own rate,
+over the grid's span), so that a conversion keeps it.
 
 Resampling: a stream already on the grid is taken as is; otherwise its samples are
 linearly interpolated at the grid times, after a zero-phase 4th-order Butterworth low-pass
@@ -211,6 +212,7 @@ class _Stream:
     time: np.ndarray
     fs: float
     data: np.ndarray  # (n, k), SI units
+    raw: np.ndarray | None = None  # raw EMG (V) behind envelopes, (n, k)
 
 
 def _kin_stream(groups: list[Signals], path: Path, stream: str, cols: list[str],
@@ -283,7 +285,7 @@ def _emg_stream(groups: list[Signals], path: Path, mapping: Mapping,
                        lowpass=mapping.emg.lowpass, fs_out=fs)
     except ValueError as exc:
         raise EMGFileError(path, f"emg: {exc}") from None
-    return _Stream(grp.path, t, fs, env)
+    return _Stream(grp.path, t, fs, env, raw)
 
 
 def mvc_from_files(recordings: list[list[Signals]], paths: list[Path], mapping: Mapping
@@ -399,13 +401,17 @@ def assemble_trial(sources: dict[str, tuple[Path, list[Signals]]], mapping: Mapp
                            f"of the {fs_out:g}-Hz grid")
     q = _on_grid(ang, grid)
     dq = _on_grid(vel, grid) if vel is not None else np.gradient(q, grid, axis=0)
+    emg_raw = fs_raw = None
+    if emg.raw is not None:  # kept (in V) over the grid's span, as the public layout keeps it
+        keep = (emg.time >= grid[0] - 1e-9) & (emg.time < grid[-1] + 1.0 / fs_out - 1e-9)
+        emg_raw, fs_raw = emg.raw[keep], emg.fs
     try:
         tr = Trial(emg=_on_grid(emg, grid, smooth=True), q=q, dq=dq, tau=_on_grid(tq, grid),
                    time=grid - grid[0], fs=fs_out, muscles=mapping.muscles,
                    joints=mapping.joint_names, name=name,
                    task=task if task is not None else mapping.trials.task,
                    condition=condition if condition is not None else mapping.trials.condition,
-                   subject=subject)
+                   subject=subject, emg_raw=emg_raw, fs_raw=fs_raw)
     except ValueError as exc:
         raise EMGFileError(emg.path, str(exc)) from None
     log.debug("trial %s/%s: %d samples at %g Hz from %s", subject, name, tr.n_samples, fs_out,
