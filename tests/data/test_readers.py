@@ -120,6 +120,7 @@ def test_quesada_bids_quesada_round_trip(tmp_path):
     a = load_quesada(tmp_path / "q")
     b = load_quesada(tmp_path / "q2")
     assert truth and [t.name for t in b.trials()] == ["T0", "T1"]
+    assert b.subject("S1").anthropometrics == {"weight": 75.0, "height": 1.75}
     for ta, tb in zip(a.trials(), b.trials(), strict=True):
         assert tb.task == ta.task and tb.muscles == ta.muscles
         # EDF: 16 bits over each channel's range: within one step of range / 65535 (half a

@@ -14,7 +14,8 @@ EMG: the raw recording when every trial of the subject has one and MVC recording
 by ``"EMGDZEnvelope": true`` in ``_emg.json`` and "envelope" in the channels' description.
 ``_emg.json`` also keeps the full task name (``TaskName``), the trial name (``TrialName``)
 and the condition (``Condition``); BIDS allows such extra sidecar keys. Motion channels:
-``JNTANG`` (rad), ``ANGVEL`` (rad/s) and ``MISC`` torques (N.m). Both modalities of a run
+``JNTANG`` (rad), ``ANGVEL`` (rad/s) and ``MISC`` torques (N.m). Of the anthropometrics
+only weight (kg) and height (m) travel, in ``participants.tsv``. Both modalities of a run
 start at t = 0. MNE's EDF export pads the last data record; the reader crops to
 ``RecordingDuration``.
 """
@@ -201,18 +202,39 @@ def load_bids(root: str | Path, mapping: Mapping, *, subjects=None) -> Dataset:
                 mvc=mvc if emg[0].units[0] != "mvc" else None,
                 task=_task(str(side.get("TaskName") or bp.task), mapping),
                 condition=str(side.get("Condition", mapping.trials.condition))))
-        out.append(Subject(sid, {}, trials, recs or []))
+        out.append(Subject(sid, _participant(root, sid), trials, recs or []))
     log.info("read %d subject(s), %d trial(s) from BIDS %s", len(out),
              sum(len(s.trials) for s in out), root)
     return Dataset(out, root=str(root))
 
 
-def _raw_array(data: np.ndarray, fs: float, names):
+def _raw_array(data: np.ndarray, fs: float, names, anthropometrics: dict | None = None):
     mne = require("mne", "io", "writing BIDS datasets")
     info = mne.create_info(list(names), float(fs), ch_types="emg")
     raw = mne.io.RawArray(np.asarray(data, float).T, info, verbose="error")
     raw.set_meas_date(None)
+    body = {k: float(v) for k, v in (anthropometrics or {}).items()
+            if k in ("weight", "height") and isinstance(v, (int, float))}
+    if body:  # mne-bids writes them to participants.tsv (kg, m)
+        raw.info["subject_info"] = body
     return raw
+
+
+def _participant(root: Path, sid: str) -> dict:
+    """Weight (kg) and height (m) of ``sub-<sid>`` from participants.tsv, where given."""
+    path = root / "participants.tsv"
+    if not path.is_file():
+        return {}
+    df = _read_tsv(path)
+    row = df[df.get("participant_id", pd.Series(dtype=str)) == f"sub-{sid}"]
+    out = {}
+    for key in ("weight", "height"):
+        if key in row and len(row):
+            try:
+                out[key] = float(row[key].iloc[0])
+            except ValueError:  # "n/a"
+                pass
+    return out
 
 
 def _write_emg(root: Path, sid: str, task: str, run: int, raw, extra: dict) -> Path:
@@ -267,9 +289,9 @@ def write_bids(dataset: Dataset, root: str | Path) -> Path:
             runs[task] = runs.get(task, 0) + 1
             extra = {"TaskName": tr.task, "TrialName": tr.name, "Condition": tr.condition}
             if use_raw:
-                raw = _raw_array(tr.emg_raw, tr.fs_raw, tr.muscles)
+                raw = _raw_array(tr.emg_raw, tr.fs_raw, tr.muscles, s.anthropometrics)
             else:
-                raw = _raw_array(tr.emg, tr.fs, tr.muscles)
+                raw = _raw_array(tr.emg, tr.fs, tr.muscles, s.anthropometrics)
                 extra["EMGDZEnvelope"] = True
             _write_emg(root, sid, task, runs[task], raw, extra)
             _write_motion(root, sid, task, runs[task], tr)
