@@ -295,3 +295,23 @@ def test_c3d_missing_markers_are_an_error(tmp_path):
     with pytest.raises(EMGFileError, match=r"t.c3d: angle channel 'ElbowAngles.x' has 2 "
                                            r"non-finite value\(s\)"):
         load(tmp_path / "t.c3d", mapping=m)
+
+
+def test_load_delegates_the_public_layout_and_detects_formats(tmp_path, public_dir):
+    from emgdz.data.load import detect_format
+
+    root, truth = public_dir
+    a, b = load(root), load_quesada(root)
+    assert detect_format(root) == "quesada" and a.subject_ids == b.subject_ids
+    for ta, tb in zip(a.trials(), b.trials(), strict=True):
+        np.testing.assert_array_equal(ta.emg, tb.emg)
+    assert load(root, n_samples=50).trials()[0].n_samples == 50
+    (tmp_path / "c" / "S1").mkdir(parents=True)
+    (tmp_path / "c" / "S1" / "T0.c3d").write_bytes(b"")
+    (tmp_path / "c" / "S1" / "T0.sto").write_text("")
+    assert detect_format(tmp_path / "c") == "c3d"
+    assert detect_format(tmp_path / "c" / "S1" / "T0.sto") == "opensim"
+    with pytest.raises(EMGFileError, match="T0.c3d: cannot be read as C3D"):
+        load(tmp_path / "c")
+    with pytest.raises(ValueError, match=r"format \('xls'\) must be one of"):
+        load(root, format="xls")
