@@ -91,6 +91,12 @@ def test_any_rate_raw_emg_to_100_hz_and_degrees_to_rad(tmp_path):
     assert (tr.emg > 0).all()
 
 
+def test_one_trial_file_finds_its_companions_by_the_templates(tmp_path):
+    m = _edf_sto_trial(tmp_path, fs_emg=2000.0)
+    ds = load(tmp_path / "S1" / "T0_emg.edf", mapping=parse_mapping(m))
+    assert ds.subject_ids == ["S1"] and ds.trials()[0].name == "T0"
+
+
 def test_declared_rate_and_time_mismatches_name_the_files(tmp_path):
     m = _edf_sto_trial(tmp_path / "a", declared=1000)
     with pytest.raises(EMGFileError, match=r"T0_emg.edf: .*2000 Hz in the file differs from "

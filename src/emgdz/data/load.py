@@ -135,7 +135,8 @@ def load(path: str | Path, format: str = "auto", mapping: Mapping | str | Path |
     Parameters
     ----------
     path : path
-        A dataset folder, or one recording file (one trial).
+        A dataset folder, or one recording file (one trial; with ``files.emg`` in the
+        mapping, the other templates are resolved from the folder it matches from).
     format : str
         One of ``auto``, ``quesada``, ``bids``, ``edf``, ``c3d``, ``opensim``, ``mat``.
     mapping : Mapping or path to a YAML file, optional
@@ -189,12 +190,16 @@ def _load_files(path: Path, fmt: str, mp: Mapping, subjects) -> Dataset:
     if path.is_file():
         root = path.parent
         entries = [(mp.trials.subject, path.stem, path)]
-        if mp.files.emg:
-            m = template_regex(mp.files.emg).fullmatch(path.name)
-            if m:
-                d = m.groupdict()
-                entries = [(d.get("subject") or mp.trials.subject, d.get("trial") or path.stem,
-                            path)]
+        if mp.files.emg:  # the dataset root is the ancestor the EMG template matches from
+            rx = template_regex(mp.files.emg)
+            for anc in path.parents:
+                m = rx.fullmatch(path.relative_to(anc).as_posix())
+                if m:
+                    d = m.groupdict()
+                    root = anc
+                    entries = [(d.get("subject") or mp.trials.subject,
+                                d.get("trial") or path.stem, path)]
+                    break
     else:
         root = path
         template = mp.files.emg or f"{{subject}}/{{trial}}{_DEFAULT_EXT[fmt]}"
