@@ -18,25 +18,34 @@ EXTRAS = {
     "slurm": ("submitit",),
     "live": ("pylsl",),
     "dask": ("dask.distributed",),
+    "io": ("mne", "mne_bids", "edfio", "ezc3d", "h5py"),
 }
 
 
 class MissingExtraError(ImportError):
-    """An optional dependency is not installed; the message names the extra to install."""
+    """An optional dependency is not installed; the message names the extra to install
+    (and, with ``what``, the feature that needs it)."""
 
-    def __init__(self, module: str, extra: str):
-        self.module = module
+    def __init__(self, module: str, extra: str, what: str | None = None):
+        self.module = self.package = module
         self.extra = extra
-        super().__init__(f"{module} is not installed: this feature needs the '{extra}' extra "
-                         f"(pip install 'emgdz[{extra}]')")
+        if what:
+            msg = (f"{what} needs the optional package {module!r}: "
+                   f"pip install 'emgdz[{extra}]'")
+        else:
+            msg = (f"{module} is not installed: this feature needs the '{extra}' extra "
+                   f"(pip install 'emgdz[{extra}]')")
+        super().__init__(msg)
 
 
-def require(module: str, extra: str) -> ModuleType:
-    """Import ``module`` or raise :class:`MissingExtraError` naming ``extra``."""
+def require(module: str, extra: str, what: str | None = None,
+            package: str | None = None) -> ModuleType:
+    """Import ``module`` or raise :class:`MissingExtraError` naming ``extra`` (``package``:
+    the name to show when it differs from the module's)."""
     try:
         return importlib.import_module(module)
-    except ImportError as exc:
-        raise MissingExtraError(module, extra) from exc
+    except ImportError:
+        raise MissingExtraError(package or module, extra, what) from None
 
 
 __all__ = ["EXTRAS", "MissingExtraError", "require"]

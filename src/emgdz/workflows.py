@@ -67,7 +67,8 @@ def train_run(data, subject: str, *, model: str = "4hnn", n_train: int = 3,
               out="runs", progress: bool = False, envelope: str = "causal",
               R: str | float | None = None, threshold: str = "paper",
               level: float | None = None, beta: float | None = None,
-              calibration_trials=None) -> tuple[Path, dict]:
+              calibration_trials=None, fmt: str = "auto", mapping=None
+              ) -> tuple[Path, dict]:
     """Train ``model`` on the first ``n_train`` trials of ``subject``; evaluate on the rest;
     write a run directory. Returns (run path, metrics summary).
 
@@ -77,7 +78,9 @@ def train_run(data, subject: str, *, model: str = "4hnn", n_train: int = 3,
     (:data:`emgdz.bound.THRESHOLDS`; the paper's by default); rules that calibrate use
     ``calibration_trials`` (see :func:`split_trials`; default
     :data:`DEFAULT_CALIBRATION_TRIALS` for them, none otherwise), which are then not
-    tested. The rule changes nothing but T_dz."""
+    tested. The rule changes nothing but T_dz. ``fmt`` and ``mapping`` are passed to
+    :func:`emgdz.data.load`; outside the public layout the trials of the task ``protocol``
+    names (``MJ`` -> ``random_tracking``) are used."""
     from emgdz.bound import P_B_STAR
     from emgdz.bound.thresholds import check_certifiable, threshold_rule
     from emgdz.experiments.offline import diagnostic_fields, joint_rows
@@ -88,9 +91,7 @@ def train_run(data, subject: str, *, model: str = "4hnn", n_train: int = 3,
     check_output(out, expect="dir", inputs=[data])
     # causal envelopes come from emgCausal.csv or from emgRaw.csv + the MVC recordings
     need_raw = envelope == "causal"
-    ds = load_quesada(data, subjects=[subject], protocol=protocol, raw=need_raw,
-                      mvc=need_raw)
-    trials = ds.subject(subject).trials
+    trials = _subject_trials(data, subject, protocol, fmt, mapping, need_raw)
     if len(trials) <= n_train:
         raise ValueError(f"subject {subject} has {len(trials)} trial(s); --train-trials "
                          f"{n_train} leaves none to test (need at least {n_train + 1})")
@@ -110,7 +111,8 @@ def train_run(data, subject: str, *, model: str = "4hnn", n_train: int = 3,
     elif level is not None:
         check_certifiable(rule.name, level, n_trials=0)
     cfg = model_config(model) if R is None else model_config(model, R=R)
-    config = {"envelope": envelope, "data": str(data), "subject": subject,
+    config = {"envelope": envelope, "data": str(data), "format": fmt,
+              "mapping": None if mapping is None else str(mapping), "subject": subject,
               "protocol": protocol,
               "train_trials": [t.name for t in train],
               "calibration_trials": [_tid(t) for t in cal],
@@ -151,12 +153,36 @@ def train_run(data, subject: str, *, model: str = "4hnn", n_train: int = 3,
     return run.path, summary
 
 
-def predict_run(run, data, out, *, subject: str | None = None, protocol: str = "MJ") -> int:
+def _subject_trials(data, subject: str, protocol: str, fmt: str, mapping,
+                    raw: bool = False) -> list:
+    """The trials of ``subject`` for ``protocol``; ``raw`` reads raw EMG and the MVC
+    recordings of the public layout (the source of causal envelopes without
+    emgCausal.csv)."""
+    from emgdz.data import load
+    from emgdz.data.load import detect_format
+    from emgdz.data.quesada import PROTOCOL_TASKS
+
+    if fmt == "quesada" or (fmt == "auto" and mapping is None
+                            and detect_format(data) == "quesada"):
+        return load_quesada(data, subjects=[subject], protocol=protocol, raw=raw,
+                            mvc=raw).subject(subject).trials
+    subj = load(data, format=fmt, mapping=mapping, subjects=[subject]).subject(subject)
+    task = PROTOCOL_TASKS.get(protocol, protocol.lower())
+    trials = subj.select(tasks=task)
+    if not trials:
+        raise ValueError(f"subject {subject} has no trials of task {task!r} (--protocol "
+                         f"{protocol}); its tasks: {subj.tasks}")
+    return trials
+
+
+def predict_run(run, data, out, *, subject: str | None = None, protocol: str = "MJ",
+                fmt: str = "auto", mapping=None) -> int:
     """Apply the model of a train run to trials; write τ̂_h, τ_r (dead-zone) and τ_h.
 
-    The run must be complete (its ``done`` marker); ``out`` must be a file outside the
-    dataset and not one of the run's files. Returns the number of rows written.
-    """
+    ``fmt`` and ``mapping`` are passed to :func:`emgdz.data.load` (every trial of the
+    subject is used outside the public layout). The run must be complete (its ``done``
+    marker); ``out`` must be a file outside the dataset and not one of the run's files.
+    Returns the number of rows written."""
     import json
 
     from emgdz.control import DeadZone
@@ -174,9 +200,17 @@ def predict_run(run, data, out, *, subject: str | None = None, protocol: str = "
     subject = subject or cfg.get("info", {}).get("subject")
     if not subject:
         raise ValueError("--subject is required: the run does not record its subject")
-    protos = protocol if protocol == "all" else [p for p in protocol.split(",") if p]
-    ds = load_quesada(data, subjects=[subject], muscles=model.muscles, protocol=protos,
-                      raw=False, mvc=False)
+    from emgdz.data import load
+    from emgdz.data.load import detect_format
+
+    need_raw = model.envelope == "causal"
+    if fmt == "quesada" or (fmt == "auto" and mapping is None
+                            and detect_format(data) == "quesada"):
+        protos = protocol if protocol == "all" else [p for p in protocol.split(",") if p]
+        ds = load_quesada(data, subjects=[subject], muscles=model.muscles, protocol=protos,
+                          raw=need_raw, mvc=need_raw)
+    else:
+        ds = load(data, format=fmt, mapping=mapping, subjects=[subject])
     dz = DeadZone(model.t_dz)
     frames = []
     for tr in ds.subject(subject).trials:

@@ -52,9 +52,7 @@ def handle_errors(fn: Callable) -> Callable:
             return fn(*args, **kwargs)
         except typer.Exit:
             raise
-        except EMGFileError as exc:
-            fail(str(exc))
-        except MissingExtraError as exc:
+        except (EMGFileError, MissingExtraError) as exc:
             fail(str(exc))
         except (ValueError, TypeError, KeyError, FileNotFoundError) as exc:
             if STATE["verbosity"] > 0:

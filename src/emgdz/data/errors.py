@@ -1,4 +1,4 @@
-"""Project exceptions for bad files."""
+"""Project exceptions for bad files and missing optional dependencies."""
 
 from __future__ import annotations
 
@@ -15,3 +15,7 @@ class EMGFileError(Exception):
         self.path = str(path)
         self.reason = reason
         super().__init__(f"{self.path}: {reason}")
+
+
+# one definition for every optional extra (emgdz._extras), re-exported for the readers
+from emgdz._extras import MissingExtraError, require  # noqa: E402, F401
