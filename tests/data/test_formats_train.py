@@ -51,14 +51,15 @@ def reference(tmp_path_factory):
                             subject=t.subject, emg_raw=t.emg_raw, fs_raw=t.fs_raw))
     ds = Dataset([Subject("S1", s.anthropometrics, trials, s.mvc)])
     write_quesada(ds, tmp / "quesada")
-    lb = _train(tmp / "quesada", tmp / "runs", [])
+    lb = {kind: _train(tmp / "quesada", tmp / f"runs-{kind}", [], kind)
+          for kind in ("zero-phase", "causal")}
     return tmp, ds, lb
 
 
-def _train(data, out, extra):
+def _train(data, out, extra, envelope):
     res = runner.invoke(app, ["-q", "train", "--data", str(data), "--subject", "S1", "--model",
                               "mvlr", "--train-trials", "2", "--out", str(out), "--json",
-                              *extra])
+                              "--envelope", envelope, *extra])
     assert res.exit_code == 0, res.output
     start = res.stdout.index("{")
     assert start == 0, res.stdout[:start]
@@ -108,7 +109,17 @@ def test_same_l_b_star_as_public_layout(reference, fmt, writer, rtol, request):
         for f in ("emg", "tau", "q"):
             x, y = getattr(a, f), getattr(b, f)
             assert np.abs(x - y).max() <= rtol * np.abs(y).max(), f
-    lb = _train(root, tmp / f"runs_{name}", ["--format", fmt, *mapping])
-    rel = np.abs(lb - lb_ref) / lb_ref
-    print(f"L_B* {name}: {lb} vs public layout {lb_ref}; relative difference {rel}")
-    assert rel.max() <= rtol
+    # zero-phase envelopes (the paper's features) for every format; causal ones (the default,
+    # computed from raw EMG) where the file carries raw EMG (the v5 .mat holds envelopes)
+    kinds = ["zero-phase"] + ([] if writer is writers.write_mat_v5 else ["causal"])
+    if writer is writers.write_mat_v5:
+        res = runner.invoke(app, ["-q", "train", "--data", str(root), "--subject", "S1",
+                                  "--model", "mvlr", "--train-trials", "2", "--out",
+                                  str(tmp / f"runs_{name}_c"), "--format", fmt, *mapping])
+        assert res.exit_code == 1 and "no causal envelopes" in res.output
+    for kind in kinds:
+        lb = _train(root, tmp / f"runs_{name}_{kind}", ["--format", fmt, *mapping], kind)
+        rel = np.abs(lb - lb_ref[kind]) / lb_ref[kind]
+        print(f"L_B* {name} ({kind}): {lb} vs public layout {lb_ref[kind]}; relative "
+              f"difference {rel}")
+        assert rel.max() <= rtol, kind

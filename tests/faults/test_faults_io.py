@@ -204,7 +204,7 @@ CASES = [
     # ---- reader: plausibility per channel kind
     Case("envelope_not_mvc_normalised", _check,
          r"emgFilt\.csv: column 'BRD' line 7: value -100 is outside the plausible range "
-         r"\[-0\.05, 5\] of EMG envelopes",
+         r"\[-0\.5, 5\] of EMG envelopes",
          lambda c: _edit_cell(c.t0 / "emgFilt.csv", "BRD", 5, "-100")),
     Case("torque_1e300", _check,
          r"muscleTorque\.csv: column 'elbow_flexion' line 5: value 1e\+300 is outside .*"

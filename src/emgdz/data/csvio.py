@@ -61,8 +61,10 @@ class ReadLimits:
     Parameters
     ----------
     emg : (float, float)
-        Processed EMG envelopes, MVC units (default [-0.05, 5]; a zero-phase low-pass may
-        undershoot 0 slightly, a maximal effort may exceed the MVC).
+        Processed EMG envelopes, MVC units (default [-0.5, 5]: the 3-Hz low-pass undershoots
+        0 after a drop and at a record's edges -- up to 0.14 MVC measured on 4-s records,
+        13 % of a drop for the causal form -- and a maximal effort may exceed the MVC; an
+        envelope that was never MVC-normalised is far outside).
     angle : (float, float)
         Joint angles, rad (default ±2π).
     velocity : (float, float)
@@ -78,7 +80,7 @@ class ReadLimits:
         Rows parsed at a time.
     """
 
-    emg: tuple[float, float] = (-0.05, 5.0)
+    emg: tuple[float, float] = (-0.5, 5.0)
     angle: tuple[float, float] = (-2 * math.pi, 2 * math.pi)
     velocity: tuple[float, float] = (-50.0, 50.0)
     torque: tuple[float, float] = (-500.0, 500.0)

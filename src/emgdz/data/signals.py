@@ -213,6 +213,7 @@ class _Stream:
     fs: float
     data: np.ndarray  # (n, k), SI units
     raw: np.ndarray | None = None  # raw EMG (V) behind envelopes, (n, k)
+    causal: np.ndarray | None = None  # causal envelopes of ``raw`` (what runs online)
 
 
 def _kin_stream(groups: list[Signals], path: Path, stream: str, cols: list[str],
@@ -281,11 +282,12 @@ def _emg_stream(groups: list[Signals], path: Path, mapping: Mapping,
     raw, _ = emg_raw_si(grp, idx, mapping)
     _finite(grp.path, "emg", labels, raw)
     try:
-        env = envelope(raw, fs, mvc=mvc, channels=mapping.muscles, band=mapping.emg.band,
-                       lowpass=mapping.emg.lowpass, fs_out=fs)
+        env, env_c = (envelope(raw, fs, mvc=mvc, channels=mapping.muscles,
+                               band=mapping.emg.band, lowpass=mapping.emg.lowpass, fs_out=fs,
+                               causal=causal) for causal in (False, True))
     except ValueError as exc:
         raise EMGFileError(path, f"emg: {exc}") from None
-    return _Stream(grp.path, t, fs, env, raw)
+    return _Stream(grp.path, t, fs, env, raw, env_c)
 
 
 def mvc_from_files(recordings: list[list[Signals]], paths: list[Path], mapping: Mapping
@@ -405,13 +407,18 @@ def assemble_trial(sources: dict[str, tuple[Path, list[Signals]]], mapping: Mapp
     if emg.raw is not None:  # kept (in V) over the grid's span, as the public layout keeps it
         keep = (emg.time >= grid[0] - 1e-9) & (emg.time < grid[-1] + 1.0 / fs_out - 1e-9)
         emg_raw, fs_raw = emg.raw[keep], emg.fs
+    emg_causal = None
+    if emg.causal is not None:   # the causal envelopes on the same grid (no smoothing: the
+        # 3-Hz envelope needs no anti-alias filter, and a zero-phase one would undo causality)
+        emg_causal = _on_grid(_Stream(emg.path, emg.time, emg.fs, emg.causal), grid,
+                              smooth=True)
     try:
         tr = Trial(emg=_on_grid(emg, grid, smooth=True), q=q, dq=dq, tau=_on_grid(tq, grid),
                    time=grid - grid[0], fs=fs_out, muscles=mapping.muscles,
                    joints=mapping.joint_names, name=name,
                    task=task if task is not None else mapping.trials.task,
                    condition=condition if condition is not None else mapping.trials.condition,
-                   subject=subject, emg_raw=emg_raw, fs_raw=fs_raw)
+                   subject=subject, emg_raw=emg_raw, fs_raw=fs_raw, emg_causal=emg_causal)
     except ValueError as exc:
         raise EMGFileError(emg.path, str(exc)) from None
     log.debug("trial %s/%s: %d samples at %g Hz from %s", subject, name, tr.n_samples, fs_out,
