@@ -61,4 +61,7 @@ def main(run: Path) -> None:
 
 
 if __name__ == "__main__":
+    if len(sys.argv) != 2 or not (Path(sys.argv[1]) / "tables").is_dir():
+        sys.exit("usage: python scripts/guarantee_counts.py RUN (an emgdz evaluate run folder "
+                 "with tables/)")
     main(Path(sys.argv[1]))
