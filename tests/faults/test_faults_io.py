@@ -345,6 +345,15 @@ def test_fully_quoted_header_is_read(cohort, tmp_path):
     np.testing.assert_array_equal(tr.emg, load_quesada(cohort).subject("S1").trial("T0").emg)
 
 
+def test_crlf_and_trailing_commas_are_read(cohort, tmp_path):
+    data = _copy(cohort, tmp_path)
+    f = data / T0 / "muscleTorque.csv"
+    lines = f.read_text().splitlines()
+    f.write_bytes(("\r\n".join(ln + ",," for ln in lines) + "\r\n").encode())
+    tr = load_quesada(data).subject("S1").trial("T0")
+    np.testing.assert_array_equal(tr.tau, load_quesada(cohort).subject("S1").trial("T0").tau)
+
+
 def test_hidden_and_unrelated_folders_are_ignored(cohort, tmp_path, caplog):
     data = _copy(cohort, tmp_path)
     for hidden in (data / ".ipynb_checkpoints", data / "S1" / ".ipynb_checkpoints",

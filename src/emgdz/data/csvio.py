@@ -164,16 +164,16 @@ def _parse_block(path: Path, block: list[str], first_line: int, header: list[str
     if bad.size:
         raise EMGFileError(path, f"line {first_line + int(bad[0])} has {int(counts[bad[0]])} "
                            f"fields, the header has {n_fields} (truncated or garbled file)")
-    used = list(dict.fromkeys(columns.values()))
-    try:
-        df = pd.read_csv(io.StringIO("".join(block)), header=None, names=header,
-                         usecols=used, dtype=str, keep_default_na=False,
-                         skipinitialspace=True, skip_blank_lines=False)
+    used = sorted({header.index(c) for c in columns.values()})   # by position: names may
+    try:                                                         # repeat '' (trailing commas)
+        df = pd.read_csv(io.StringIO("".join(block)), header=None, usecols=used, dtype=str,
+                         keep_default_na=False, skipinitialspace=True,
+                         skip_blank_lines=False)
     except Exception as exc:  # pandas raises several parser error types
         raise EMGFileError(path, f"cannot be parsed as CSV ({exc})") from None
     out = {}
     for canon, col in columns.items():
-        raw = df[col].str.strip()
+        raw = df[header.index(col)].str.strip()
         vals = pd.to_numeric(raw, errors="coerce").to_numpy(dtype=float)
         lowered = raw.str.lower()
         is_nan_text = lowered.isin(["nan", "inf", "-inf", "+inf", "infinity", "-infinity"])
