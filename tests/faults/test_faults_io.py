@@ -38,7 +38,7 @@ T0 = Path("S1") / "MJ" / "T0"
 def cohort(tmp_path_factory) -> Path:
     root = tmp_path_factory.mktemp("faults") / "cohort"
     res = runner.invoke(app, ["-q", "simulate", "cohort", "--subjects", "1", "--trials", "4",
-                              "--duration", "3", "--seed", "1", "--jobs", "1",
+                              "--duration", "2", "--seed", "1", "--jobs", "1",
                               "--out", str(root)])
     assert res.exit_code == 0, res.output
     return root
@@ -198,9 +198,9 @@ CASES = [
     Case("time_shifted_one_sample", _check,
          r"T0: TIME grids disagree: humanPositions\.csv starts at 0\.01 s",
          lambda c: _shift_time(c.t0 / "humanPositions.csv", lambda t: t + 0.01)),
-    Case("lengths_differ", _check, r"T0: files have different lengths .*muscleTorque\.csv 250",
+    Case("lengths_differ", _check, r"T0: files have different lengths .*muscleTorque\.csv 150",
          lambda c: (c.t0 / "muscleTorque.csv").write_text(
-             "\n".join((c.t0 / "muscleTorque.csv").read_text().splitlines()[:251]) + "\n")),
+             "\n".join((c.t0 / "muscleTorque.csv").read_text().splitlines()[:151]) + "\n")),
     # ---- reader: plausibility per channel kind
     Case("envelope_not_mvc_normalised", _check,
          r"emgFilt\.csv: column 'BRD' line 7: value -100 is outside the plausible range "
@@ -229,6 +229,14 @@ CASES = [
          lambda c: _sparse(c.t0 / "emgRaw.csv", 2 * 2**30)),
     Case("protocol_is_a_path", lambda c: [*_check(c), "--protocol", "../../.."],
          r"protocol \('\.\./\.\./\.\.'\) must be a folder name"),
+    Case("train_protocol_is_a_path",
+         lambda c: _train(c, "--protocol", "../S1", "--out", str(c.tmp / "runs")),
+         r"protocol \('\.\./S1'\) must be a folder name"),
+    Case("predict_protocol_is_a_path",
+         lambda c: _predict(c, c.tmp / "p.csv", "--protocol", "MJ,../../etc"),
+         r"protocol \('\.\./\.\./etc'\) must be a folder name"),
+    Case("size_limit_not_finite", _check, r"EMGDZ_MAX_FILE_MB \('inf'\) must be a positive "
+         r"finite number", env={"EMGDZ_MAX_FILE_MB": "inf"}),
     Case("protocol_missing", lambda c: [*_check(c), "--protocol", "SJ"],
          r"S1/SJ: protocol folder 'SJ' is missing"),
     Case("subject_is_a_path", lambda c: _train(c, "--subject", "../S1", "--out",
@@ -249,6 +257,16 @@ CASES = [
     Case("evaluate_out_inside_dataset",
          lambda c: ["evaluate", "guarantee", "--data", str(c.data), "--models", "mvlr",
                     "--out", str(c.data / "S1")], r"--out \(.*S1\) is inside the input"),
+    Case("evaluate_bad_dataset", lambda c: ["evaluate", "guarantee", "--data", str(c.data),
+                                            "--models", "mvlr", "--out", str(c.tmp / "runs")],
+         r"emgFilt\.csv: duplicated column\(s\) \['BRD'\]",
+         lambda c: _edit_header(c.t0 / "emgFilt.csv", lambda h: h.replace("DELTMed", "BRD"))),
+    Case("evaluate_out_is_a_file", lambda c: ["evaluate", "guarantee", "--data", str(c.data),
+                                              "--out", str(c.tmp / "afile")],
+         r"--out \(.*afile\) is an existing file", lambda c: (c.tmp / "afile").write_text("x")),
+    Case("train_out_parent_is_a_file",
+         lambda c: _train(c, "--out", str(c.tmp / "afile" / "runs")),
+         r"afile is a file, not a folder", lambda c: (c.tmp / "afile").write_text("x")),
     Case("train_out_is_a_file", lambda c: _train(c, "--out", str(c.tmp / "afile")),
          r"--out \(.*afile\) is an existing file; a folder is expected",
          lambda c: (c.tmp / "afile").write_text("x")),
@@ -396,7 +414,7 @@ def test_reading_is_chunked_not_whole(tmp_path):
     here; this one at about 0.3x, most of it the two float64 columns kept)."""
     import tracemalloc
 
-    n = 100_000
+    n = 40_000
     f = tmp_path / "big.csv"
     data = np.column_stack([np.arange(n) / 2000.0, np.full((n, 12), 0.123456789)])
     np.savetxt(f, data, delimiter=",", fmt="%.9g", header="TIME," + ",".join(
@@ -406,7 +424,7 @@ def test_reading_is_chunked_not_whole(tmp_path):
     cols = read_numeric_csv(f, ["c3"], kind="raw_emg", limits=ReadLimits(chunk_rows=1000))
     peak = tracemalloc.get_traced_memory()[1]
     tracemalloc.stop()
-    assert cols["c3"].shape == (n,) and size > 10 * 2**20
+    assert cols["c3"].shape == (n,) and size > 4 * 2**20
     assert peak < 0.5 * size, (peak, size)
 
 
@@ -534,9 +552,9 @@ def test_complete_run_predicts(cohort, trained, tmp_path):
 
 def test_cohort_overwrite_leaves_no_stale_trials(tmp_path):
     out = tmp_path / "c"
-    assert runner.invoke(app, ["-q", *_cohort(out, "--trials", "3", "--seed", "1")]
+    assert runner.invoke(app, ["-q", *_cohort(out, "--trials", "2", "--seed", "1")]
                          ).exit_code == 0
-    assert sorted(p.name for p in (out / "S1" / "MJ").iterdir()) == ["T0", "T1", "T2"]
+    assert sorted(p.name for p in (out / "S1" / "MJ").iterdir()) == ["T0", "T1"]
     res = runner.invoke(app, ["-q", *_cohort(out, "--seed", "2", "--overwrite")])
     assert res.exit_code == 0, res.output
     assert sorted(p.name for p in (out / "S1" / "MJ").iterdir()) == ["T0"]

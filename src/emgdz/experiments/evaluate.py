@@ -112,6 +112,8 @@ def evaluate(kind: str = "all", config: EvalConfig = EvalConfig(), out: str | Pa
     check_option("kind", kind, KINDS)
     cfg = config.resolved()
     check_output(out, expect="dir", inputs=[cfg.data])
+    if cfg.data and kind in ("all", "guarantee", "sca"):
+        _check_data(Path(cfg.data), cfg.subjects)       # a bad file fails before any output
     t0 = time.perf_counter()
     run = RunDir.create(out, "evaluate", run_id=config.key(kind), config=asdict(cfg),
                         seed=cfg.seed)
@@ -135,6 +137,22 @@ def evaluate(kind: str = "all", config: EvalConfig = EvalConfig(), out: str | Pa
     finally:
         run.close()
     return run.path
+
+
+def _check_data(data: Path, n_subjects: int) -> None:
+    """Read (and so validate) the files experiment 1 will read, before a run folder exists:
+    the first ``n_subjects`` subjects, MJ and the test-task protocols, without raw EMG."""
+    from emgdz.data import load_quesada
+    from emgdz.data.quesada import _subject_dirs
+    from emgdz.sim.tasks import TEST_TASKS
+
+    if not data.is_dir():
+        from emgdz.data import EMGFileError
+
+        raise EMGFileError(data, "dataset folder does not exist")
+    for sdir in _subject_dirs(data)[:n_subjects]:
+        protocols = ["MJ"] + [t.upper() for t in TEST_TASKS if (sdir / t.upper()).is_dir()]
+        load_quesada(data, subjects=[sdir.name], protocol=protocols, raw=False, mvc=False)
 
 
 def _summary(res: dict) -> dict:
