@@ -9,6 +9,7 @@ folders, the umask, fsync, concurrent writers, killed runs, stale temporaries).
 
 from __future__ import annotations
 
+import datetime as _dt
 import hashlib
 import logging
 import multiprocessing as mp
@@ -499,9 +500,29 @@ def _make_run(root, barrier, queue):
     queue.put(str(run.path))
 
 
-def test_concurrent_run_folders_are_distinct(tmp_path):
+class _FixedClock:
+    """Stands in for ``datetime`` in emgdz.runs: every process sees the same second, so
+    every name collides and only the mkdir retry can keep the folders apart."""
+
+    UTC = _dt.UTC
+
+    class datetime(_dt.datetime):
+        @classmethod
+        def now(cls, tz=None):
+            return _dt.datetime(2026, 1, 2, 3, 4, 5, tzinfo=tz)
+
+
+@pytest.mark.parametrize("clock", ["real", "fixed"])
+def test_concurrent_run_folders_are_distinct(clock, tmp_path, monkeypatch):
+    import torch  # noqa: F401  (env.json asks torch: import it once here, not in 8 forks)
+    import yaml
+
+    import emgdz.runs
+
+    if clock == "fixed":
+        monkeypatch.setattr(emgdz.runs, "_dt", _FixedClock)       # inherited by the forks
     ctx = mp.get_context("fork")
-    n = 6
+    n = 8
     barrier, queue = ctx.Barrier(n), ctx.Queue()
     procs = [ctx.Process(target=_make_run, args=(tmp_path, barrier, queue)) for _ in range(n)]
     for p in procs:
@@ -511,12 +532,25 @@ def test_concurrent_run_folders_are_distinct(tmp_path):
         p.join(timeout=60)
         assert p.exitcode == 0
     assert len(set(paths)) == n
-    base = re.compile(r"\d{8}-\d{6}-train-S1-mvlr(-\d+)?")
-    assert all(base.fullmatch(Path(p).name) for p in paths)
-    import yaml
-
+    names = sorted(Path(p).name for p in paths)
+    assert all(re.fullmatch(r"\d{8}-\d{6}-train-S1-mvlr(-\d+)?", m) for m in names)
+    if clock == "fixed":
+        base = "20260102-030405-train-S1-mvlr"
+        assert names == sorted([base] + [f"{base}-{i}" for i in range(1, n)])
     pids = {yaml.safe_load((Path(p) / "config.yaml").read_text())["pid"] for p in paths}
     assert len(pids) == n                          # each folder holds its own run's config
+
+
+def test_resumed_run_loses_its_done_marker_until_finished(tmp_path):
+    run = RunDir.create(tmp_path, "evaluate", run_id="guarantee-abc")
+    run.finish()
+    assert run.complete
+    again = RunDir.create(tmp_path, "evaluate", run_id="guarantee-abc")
+    assert again.path == run.path and not again.complete          # being rewritten
+    with pytest.raises(EMGFileError, match="run is incomplete"):
+        require_complete(again.path)
+    again.finish()
+    assert require_complete(again.path) == run.path
 
 
 def test_killed_train_is_refused_by_predict(cohort, tmp_path, monkeypatch):
