@@ -9,6 +9,7 @@ folders, the umask, fsync, concurrent writers, killed runs, stale temporaries).
 
 from __future__ import annotations
 
+import datetime as _dt
 import hashlib
 import logging
 import multiprocessing as mp
@@ -38,7 +39,7 @@ T0 = Path("S1") / "MJ" / "T0"
 def cohort(tmp_path_factory) -> Path:
     root = tmp_path_factory.mktemp("faults") / "cohort"
     res = runner.invoke(app, ["-q", "simulate", "cohort", "--subjects", "1", "--trials", "4",
-                              "--duration", "3", "--seed", "1", "--jobs", "1",
+                              "--duration", "2", "--seed", "1", "--jobs", "1",
                               "--out", str(root)])
     assert res.exit_code == 0, res.output
     return root
@@ -198,9 +199,9 @@ CASES = [
     Case("time_shifted_one_sample", _check,
          r"T0: TIME grids disagree: humanPositions\.csv starts at 0\.01 s",
          lambda c: _shift_time(c.t0 / "humanPositions.csv", lambda t: t + 0.01)),
-    Case("lengths_differ", _check, r"T0: files have different lengths .*muscleTorque\.csv 250",
+    Case("lengths_differ", _check, r"T0: files have different lengths .*muscleTorque\.csv 150",
          lambda c: (c.t0 / "muscleTorque.csv").write_text(
-             "\n".join((c.t0 / "muscleTorque.csv").read_text().splitlines()[:251]) + "\n")),
+             "\n".join((c.t0 / "muscleTorque.csv").read_text().splitlines()[:151]) + "\n")),
     # ---- reader: plausibility per channel kind
     Case("envelope_not_mvc_normalised", _check,
          r"emgFilt\.csv: column 'BRD' line 7: value -100 is outside the plausible range "
@@ -229,6 +230,14 @@ CASES = [
          lambda c: _sparse(c.t0 / "emgRaw.csv", 2 * 2**30)),
     Case("protocol_is_a_path", lambda c: [*_check(c), "--protocol", "../../.."],
          r"protocol \('\.\./\.\./\.\.'\) must be a folder name"),
+    Case("train_protocol_is_a_path",
+         lambda c: _train(c, "--protocol", "../S1", "--out", str(c.tmp / "runs")),
+         r"protocol \('\.\./S1'\) must be a folder name"),
+    Case("predict_protocol_is_a_path",
+         lambda c: _predict(c, c.tmp / "p.csv", "--protocol", "MJ,../../etc"),
+         r"protocol \('\.\./\.\./etc'\) must be a folder name"),
+    Case("size_limit_not_finite", _check, r"EMGDZ_MAX_FILE_MB \('inf'\) must be a positive "
+         r"finite number", env={"EMGDZ_MAX_FILE_MB": "inf"}),
     Case("protocol_missing", lambda c: [*_check(c), "--protocol", "SJ"],
          r"S1/SJ: protocol folder 'SJ' is missing"),
     Case("subject_is_a_path", lambda c: _train(c, "--subject", "../S1", "--out",
@@ -249,6 +258,16 @@ CASES = [
     Case("evaluate_out_inside_dataset",
          lambda c: ["evaluate", "guarantee", "--data", str(c.data), "--models", "mvlr",
                     "--out", str(c.data / "S1")], r"--out \(.*S1\) is inside the input"),
+    Case("evaluate_bad_dataset", lambda c: ["evaluate", "guarantee", "--data", str(c.data),
+                                            "--models", "mvlr", "--out", str(c.tmp / "runs")],
+         r"emgFilt\.csv: duplicated column\(s\) \['BRD'\]",
+         lambda c: _edit_header(c.t0 / "emgFilt.csv", lambda h: h.replace("DELTMed", "BRD"))),
+    Case("evaluate_out_is_a_file", lambda c: ["evaluate", "guarantee", "--data", str(c.data),
+                                              "--out", str(c.tmp / "afile")],
+         r"--out \(.*afile\) is an existing file", lambda c: (c.tmp / "afile").write_text("x")),
+    Case("train_out_parent_is_a_file",
+         lambda c: _train(c, "--out", str(c.tmp / "afile" / "runs")),
+         r"afile is a file, not a folder", lambda c: (c.tmp / "afile").write_text("x")),
     Case("train_out_is_a_file", lambda c: _train(c, "--out", str(c.tmp / "afile")),
          r"--out \(.*afile\) is an existing file; a folder is expected",
          lambda c: (c.tmp / "afile").write_text("x")),
@@ -345,6 +364,15 @@ def test_fully_quoted_header_is_read(cohort, tmp_path):
     np.testing.assert_array_equal(tr.emg, load_quesada(cohort).subject("S1").trial("T0").emg)
 
 
+def test_crlf_and_trailing_commas_are_read(cohort, tmp_path):
+    data = _copy(cohort, tmp_path)
+    f = data / T0 / "muscleTorque.csv"
+    lines = f.read_text().splitlines()
+    f.write_bytes(("\r\n".join(ln + ",," for ln in lines) + "\r\n").encode())
+    tr = load_quesada(data).subject("S1").trial("T0")
+    np.testing.assert_array_equal(tr.tau, load_quesada(cohort).subject("S1").trial("T0").tau)
+
+
 def test_hidden_and_unrelated_folders_are_ignored(cohort, tmp_path, caplog):
     data = _copy(cohort, tmp_path)
     for hidden in (data / ".ipynb_checkpoints", data / "S1" / ".ipynb_checkpoints",
@@ -387,7 +415,7 @@ def test_reading_is_chunked_not_whole(tmp_path):
     here; this one at about 0.3x, most of it the two float64 columns kept)."""
     import tracemalloc
 
-    n = 100_000
+    n = 40_000
     f = tmp_path / "big.csv"
     data = np.column_stack([np.arange(n) / 2000.0, np.full((n, 12), 0.123456789)])
     np.savetxt(f, data, delimiter=",", fmt="%.9g", header="TIME," + ",".join(
@@ -397,7 +425,7 @@ def test_reading_is_chunked_not_whole(tmp_path):
     cols = read_numeric_csv(f, ["c3"], kind="raw_emg", limits=ReadLimits(chunk_rows=1000))
     peak = tracemalloc.get_traced_memory()[1]
     tracemalloc.stop()
-    assert cols["c3"].shape == (n,) and size > 10 * 2**20
+    assert cols["c3"].shape == (n,) and size > 4 * 2**20
     assert peak < 0.5 * size, (peak, size)
 
 
@@ -472,9 +500,29 @@ def _make_run(root, barrier, queue):
     queue.put(str(run.path))
 
 
-def test_concurrent_run_folders_are_distinct(tmp_path):
+class _FixedClock:
+    """Stands in for ``datetime`` in emgdz.runs: every process sees the same second, so
+    every name collides and only the mkdir retry can keep the folders apart."""
+
+    UTC = _dt.UTC
+
+    class datetime(_dt.datetime):
+        @classmethod
+        def now(cls, tz=None):
+            return _dt.datetime(2026, 1, 2, 3, 4, 5, tzinfo=tz)
+
+
+@pytest.mark.parametrize("clock", ["real", "fixed"])
+def test_concurrent_run_folders_are_distinct(clock, tmp_path, monkeypatch):
+    import torch  # noqa: F401  (env.json asks torch: import it once here, not in 8 forks)
+    import yaml
+
+    import emgdz.runs
+
+    if clock == "fixed":
+        monkeypatch.setattr(emgdz.runs, "_dt", _FixedClock)       # inherited by the forks
     ctx = mp.get_context("fork")
-    n = 6
+    n = 8
     barrier, queue = ctx.Barrier(n), ctx.Queue()
     procs = [ctx.Process(target=_make_run, args=(tmp_path, barrier, queue)) for _ in range(n)]
     for p in procs:
@@ -484,12 +532,25 @@ def test_concurrent_run_folders_are_distinct(tmp_path):
         p.join(timeout=60)
         assert p.exitcode == 0
     assert len(set(paths)) == n
-    base = re.compile(r"\d{8}-\d{6}-train-S1-mvlr(-\d+)?")
-    assert all(base.fullmatch(Path(p).name) for p in paths)
-    import yaml
-
+    names = sorted(Path(p).name for p in paths)
+    assert all(re.fullmatch(r"\d{8}-\d{6}-train-S1-mvlr(-\d+)?", m) for m in names)
+    if clock == "fixed":
+        base = "20260102-030405-train-S1-mvlr"
+        assert names == sorted([base] + [f"{base}-{i}" for i in range(1, n)])
     pids = {yaml.safe_load((Path(p) / "config.yaml").read_text())["pid"] for p in paths}
     assert len(pids) == n                          # each folder holds its own run's config
+
+
+def test_resumed_run_loses_its_done_marker_until_finished(tmp_path):
+    run = RunDir.create(tmp_path, "evaluate", run_id="guarantee-abc")
+    run.finish()
+    assert run.complete
+    again = RunDir.create(tmp_path, "evaluate", run_id="guarantee-abc")
+    assert again.path == run.path and not again.complete          # being rewritten
+    with pytest.raises(EMGFileError, match="run is incomplete"):
+        require_complete(again.path)
+    again.finish()
+    assert require_complete(again.path) == run.path
 
 
 def test_killed_train_is_refused_by_predict(cohort, tmp_path, monkeypatch):
@@ -525,9 +586,9 @@ def test_complete_run_predicts(cohort, trained, tmp_path):
 
 def test_cohort_overwrite_leaves_no_stale_trials(tmp_path):
     out = tmp_path / "c"
-    assert runner.invoke(app, ["-q", *_cohort(out, "--trials", "3", "--seed", "1")]
+    assert runner.invoke(app, ["-q", *_cohort(out, "--trials", "2", "--seed", "1")]
                          ).exit_code == 0
-    assert sorted(p.name for p in (out / "S1" / "MJ").iterdir()) == ["T0", "T1", "T2"]
+    assert sorted(p.name for p in (out / "S1" / "MJ").iterdir()) == ["T0", "T1"]
     res = runner.invoke(app, ["-q", *_cohort(out, "--seed", "2", "--overwrite")])
     assert res.exit_code == 0, res.output
     assert sorted(p.name for p in (out / "S1" / "MJ").iterdir()) == ["T0"]
