@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 from typer.testing import CliRunner
 
@@ -441,6 +441,18 @@ T0 = 1000
 
 
 @settings(max_examples=30, deadline=None)
+@example(kind="nan", length=1)
+@example(kind="nan", length=100)
+@example(kind="nan", length=101)
+@example(kind="nan", length=10000)
+@example(kind="missing", length=1)
+@example(kind="missing", length=100)
+@example(kind="missing", length=101)
+@example(kind="missing", length=10000)
+@example(kind="tick_jump", length=1)
+@example(kind="tick_jump", length=100)
+@example(kind="tick_jump", length=101)
+@example(kind="tick_jump", length=10000)
 @given(kind=st.sampled_from(["nan", "missing", "tick_jump"]),
        length=st.one_of(st.integers(1, 200), st.integers(1, 10_000)))
 def test_watchdog_rearms_after_any_fault_length(rt_models, kind, length):
