@@ -632,3 +632,35 @@ def test_every_limit_is_validated_at_construction(rt_models, case):
             Watchdog(**kw)
         else:
             _pipe(rt_models["mvlr"], **kw)
+
+
+@pytest.mark.parametrize("case", ["late_packets", "tick_backwards", "tick_repeated"])
+def test_late_packets_and_bad_tick_clock_are_faults(rt_models, case):
+    """Packets older than the model delay (their estimates are due before they arrive) and
+    a control clock that goes back or repeats a tick: counted faults, τ_r finite, and the
+    pipeline re-arms once the data and the clock are healthy again."""
+    pipe = _pipe(rt_models["4hnn"])
+    raw = _raw(4000)
+    lag = 150                                    # ms: data delivered 150 ms after capture
+    gains = []
+    for k in range(4000):
+        if k % 10 == 0:
+            src = k
+            if case == "late_packets" and 1000 <= k < 1000 + lag:
+                src = None                       # the link stalls, then delivers late
+            elif case == "late_packets" and 1000 + lag <= k < 1500 + lag:
+                src = k - lag
+            if src is not None:
+                pipe.push_raw(raw[2 * src: 2 * src + 20], 2 * src)
+        if case == "tick_backwards" and k == 1500:
+            pipe.tick(k - 5)
+        if case == "tick_repeated" and k == 1500:
+            pipe.tick(k - 1)
+        tau = pipe.tick(k)
+        assert np.isfinite(tau).all()
+        gains.append(pipe.watchdog.gain)
+    assert pipe.fault_counts["replay"] == 0
+    kind = {"late_packets": "late", "tick_backwards": "tick_jump",
+            "tick_repeated": "tick_jump"}[case]
+    assert pipe.fault_counts[kind] >= 1 and pipe.watchdog.faults >= 1
+    assert gains[-1] == 1.0

@@ -206,14 +206,13 @@ class AssistPipeline:
             self._fault("replay")               # replayed, duplicated or out of order
             return
         self._next_raw = start + n
-        hi = chunk.max(axis=0)
-        lo = chunk.min(axis=0)
-        if not (np.isfinite(hi).all() and np.isfinite(lo).all()):
-            self._fault("nan")                  # the samples are missing from the filter
-            return
-        if (hi > self.raw_limit).any() or (lo < -self.raw_limit).any():
-            self._fault("raw_range")
-            self._need_restart = True
+        peak = np.abs(chunk).max(axis=0)        # NaN propagates: one pass checks both
+        if not (peak <= self.raw_limit).all():
+            if not np.isfinite(peak).all():
+                self._fault("nan")              # the samples are missing from the filter
+            else:
+                self._fault("raw_range")
+                self._need_restart = True
             return
         self._accept(chunk, start)
 
