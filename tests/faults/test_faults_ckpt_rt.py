@@ -608,6 +608,8 @@ LIMIT_CASES = {
                            "torque_limit[0]"),
     "limiter_nan_dt": ("limiter", {"dt": float("nan")}, "dt"),
     "limiter_one_joint": ("limiter", {"torque_limit": (40.0,)}, "torque_limit"),
+    "limiter_reset_nan": ("limiter_reset", {"last": (float("nan"), 0.0)}, "last"),
+    "limiter_reset_beyond_limit": ("limiter_reset", {"last": (0.0, 1e3)}, "last"),
     "watchdog_nan_stale": ("watchdog", {"stale_after": float("nan")}, "stale_after"),
     "watchdog_inf_stale": ("watchdog", {"stale_after": float("inf")}, "stale_after"),
     "watchdog_negative_stale": ("watchdog", {"stale_after": -0.1}, "stale_after"),
@@ -628,6 +630,8 @@ def test_every_limit_is_validated_at_construction(rt_models, case):
     with pytest.raises(ValueError, match=name.replace("[", r"\[").replace("]", r"\]")):
         if what == "limiter":
             CommandLimiter(**kw)
+        elif what == "limiter_reset":
+            CommandLimiter().reset(**kw)
         elif what == "watchdog":
             Watchdog(**kw)
         else:
@@ -664,3 +668,23 @@ def test_late_packets_and_bad_tick_clock_are_faults(rt_models, case):
             "tick_repeated": "tick_jump"}[case]
     assert pipe.fault_counts[kind] >= 1 and pipe.watchdog.faults >= 1
     assert gains[-1] == 1.0
+
+
+def _odd_values_job(job, context):
+    """A job whose result holds numpy scalars, NaN and inf (module level: picklable)."""
+    return {"rows": [{"a": np.float32(np.nan), "b": np.float64(np.inf), "c": np.int64(3),
+                      "d": [np.float64(-np.inf), 1.5]}],
+            "arrays": {"x": np.arange(4.0)}}
+
+
+def test_sweep_result_with_nan_and_numpy_scalars_is_reused(tmp_path, caplog):
+    from emgdz.experiments.sweep import Job, run_jobs
+
+    jobs = [Job("odd", "S1", "none", 0)]
+    first = run_jobs(_odd_values_job, jobs, tmp_path, context={"k": 1})
+    stamp = (tmp_path / "jobs" / jobs[0].key / "result.json").stat().st_mtime_ns
+    with caplog.at_level(logging.WARNING, logger="emgdz"):
+        again = run_jobs(_odd_values_job, jobs, tmp_path, context={"k": 1})
+    assert not [r for r in caplog.records if "recomputing" in r.getMessage()]
+    assert (tmp_path / "jobs" / jobs[0].key / "result.json").stat().st_mtime_ns == stamp
+    assert again == first and first[0]["rows"][0]["a"] is None

@@ -53,7 +53,13 @@ class CommandLimiter:
         self.reset()
 
     def reset(self, last=(0.0, 0.0)) -> None:
-        self.last = [float(last[0]), float(last[1])]
+        """Restart from the command ``last`` (finite, within ``±torque_limit``)."""
+        a, b = float(last[0]), float(last[1])
+        if not (math.isfinite(a) and math.isfinite(b)
+                and abs(a) <= self.limit[0] and abs(b) <= self.limit[1]):
+            raise ValueError(f"last ({last!r}) must be finite and within ±torque_limit "
+                             f"{self.limit}")
+        self.last = [a, b]
 
     def __call__(self, u1: float, u2: float) -> tuple[float, float]:
         out = self.last

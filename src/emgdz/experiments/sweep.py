@@ -125,8 +125,11 @@ def _run_one(fn: Callable, job: Job, context: dict, root: str, key: str = "") ->
         blob = buf.getvalue()
         atomic_write_bytes(folder / "arrays.npz", blob)
         extra["arrays_sha256"] = hashlib.sha256(blob).hexdigest()
-    result = _jsonable({"job": asdict(job), "seconds": round(time.perf_counter() - t0, 3),
-                        "input_key": key, **extra, **result})
+    # twice: numpy scalars become Python floats, whose NaN/inf the second pass maps, so the
+    # checksummed document is exactly what write_json writes and a reload reads
+    result = _jsonable(_jsonable({"job": asdict(job),
+                                  "seconds": round(time.perf_counter() - t0, 3),
+                                  "input_key": key, **extra, **result}))
     result["checksum"] = hashlib.sha256(_canonical(result)).hexdigest()
     write_json(folder / "result.json", result)
     atomic_write_text(folder / "done", "ok\n")
