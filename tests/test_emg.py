@@ -114,3 +114,25 @@ def test_fast_block_path_matches_sosfilt_path():
     got = np.vstack([s.process(x[i:i + 20]) for i in range(0, 20000, 20)])
     # block maps reassociate the filter arithmetic: ~1e-11 of the signal scale
     np.testing.assert_allclose(got, ref, rtol=0, atol=1e-10 * np.abs(ref).max())
+
+
+def test_stream_align_keeps_the_output_grid_and_settle_samples():
+    """align(p): the next input sample has phase p, so a stream restarted on a timestamped
+    packet emits the outputs of its clock's fs_out grid; settle_samples is the low-pass
+    step response's 5 % settling time in output samples."""
+    from scipy import signal as sig
+
+    from emgdz.emg import EnvelopeStream
+
+    rng = np.random.default_rng(0)
+    x = rng.standard_normal((400, 2))
+    ref = EnvelopeStream(2000.0, 2, fs_out=100.0)
+    full = ref.process(x)                         # outputs at inputs 0, 20, 40, ...
+    s = EnvelopeStream(2000.0, 2, fs_out=100.0)
+    s.align(15)                                   # a record that starts at clock index 15
+    out = s.process(x[15:])
+    assert out.shape[0] == 19                     # inputs 20, 40, ..., 380 of the clock
+    assert full.shape[0] == 20
+    n = s.settle_samples(0.05)
+    y = sig.sosfilt(s._sos_lp, np.ones(4000))
+    assert abs(y[n * 20:] - 1).max() <= 0.05 < abs(y[(n - 1) * 20: n * 20] - 1).max()

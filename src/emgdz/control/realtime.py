@@ -49,7 +49,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy import signal
 
 from emgdz.control.safety import Watchdog, _check_limit
 from emgdz.emg import EnvelopeStream
@@ -66,17 +65,6 @@ FAULT_KINDS = ("stale", "nan", "raw_range", "feature_range", "output", "replay",
                "tick_jump", "dropped", "late")
 
 _EMPTY, _NOT_READY, _VALID, _INVALID = -1, 0, 1, 2
-
-
-def settle_samples(stream: EnvelopeStream, tol: float) -> int:
-    """Output samples after a filter restart until the envelope low-pass' step response
-    stays within ``tol`` of its final value."""
-    sos = stream._sos_lp
-    n = int(stream.fs * 5.0)
-    y = signal.sosfilt(sos, np.ones(n))
-    off = np.flatnonzero(np.abs(y - 1.0) > tol)
-    last = int(off[-1]) + 1 if off.size else 0
-    return int(math.ceil(last / stream.decimation))
 
 
 class AssistPipeline:
@@ -144,7 +132,7 @@ class AssistPipeline:
         tol = _check_limit("settle_tol", settle_tol)
         if tol >= 1.0:
             raise ValueError(f"settle_tol ({settle_tol}) must be < 1")
-        self.warmup = self.window + settle_samples(self.stream, tol)
+        self.warmup = self.window + self.stream.settle_samples(tol)
         self._bridge = int(self.watchdog.stale_after * self.fs_raw)
         cap = 1 << max(8, (self.window + self.delay + 64).bit_length())
         self._cap = cap

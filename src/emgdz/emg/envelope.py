@@ -211,6 +211,15 @@ class EnvelopeStream:
         self.last = np.zeros(self.n_channels)  # latest output sample (MVC units)
         self.n_in = 0
 
+    def settle_samples(self, tol: float = 0.05) -> int:
+        """Output samples after a restart (:meth:`reset`) until the envelope low-pass' step
+        response stays within ``tol`` of its final value (0.05: 41 samples at 3 Hz)."""
+        n = int(self.fs * 5.0)
+        y = signal.sosfilt(self._sos_lp, np.ones(n))
+        off = np.flatnonzero(np.abs(y - 1.0) > float(tol))
+        last = int(off[-1]) + 1 if off.size else 0
+        return int(-(-last // self.decimation))
+
     def align(self, phase: int) -> None:
         """Set the index within the decimation period of the next input sample (output
         samples are the inputs at phase 0), keeping the filter state: a caller that
