@@ -124,6 +124,7 @@ class AssistPipeline:
         for i, v in enumerate(lim):
             _check_limit(f"raw_limit[{i}] ({model.muscles[i]})", v)
         self.raw_limit = np.array(lim, dtype=float)
+        self._raw_lim_min = float(self.raw_limit.min())
         lo, hi = (float(v) for v in env_limits)
         if not (math.isfinite(lo) and math.isfinite(hi) and lo < 0.0 < hi):
             raise ValueError(f"env_limits ({env_limits}) must be finite with lo < 0 < hi")
@@ -194,14 +195,17 @@ class AssistPipeline:
             self._fault("replay")               # replayed, duplicated or out of order
             return
         self._next_raw = start + n
-        peak = np.abs(chunk).max(axis=0)        # NaN propagates: one pass checks both
-        if not (peak <= self.raw_limit).all():
+        lim = self._raw_lim_min
+        # fast path: two reductions to scalars (NaN fails both comparisons)
+        if not (chunk.max() <= lim and chunk.min() >= -lim):
+            peak = np.abs(chunk).max(axis=0)
             if not np.isfinite(peak).all():
                 self._fault("nan")              # the samples are missing from the filter
-            else:
+                return
+            if (peak > self.raw_limit).any():
                 self._fault("raw_range")
                 self._need_restart = True
-            return
+                return
         self._accept(chunk, start)
 
     def _restart(self, start: int) -> None:
