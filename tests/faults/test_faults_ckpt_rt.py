@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 from typer.testing import CliRunner
 
@@ -442,6 +442,18 @@ T0 = 1000
 
 
 @settings(max_examples=30, deadline=None)
+@example(kind="nan", length=1)
+@example(kind="nan", length=100)
+@example(kind="nan", length=101)
+@example(kind="nan", length=10000)
+@example(kind="missing", length=1)
+@example(kind="missing", length=100)
+@example(kind="missing", length=101)
+@example(kind="missing", length=10000)
+@example(kind="tick_jump", length=1)
+@example(kind="tick_jump", length=100)
+@example(kind="tick_jump", length=101)
+@example(kind="tick_jump", length=10000)
 @given(kind=st.sampled_from(["nan", "missing", "tick_jump"]),
        length=st.one_of(st.integers(1, 200), st.integers(1, 10_000)))
 def test_watchdog_rearms_after_any_fault_length(rt_models, kind, length):
@@ -597,6 +609,8 @@ LIMIT_CASES = {
                            "torque_limit[0]"),
     "limiter_nan_dt": ("limiter", {"dt": float("nan")}, "dt"),
     "limiter_one_joint": ("limiter", {"torque_limit": (40.0,)}, "torque_limit"),
+    "limiter_reset_nan": ("limiter_reset", {"last": (float("nan"), 0.0)}, "last"),
+    "limiter_reset_beyond_limit": ("limiter_reset", {"last": (0.0, 1e3)}, "last"),
     "watchdog_nan_stale": ("watchdog", {"stale_after": float("nan")}, "stale_after"),
     "watchdog_inf_stale": ("watchdog", {"stale_after": float("inf")}, "stale_after"),
     "watchdog_negative_stale": ("watchdog", {"stale_after": -0.1}, "stale_after"),
@@ -617,7 +631,61 @@ def test_every_limit_is_validated_at_construction(rt_models, case):
     with pytest.raises(ValueError, match=name.replace("[", r"\[").replace("]", r"\]")):
         if what == "limiter":
             CommandLimiter(**kw)
+        elif what == "limiter_reset":
+            CommandLimiter().reset(**kw)
         elif what == "watchdog":
             Watchdog(**kw)
         else:
             _pipe(rt_models["mvlr"], **kw)
+
+
+@pytest.mark.parametrize("case", ["late_packets", "tick_backwards", "tick_repeated"])
+def test_late_packets_and_bad_tick_clock_are_faults(rt_models, case):
+    """Packets older than the model delay (their estimates are due before they arrive) and
+    a control clock that goes back or repeats a tick: counted faults, τ_r finite, and the
+    pipeline re-arms once the data and the clock are healthy again."""
+    pipe = _pipe(rt_models["4hnn"])
+    raw = _raw(4000)
+    lag = 150                                    # ms: data delivered 150 ms after capture
+    gains = []
+    for k in range(4000):
+        if k % 10 == 0:
+            src = k
+            if case == "late_packets" and 1000 <= k < 1000 + lag:
+                src = None                       # the link stalls, then delivers late
+            elif case == "late_packets" and 1000 + lag <= k < 1500 + lag:
+                src = k - lag
+            if src is not None:
+                pipe.push_raw(raw[2 * src: 2 * src + 20], 2 * src)
+        if case == "tick_backwards" and k == 1500:
+            pipe.tick(k - 5)
+        if case == "tick_repeated" and k == 1500:
+            pipe.tick(k - 1)
+        tau = pipe.tick(k)
+        assert np.isfinite(tau).all()
+        gains.append(pipe.watchdog.gain)
+    assert pipe.fault_counts["replay"] == 0
+    kind = {"late_packets": "late", "tick_backwards": "tick_jump",
+            "tick_repeated": "tick_jump"}[case]
+    assert pipe.fault_counts[kind] >= 1 and pipe.watchdog.faults >= 1
+    assert gains[-1] == 1.0
+
+
+def _odd_values_job(job, context):
+    """A job whose result holds numpy scalars, NaN and inf (module level: picklable)."""
+    return {"rows": [{"a": np.float32(np.nan), "b": np.float64(np.inf), "c": np.int64(3),
+                      "d": [np.float64(-np.inf), 1.5]}],
+            "arrays": {"x": np.arange(4.0)}}
+
+
+def test_sweep_result_with_nan_and_numpy_scalars_is_reused(tmp_path, caplog):
+    from emgdz.experiments.sweep import Job, run_jobs
+
+    jobs = [Job("odd", "S1", "none", 0)]
+    first = run_jobs(_odd_values_job, jobs, tmp_path, context={"k": 1})
+    stamp = (tmp_path / "jobs" / jobs[0].key / "result.json").stat().st_mtime_ns
+    with caplog.at_level(logging.WARNING, logger="emgdz"):
+        again = run_jobs(_odd_values_job, jobs, tmp_path, context={"k": 1})
+    assert not [r for r in caplog.records if "recomputing" in r.getMessage()]
+    assert (tmp_path / "jobs" / jobs[0].key / "result.json").stat().st_mtime_ns == stamp
+    assert again == first and first[0]["rows"][0]["a"] is None

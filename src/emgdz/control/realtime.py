@@ -53,7 +53,6 @@ import logging
 import math
 
 import numpy as np
-from scipy import signal
 
 from emgdz.control.safety import Watchdog, _check_limit
 from emgdz.emg import EnvelopeStream
@@ -72,17 +71,6 @@ FAULT_KINDS = ("stale", "nan", "raw_range", "feature_range", "output", "replay",
                "tick_jump", "dropped", "late")
 
 _EMPTY, _NOT_READY, _VALID, _INVALID = -1, 0, 1, 2
-
-
-def settle_samples(stream: EnvelopeStream, tol: float) -> int:
-    """Output samples after a filter restart until the envelope low-pass' step response
-    stays within ``tol`` of its final value."""
-    sos = stream._sos_lp
-    n = int(stream.fs * 5.0)
-    y = signal.sosfilt(sos, np.ones(n))
-    off = np.flatnonzero(np.abs(y - 1.0) > tol)
-    last = int(off[-1]) + 1 if off.size else 0
-    return int(math.ceil(last / stream.decimation))
 
 
 class AssistPipeline:
@@ -146,6 +134,7 @@ class AssistPipeline:
         for i, v in enumerate(lim):
             _check_limit(f"raw_limit[{i}] ({model.muscles[i]})", v)
         self.raw_limit = np.array(lim, dtype=float)
+        self._raw_lim_min = float(self.raw_limit.min())
         lo, hi = (float(v) for v in env_limits)
         if not (math.isfinite(lo) and math.isfinite(hi) and lo < 0.0 < hi):
             raise ValueError(f"env_limits ({env_limits}) must be finite with lo < 0 < hi")
@@ -154,7 +143,7 @@ class AssistPipeline:
         tol = _check_limit("settle_tol", settle_tol)
         if tol >= 1.0:
             raise ValueError(f"settle_tol ({settle_tol}) must be < 1")
-        self.warmup = self.window + settle_samples(self.stream, tol)
+        self.warmup = self.window + self.stream.settle_samples(tol)
         self._bridge = int(self.watchdog.stale_after * self.fs_raw)
         cap = 1 << max(8, (self.window + self.delay + 64).bit_length())
         self._cap = cap
@@ -227,15 +216,17 @@ class AssistPipeline:
             self._fault("replay")               # replayed, duplicated or out of order
             return
         self._next_raw = start + n
-        hi = chunk.max(axis=0)
-        lo = chunk.min(axis=0)
-        if not (np.isfinite(hi).all() and np.isfinite(lo).all()):
-            self._fault("nan")                  # the samples are missing from the filter
-            return
-        if (hi > self.raw_limit).any() or (lo < -self.raw_limit).any():
-            self._fault("raw_range")
-            self._need_restart = True
-            return
+        lim = self._raw_lim_min
+        # fast path: two reductions to scalars (NaN fails both comparisons)
+        if not (chunk.max() <= lim and chunk.min() >= -lim):
+            peak = np.abs(chunk).max(axis=0)
+            if not np.isfinite(peak).all():
+                self._fault("nan")              # the samples are missing from the filter
+                return
+            if (peak > self.raw_limit).any():
+                self._fault("raw_range")
+                self._need_restart = True
+                return
         self._accept(chunk, start)
 
     def push_envelope(self, rows: np.ndarray, start: int) -> None:
