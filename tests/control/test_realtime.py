@@ -82,3 +82,29 @@ def test_pipeline_equals_offline_causal_with_direct_assistance(model):
     assert np.abs(tau_hat[start:380]).min() > 0
     np.testing.assert_allclose(out[idx], tau_hat[start:380], atol=1e-6)
     assert sum(pipe.fault_counts.values()) == 0 and pipe.pending <= pipe._cap
+
+
+def test_envelope_packets_give_the_offline_estimate_and_count_replays(model):
+    """push_envelope (a source that computes envelopes itself): the recorded online
+    estimate equals the offline prediction on the same envelopes; a replayed packet is a
+    fault and changes nothing."""
+    from emgdz.control import Direct
+
+    rng = np.random.default_rng(5)
+    env = np.abs(rng.standard_normal((400, 8))).cumsum(axis=0) % 1.0 * 0.5
+    pipe = AssistPipeline(model, Direct(), mvc=np.ones(8))
+    pipe.record(400)
+    for k in range(4000):
+        if k % 80 == 0:
+            j = k // 10
+            pipe.push_envelope(env[j: j + 8], j)        # 80-ms packets of 8 samples
+            if k == 800:
+                pipe.push_envelope(env[j: j + 8], j)    # replayed
+        pipe.tick(k)
+    expect, first = model.predict_emg(env, pad=False)
+    got = pipe.tau_hat_log[first + model.window: 400 - model.delay]
+    np.testing.assert_allclose(got, expect[model.window: 400 - model.delay - first],
+                               atol=1e-6)
+    assert pipe.fault_counts["replay"] == 1 and pipe.watchdog.armed
+    with pytest.raises(ValueError, match="envelope chunk must have shape"):
+        pipe.push_envelope(np.zeros((3, 7)), 0)

@@ -204,18 +204,9 @@ class AssistPipeline:
             Sample-clock index of ``chunk[0]`` (raw samples since the start of the trial:
             time ``start / fs_raw`` s, on the same clock as the control ticks).
         """
-        chunk = np.asarray(chunk, dtype=float)
-        if chunk.ndim != 2 or chunk.shape[1] != self.stream.n_channels:
-            raise ValueError(f"EMG chunk must have shape (k, {self.stream.n_channels}), got "
-                             f"{chunk.shape}")
-        start = int(start)
-        n = chunk.shape[0]
-        if n == 0:
+        chunk, start = self._packet(chunk, start, "_next_raw", "EMG chunk")
+        if chunk is None:
             return
-        if self._next_raw is not None and start < self._next_raw:
-            self._fault("replay")               # replayed, duplicated or out of order
-            return
-        self._next_raw = start + n
         lim = self._raw_lim_min
         # fast path: two reductions to scalars (NaN fails both comparisons)
         if not (chunk.max() <= lim and chunk.min() >= -lim):
@@ -229,6 +220,24 @@ class AssistPipeline:
                 return
         self._accept(chunk, start)
 
+    def _packet(self, x, start: int, clock: str, what: str):
+        """Shape check, then the packet clock (``clock`` names the attribute holding the
+        expected next index): a packet starting before it is a ``replay`` fault. Returns
+        (array, start), or (None, None) for an empty or refused packet."""
+        x = np.asarray(x, dtype=float)
+        if x.ndim != 2 or x.shape[1] != self.stream.n_channels:
+            raise ValueError(f"{what} must have shape (k, {self.stream.n_channels}), got "
+                             f"{x.shape}")
+        start = int(start)
+        if x.shape[0] == 0:
+            return None, None
+        nxt = getattr(self, clock)
+        if nxt is not None and start < nxt:
+            self._fault("replay")               # replayed, duplicated or out of order
+            return None, None
+        setattr(self, clock, start + x.shape[0])
+        return x, start
+
     def push_envelope(self, rows: np.ndarray, start: int) -> None:
         """Feed envelope samples (k, n_muscles) at the model rate, MVC-normalised, from a
         source that computes envelopes itself (e.g. an LSL envelope stream).
@@ -237,18 +246,10 @@ class AssistPipeline:
         start of the stream, on the clock of the control ticks). The same faults as for raw
         packets apply (``replay``, ``nan``, ``feature_range``, ``gap``); there is no filter
         to settle, so estimates are released once a model window is full."""
-        rows = np.asarray(rows, dtype=float)
-        if rows.ndim != 2 or rows.shape[1] != self.stream.n_channels:
-            raise ValueError(f"envelope chunk must have shape (k, {self.stream.n_channels}), "
-                             f"got {rows.shape}")
-        start = int(start)
+        rows, start = self._packet(rows, start, "_next_env", "envelope chunk")
+        if rows is None:
+            return
         n = rows.shape[0]
-        if n == 0:
-            return
-        if self._next_env is not None and start < self._next_env:
-            self._fault("replay")
-            return
-        self._next_env = start + n
         lo_r, hi_r = rows.min(axis=0), rows.max(axis=0)
         if not (np.isfinite(lo_r).all() and np.isfinite(hi_r).all()):
             self._fault("nan")
