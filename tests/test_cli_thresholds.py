@@ -39,7 +39,7 @@ def _run(res):
 
 
 @pytest.mark.parametrize("rule,level", [("conformal", "0.95"), ("trial-pac", "0.9"),
-                                        ("dependent", "0.89")])
+                                        ("dependent", "0.89"), ("trial-pac-matched", "0.9")])
 def test_rules_record_rule_level_and_assumptions(sim8, tmp_path, rule, level):
     run, metrics, model = _run(_train(sim8, tmp_path, "--threshold", rule, "--level", level))
     for rec in (metrics["threshold"], model["threshold"]):
@@ -64,8 +64,12 @@ def test_rules_record_rule_level_and_assumptions(sim8, tmp_path, rule, level):
                               "--out", str(out)])
     assert res.exit_code == 0, res.output
     df = pd.read_csv(out)
-    inside = df["tau_hat_shoulder_elv"].abs() < th["t_dz"][0] * (1 - 1e-6)
-    assert inside.any() and (df.loc[inside, "tau_r_shoulder_elv"] == 0).all()
+    n_inside = 0
+    for j, joint in enumerate(("shoulder_elv", "elbow_flexion")):
+        inside = df[f"tau_hat_{joint}"].abs() < th["t_dz"][j] * (1 - 1e-6)
+        assert (df.loc[inside, f"tau_r_{joint}"] == 0).all()
+        n_inside += int(inside.sum())
+    assert n_inside > 0
 
 
 def test_paper_rule_is_bit_identical_to_no_option(sim8, tmp_path):

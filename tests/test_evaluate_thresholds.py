@@ -55,11 +55,11 @@ def test_outputs(run):
     rows = pd.read_csv(path / "tables" / "thresholds_rows.csv")
     summ = pd.read_csv(path / "tables" / "thresholds_summary.csv")
     assert set(rows.rule) == {"paper", "dependent", "dependent-trials", "conformal",
-                              "trial-pac"}
+                              "trial-pac", "conformal-matched", "trial-pac-matched"}
     assert set(rows.split) == {"test", "rr"} and set(summ.group) == {"seen", "unseen"}
     assert sorted(set(rows.level.round(4))) == [0.8, 0.8895, 0.95, 0.99]
     # at 0.89 the closing note is in metrics.json, one record per group and rule
-    assert len(doc["thresholds_at_p_b_star"]) == 10
+    assert len(doc["thresholds_at_p_b_star"]) == 14
 
 
 def test_only_the_threshold_varies(run):
@@ -73,14 +73,18 @@ def test_only_the_threshold_varies(run):
         paper = d[d.rule == "paper"].set_index("level").t_dz
         assert paper[P_B_STAR] == 2.0 * lb                                # Remark 1, exact
         assert paper[0.95] == pytest.approx(threshold_for(0.95, lb), abs=1e-12)
-        for rule in ("conformal", "trial-pac", "dependent"):
+        for rule in ("conformal", "trial-pac", "dependent", "trial-pac-matched"):
             t = d[d.rule == rule].sort_values("level").t_dz.to_numpy()
             assert np.all(np.diff(t) >= 0)                    # higher level, larger T_dz
+        for rule in ("conformal", "trial-pac"):               # the matched score: T* <= |e|
+            a = d[d.rule == rule].sort_values("level").t_dz.to_numpy()
+            b = d[d.rule == f"{rule}-matched"].sort_values("level").t_dz.to_numpy()
+            assert np.all(b <= a * (1 + 1e-12))
         # a larger threshold never assists more samples
         p = d[d.rule == "paper"].sort_values("level")
         assert np.all(np.diff(p.frac_zero.to_numpy()) >= 0)
-    tp = rows[rows.rule == "trial-pac"]
-    assert (tp.beta == 0.2).all() and rows[rows.rule != "trial-pac"].beta.isna().all()
+    pac = rows.rule.str.startswith("trial-pac")
+    assert (rows[pac].beta == 0.2).all() and rows[~pac].beta.isna().all()
 
 
 def test_rerun_resumes(cohort, run, caplog):

@@ -25,12 +25,14 @@ from emgdz.bound.conformal import (
     adaptive_thresholds,
     conformal_rank,
     conformal_threshold,
+    matched_scores,
     samples_needed,
     trial_pac_threshold,
     trial_quantiles,
     trials_needed,
 )
-from emgdz.metrics import matched_probability
+from emgdz.control import DeadZone
+from emgdz.metrics import assistance_events, matched_probability
 
 
 # --- exact ranks and peers -------------------------------------------------------------------
@@ -83,6 +85,21 @@ def test_trial_quantiles_and_pac_by_hand():
         conformal_threshold([1.0, np.nan], 0.5)
     with pytest.raises(ValueError, match=r"alpha \(1.5\)"):
         conformal_threshold([1.0, 2.0], 1.5)
+
+
+def test_matched_score_is_the_smallest_matching_threshold():
+    """M_a(T) <=> T >= T* for every sample and threshold, and T* <= |error|."""
+    rng = np.random.default_rng(4)
+    h = 3 * rng.standard_normal(4000)
+    p = h + rng.standard_t(3, size=4000)
+    p[:40], h[40:80] = 0.0, 0.0
+    s = matched_scores(p, h)
+    assert np.all(s >= 0) and np.all(s <= np.abs(h - p) * (1 + 1e-12))    # up to ulps
+    assert np.all(assistance_events(DeadZone(s)(p), h) == 0)          # matched at T*
+    for t in np.linspace(0, 10, 201):
+        assert np.array_equal(assistance_events(DeadZone(t)(p), h) == 0, t >= s)
+    with pytest.raises(ValueError, match="same shape"):
+        matched_scores([1.0], [1.0, 2.0])
 
 
 def test_adaptive_conformal_long_run_miss_rate():
@@ -140,6 +157,10 @@ def _study(kind: str, n_rep: int = N_REP, seed: int = 0) -> dict:
     rng = np.random.default_rng([seed, ("gauss", "t3", "biased", "ar1").index(kind)])
     e = _errors(kind, rng, (n_rep, M_CAL + 1, LEN))
     cal, test = e[:, :M_CAL], e[:, M_CAL]
+    # tau_h: a random sinusoid per trial; tau_hat = tau_h - e
+    tau_all = 5.0 * np.sin(np.linspace(0, 6 * np.pi, LEN)
+                           + rng.uniform(0, 6, (n_rep, M_CAL + 1, 1)))
+    score = matched_scores(tau_all[:, :M_CAL] - cal, tau_all[:, :M_CAL])
     # trial-level rule, vectorised: per-trial quantiles then the k-th of M_CAL
     a = np.sort(np.abs(cal), axis=-1)
     q = a[..., math.ceil(LEN * (1 - ALPHA) - 1e-9) - 1]
@@ -148,8 +169,13 @@ def _study(kind: str, n_rep: int = N_REP, seed: int = 0) -> dict:
     pooled = np.sort(np.abs(cal).reshape(n_rep, -1), axis=-1)
     t_conf = pooled[:, conformal_rank(pooled.shape[1], ALPHA) - 1]
     t_paper = 2.0 * _l_d(kind)
-    # matched fraction of the test trial with a real dead-zone (tau_h a random signal)
-    tau_h = 5.0 * np.sin(np.linspace(0, 6 * np.pi, LEN) + rng.uniform(0, 6, (n_rep, 1)))
+    # the same two rules on the matched score T*
+    qm = np.sort(score, axis=-1)[..., math.ceil(LEN * (1 - ALPHA) - 1e-9) - 1]
+    t_pac_m = np.sort(qm, axis=-1)[:, conformal_rank(M_CAL, BETA) - 1]
+    pooled_m = np.sort(score.reshape(n_rep, -1), axis=-1)
+    t_conf_m = pooled_m[:, conformal_rank(pooled_m.shape[1], ALPHA) - 1]
+    # matched fraction of the test trial with a real dead-zone
+    tau_h = tau_all[:, M_CAL]
     tau_hat = tau_h - test
 
     def frac(t):
@@ -161,12 +187,15 @@ def _study(kind: str, n_rep: int = N_REP, seed: int = 0) -> dict:
         return within, matched
 
     out = {}
-    for name, t in (("trial-pac", t_pac), ("conformal", t_conf), ("paper", t_paper)):
+    for name, t in (("trial-pac", t_pac), ("conformal", t_conf), ("paper", t_paper),
+                    ("trial-pac-matched", t_pac_m), ("conformal-matched", t_conf_m)):
         within, matched = frac(t)
         out[name] = {"mean_within": float(within.mean()), "mean_matched": float(matched.mean()),
                      "trial_fail": float((within < 1 - ALPHA).mean()),
                      "trial_fail_matched": float((matched < 1 - ALPHA).mean())}
     out["paper"]["exact"] = _p_within(kind, t_paper)
+    out["smaller"] = bool(np.all(t_pac_m <= t_pac * (1 + 1e-12))
+                          and np.all(t_conf_m <= t_conf * (1 + 1e-12)))
     return out
 
 
@@ -186,6 +215,17 @@ def test_trial_level_rule_keeps_its_promise(studies, kind):
     assert s["trial_fail_matched"] <= s["trial_fail"]
     # and, marginally, E[matched fraction] >= (1 - alpha)(1 - beta)
     assert s["mean_matched"] >= (1 - ALPHA) * (1 - BETA) - 0.01
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_matched_score_rules_keep_their_promise_on_m_a(studies, kind):
+    s = studies[kind]["trial-pac-matched"]
+    tol = 4 * math.sqrt(BETA * (1 - BETA) / N_REP)
+    assert s["trial_fail_matched"] <= BETA + tol
+    assert studies[kind]["smaller"]                              # T* <= |e| pointwise
+    if kind != "ar1":
+        sd = math.sqrt(ALPHA * (1 - ALPHA) / (N_REP * LEN))
+        assert studies[kind]["conformal-matched"]["mean_matched"] >= 1 - ALPHA - 6 * sd - 2e-3
 
 
 @pytest.mark.parametrize("kind", ["gauss", "t3", "biased"])
@@ -220,8 +260,11 @@ def test_coverage_table_larger(capsys):
         tol = 4 * math.sqrt(BETA * (1 - BETA) / 6000)
         assert s["trial-pac"]["trial_fail"] <= BETA + tol
         rows.append((kind, *(s[r][k] for r in ("trial-pac", "conformal", "paper")
-                              for k in ("mean_within", "trial_fail"))))
+                              for k in ("mean_within", "trial_fail")),
+                     *(s[r][k] for r in ("trial-pac-matched", "conformal-matched")
+                       for k in ("mean_matched", "trial_fail_matched"))))
     with capsys.disabled():
-        print("\nkind    pac:E[frac] fail  conf:E[frac] fail  paper:E[frac] fail")
+        print("\n|e| <= T:  kind  pac:E fail  conf:E fail  paper:E fail | M_a:  pac-m:E fail  "
+              "conf-m:E fail")
         for r in rows:
             print(f"{r[0]:<7} " + "  ".join(f"{v:.3f}" for v in r[1:]))

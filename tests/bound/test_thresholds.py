@@ -10,7 +10,7 @@ import pytest
 from scipy import signal
 
 from emgdz.bound import P_B_STAR, THRESHOLDS, choose_threshold, l_b, threshold_for
-from emgdz.bound.conformal import conformal_threshold, trial_pac_threshold
+from emgdz.bound.conformal import conformal_threshold, matched_scores, trial_pac_threshold
 from emgdz.bound.dependent import (
     effective_sample_size,
     integrated_autocorrelation_time,
@@ -98,8 +98,21 @@ def test_choose_threshold_every_rule():
     assert pac.beta == 0.2
     assert pac.t_dz == [trial_pac_threshold([e[:, j] for e in cal], 0.1, 0.2) for j in (0, 1)]
     assert Threshold.from_dict(pac.to_dict()) == pac
+    hats = [rng.normal(scale=4.0, size=(500, 2)) for _ in range(5)]
+    for name in ("conformal", "trial-pac"):
+        m = choose_threshold(f"{name}-matched", 0.9, bounds, calibration_errors=cal,
+                             calibration_tau_hat=hats)
+        plain = choose_threshold(name, 0.9, bounds, calibration_errors=cal)
+        scores = [matched_scores(h, h + e) for h, e in zip(hats, cal, strict=True)]
+        fn = (lambda x: conformal_threshold(x, 0.1)) if name == "conformal" else (
+            lambda x: trial_pac_threshold(x, 0.1, 0.2))
+        assert m.t_dz == [fn([x[:, j] for x in scores]) for j in (0, 1)]
+        assert all(a <= b * (1 + 1e-12) for a, b in zip(m.t_dz, plain.t_dz, strict=True))
+    with pytest.raises(ValueError, match="needs the calibration estimates"):
+        choose_threshold("trial-pac-matched", 0.9, bounds, calibration_errors=cal)
     for name in THRESHOLDS:
-        th = choose_threshold(name, 0.8, bounds, calibration_errors=cal)
+        th = choose_threshold(name, 0.8, bounds, calibration_errors=cal,
+                              calibration_tau_hat=hats)
         assert th.assumptions and th.promise and len(th.t_dz) == 2
 
 

@@ -23,6 +23,14 @@ assumption on the error's distribution (no Gaussian, no zero mean).
   It needs ``m >= ceil(1 / beta − 1)`` calibration trials (:func:`trials_needed`); it also
   implies the marginal ``E[matched fraction] >= (1 − alpha)(1 − beta)``.
 
+* **matched scores** (:func:`matched_scores`): the matched event is monotone in T (a
+  larger T only shrinks ``|τ_r|`` towards 0 with the sign of τ̂_h), so each sample has a
+  smallest threshold ``T*_i`` that makes it matched: ``max(|τ̂| − |τ_h|, 0)`` when τ̂_h and
+  τ_h have the same sign, ``|τ̂|`` otherwise, 0 when τ̂_h = 0; and ``M_a(T) <=> T >= T*_i``.
+  Since ``T*_i <= |e_i|``, using ``T*`` as the conformity score in either rule keeps the
+  promise on M_a *exactly* (not through the sufficient ``|e| <= T``) with a threshold that
+  is never larger.
+
 Both bounds are *marginal* over the calibration draw (Vovk 2012 for the conditional
 version); both need calibration trials that did not train the model.
 """
@@ -162,6 +170,38 @@ def trial_pac_threshold(errors_by_trial: Sequence, alpha: float, beta: float) ->
     return float(np.sort(q)[k - 1])
 
 
+def matched_scores(tau_hat, tau_h) -> np.ndarray:
+    """The smallest dead-zone threshold ``T*`` (N·m) that makes each sample matched:
+    ``M_a(T) <=> T >= T*`` for the dead-zone of Eq. (dz) (module docstring).
+
+    Parameters
+    ----------
+    tau_hat, tau_h : arrays of the same shape
+        Estimated and true human torque (N·m).
+
+    Returns
+    -------
+    ndarray of that shape, ``0 <= T* <= |tau_h - tau_hat|`` (up to a few ulps: T* is
+    nudged so that the dead-zone at T* is matched in floating point too).
+    """
+    p = np.asarray(tau_hat, dtype=float)
+    h = np.asarray(tau_h, dtype=float)
+    if p.shape != h.shape:
+        raise ValueError(f"tau_hat {p.shape} and tau_h {h.shape} must have the same shape")
+    if not (np.isfinite(p).all() and np.isfinite(h).all()):
+        raise ValueError("tau_hat and tau_h must be finite")
+    same = (p * h) > 0
+    ap, ah = np.abs(p), np.abs(h)
+    t = np.where(same, np.maximum(ap - ah, 0.0), ap)
+    # round-off: make |tau_hat| - T* <= |tau_h| hold in floating point too (a few ulps)
+    for _ in range(8):
+        bad = same & (np.maximum(ap - t, 0.0) > ah)
+        if not bad.any():
+            break
+        t = np.where(bad, np.nextafter(t, np.inf), t)
+    return t
+
+
 def adaptive_thresholds(errors, alpha: float, *, gamma: float = 0.005,
                         t0: float = 0.0) -> np.ndarray:
     """Adaptive conformal inference (Gibbs & Candès 2021, NeurIPS, Eq. 2) for a stream of
@@ -206,5 +246,5 @@ def adaptive_thresholds(errors, alpha: float, *, gamma: float = 0.005,
     return out
 
 
-__all__ = ["adaptive_thresholds", "conformal_rank", "conformal_threshold", "samples_needed",
-           "trial_pac_threshold", "trial_quantiles", "trials_needed"]
+__all__ = ["adaptive_thresholds", "conformal_rank", "conformal_threshold", "matched_scores",
+           "samples_needed", "trial_pac_threshold", "trial_quantiles", "trials_needed"]

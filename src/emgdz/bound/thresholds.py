@@ -16,6 +16,10 @@ rule                threshold T_dz (per joint)                  promise, and its
                     calibration trials' ``level``-quantiles      a new trial has a matched
                                                                  fraction ``>= level``;
                                                                  exchangeable *trials*
+``conformal-        as ``conformal`` / ``trial-pac`` with the    the same promises, on M_a
+matched``,          score ``T*`` (the smallest T that makes a    itself (``T* <= |e|``, so
+``trial-pac-        sample matched) instead of ``|e|``           T_dz is never larger)
+matched``
 ==================  ==========================================  ===========================
 
 Choosing a rule changes nothing but the threshold: the model, its heads and L_B* are the
@@ -33,6 +37,7 @@ import numpy as np
 from emgdz._validation import lookup
 from emgdz.bound.conformal import (
     conformal_threshold,
+    matched_scores,
     samples_needed,
     trial_pac_threshold,
     trials_needed,
@@ -122,6 +127,16 @@ THRESHOLDS: dict[str, ThresholdRule] = {r.name: r for r in (
                    "dependent)", "calibration trials not used for training"),
                   "conformal over trials (Vovk et al. 2005); a tolerance-region "
                   "(PAC) bound"),
+    ThresholdRule("conformal-matched", True, "P(M_a) >= level for one test sample",
+                  ("calibration and test samples exchangeable (fails inside a trial)",
+                   "calibration trials not used for training"),
+                  "split conformal on the score T* = the smallest threshold that makes the "
+                  "sample matched (M_a is monotone in T_dz)"),
+    ThresholdRule("trial-pac-matched", True, "with probability >= 1 - beta over a new "
+                  "trial, its matched fraction >= level",
+                  ("calibration and test trials exchangeable (samples inside a trial may be "
+                   "dependent)", "calibration trials not used for training"),
+                  "trial-pac on the score T* (M_a is monotone in T_dz)"),
 )}
 
 
@@ -137,7 +152,7 @@ def calibration_trials_needed(rule: str, level: float, *, beta: float | None = N
     r = threshold_rule(rule)
     if not r.needs_calibration:
         return 0
-    if r.name == "trial-pac":
+    if r.name.startswith("trial-pac"):
         return trials_needed(DEFAULT_BETA if beta is None else beta)
     n = samples_needed(1.0 - level)
     per = max(float(samples_per_trial or 1.0), 1.0)
@@ -157,7 +172,7 @@ def check_certifiable(rule: str, level: float, *, n_trials: int, beta: float | N
                                      samples_per_trial=samples_per_trial)
     if n_trials < need:
         extra = f" and beta {DEFAULT_BETA if beta is None else beta:g}" \
-            if r.name == "trial-pac" else ""
+            if r.name.startswith("trial-pac") else ""
         raise ValueError(f"--threshold {r.name} cannot certify level {level:g}{extra} with "
                          f"{n_trials} calibration trial(s): it needs at least {need} "
                          "(--calibration-trials)")
@@ -172,6 +187,7 @@ def _gauss_t(level: float | None, bound: float) -> float:
 
 def choose_threshold(rule: str, level: float | None, bounds: Sequence, *,
                      calibration_errors: Sequence | None = None,
+                     calibration_tau_hat: Sequence | None = None,
                      calibration_names: Sequence[str] = (), beta: float | None = None
                      ) -> Threshold:
     """T_dz per joint under ``rule`` at ``level``.
@@ -189,6 +205,8 @@ def choose_threshold(rule: str, level: float | None, bounds: Sequence, *,
         ``train_trial_mae``, ``train_trial_sizes`` (:class:`emgdz.models.JointBound`).
     calibration_errors : sequence of arrays of shape (n_j, n_joints), optional
         Errors τ_h − τ̂_h (N·m) per held-out calibration trial (rules that need them).
+    calibration_tau_hat : sequence of arrays of shape (n_j, n_joints), optional
+        The estimates τ̂_h of those samples (the ``*-matched`` rules; τ_h = τ̂_h + error).
     beta : float, optional
         ``trial-pac`` miss probability (default :data:`DEFAULT_BETA`).
     """
@@ -207,14 +225,22 @@ def choose_threshold(rule: str, level: float | None, bounds: Sequence, *,
         check_certifiable(r.name, lvl, n_trials=len(errs), beta=beta, samples_per_trial=per)
     else:
         errs = None
-    b = DEFAULT_BETA if (beta is None and r.name == "trial-pac") else beta
+    pac = r.name.startswith("trial-pac")
+    b = DEFAULT_BETA if (beta is None and pac) else beta
+    if r.name.endswith("-matched"):
+        if calibration_tau_hat is None or len(calibration_tau_hat) != len(errs):
+            raise ValueError(f"--threshold {r.name} needs the calibration estimates "
+                             "tau_hat (calibration_tau_hat) beside the errors")
+        hats = [np.asarray(h, dtype=float).reshape(e.shape)
+                for h, e in zip(calibration_tau_hat, errs, strict=True)]
+        errs = [matched_scores(h, h + e) for h, e in zip(hats, errs, strict=True)]
     t, det = [], []
     for j, bd in enumerate(bounds):
         tj, dj = fn(level, bd, None if errs is None else [e[:, j] for e in errs], b)
         t.append(float(tj))
         det.append(dj)
     return Threshold(rule=r.name, level=lvl, t_dz=t,
-                     beta=b if r.name == "trial-pac" else None, promise=r.promise,
+                     beta=b if pac else None, promise=r.promise,
                      assumptions=list(r.assumptions),
                      calibration_trials=list(calibration_names) if r.needs_calibration
                      else [], details=det)
@@ -261,7 +287,9 @@ def _trial_pac(level, bd, errs, beta):
 
 _RULES: dict[str, Callable] = {"paper": _paper, "dependent": _dependent,
                                "dependent-trials": _dependent_trials,
-                               "conformal": _conformal, "trial-pac": _trial_pac}
+                               "conformal": _conformal, "trial-pac": _trial_pac,
+                               "conformal-matched": _conformal,
+                               "trial-pac-matched": _trial_pac}
 
 
 def loss_ess_per_trial(residuals: Sequence) -> list[float]:

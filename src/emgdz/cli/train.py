@@ -25,7 +25,8 @@ def train(
     json_out: bool = typer.Option(False, "--json", help="One JSON document on stdout."),
     threshold: str = typer.Option("paper", "--threshold",
                                   help="Dead-zone rule: paper (T_dz = 2 L_B*), dependent, "
-                                       "dependent-trials, conformal or trial-pac."),
+                                       "dependent-trials, conformal, trial-pac, "
+                                       "conformal-matched or trial-pac-matched."),
     level: float = typer.Option(None, "--level", help="Promised level 1 - alpha (default: "
                                 "the paper's 0.89 = P_B*)."),
     beta: float = typer.Option(None, "--beta", help="trial-pac: probability a new trial "

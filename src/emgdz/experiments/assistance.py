@@ -148,8 +148,11 @@ def _alternative_threshold(sim, model, spec: dict | None, job: Job):
             rng = np.random.default_rng(seed)
             res = sim.run("random_tracking", "viscous", rng, session="calibration")
             cal.append(sim.to_trial(res, f"C{k}", rng, condition="viscous").trial)
+    pairs = [model.predict(t, pad=False) for t in cal]
     return choose_threshold(rule.name, spec.get("level"), model.bounds,
-                            calibration_errors=model.errors(cal) if cal else None,
+                            calibration_errors=[t.tau[f:] - p for t, (p, f)
+                                                in zip(cal, pairs, strict=True)] or None,
+                            calibration_tau_hat=[p for p, _ in pairs] or None,
                             calibration_names=[t.name for t in cal], beta=spec.get("beta"))
 
 

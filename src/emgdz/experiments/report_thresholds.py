@@ -97,12 +97,13 @@ def _closing(s: pd.DataFrame, differ: list[str]) -> list[str]:
             parts.append(f"{r} {int(x.failures)}/{int(x.cases)}, PCI {x.mean_pci:.2f}{ref} "
                          "N·m")
         lines.append(f"- {g}: " + "; ".join(parts) + ".")
-    if ("seen", "trial-pac") in d.index:
-        x = d.loc[("seen", "trial-pac")]
-        beta = float(x.beta) if x.beta == x.beta else float("nan")
-        lines.append(f"- trial-pac, seen task: {x.frac_trials_below:.3f} of test trials have "
+    for rule in ("trial-pac", "trial-pac-matched"):
+        if ("seen", rule) not in d.index:
+            continue
+        x = d.loc[("seen", rule)]
+        lines.append(f"- {rule}, seen task: {x.frac_trials_below:.3f} of test trials have "
                      f"a matched fraction below the level (promise: at most beta = "
-                     f"{beta:g}, in expectation over trials).")
+                     f"{float(x.beta):g}, in expectation over trials).")
     lines.append("")
     for g in ("seen", "unseen"):
         if (g, "paper") in d.index and d.loc[(g, "paper")].failures > 0:
@@ -122,9 +123,9 @@ def kept_promise(row) -> bool:
     """Whether a summary row kept its rule's own promise: trial-pac, at most a fraction beta
     of test trials below the level; conformal (a marginal promise), mean P(M_a) >= level;
     the Gaussian rules (promised for every case), no case below the level."""
-    if row.rule == "trial-pac":
+    if row.rule.startswith("trial-pac"):
         return bool(row.frac_trials_below <= row.beta)
-    if row.rule == "conformal":
+    if row.rule.startswith("conformal"):
         return bool(row.mean_p_ma >= row.level)
     return bool(row.failures == 0)
 

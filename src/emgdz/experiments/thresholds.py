@@ -29,7 +29,8 @@ log = logging.getLogger("emgdz")
 #: Promised levels compared; the paper's P_B* = 0.8895 stands for "0.89" (T_dz = 2 L_B*).
 LEVELS = (0.80, P_B_STAR, 0.95, 0.99)
 #: Rules compared (keys of :data:`emgdz.bound.THRESHOLDS`).
-RULES = ("paper", "dependent", "dependent-trials", "conformal", "trial-pac")
+RULES = ("paper", "dependent", "dependent-trials", "conformal", "trial-pac",
+         "conformal-matched", "trial-pac-matched")
 #: Held-out calibration trials (after the 3 training ones); trial-pac at beta = 0.2 needs 4.
 N_CALIBRATION = 4
 #: Closed loop (experiment 2 machinery): the paper's DZA against DZC, the dead-zone with
@@ -87,7 +88,9 @@ def thresholds_job(job: Job, context: dict) -> dict:
     model = train_model(mj[:n_train], model=model_config(job.model, **overrides),
                         random_state=job.seed)
     cal = mj[n_train:n_train + n_cal]
-    cal_err = model.errors(cal)
+    cal_pairs = [model.predict(tr, pad=False) for tr in cal]
+    cal_hat = [p for p, _ in cal_pairs]
+    cal_err = [tr.tau[f:] - p for tr, (p, f) in zip(cal, cal_pairs, strict=True)]
     splits = {"test": mj[n_train + n_cal:]}
     for task in [t for t in subj.tasks if t != "random_tracking"]:
         splits[task] = subj.select(tasks=task)
@@ -101,6 +104,7 @@ def thresholds_job(job: Job, context: dict) -> dict:
         for level in context.get("levels", LEVELS):
             lvl = None if level == P_B_STAR else float(level)
             th = choose_threshold(rule, lvl, model.bounds, calibration_errors=cal_err,
+                                  calibration_tau_hat=cal_hat,
                                   calibration_names=[t.name for t in cal])
             for split, (preds, taus) in data.items():
                 for j, joint in enumerate(model.joints):
@@ -127,9 +131,20 @@ def run_thresholds(data: str | Path, out: str | Path, *, models, subjects=None, 
     ctx = {"data": str(data), "n_train": 3, "n_calibration": N_CALIBRATION, "threads": 1,
            "rules": list(RULES), "levels": list(LEVELS),
            "model_overrides": model_overrides or {}}
-    results = run_jobs(thresholds_job, jobs, out, context=ctx, executor=executor,
-                       n_jobs=n_jobs, address=address, progress=progress)
+    results = run_jobs(thresholds_job, jobs, study_root(out, ctx), context=ctx,
+                       executor=executor, n_jobs=n_jobs, address=address, progress=progress)
     return pd.DataFrame([r for res in results for r in res["rows"]])
+
+
+def study_root(out: str | Path, ctx: dict) -> Path:
+    """Sweep folder keyed by the study's settings (rules, levels, calibration), so a rerun
+    after they change does not resume stale jobs."""
+    import hashlib
+    import json
+
+    key = {k: v for k, v in ctx.items() if k not in ("threads",)}
+    h = hashlib.sha256(json.dumps(key, sort_keys=True, default=str).encode()).hexdigest()
+    return Path(out) / f"study-{h[:8]}"
 
 
 def summarise(df: pd.DataFrame) -> pd.DataFrame:
@@ -190,7 +205,9 @@ def run_thresholds_experiment(run, data: Path, cfg, res: dict, progress: bool) -
     if cfg.assist_subjects and cfg.assist_tasks:
         from emgdz.experiments.assistance import run_assistance
 
-        cl, th = run_assistance(run.path, n_subjects=cfg.assist_subjects, seed=cfg.seed,
+        root = study_root(run.path, {"closed_loop": CLOSED_LOOP_RULE,
+                                     "conditions": CLOSED_LOOP_CONDITIONS})
+        cl, th = run_assistance(root, n_subjects=cfg.assist_subjects, seed=cfg.seed,
                                 cohort_seed=cfg.seed, duration=cfg.duration,
                                 tasks=cfg.assist_tasks, conditions=CLOSED_LOOP_CONDITIONS,
                                 executor=cfg.executor, n_jobs=cfg.jobs, address=cfg.address,

@@ -99,14 +99,6 @@ class TrainedModel:
             return self.threshold
         return choose_threshold("paper", None, self.bounds)
 
-    def errors(self, trials) -> list[np.ndarray]:
-        """Errors τ_h − τ̂_h of shape (n_j, n_joints) per trial (valid samples only)."""
-        out = []
-        for tr in trials:
-            p, first = self.predict(tr, pad=False)
-            out.append(tr.tau[first:] - p)
-        return out
-
     def set_threshold(self, rule: str = "paper", level: float | None = None, *,
                       calibration_trials=(), beta: float | None = None):
         """Choose T_dz by ``rule`` (:data:`emgdz.bound.THRESHOLDS`) at ``level``; rules
@@ -123,8 +115,11 @@ class TrainedModel:
         if used:
             raise ValueError(f"calibration trial(s) {used} also trained the model; "
                              "calibration trials must be held out")
-        errs = self.errors(trials) if trials else None
-        th = choose_threshold(r.name, level, self.bounds, calibration_errors=errs,
+        pairs = [self.predict(t, pad=False) for t in trials]
+        hats = [p for p, _ in pairs]
+        errs = [t.tau[f:] - p for t, (p, f) in zip(trials, pairs, strict=True)]
+        th = choose_threshold(r.name, level, self.bounds, calibration_errors=errs or None,
+                              calibration_tau_hat=hats or None,
                               calibration_names=[_trial_id(t) for t in trials], beta=beta)
         self.threshold = None if (r.name == "paper" and level is None) else th
         log.info("threshold rule %s at level %.4g: T_dz = %s N·m", th.rule, th.level,

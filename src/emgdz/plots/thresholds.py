@@ -6,10 +6,12 @@ from __future__ import annotations
 
 import numpy as np
 
-RULE_ORDER = ("paper", "dependent", "dependent-trials", "conformal", "trial-pac")
+RULE_ORDER = ("paper", "dependent", "dependent-trials", "conformal", "trial-pac",
+              "conformal-matched", "trial-pac-matched")
 RULE_STYLE = {"paper": ("k", "o"), "dependent": ("tab:purple", "s"),
               "dependent-trials": ("tab:brown", "v"), "conformal": ("tab:blue", "^"),
-              "trial-pac": ("tab:green", "D")}
+              "trial-pac": ("tab:green", "D"), "conformal-matched": ("tab:cyan", "<"),
+              "trial-pac-matched": ("tab:olive", ">")}
 
 
 def _axes(ax, n):
