@@ -69,8 +69,9 @@ def _closed_loop(res: dict) -> list[str]:
            f"Experiment 2's machinery (simulated human, 4HNN), {len(paper)} subject(s); DZC "
            f"calibrates on {CLOSED_LOOP_RULE['n_calibration']} extra random-tracking trials "
            "of session 1 (viscous mode) from their own seed stream, so TR and DZA are the "
-           "same trials as without it. The rule was fixed before the run (the distribution-"
-           "free rule whose premise survives dependent samples), not picked from results.", ""]
+           "same trials as without it. The rule was chosen on theory before the closed loop "
+           "ran with it (the distribution-free rule whose premise survives dependent "
+           "samples, with the exact score for M_a), not picked from closed-loop results.", ""]
     if paper and alt:
         import numpy as np
 

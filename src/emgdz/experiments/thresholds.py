@@ -34,9 +34,10 @@ RULES = ("paper", "dependent", "dependent-trials", "conformal", "trial-pac",
 #: Held-out calibration trials (after the 3 training ones); trial-pac at beta = 0.2 needs 4.
 N_CALIBRATION = 4
 #: Closed loop (experiment 2 machinery): the paper's DZA against DZC, the dead-zone with
-#: this rule -- fixed in advance, not picked from results: trial-pac is the distribution-
-#: free rule whose premise (exchangeable trials) survives dependent samples.
-CLOSED_LOOP_RULE = {"rule": "trial-pac", "level": None, "beta": 0.2,
+#: this rule, chosen on theory before any closed-loop run with it: trial-pac-matched is the
+#: distribution-free rule whose premise (exchangeable trials) survives dependent samples,
+#: with the exact score for M_a (T* <= |e|).
+CLOSED_LOOP_RULE = {"rule": "trial-pac-matched", "level": None, "beta": 0.2,
                     "n_calibration": N_CALIBRATION}
 CLOSED_LOOP_CONDITIONS = ("tr", "dza", "dzc")
 
