@@ -79,6 +79,16 @@ def _closed_loop(res: dict) -> list[str]:
         out += [f"Mean T_dz: DZA shoulder {p[:, 0].mean():.2f} / elbow {p[:, 1].mean():.2f} "
                 f"N·m; DZC shoulder {a[:, 0].mean():.2f} / elbow {a[:, 1].mean():.2f} N·m.", ""]
     out += [_md(t), ""]
+    rows = res.get("thresholds_closed_loop_rows")
+    if rows is not None:
+        parts = []
+        for c in ("dza", "dzc"):
+            d = rows[rows.condition == c]
+            v = d[["p_ma_shoulder", "p_ma_elbow"]].to_numpy()
+            parts.append(f"{c.upper()} {int((v < P_B_STAR).sum())}/{v.size}")
+        out += ["Online P(M_a) below 0.89 (subject × task × joint): " + ", ".join(parts)
+                + ". The calibration trials are in viscous mode, the assisted trials are "
+                "not: neither rule's premise covers that shift.", ""]
     return out
 
 

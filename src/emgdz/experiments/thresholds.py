@@ -215,6 +215,7 @@ def run_thresholds_experiment(run, data: Path, cfg, res: dict, progress: bool) -
                                 progress=progress, threshold=CLOSED_LOOP_RULE)
         flat = cl.drop(columns=["emg_mean", "emg_max", "tau_h_abs_mean"])
         res["thresholds_closed_loop"] = closed_loop_summary(flat)
+        res["thresholds_closed_loop_rows"] = flat
         res["thresholds_closed_loop_t_dz"] = th
         run.write_table(flat, "tables/thresholds_closed_loop_rows")
         run.write_table(res["thresholds_closed_loop"], "tables/thresholds_closed_loop")
