@@ -33,6 +33,14 @@ def thresholds_section(res: dict, differ: list[str]) -> list[str]:
         e = THRESHOLDS[r]
         out.append(f"| {r} | {e.promise} | {'; '.join(e.assumptions)} |")
     out.append("")
+    dep = rows[(rows.rule == "dependent") & (rows.split == "test")]
+    if len(dep) and "detail_n_eff" in dep:
+        out += [f"Effective training sample size (Geyer, losses |v_i(k*)|): mean "
+                f"{dep.detail_n_eff.mean():.0f} (range {dep.detail_n_eff.min():.0f}–"
+                f"{dep.detail_n_eff.max():.0f}) of n = {dep.detail_n.mean():.0f} samples: "
+                "Proposition 1's i.i.d. premise counts about "
+                f"{dep.detail_n.mean() / dep.detail_n_eff.mean():.0f} times more independent "
+                "samples than the training data hold.", ""]
     cols = {"rule": "rule", "cases": "cases", "failures": "failures",
             "mean_p_ma": "mean P(M_a)", "min_p_ma": "min P(M_a)", "mean_t_dz": "T_dz (N·m)",
             "mean_pci": "PCI (N·m)", "frac_zero": "τ_r = 0",
