@@ -1,26 +1,20 @@
 """One interface for every dead-zone threshold rule: the ``THRESHOLDS`` registry.
 
-==================  ==========================================  ===========================
-rule                threshold T_dz (per joint)                  promise, and its premises
-==================  ==========================================  ===========================
-``paper``           ``2 L_B*`` (Remark 1) at the default level;  ``P(M_a) >= level``; zero-
-                    Theorem 1 inverted (:func:`threshold_for`)   mean Gaussian errors, i.i.d.
-                    at any other level                           training samples (Prop. 1)
-``dependent``       as ``paper`` with L_B from Eq. (LB) on the   same, without independent
-                    effective sample size (Geyer)                samples (plug-in blocking)
-``dependent-trials``  as ``paper`` with the bound over           same; i.i.d. trials instead
-                    independent training trials                  of i.i.d. samples (theorem)
-``conformal``       split-conformal quantile of ``|e|`` on       ``P(M_a) >= level`` for an
-                    held-out calibration samples                 exchangeable test *sample*
-``trial-pac``       ``(1 − beta)`` conformal bound over the      with prob. ``>= 1 − beta``
-                    calibration trials' ``level``-quantiles      a new trial has a matched
-                                                                 fraction ``>= level``;
-                                                                 exchangeable *trials*
-``conformal-        as ``conformal`` / ``trial-pac`` with the    the same promises, on M_a
-matched``,          score ``T*`` (the smallest T that makes a    itself (``T* <= |e|``, so
-``trial-pac-        sample matched) instead of ``|e|``           T_dz is never larger)
-matched``
-==================  ==========================================  ===========================
+* ``paper``: ``T_dz = 2 L_B*`` (Remark 1) at the default level, Theorem 1 inverted
+  (:func:`threshold_for`) at any other; promise ``P(M_a) >= level`` under zero-mean
+  Gaussian errors and i.i.d. training samples (Proposition 1).
+* ``dependent``: as ``paper`` with L_B from Eq. (LB) on the effective sample size
+  (Geyer); the same promise without independent samples (a plug-in blocking correction).
+* ``dependent-trials``: as ``paper`` with the bound over independent training trials
+  (a theorem under i.i.d. trials instead of i.i.d. samples).
+* ``conformal``: the split-conformal quantile of ``|e|`` on held-out calibration samples;
+  ``P(M_a) >= level`` for an exchangeable test *sample*.
+* ``trial-pac``: the ``(1 − beta)`` conformal bound over the calibration trials'
+  ``level``-quantiles of ``|e|``; with probability ``>= 1 − beta`` a new trial has a
+  matched fraction ``>= level`` (exchangeable *trials*).
+* ``conformal-matched``, ``trial-pac-matched``: the same two with the score ``T*`` (the
+  smallest T that makes a sample matched) instead of ``|e|``; the same promises, on M_a
+  itself, with ``T* <= |e|`` so T_dz is never larger.
 
 Choosing a rule changes nothing but the threshold: the model, its heads and L_B* are the
 same. The formulas are in :mod:`emgdz.bound.guarantee`, :mod:`emgdz.bound.dependent` and
