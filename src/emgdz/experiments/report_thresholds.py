@@ -42,7 +42,7 @@ def thresholds_section(res: dict, differ: list[str]) -> list[str]:
                 f"{dep.detail_n.mean() / dep.detail_n_eff.mean():.0f} times more independent "
                 "samples than the training data hold.", ""]
     cols = {"rule": "rule", "cases": "cases", "failures": "failures",
-            "mean_p_ma": "mean P(M_a)", "min_p_ma": "min P(M_a)", "mean_t_dz": "T_dz (N·m)",
+            "mean_p_ma": "mean P(M_a)", "min_p_ma": "min P(M_a)", "mean_t_dz": "mean T_dz (N·m)",
             "mean_pci": "PCI (N·m)", "frac_zero": "τ_r = 0",
             "frac_trials_below": "trials below level"}
     for lv in sorted(set(s.level)):
