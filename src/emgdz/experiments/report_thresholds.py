@@ -33,8 +33,16 @@ def thresholds_section(res: dict, differ: list[str]) -> list[str]:
         e = THRESHOLDS[r]
         out.append(f"| {r} | {e.promise} | {'; '.join(e.assumptions)} |")
     out.append("")
+    dep = rows[(rows.rule == "dependent") & (rows.split == "test")]
+    if len(dep) and "detail_n_eff" in dep:
+        out += [f"Effective training sample size (Geyer, losses |v_i(k*)|): mean "
+                f"{dep.detail_n_eff.mean():.0f} (range {dep.detail_n_eff.min():.0f}–"
+                f"{dep.detail_n_eff.max():.0f}) of n = {dep.detail_n.mean():.0f} samples: "
+                "Proposition 1's i.i.d. premise counts about "
+                f"{dep.detail_n.mean() / dep.detail_n_eff.mean():.0f} times more independent "
+                "samples than the training data hold.", ""]
     cols = {"rule": "rule", "cases": "cases", "failures": "failures",
-            "mean_p_ma": "mean P(M_a)", "min_p_ma": "min P(M_a)", "mean_t_dz": "T_dz (N·m)",
+            "mean_p_ma": "mean P(M_a)", "min_p_ma": "min P(M_a)", "mean_t_dz": "mean T_dz (N·m)",
             "mean_pci": "PCI (N·m)", "frac_zero": "τ_r = 0",
             "frac_trials_below": "trials below level"}
     for lv in sorted(set(s.level)):
@@ -69,8 +77,9 @@ def _closed_loop(res: dict) -> list[str]:
            f"Experiment 2's machinery (simulated human, 4HNN), {len(paper)} subject(s); DZC "
            f"calibrates on {CLOSED_LOOP_RULE['n_calibration']} extra random-tracking trials "
            "of session 1 (viscous mode) from their own seed stream, so TR and DZA are the "
-           "same trials as without it. The rule was fixed before the run (the distribution-"
-           "free rule whose premise survives dependent samples), not picked from results.", ""]
+           "same trials as without it. The rule was chosen on theory before the closed loop "
+           "ran with it (the distribution-free rule whose premise survives dependent "
+           "samples, with the exact score for M_a), not picked from closed-loop results.", ""]
     if paper and alt:
         import numpy as np
 
@@ -78,6 +87,16 @@ def _closed_loop(res: dict) -> list[str]:
         out += [f"Mean T_dz: DZA shoulder {p[:, 0].mean():.2f} / elbow {p[:, 1].mean():.2f} "
                 f"N·m; DZC shoulder {a[:, 0].mean():.2f} / elbow {a[:, 1].mean():.2f} N·m.", ""]
     out += [_md(t), ""]
+    rows = res.get("thresholds_closed_loop_rows")
+    if rows is not None:
+        parts = []
+        for c in ("dza", "dzc"):
+            d = rows[rows.condition == c]
+            v = d[["p_ma_shoulder", "p_ma_elbow"]].to_numpy()
+            parts.append(f"{c.upper()} {int((v < P_B_STAR).sum())}/{v.size}")
+        out += ["Online P(M_a) below 0.89 (subject × task × joint): " + ", ".join(parts)
+                + ". The calibration trials are in viscous mode, the assisted trials are "
+                "not: neither rule's premise covers that shift.", ""]
     return out
 
 
@@ -97,12 +116,13 @@ def _closing(s: pd.DataFrame, differ: list[str]) -> list[str]:
             parts.append(f"{r} {int(x.failures)}/{int(x.cases)}, PCI {x.mean_pci:.2f}{ref} "
                          "N·m")
         lines.append(f"- {g}: " + "; ".join(parts) + ".")
-    if ("seen", "trial-pac") in d.index:
-        x = d.loc[("seen", "trial-pac")]
-        beta = float(x.beta) if x.beta == x.beta else float("nan")
-        lines.append(f"- trial-pac, seen task: {x.frac_trials_below:.3f} of test trials have "
+    for rule in ("trial-pac", "trial-pac-matched"):
+        if ("seen", rule) not in d.index:
+            continue
+        x = d.loc[("seen", rule)]
+        lines.append(f"- {rule}, seen task: {x.frac_trials_below:.3f} of test trials have "
                      f"a matched fraction below the level (promise: at most beta = "
-                     f"{beta:g}, in expectation over trials).")
+                     f"{float(x.beta):g}, in expectation over trials).")
     lines.append("")
     for g in ("seen", "unseen"):
         if (g, "paper") in d.index and d.loc[(g, "paper")].failures > 0:
@@ -122,9 +142,9 @@ def kept_promise(row) -> bool:
     """Whether a summary row kept its rule's own promise: trial-pac, at most a fraction beta
     of test trials below the level; conformal (a marginal promise), mean P(M_a) >= level;
     the Gaussian rules (promised for every case), no case below the level."""
-    if row.rule == "trial-pac":
+    if row.rule.startswith("trial-pac"):
         return bool(row.frac_trials_below <= row.beta)
-    if row.rule == "conformal":
+    if row.rule.startswith("conformal"):
         return bool(row.mean_p_ma >= row.level)
     return bool(row.failures == 0)
 
