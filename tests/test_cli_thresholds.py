@@ -98,9 +98,18 @@ def test_paper_rule_is_bit_identical_to_no_option(sim8, tmp_path):
     c, mc, jc = _run(_train(sim8, tmp_path / "c", "--threshold", "conformal",
                             "--calibration-trials", "4"))
     d, md, jd = _run(_train(sim8, tmp_path / "d", "--calibration-trials", "4"))
-    assert (c / "model.safetensors").read_bytes() == (d / "model.safetensors").read_bytes()
+    # the same tensors (the weights file's header also carries the threshold record, so
+    # its bytes differ by exactly that)
+    from safetensors.numpy import load_file
+
+    tc, td = load_file(c / "model.safetensors"), load_file(d / "model.safetensors")
+    assert tc.keys() == td.keys()
+    for k in tc:
+        np.testing.assert_array_equal(tc[k], td[k])
+    dza = ("p_ma_dza", "pci_dza", "frac_zero_dza", "mean_abs_tau_r_dza", "matched_ratio_dza",
+           "p_ra_dza", "p_ea_dza")
     for rc, rd in zip(mc["joints"], md["joints"], strict=True):
-        same = {k for k in rc if not (k.startswith("p_ma_dza") or k.startswith("pci_dza")
+        same = {k for k in rc if not (k.startswith(dza)
                                       or k in ("t_dz", "p_ma_bound", "p_ma_bound_any_mean",
                                                "guarantee_holds"))}
         assert {k: rc[k] for k in same} == {k: rd[k] for k in same}
@@ -127,8 +136,10 @@ def test_refusals_are_one_line_and_write_nothing(sim8, tmp_path):
 def test_public_layout_reader_data(tmp_path):
     root = tmp_path / "ds"
     make_public_layout(root, n_subjects=1, n_trials=8, n=300)
+    # the hand-written layout holds envelopes only (emgFilt.csv): zero-phase features
     run, metrics, _ = _run(_train(root, tmp_path / "o", "--threshold", "conformal", "--level",
-                                  "0.95", "--calibration-trials", "T3,T4"))
+                                  "0.95", "--calibration-trials", "T3,T4", "--envelope",
+                                  "zero-phase"))
     th = metrics["threshold"]
     assert th["rule"] == "conformal" and th["calibration_trials"] == ["T3", "T4"]
     assert np.all(np.array(th["t_dz"]) > 0)
