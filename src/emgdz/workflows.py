@@ -14,10 +14,13 @@ log = logging.getLogger("emgdz")
 
 
 def train_run(data, subject: str, *, model: str = "4hnn", n_train: int = 3,
-              protocol: str = "MJ", seed: int = 0, threads: int | None = None,
+              protocol: str = "MJ", seed: int = 0, threads: int | None = 1,
               out="runs", progress: bool = False) -> tuple[Path, dict]:
     """Train ``model`` on the first ``n_train`` trials of ``subject``; evaluate on the rest;
-    write a run directory. Returns (run path, metrics summary)."""
+    write a run directory. Returns (run path, metrics summary).
+
+    ``threads`` is the torch intra-op thread count of the training (default 1, measured
+    faster than torch's default for these small models; None keeps torch's setting)."""
     from emgdz.experiments.offline import joint_rows
     from emgdz.models import model_config, train_model
     from emgdz.plots.bound import plot_lb_trace

@@ -16,6 +16,42 @@ from emgdz.data.errors import EMGFileError
 STATE: dict[str, Any] = {"verbosity": 0, "json": False}
 
 
+class CollapsingHandler(logging.StreamHandler):
+    """A stream handler that prints a message repeated back to back once, then one line
+    ``(the previous message was repeated N more times)`` when a different one arrives or the
+    handler closes. A forked worker process collapses its own repeats."""
+
+    def __init__(self, stream=None):
+        super().__init__(stream)
+        self._last: tuple[int, str] | None = None
+        self._repeats = 0
+
+    def _summary(self) -> None:
+        if self._repeats:
+            n, self._repeats = self._repeats, 0
+            rec = logging.LogRecord("emgdz", logging.INFO, __file__, 0,
+                                    "(the previous message was repeated %d more time%s)",
+                                    (n, "s" if n > 1 else ""), None)
+            super().emit(rec)
+
+    def emit(self, record: logging.LogRecord) -> None:
+        try:
+            key = (record.levelno, record.getMessage())
+        except Exception:  # pragma: no cover - a bad format string: let logging report it
+            super().emit(record)
+            return
+        if key == self._last:
+            self._repeats += 1
+            return
+        self._summary()
+        self._last = key
+        super().emit(record)
+
+    def close(self) -> None:
+        self._summary()
+        super().close()
+
+
 def setup_logging(verbosity: int) -> None:
     """Console handler on stderr: -q warnings only, default INFO, -v DEBUG."""
     lg = logging.getLogger("emgdz")
@@ -23,7 +59,7 @@ def setup_logging(verbosity: int) -> None:
         if getattr(h, "_emgdz_console", False):
             lg.removeHandler(h)
     level = logging.WARNING if verbosity < 0 else logging.INFO if verbosity == 0 else logging.DEBUG
-    h = logging.StreamHandler(sys.stderr)
+    h = CollapsingHandler(sys.stderr)
     h.setLevel(level)
     h.setFormatter(logging.Formatter("%(levelname)s: %(message)s"))
     h._emgdz_console = True  # type: ignore[attr-defined]
@@ -66,3 +102,38 @@ def echo_json(obj: Any) -> None:
     from emgdz.runs import _jsonable
 
     typer.echo(json.dumps(_jsonable(obj), indent=2))
+
+
+_METAVARS = {"int": "INTEGER", "int range": "INTEGER", "float": "NUMBER",
+             "float range": "NUMBER", "str": "TEXT", "path": "PATH", "file": "FILE",
+             "directory": "DIR"}
+
+
+def _plain_metavars() -> None:
+    """Help shows click-style metavars (``INTEGER``, ``PATH``, nothing after a flag) instead
+    of typer's ``<bool>`` / ``<int>``. Typer >= 0.2x renders its own ``<type>`` strings
+    through ``display_type_rich``; older versions lack the method and need nothing."""
+    try:
+        from typer.core import TyperArgument, TyperOption
+    except ImportError:  # pragma: no cover
+        return
+    for cls in (TyperOption, TyperArgument):
+        orig = getattr(cls, "display_type_rich", None)
+        if orig is None or getattr(orig, "_emgdz", False):
+            continue
+
+        def display(self, ctx, _orig=orig):
+            if getattr(self, "is_flag", False) or getattr(self, "count", False):
+                return None
+            if self.metavar is not None:
+                return self.metavar
+            shown = _orig(self, ctx)
+            if shown and shown.startswith("<") and shown.endswith(">"):
+                shown = _METAVARS.get(shown[1:-1], shown[1:-1].upper())
+            return shown
+
+        display._emgdz = True  # type: ignore[attr-defined]
+        cls.display_type_rich = display
+
+
+_plain_metavars()

@@ -59,10 +59,11 @@ def cohort(
 @handle_errors
 def plot(
     root: Path = typer.Argument(..., help="Dataset folder (public layout)."),
-    subject: str = typer.Option("S1", "--subject"),
-    trial: str = typer.Option("T0", "--trial"),
-    protocol: str = typer.Option("MJ", "--protocol"),
-    out: Path = typer.Option(None, "--out", help="Image file (default: <subject>_<trial>.png)."),
+    subject: str = typer.Option("S1", "--subject", help="Subject id."),
+    trial: str = typer.Option("T0", "--trial", help="Trial folder, e.g. T0."),
+    protocol: str = typer.Option("MJ", "--protocol", help="Protocol folder of the trial."),
+    out: Path = typer.Option(None, "--out", help="Image file, .png (300 dpi) or .pdf "
+                             "(default: SUBJECT_PROTOCOL_TRIAL.png, e.g. S1_MJ_T0.png)."),
 ):
     """Draw one trial: joint angles, torques and the 8 EMG envelopes."""
     from emgdz.data import load_quesada

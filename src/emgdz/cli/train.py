@@ -20,7 +20,11 @@ def train(
                                           "others test."),
     protocol: str = typer.Option("MJ", "--protocol", help="Protocol folder of the trials."),
     seed: int = typer.Option(0, "--seed", help="Random seed (recorded in env.json)."),
-    threads: int = typer.Option(0, "--threads", min=0, help="torch threads (0: default)."),
+    threads: int = typer.Option(1, "--threads", min=0, metavar="N",
+                                help="torch threads for this process. Default 1: one thread "
+                                     "per process, measured faster than torch's default for "
+                                     "these small models (scripts/bench_threads.py); 0: "
+                                     "torch's default (one per core)."),
     out: Path = typer.Option(Path("runs"), "--out", help="Root of run directories."),
     json_out: bool = typer.Option(False, "--json", help="One JSON document on stdout."),
 ):

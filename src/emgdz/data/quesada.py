@@ -54,6 +54,27 @@ def _subject_dirs(root: Path) -> list[Path]:
                   key=lambda p: _natural_key(p.name))
 
 
+def _missing_subjects(root: Path, missing: list[str]) -> str:
+    """The message for requested subjects that are not there: what exists, a close match."""
+    import difflib
+
+    have = [p.name for p in _subject_dirs(root)]
+    msg = f"subject folder(s) {missing} not found; the dataset has {have or 'none'}"
+    close = difflib.get_close_matches(missing[0], have, n=1)
+    return msg + (f" (did you mean {close[0]!r}?)" if close else "")
+
+
+def _parent_hint(root: Path) -> str:
+    """A hint when ``root`` is a subject, protocol or trial folder inside a dataset."""
+    here = root.resolve()
+    for up in (here.parent, here.parent.parent, here.parent.parent.parent):
+        subjects = [p.name for p in _subject_dirs(up)] if up.is_dir() else []
+        if subjects:
+            shown = ", ".join(subjects[:3]) + (", ..." if len(subjects) > 3 else "")
+            return f"; it looks like a folder inside a dataset: pass {up} (holds {shown})"
+    return ""
+
+
 def load_quesada(root: str | Path, *, muscles: Sequence[str] = PAPER_MUSCLES,
                  joints: Sequence[str] = PAPER_JOINTS, protocol: str | Sequence[str] = "MJ",
                  n_samples: int | None = None, subjects: Sequence[str] | None = None,
@@ -93,9 +114,9 @@ def load_quesada(root: str | Path, *, muscles: Sequence[str] = PAPER_MUSCLES,
         sdirs = [p for p in sdirs if p.name in wanted]
         missing = wanted - {p.name for p in sdirs}
         if missing:
-            raise EMGFileError(root, f"subject folder(s) {sorted(missing)} not found")
+            raise EMGFileError(root, _missing_subjects(root, sorted(missing)))
     if not sdirs:
-        raise EMGFileError(root, "no subject folders (S1, S2, ...) found")
+        raise EMGFileError(root, "no subject folders (S1, S2, ...) found" + _parent_hint(root))
     if n_samples is not None and int(n_samples) < 2:
         raise ValueError(f"n_samples ({n_samples}) must be at least 2")
     out = [_load_subject(p, muscles, joints, protocol, n_samples, raw) for p in sdirs]

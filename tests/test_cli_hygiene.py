@@ -1,0 +1,93 @@
+"""Basics a researcher expects of the CLI: help metavars, collapsed repeated log lines,
+errors that list what exists and suggest the dataset folder, packaging files."""
+
+import io
+import logging
+import re
+import tomllib
+from pathlib import Path
+
+import yaml
+from typer.testing import CliRunner
+
+from emgdz.cli.app import app
+from emgdz.cli.common import CollapsingHandler
+
+runner = CliRunner()
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _plain(text: str) -> str:
+    return re.sub(r"\x1b\[[0-9;]*m", "", text)
+
+
+def test_help_shows_plain_metavars():
+    for args in (["--help"], ["train", "--help"], ["data", "check", "--help"],
+                 ["evaluate", "--help"], ["simulate", "plot", "--help"]):
+        res = runner.invoke(app, args, terminal_width=120)
+        assert res.exit_code == 0, res.output
+        out = _plain(res.output)
+        assert "<bool>" not in out and "<int>" not in out and "<str>" not in out, args
+    out = _plain(runner.invoke(app, ["train", "--help"], terminal_width=200).output)
+    assert "--data" in out and "PATH" in out
+    assert "Default 1: one thread per process" in " ".join(out.split())
+
+
+def test_repeated_log_line_collapses():
+    buf = io.StringIO()
+    h = CollapsingHandler(buf)
+    h.setFormatter(logging.Formatter("%(message)s"))
+    lg = logging.getLogger("emgdz.test_collapse")
+    lg.propagate = False
+    lg.addHandler(h)
+    lg.setLevel(logging.INFO)
+    try:
+        for _ in range(20):
+            lg.info("read %d subject(s)", 1)
+        lg.info("done")
+        lg.info("done")
+        h.close()
+    finally:
+        lg.removeHandler(h)
+    lines = buf.getvalue().splitlines()
+    assert lines == ["read 1 subject(s)", "(the previous message was repeated 19 more times)",
+                     "done", "(the previous message was repeated 1 more time)"]
+
+
+def test_subject_folder_suggests_parent(public_dir):
+    root, _ = public_dir
+    for inner in (root / "S1", root / "S1" / "MJ" / "T0"):
+        res = runner.invoke(app, ["data", "check", str(inner)])
+        assert res.exit_code == 1
+        err = res.stderr.strip().splitlines()
+        assert len(err) == 1 and "no subject folders" in err[0]
+        assert f"pass {root.resolve()} (holds S1, S2)" in err[0]
+
+
+def test_unknown_subject_lists_the_existing_ones(public_dir, tmp_path):
+    root, _ = public_dir
+    res = runner.invoke(app, ["simulate", "plot", str(root), "--subject", "S12",
+                              "--out", str(tmp_path / "x.png")])
+    assert res.exit_code == 1
+    err = res.stderr.strip()
+    assert "['S12'] not found; the dataset has ['S1', 'S2']" in err
+    assert "(did you mean 'S" in err
+    res = runner.invoke(app, ["simulate", "plot", str(root), "--trial", "T7",
+                              "--out", str(tmp_path / "x.png")])
+    assert res.exit_code == 1 and "it has ['T0', 'T1']" in res.stderr
+
+
+def test_packaging_files():
+    assert "MIT License" in (ROOT / "LICENSE").read_text()
+    cff = yaml.safe_load((ROOT / "CITATION.cff").read_text())
+    assert cff["cff-version"] == "1.2.0" and cff["license"] == "MIT"
+    assert "General Performance Guarantee" in cff["preferred-citation"]["title"]
+    assert [a["family-names"] for a in cff["preferred-citation"]["authors"]] == [
+        "Hoang", "Berret", "Bruneau", "Fribourg"]
+    assert "11209324" in cff["references"][0]["url"]
+    assert (ROOT / "src" / "emgdz" / "py.typed").is_file()
+    proj = tomllib.loads((ROOT / "pyproject.toml").read_text())
+    assert "py.typed" in proj["tool"]["setuptools"]["package-data"]["emgdz"]
+    assert proj["project"]["classifiers"] and proj["project"]["urls"]
+    meta = proj["project"]
+    assert cff["version"] == meta["version"]
