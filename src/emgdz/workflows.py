@@ -15,7 +15,8 @@ log = logging.getLogger("emgdz")
 
 def train_run(data, subject: str, *, model: str = "4hnn", n_train: int = 3,
               protocol: str = "MJ", seed: int = 0, threads: int | None = 1,
-              out="runs", progress: bool = False) -> tuple[Path, dict]:
+              out="runs", progress: bool = False,
+              model_overrides: dict | None = None) -> tuple[Path, dict]:
     """Train ``model`` on the first ``n_train`` trials of ``subject``; evaluate on the rest;
     write a run directory. Returns (run path, metrics summary).
 
@@ -30,7 +31,7 @@ def train_run(data, subject: str, *, model: str = "4hnn", n_train: int = 3,
     if len(trials) <= n_train:
         raise ValueError(f"subject {subject} has {len(trials)} trial(s); --train-trials "
                          f"{n_train} leaves none to test (need at least {n_train + 1})")
-    cfg = model_config(model)
+    cfg = model_config(model, **(model_overrides or {}))
     config = {"data": str(data), "subject": subject, "protocol": protocol,
               "train_trials": [t.name for t in trials[:n_train]],
               "test_trials": [t.name for t in trials[n_train:]], "seed": seed,

@@ -5,6 +5,7 @@ from __future__ import annotations
 import typer
 
 from emgdz import __version__
+from emgdz.cli import config as config_cmd
 from emgdz.cli import data as data_cmd
 from emgdz.cli import evaluate as evaluate_cmd
 from emgdz.cli import simulate as simulate_cmd
@@ -44,6 +45,7 @@ app.command("predict")(predict)
 app.add_typer(data_cmd.app, name="data")
 app.add_typer(simulate_cmd.app, name="simulate")
 app.add_typer(evaluate_cmd.app, name="evaluate")
+app.add_typer(config_cmd.app, name="config")
 
 
 def main() -> None:  # console-script entry point

@@ -8,6 +8,7 @@ from typing import Annotated
 import typer
 
 from emgdz.cli.common import echo_json, handle_errors, progress_enabled
+from emgdz.cli.config import ConfigFile, Sets
 
 app = typer.Typer(help="Reproduce the paper: `emgdz evaluate` runs everything; the "
                        "subcommands run one experiment.", invoke_without_command=True)
@@ -30,8 +31,13 @@ Json = Annotated[bool, typer.Option("--json", help="Print the summary as one JSO
 ALL = "mvlr,nlmap,4hnn,lstm,cnn_lstm"
 
 
-def _run(kind, out, seed, quick, data, subjects, models, executor, jobs, address, json_out):
+def _run(kind, out, seed, quick, data, subjects, models, executor, jobs, address, json_out,
+         config=None, sets=None):
+    from dataclasses import replace
+
+    from emgdz.cli.config import changed, default_sections
     from emgdz.experiments.evaluate import EvalConfig, evaluate
+    from emgdz.overrides import resolve
 
     kw = {}
     if kind == "assistance":
@@ -46,6 +52,19 @@ def _run(kind, out, seed, quick, data, subjects, models, executor, jobs, address
 
     for m in cfg.models:
         model_config(m)                                   # unknown names fail fast
+    # defaults < command-line options < --config < --set
+    defaults = default_sections("evaluate")
+    sections = resolve({**defaults, "evaluate": cfg}, config=config, sets=sets or (),
+                       command="emgdz evaluate")
+    model_over = {}
+    for fam, mc in sections["models"].items():
+        diff = changed(mc, defaults["models"][fam])
+        if "family" in diff:
+            raise ValueError(f"models.{fam}.family cannot be overridden")
+        if diff:
+            model_over[fam] = diff
+    cfg = replace(sections["evaluate"], model_overrides=model_over,
+                  human=changed(sections["human"], defaults["human"]))
     path = evaluate(kind, cfg, out, progress=progress_enabled(json_out))
     if json_out:
         import json
@@ -60,9 +79,10 @@ def _command(kind: str):
     @handle_errors
     def cmd(out: Out = Path("runs"), seed: Seed = 0, quick: Quick = False, data: Data = None,
             subjects: Subjects = None, models: Models = ALL, executor: Executor = "process",
-            jobs: Jobs = 2, address: Address = None, json_out: Json = False):
+            jobs: Jobs = 2, address: Address = None, json_out: Json = False,
+            config: ConfigFile = None, sets: Sets = None):
         _run(kind, out, seed, quick, data, subjects, models, executor, jobs, address,
-             json_out)
+             json_out, config, sets)
 
     cmd.__doc__ = {
         "guarantee": "Experiment 1: L_test vs L_B*, P(M_a) with and without the dead-zone, "
@@ -83,8 +103,14 @@ for _kind in ("guarantee", "assistance", "sca"):
 def evaluate_all(ctx: typer.Context, out: Out = Path("runs"), seed: Seed = 0,
                  quick: Quick = False, data: Data = None, subjects: Subjects = None,
                  models: Models = ALL, executor: Executor = "process", jobs: Jobs = 2,
-                 address: Address = None, json_out: Json = False):
-    """Run every experiment (the paper's figures and a report) when no subcommand is given."""
+                 address: Address = None, json_out: Json = False,
+                 config: ConfigFile = None, sets: Sets = None):
+    """Run every experiment (the paper's figures and a report) when no subcommand is given.
+
+    --config / --set change the evaluation (evaluate.*), the model families (models.4hnn.*)
+    and the simulated human (human.*); see `emgdz config show evaluate`. Precedence:
+    defaults < options < --config < --set.
+    """
     if ctx.invoked_subcommand is None:
         _run("all", out, seed, quick, data, subjects, models, executor, jobs, address,
-             json_out)
+             json_out, config, sets)

@@ -8,6 +8,7 @@ from pathlib import Path
 import typer
 
 from emgdz.cli.common import echo_json, handle_errors, progress_enabled
+from emgdz.cli.config import ConfigFile, Sets
 
 app = typer.Typer(help="Simulate subjects (ABLE arm + 8-muscle human arm) in the public "
                        "dataset layout.", no_args_is_help=True)
@@ -23,15 +24,24 @@ def cohort(
     tasks: str = typer.Option("", "--tasks", help="Test tasks to add, comma-separated "
                               "(ptt,ltt,rr,pp), or 'all'."),
     raw: bool = typer.Option(False, "--raw", help="Also write raw 2 kHz EMG (emgRaw.csv)."),
-    duration: float = typer.Option(30.0, "--duration", help="Seconds per random-tracking "
-                                   "trial (the paper's: 30)."),
+    duration: float = typer.Option(None, "--duration", help="Seconds per random-tracking "
+                                   "trial (default: sim.tasks.duration, 30 s as in the "
+                                   "paper)."),
     jobs: int = typer.Option(0, "--jobs", min=0, help="Worker processes (0: all CPUs)."),
     json_out: bool = typer.Option(False, "--json", help="One JSON document on stdout."),
+    config: ConfigFile = None,
+    sets: Sets = None,
 ):
-    """Simulate a cohort and write it in the public layout (readable by load_quesada)."""
+    """Simulate a cohort and write it in the public layout (readable by load_quesada).
+
+    Robot and simulation settings (`emgdz config show simulate`) change with --config /
+    --set, e.g. --set robot.upper_mass=2.5 --set sim.human.model_error=0.1.
+    """
+    from emgdz.cli.config import resolve
     from emgdz.sim.cohort import simulate_cohort
     from emgdz.sim.tasks import TEST_TASKS
 
+    sections = resolve("simulate", config, sets)
     task_list = list(TEST_TASKS) if tasks == "all" else [t for t in tasks.split(",") if t]
     bar = None
     if progress_enabled(json_out):
@@ -41,6 +51,7 @@ def cohort(
     t0 = time.perf_counter()
     simulate_cohort(subjects, trials, seed=seed, tasks=task_list, raw=raw,
                     jobs=jobs or None, out=out, duration=duration,
+                    settings=sections["sim"], able=sections["robot"],
                     progress=(lambda _: bar.update(1)) if bar else None)
     if bar:
         bar.close()

@@ -7,6 +7,7 @@ from pathlib import Path
 import typer
 
 from emgdz.cli.common import echo_json, handle_errors, progress_enabled
+from emgdz.cli.config import ConfigFile, Sets
 
 
 @handle_errors
@@ -27,13 +28,24 @@ def train(
                                      "torch's default (one per core)."),
     out: Path = typer.Option(Path("runs"), "--out", help="Root of run directories."),
     json_out: bool = typer.Option(False, "--json", help="One JSON document on stdout."),
+    config: ConfigFile = None,
+    sets: Sets = None,
 ):
-    """Train a model on a subject, retrain its heads under the bound, write a run folder."""
+    """Train a model on a subject, retrain its heads under the bound, write a run folder.
+
+    Model settings come from configs/models/MODEL.yaml; --config / --set change them (see
+    `emgdz config show train`); the effective values are written to the run's config.yaml.
+    """
+    from emgdz.cli.config import changed, default_sections, resolve
     from emgdz.workflows import train_run
 
+    cfg = resolve("train", config, sets, model)["model"]
+    if cfg.family != default_sections("train", model)["model"].family:
+        raise ValueError("model.family cannot be overridden: use --model")
+    overrides = changed(cfg, default_sections("train", model)["model"])
     run, summary = train_run(data, subject, model=model, n_train=train_trials,
                              protocol=protocol, seed=seed, threads=threads or None, out=out,
-                             progress=progress_enabled(json_out))
+                             progress=progress_enabled(json_out), model_overrides=overrides)
     if json_out:
         echo_json({"run": str(run), **summary})
         return

@@ -76,7 +76,9 @@ def assistance_job(job: Job, context: dict) -> dict:
         rng = np.random.default_rng(seed)
         res = sim.run("random_tracking", "viscous", rng)
         trials.append(sim.to_trial(res, f"T{k}", rng, condition="viscous").trial)
-    model = train_model(trials, model=model_config(job.model), random_state=job.seed)
+    overrides = context.get("model_overrides", {}).get(job.model, {})
+    model = train_model(trials, model=model_config(job.model, **overrides),
+                        random_state=job.seed)
     # familiarisation in transparent mode
     sim.run("ptt", "transparent", np.random.default_rng(s_fam), session="familiarisation")
     w_fam = sim.adapt_w["familiarisation"].copy()
@@ -130,14 +132,17 @@ def run_assistance(out: str | Path, *, n_subjects: int = 5, seed: int = 0,
                    cohort_seed: int = 0, duration: float = 30.0, tasks=TASK_ORDER,
                    conditions=CONDITIONS, executor: str = "process", n_jobs: int = 2,
                    address: str | None = None, progress: bool = False,
-                   model: str = "4hnn", human: dict | None = None
-                   ) -> tuple[pd.DataFrame, dict]:
+                   model: str = "4hnn", human: dict | None = None,
+                   model_overrides: dict | None = None) -> tuple[pd.DataFrame, dict]:
     """Run experiment 2 as a resumable sweep (one job per subject). ``human`` overrides
     fields of :class:`~emgdz.sim.human.HumanParams` for every subject and condition alike
-    (for sensitivity studies; the default is the documented model)."""
+    (for sensitivity studies; the default is the documented model); ``model_overrides``
+    maps a family to fields of its :class:`~emgdz.models.config.ModelConfig`."""
     jobs = [Job("assistance", f"S{i + 1}", model, seed) for i in range(int(n_subjects))]
     ctx = {"cohort_seed": cohort_seed, "duration": duration, "tasks": list(tasks),
            "conditions": list(conditions), "human": dict(human or {})}
+    if model_overrides:
+        ctx["model_overrides"] = dict(model_overrides)
     results = run_jobs(assistance_job, jobs, out, context=ctx, executor=executor,
                        n_jobs=n_jobs, address=address, progress=progress)
     df = normalise_activation(pd.DataFrame([r for res in results for r in res["rows"]]))

@@ -47,6 +47,10 @@ class EvalConfig:
     executor: str = "process"
     jobs: int = field(default_factory=lambda: os.cpu_count() or 1)
     address: str | None = None
+    #: per family, fields of ModelConfig that differ from configs/models/<family>.yaml
+    model_overrides: dict = field(default_factory=dict)
+    #: fields of sim.human.HumanParams that differ from the documented model (experiment 2)
+    human: dict = field(default_factory=dict)
 
     def resolved(self) -> EvalConfig:
         q = self.quick
@@ -56,12 +60,16 @@ class EvalConfig:
             duration=self.duration or (15.0 if q else 30.0), models=tuple(self.models),
             assist_subjects=self.assist_subjects or (2 if q else 5),
             assist_tasks=tuple(self.assist_tasks), executor=self.executor, jobs=self.jobs,
-            address=self.address)
+            address=self.address, model_overrides=dict(self.model_overrides),
+            human=dict(self.human))
 
     def key(self, kind: str) -> str:
         d = asdict(self.resolved())
         for k in ("executor", "jobs", "address"):
             d.pop(k)
+        for k in ("model_overrides", "human"):           # keys of runs without overrides
+            if not d[k]:                                  # stay what they were
+                d.pop(k)
         from emgdz.sim import SIM_VERSION
 
         h = hashlib.sha256(json.dumps([kind, d, __version__, SIM_VERSION],
@@ -153,7 +161,7 @@ def _experiment1(run: RunDir, data: Path, cfg: EvalConfig, kind: str, res: dict,
     models = list(cfg.models) if kind != "sca" else ["4hnn"]
     df, hists = run_guarantee(data, run.path, models=models, subjects=sids, seed=cfg.seed,
                               executor=cfg.executor, n_jobs=cfg.jobs, address=cfg.address,
-                              progress=progress)
+                              progress=progress, model_overrides=cfg.model_overrides)
     res["guarantee"] = df
     run.write_table(df, "tables/guarantee_rows")
     viol = violations(df)
@@ -184,7 +192,8 @@ def _experiment2(run: RunDir, cfg: EvalConfig, res: dict, progress: bool) -> Non
     df, thresholds = run_assistance(run.path, n_subjects=cfg.assist_subjects, seed=cfg.seed,
                                     cohort_seed=cfg.seed, duration=cfg.duration,
                                     tasks=cfg.assist_tasks, executor=cfg.executor,
-                                    n_jobs=cfg.jobs, address=cfg.address, progress=progress)
+                                    n_jobs=cfg.jobs, address=cfg.address, progress=progress,
+                                    human=cfg.human, model_overrides=cfg.model_overrides)
     res["assistance"] = df
     res["thresholds"] = thresholds
     res["orderings"] = orderings(df)

@@ -36,8 +36,9 @@ def cohort_specs(n_subjects: int, seed: int = 0) -> list[SubjectSpec]:
 
 
 def _one(args) -> tuple[str, Subject | None]:
-    spec, n_trials, tasks, raw, settings, out = args
-    subj = simulate_subject(spec, n_trials=n_trials, tasks=tasks, raw=raw, settings=settings)
+    spec, n_trials, tasks, raw, settings, out, able = args
+    subj = simulate_subject(spec, n_trials=n_trials, tasks=tasks, raw=raw, settings=settings,
+                            able=able)
     if out is not None:
         write_quesada(Dataset([subj]), out, raw=raw)
         return spec.id, None
@@ -47,7 +48,8 @@ def _one(args) -> tuple[str, Subject | None]:
 def simulate_cohort(n_subjects: int = 17, n_trials: int = 10, *, seed: int = 0,
                     tasks: Sequence[str] = (), raw: bool = False, jobs: int | None = None,
                     out: str | Path | None = None, settings: SimSettings | None = None,
-                    duration: float | None = None, progress=None) -> Dataset | Path:
+                    duration: float | None = None, progress=None,
+                    able=None) -> Dataset | Path:
     """Simulate a cohort; return it as a Dataset, or write it to ``out`` and return the path.
 
     Parameters
@@ -67,6 +69,8 @@ def simulate_cohort(n_subjects: int = 17, n_trials: int = 10, *, seed: int = 0,
         Length of each random-tracking trial (s); default 30 (the paper's).
     progress : callable, optional
         Called with each finished subject id.
+    able : AbleConfig, optional
+        ABLE arm parameters (default: the packaged ``configs/robot/able.yaml``).
     """
     valid = sorted(set(TASKS) - {"random_tracking"})
     for t in tasks:
@@ -81,7 +85,7 @@ def simulate_cohort(n_subjects: int = 17, n_trials: int = 10, *, seed: int = 0,
             raise ValueError(f"duration ({duration}) must be at least 2 s")
         settings = replace(settings, tasks=replace(settings.tasks, duration=float(duration)))
     jobs = max(1, min(jobs or os.cpu_count() or 1, len(specs)))
-    work = [(s, int(n_trials), tuple(tasks), raw, settings, out) for s in specs]
+    work = [(s, int(n_trials), tuple(tasks), raw, settings, out, able) for s in specs]
     log.info("simulating %d subject(s) x %d trial(s) (+%d test task(s)) on %d process(es)",
              len(specs), n_trials, len(tasks), jobs)
     results: dict[str, Subject | None] = {}

@@ -1,0 +1,222 @@
+"""Configuration overrides: ``--config FILE.yaml`` and ``--set key.sub=value``.
+
+The effective configuration of a command is a tree of sections, each a frozen dataclass
+(``model``: :class:`emgdz.models.config.ModelConfig`, ``robot``:
+:class:`emgdz.sim.subject.AbleConfig`, ``sim``: :class:`emgdz.sim.subject.SimSettings`,
+``evaluate``: :class:`emgdz.experiments.evaluate.EvalConfig`). An override file has the
+same shape as the tree ``emgdz config show`` prints::
+
+    model:
+      hidden: 64
+    robot:
+      upper_mass: 2.5
+    sim:
+      tasks:
+        duration: 20
+
+and ``--set model.hidden=64`` sets one key (the value is read as YAML: ``64``, ``0.5``,
+``true``, ``[1.0, 2.0]``). Overrides apply in order: the packaged defaults, then the file,
+then each ``--set``. An unknown key is a ``ValueError`` naming the closest valid key; a
+value of the wrong type is a ``ValueError`` naming the key, the value and the expected type.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import difflib
+from collections.abc import Iterable, Mapping
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+
+def _fields(obj: Any) -> dict[str, dataclasses.Field]:
+    return {f.name: f for f in dataclasses.fields(obj)}
+
+
+def _all_keys(obj: Any, prefix: str = "") -> list[str]:
+    """Every dotted key below a dataclass instance (or a mapping of them)."""
+    items = obj.items() if isinstance(obj, Mapping) else (
+        (n, getattr(obj, n)) for n in _fields(obj))
+    out = []
+    for name, value in items:
+        key = f"{prefix}{name}"
+        if isinstance(value, Mapping) or (dataclasses.is_dataclass(value)
+                                          and not isinstance(value, type)):
+            out += _all_keys(value, key + ".")
+        else:
+            out.append(key)
+    return out
+
+
+def _unknown(key: str, candidates: Iterable[str], where: str) -> ValueError:
+    candidates = sorted(candidates)
+    close = difflib.get_close_matches(key, candidates, n=1, cutoff=0.5)
+    hint = f"; did you mean {close[0]!r}?" if close else f"; valid keys: {candidates}"
+    return ValueError(f"{where}: unknown key {key!r}{hint}")
+
+
+def _annotation(tp: Any) -> str:
+    """A field's annotation as a string (``"float"``, ``"tuple[float, float]"``)."""
+    if isinstance(tp, str):
+        return tp
+    return tp.__name__ if isinstance(tp, type) else str(tp)
+
+
+def _coerce(key: str, value: Any, annotation: str, current: Any, where: str) -> Any:
+    """Check ``value`` against the field's annotation (a string under postponed
+    evaluation) and convert ints to floats, lists to tuples."""
+    ann = annotation.replace(" ", "")
+    optional = "None" in ann.split("|")
+    if value is None:
+        if optional:
+            return None
+        raise ValueError(f"{where}: {key} must not be null")
+    base = "|".join(p for p in ann.split("|") if p != "None")
+
+    def bad(expected: str) -> ValueError:
+        return ValueError(f"{where}: {key} = {value!r} must be {expected}")
+
+    if base == "bool":
+        if not isinstance(value, bool):
+            raise bad("true or false")
+        return value
+    if base == "int":
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise bad("an integer")
+        return value
+    if base == "float":
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise bad("a number")
+        return float(value)
+    if base == "str":
+        if not isinstance(value, str):
+            raise bad("a string")
+        return value
+    if base.startswith("tuple["):
+        if not isinstance(value, (list, tuple)):
+            raise bad(f"a list ({annotation})")
+        inner = base[len("tuple["):-1].split(",")
+        fixed = "..." not in inner
+        if fixed and len(value) != len(inner):
+            raise bad(f"a list of {len(inner)} values ({annotation})")
+        kinds = inner if fixed else [inner[0]] * len(value)
+        return tuple(_coerce(f"{key}[{i}]", v, k, None, where)
+                     for i, (v, k) in enumerate(zip(value, kinds, strict=True)))
+    # an annotation we do not model: keep the type of the current value
+    if current is not None and not isinstance(value, type(current)):
+        raise bad(f"of type {type(current).__name__}")
+    return value
+
+
+def apply(obj: Any, data: Mapping[str, Any], *, where: str = "config", prefix: str = ""):
+    """A copy of the frozen dataclass ``obj`` with the (nested) mapping ``data`` applied.
+
+    Raises
+    ------
+    ValueError
+        On an unknown key (with the closest valid key) or a value of the wrong type.
+    """
+    if not isinstance(data, Mapping):
+        raise ValueError(f"{where}: {prefix.rstrip('.') or 'the top level'} must be a "
+                         f"mapping of keys, got {data!r}")
+    if isinstance(obj, Mapping):                  # a named group of dataclasses
+        out = dict(obj)
+        for name, value in data.items():
+            key = f"{prefix}{name}"
+            if name not in out:
+                raise _unknown(key, [f"{prefix}{k}" for k in out], where)
+            out[name] = apply(out[name], value if value is not None else {}, where=where,
+                              prefix=key + ".")
+        return out
+    fields = _fields(obj)
+    changes = {}
+    for name, value in data.items():
+        key = f"{prefix}{name}"
+        if name not in fields:
+            raise _unknown(key, _all_keys(obj, prefix), where)
+        current = getattr(obj, name)
+        if dataclasses.is_dataclass(current) and not isinstance(current, type):
+            changes[name] = apply(current, value, where=where, prefix=key + ".")
+        else:
+            changes[name] = _coerce(key, value, _annotation(fields[name].type), current,
+                                    where)
+    try:
+        return dataclasses.replace(obj, **changes)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{where}: {exc}") from None
+
+
+def parse_set(items: Iterable[str]) -> dict[str, Any]:
+    """``["model.hidden=64", "sim.tasks.duration=20"]`` as a nested mapping; each value is
+    read as YAML."""
+    out: dict[str, Any] = {}
+    for item in items:
+        key, sep, raw = item.partition("=")
+        key = key.strip()
+        if not sep or not key or any(not p for p in key.split(".")):
+            raise ValueError(f"--set {item!r}: expected KEY.SUB=VALUE, e.g. model.hidden=64")
+        try:
+            value = yaml.safe_load(raw) if raw.strip() else None
+        except yaml.YAMLError:
+            value = raw
+        node = out
+        parts = key.split(".")
+        for p in parts[:-1]:
+            nxt = node.setdefault(p, {})
+            if not isinstance(nxt, dict):
+                raise ValueError(f"--set {item!r}: {p} is already set to a value")
+            node = nxt
+        node[parts[-1]] = value
+    return out
+
+
+def read_file(path: str | Path) -> dict[str, Any]:
+    """An override file (YAML, a mapping of sections)."""
+    path = Path(path)
+    try:
+        data = yaml.safe_load(path.read_text())
+    except FileNotFoundError:
+        raise FileNotFoundError(f"config file {path} does not exist") from None
+    except yaml.YAMLError as exc:
+        raise ValueError(f"{path}: invalid YAML ({exc})") from None
+    if data is None:
+        return {}
+    if not isinstance(data, dict):
+        raise ValueError(f"{path}: top level must be a mapping of sections, got "
+                         f"{type(data).__name__}")
+    return data
+
+
+def resolve(sections: Mapping[str, Any], *, config: str | Path | None = None,
+            sets: Iterable[str] = (), command: str = "this command") -> dict[str, Any]:
+    """Apply an override file then ``--set`` items to ``sections`` (name -> frozen
+    dataclass); return the new sections. A section the command does not use is an error."""
+    out = dict(sections)
+    layers = []
+    if config is not None:
+        layers.append((str(config), read_file(config)))
+    sets = list(sets)
+    if sets:
+        layers.append(("--set", parse_set(sets)))
+    for where, data in layers:
+        for name, value in data.items():
+            if name not in out:
+                close = difflib.get_close_matches(str(name), list(out), n=1, cutoff=0.5)
+                hint = f"; did you mean {close[0]!r}?" if close else ""
+                raise ValueError(f"{where}: unknown section {name!r} for {command} (it uses "
+                                 f"{sorted(out)}){hint}")
+            out[name] = apply(out[name], value if value is not None else {}, where=where,
+                              prefix=f"{name}.")
+    return out
+
+
+def as_dict(sections: Mapping[str, Any]) -> dict[str, Any]:
+    """The sections as plain data (lists for tuples), ready for YAML."""
+    from emgdz.runs import _jsonable
+
+    return {k: _jsonable(v) for k, v in sections.items()}
+
+
+__all__ = ["apply", "as_dict", "parse_set", "read_file", "resolve"]
