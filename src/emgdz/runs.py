@@ -173,15 +173,12 @@ class RunDir:
         return write_table(df, self.file(name))
 
     def save_figure(self, fig, name: str) -> list[Path]:
-        """Save a matplotlib figure as ``figures/<name>.png`` and ``.pdf``."""
-        out = []
-        for ext in ("png", "pdf"):
-            import io
+        """Save a matplotlib figure as ``figures/<name>.pdf`` (vector) and ``.png`` (300 dpi,
+        :func:`emgdz.plots.style.render`)."""
+        from emgdz.plots.style import render
 
-            buf = io.BytesIO()
-            fig.savefig(buf, format=ext, dpi=130, bbox_inches="tight")
-            out.append(atomic_write_bytes(self.file(f"figures/{name}.{ext}"), buf.getvalue()))
-        return out
+        return [atomic_write_bytes(self.file(f"figures/{name}.{ext}"), render(fig, ext))
+                for ext in ("png", "pdf")]
 
     def start_log(self) -> None:
         """Copy the package logger's records (INFO and up) to ``log.txt``."""

@@ -84,5 +84,11 @@ def plot(
     tr = ds.subject(subject).trial(trial)
     fig = plot_trial(tr)
     out = out or Path(f"{subject}_{protocol}_{trial}.png")
-    fig.savefig(out, dpi=120, bbox_inches="tight")
+    from emgdz.plots.style import render
+    from emgdz.runs import atomic_write_bytes
+
+    fmt = out.suffix.lstrip(".").lower() or "png"
+    if fmt not in ("png", "pdf", "svg"):
+        raise ValueError(f"--out {out}: the image must be .png, .pdf or .svg")
+    atomic_write_bytes(out, render(fig, fmt))
     typer.echo(f"wrote {out}")

@@ -171,7 +171,8 @@ def _experiment1(run: RunDir, data: Path, cfg: EvalConfig, kind: str, res: dict,
     if kind != "sca":
         _save(run, "guarantee_a", figs.guarantee_a(test))
         _save(run, "guarantee_b", figs.guarantee_b(test))
-        _save(run, "error_distributions", figs.error_distributions(hists, ERROR_BINS))
+        _save(run, "error_distributions", figs.error_distributions(
+            {"hists": hists, "bins": ERROR_BINS, "rows": test}))
         _save(run, "pci_per_model", figs.pci_per_model(test, paper.PCI))
         if (df.split != "test").any():
             _save(run, "unseen_tasks", figs.unseen_tasks(df))
@@ -182,7 +183,9 @@ def _experiment1(run: RunDir, data: Path, cfg: EvalConfig, kind: str, res: dict,
         row = test[(test.subject == sids[0]) & (test.model == model)
                    & (test.joint == "shoulder_elv")].iloc[0]
         _save(run, "assistance_types", figs.assistance_types(
-            arrays["tau_h"][:, 0], arrays["tau_hat"][:, 0], float(row.t_dz)))
+            {"tau_h": arrays["tau_h"][:, 0], "tau_hat": arrays["tau_hat"][:, 0],
+             "t_dz": float(row.t_dz), "subject": sids[0], "model": model,
+             "joint": "shoulder_elv"}))
 
 
 def _experiment2(run: RunDir, cfg: EvalConfig, res: dict, progress: bool) -> None:

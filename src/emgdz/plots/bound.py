@@ -2,26 +2,41 @@
 
 from __future__ import annotations
 
+from emgdz.plots import style
+from emgdz.plots.style import JOINT_TITLE
 
+
+@style.styled
 def plot_lb_trace(model, ax=None):
-    """L_B(k), the empirical MAE and k* per joint of a trained model; returns the Figure."""
-    import matplotlib.pyplot as plt
+    """L_B(k) (Eq. LB) and the training MAE against the gradient-descent step k of the
+    bounded head, per joint, with the stopping step k* and L_B* marked.
 
-    if ax is None:
-        fig, ax = plt.subplots(1, len(model.bounds), figsize=(5 * len(model.bounds), 3.6))
-    else:
-        fig = (ax[0] if hasattr(ax, "__len__") else ax).figure
-    axes = ax if hasattr(ax, "__len__") else [ax]
-    for a, joint, b in zip(axes, model.joints, model.bounds, strict=True):
+    Parameters
+    ----------
+    model : TrainedModel
+        A trained model (its ``bounds[j].trace`` holds k, l_b, mae).
+    ax : array of Axes, optional
+        One Axes per joint.
+
+    Returns
+    -------
+    Figure
+    """
+    n = len(model.bounds)
+    fig, axes = style.figure(1, n, height=2.4, ax=ax)
+    for a, joint, b in zip(axes[0], model.joints, model.bounds, strict=True):
         tr = b.trace
-        a.plot(tr.k, tr.l_b, label="L_B(k)")
-        a.plot(tr.k, tr.mae, label="training MAE")
-        a.axvline(b.k_star, color="k", ls="--", lw=0.8)
-        a.plot([b.k_star], [b.l_b_star], "ko", label=f"k* = {b.k_star}, "
-               f"L_B* = {b.l_b_star:.2f} N·m")
-        a.set_xscale("symlog")
-        a.set_xlabel("GD step k")
-        a.set_ylabel("N·m")
-        a.set_title(joint)
-        a.legend(fontsize=8)
+        a.plot(tr.k, tr.l_b, color=style.SERIES_COLOR["l_b_star"], label="L_B(k), Eq. LB")
+        a.plot(tr.k, tr.mae, color=style.SERIES_COLOR["l_test"], label="training MAE")
+        a.axvline(b.k_star, color="k", ls="--", lw=0.6, label="stopping step k*")
+        a.plot([b.k_star], [b.l_b_star], "ko", ms=3)
+        a.annotate(f"k* = {int(b.k_star)}\nL_B* = {b.l_b_star:.2f} N·m",
+                   (b.k_star, b.l_b_star), xytext=(-6, 10), textcoords="offset points",
+                   ha="right", va="bottom", fontsize=6.5)
+        a.set_xscale("symlog", linthresh=1)
+        a.set_xlabel("Gradient-descent step k (count)")
+        a.set_ylabel("Error (N·m)")
+        a.set_title(JOINT_TITLE.get(joint, joint))
+    style.panel_labels(axes)
+    style.legend_outside(fig)
     return fig

@@ -4,27 +4,53 @@ from __future__ import annotations
 
 import numpy as np
 
+from emgdz.plots import style
+from emgdz.plots.style import JOINT_TITLE
 
+#: Envelope panels: muscles acting at the shoulder, and the elbow muscles (facts §4).
+MUSCLE_GROUPS = (("Shoulder muscles", ("DELTAnt", "DELTMed", "DELTPost", "TRILong")),
+                 ("Elbow muscles", ("TRILat", "TRIMed", "BRA", "BRD")))
+
+
+@style.styled
 def plot_trial(trial, axes=None):
-    """Three stacked panels: q (deg), τ (N·m), envelopes (MVC). Returns the Figure."""
-    import matplotlib.pyplot as plt
-
-    if axes is None:
-        fig, axes = plt.subplots(3, 1, figsize=(9, 7), sharex=True)
-    else:
-        fig = axes[0].figure
+    """Four stacked panels sharing time: joint angles (deg), joint torques (N·m), and the
+    EMG envelopes (fraction of MVC) split into shoulder and elbow muscles, each line
+    labelled at its right end. Returns the Figure."""
+    groups = [(title, [m for m in names if m in trial.muscles]) for title, names in
+              MUSCLE_GROUPS]
+    rest = [m for m in trial.muscles if all(m not in g for _, g in groups)]
+    if rest:
+        groups.append(("Other muscles", rest))
+    groups = [g for g in groups if g[1]]
+    fig, axes = style.figure(2 + len(groups), 1, height=1.45 * (2 + len(groups)), ax=axes,
+                             sharex=True)
+    axes = axes[:, 0]
     t = trial.time
+    jcol = [style.SERIES_COLOR.get(j, c) for j, c in zip(trial.joints, style.CYCLE,
+                                                           strict=False)]
     for j, name in enumerate(trial.joints):
-        axes[0].plot(t, np.degrees(trial.q[:, j]), label=name)
-        axes[1].plot(t, trial.tau[:, j], label=name)
-    axes[0].set_ylabel("angle (deg)")
-    axes[1].set_ylabel("torque (N·m)")
-    for i, m in enumerate(trial.muscles):
-        axes[2].plot(t, trial.emg[:, i], lw=0.8, label=m)
-    axes[2].set_ylabel("envelope (MVC)")
-    axes[2].set_xlabel("time (s)")
-    for ax in axes[:2]:
-        ax.legend(loc="upper right", fontsize=8)
-    axes[2].legend(loc="upper right", fontsize=7, ncol=4)
-    axes[0].set_title(f"{trial.subject} {trial.task} {trial.name}")
+        label = JOINT_TITLE.get(name, name)
+        axes[0].plot(t, np.degrees(trial.q[:, j]), color=jcol[j], label=label)
+        axes[1].plot(t, trial.tau[:, j], color=jcol[j], label=label)
+    axes[0].set_ylabel("Angle (deg)")
+    axes[1].set_ylabel("Torque (N·m)")
+    axes[1].axhline(0, color="k", lw=0.4)
+    for a, (title, names) in zip(axes[2:], groups, strict=True):
+        for k, m in enumerate(names):
+            i = trial.muscles.index(m)
+            a.plot(t, trial.emg[:, i], lw=0.7, color=style.CYCLE[k], label=m)
+            a.annotate(m, (1.005, 0.82 - 0.2 * k), xycoords="axes fraction", fontsize=6.5,
+                       color=style.CYCLE[k], va="center")
+        a.set_ylabel("Envelope (MVC)")
+        a.set_ylim(0, None)
+        style.note(a, title)
+    axes[-1].set_xlabel("Time (s)")
+    axes[-1].set_xlim(t[0], t[-1])
+    for k, name in enumerate(trial.joints):
+        axes[0].annotate(JOINT_TITLE.get(name, name), (1.005, 0.8 - 0.2 * k),
+                         xycoords="axes fraction", fontsize=6.5, color=jcol[k], va="center")
+    fig.suptitle(f"Subject {trial.subject}, {trial.task.replace('_', ' ')}, trial "
+                 f"{trial.name}")
+    style.panel_labels(axes)
     return fig
