@@ -102,10 +102,15 @@ def test_full_evaluation_writes_every_figure_and_the_report(tiny, tmp_path):
                     "pci_per_model", "assistance", "sca_vs_dza", "unseen_tasks"}
     assert {p.suffix for p in (run / "figures").iterdir()} == {".png", ".pdf"}
     report = (run / "report.md").read_text()
-    for needle in ("## Experiment 1", "**Violations**", "gain (paper)", "## The guarantee on "
-                   "unseen tasks", "## SCA vs DZA", "## Experiment 2", "paper 8.12",
-                   "**Orderings in our simulation**", "## Where we differ"):
+    for needle in ("## Protocol", "## The paper's claims, checked", "## Experiment 1",
+                   "**Violations**", "gain, paper", "## The guarantee on unseen tasks",
+                   "## SCA vs DZA", "## Experiment 2", "paper 8.12", "**Orderings in this run**",
+                   "## Where we differ", "**Full reproduction**"):
         assert needle in report, needle
+    assert report.index("## Protocol") < report.index("## The paper's claims") < \
+        report.index("## Experiment 1")
+    page = (run / "report.html").read_text()
+    assert "<table>" in page and page.count("data:image/png;base64,") == len(figs)
     df = pd.read_parquet(run / "tables" / "assistance.parquet")
     assert set(df.condition) == {"dza", "da", "tr", "sca0.15", "sca0.2"}
     assert (df[df.condition == "tr"].p_ma_shoulder == 1.0).all()       # τ_r = 0 is matched

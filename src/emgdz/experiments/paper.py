@@ -21,3 +21,25 @@ ACTIVATION_DZA_VS_DA = -6.0
 ISJ_ORDER = "DZA comparable to TR; DA least smooth (highest ISJ in 4 of 5 subjects)"
 #: Training times on the authors' setup.
 TRAINING_TIME = "4HNN under 5 min; LSTM and CNN-LSTM over 45 min"
+
+#: The paper's protocol (Sec. III), for the protocol table of the report.
+PROTOCOL = {
+    "data": "17 people, public dataset (Quesada et al., Zenodo 11209324)",
+    "subjects_exp1": 17,
+    "trials": "10 random-tracking trials per subject",
+    "duration": "30 s per trajectory",
+    "split": "3 train / 7 test trials",
+    "models": "MVLR, NLMap, 4HNN, LSTM, CNN-LSTM",
+    "seeds": "not stated",
+    "delta": "not stated",
+    "R": "max ‖h(x_i)‖ over the training sample (Eq. LB)",
+    "envelope": "20–450 Hz band-pass, rectified, 3 Hz low-pass, MVC-normalised",
+    "subjects_exp2": 5,
+    "tasks_exp2": "PTT, LTT, RR, PP",
+    "conditions_exp2": "DZA, DA, TR",
+    "training_exp2": "3 random-tracking trials of 30 s in viscous mode",
+}
+#: Offline SCA vs DZA (facts §6): DZA is higher on both P(M_a) and PCI.
+SCA_CLAIM = "DZA higher than SCA (s = 0.15–0.2) on both P(M_a) and PCI"
+#: Training time limits on the authors' setup (s): 4HNN under 5 min; LSTM, CNN-LSTM over 45.
+TRAINING_SECONDS = {"4hnn": ("<", 300.0), "lstm": (">", 2700.0), "cnn_lstm": (">", 2700.0)}

@@ -1,0 +1,142 @@
+"""The report as a short paper: protocol and claims tables first, numbers formatted, each
+difference once, call-outs computed from the results (not hard-coded), HTML with inline
+figures, and sections other modules register."""
+
+import re
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from emgdz.experiments import report as rp
+from emgdz.runs import RunDir
+
+MODELS = ("mvlr", "nlmap", "4hnn", "lstm", "cnn_lstm")
+JOINTS = ("shoulder_elv", "elbow_flexion")
+
+
+def _guarantee(rng, n_sub=3):
+    rows = []
+    for split in ("test", "ptt"):
+        for s in range(1, n_sub + 1):
+            for m in MODELS:
+                for j in JOINTS:
+                    lb = rng.uniform(2, 4)
+                    rows.append({
+                        "split": split, "subject": f"S{s}", "model": m, "joint": j,
+                        "n_test": 1000, "tau_abs_mean": 5.0, "l_b_star": lb,
+                        "k_star": int(rng.integers(5, 60)), "t_dz": 2 * lb, "C": 1.0,
+                        "R": rng.uniform(5, 20), "delta": 0.05,
+                        "l_test": lb * (0.6 if split == "test" else 1.3),
+                        "p_ma_da": 0.5, "p_ma_dza": 0.99, "pci_da": 1.0,
+                        "pci_dza": 0.5 if j == "shoulder_elv" else 0.0,
+                        "p_ma_sca0.15": 0.9, "p_ma_sca0.2": 0.9, "pci_sca0.15": 0.3,
+                        "pci_sca0.2": 0.4, "err_mean": 0.1, "err_std": 2.0,
+                        "err_skewness": 0.2, "err_kurtosis": 0.5, "err_normaltest_p": 0.01,
+                        "train_seconds": 1.5})
+    return pd.DataFrame(rows)
+
+
+def _assistance(activation):
+    rows = []
+    for s in ("S1", "S2"):
+        for t in ("ptt", "rr"):
+            for c, act in activation.items():
+                rows.append({"subject": s, "task": t, "condition": c,
+                             "isj": {"tr": 1000, "da": 1400, "dza": 1050, "sca0.15": 900,
+                                     "sca0.2": 950}[c], "ldlj": -18.0, "activation": act,
+                             "cocontraction": 0.07, "tau_h_abs_shoulder": 8.0,
+                             "tau_h_abs_elbow": 3.0, "p_ma_shoulder": 1.0, "p_ma_elbow": 1.0,
+                             "pci_shoulder": 0.5, "pci_elbow": 0.1,
+                             "track_err_deg_shoulder": 1.0, "track_err_deg_elbow": 1.0})
+    return pd.DataFrame(rows)
+
+
+def _res(activation):
+    from emgdz.experiments.assistance import orderings
+
+    rng = np.random.default_rng(0)
+    a = _assistance(activation)
+    return {"kind": "all", "seconds": 75.0, "data": "/x",
+            "config": {"quick": True, "seed": 0, "data": None, "trials": 10,
+                       "duration": 15.0, "models": list(MODELS), "jobs": 2,
+                       "executor": "process"},
+            "guarantee": _guarantee(rng), "assistance": a, "assistance_flat": a,
+            "thresholds": {"S1": [8.0, 5.0], "S2": [8.4, 6.0]}, "orderings": orderings(a)}
+
+
+def _write(tmp_path, res):
+    run = RunDir(tmp_path / "run")
+    (run.path / "figures").mkdir()
+    (run.path / "figures" / "guarantee_a.png").write_bytes(b"\x89PNG fake")
+    rp.write_report(run, res)
+    return (run.path / "report.md").read_text(), (run.path / "report.html").read_text()
+
+
+REVERSED = {"tr": 0.50, "da": 0.85, "dza": 0.52, "sca0.15": 0.50, "sca0.2": 0.51}
+AS_PAPER = {"tr": 0.60, "da": 0.58, "dza": 0.55, "sca0.15": 0.57, "sca0.2": 0.58}
+
+
+def test_report_opens_with_protocol_then_claims(tmp_path):
+    md, page = _write(tmp_path, _res(REVERSED))
+    heads = [ln for ln in md.splitlines() if ln.startswith("## ")]
+    assert heads[:3] == ["## Protocol", "## The paper's claims, checked",
+                         "## Where we differ from the paper, and why we think so"]
+    protocol = md.split("## Protocol")[1].split("##")[0]
+    for needle in ("| Subjects, experiment 1 | 17 | 3 |", "| Trial duration | 30 s per "
+                   "trajectory | 15 s |", "3 train / 7 test", "| δ (confidence 1 − δ) | not "
+                   "stated | 0.05 |", "**Full reproduction**: `emgdz evaluate", "6 min 16 s"):
+        assert needle in protocol, needle
+    claims = md.split("## The paper's claims, checked")[1].split("## ")[0]
+    assert "| L_test ≤ L_B* for every model, subject and joint (Prop. 1) | all | 30/30 | yes" \
+        in claims
+    assert "| Muscle activation, DZA vs TR | -8.9 % | +4.0 % | no |" in claims
+    assert "<table>" in page and "data:image/png;base64," in page
+
+
+def test_numbers_are_formatted_and_columns_named(tmp_path):
+    md, _ = _write(tmp_path, _res(REVERSED))
+    tables = "\n".join(ln for ln in md.splitlines() if ln.startswith("|"))
+    for raw in ("l_b", "p_ma_da", "pci_dza", "k_star", "tau_h_abs", "err_std"):
+        assert raw not in tables, raw
+    k_col = [ln for ln in md.splitlines() if ln.startswith("| MVLR | shoulder |")][0]
+    assert re.search(r"\| \d+ \| \d+\.\d \|$", k_col)              # k* an integer, time 1 dp
+    assert "| 0/3 |" in md                                        # counts as a/b
+    assert re.search(r"\| 1050 \|", md)                           # ISJ without decimals
+
+
+def test_each_difference_once_and_callouts_computed(tmp_path):
+    md, _ = _write(tmp_path, _res(REVERSED))
+    diff = md.split("## Where we differ")[1].split("## Experiment 1")[0]
+    items = re.findall(r"^\d+\. ", diff, flags=re.M)
+    assert diff.count("Average PCI with the dead-zone is lower") == 1    # one PCI item
+    assert "Muscle activation is reversed against the paper: DA is +70.0 % vs TR" in diff
+    assert "SCA 0.15 and SCA 0.2 beat DZA on both smoothness and activation" in diff
+    assert len(items) == len(set(re.findall(r"^\d+\. (.{40})", diff, flags=re.M)))
+    # the same report from results that agree with the paper has no such call-outs
+    md2, _ = _write(tmp_path / "b", _res(AS_PAPER))
+    diff2 = md2.split("## Where we differ")[1].split("## Experiment 1")[0]
+    assert "reversed against the paper" not in diff2
+    assert "beat DZA" not in diff2              # SCA activation above DZA here
+    assert "| Muscle activation, DZA vs TR | -8.9 % | -8.3 % | yes |" in md2
+
+
+def test_registered_sections_extend_the_report(tmp_path):
+    def extra(res, report):
+        report.claims.append(rp.Claim("Online envelope keeps the guarantee", "–", "yes",
+                                      "yes", "test"))
+        report.differences.append("An extra difference.")
+        return ["## Online guarantee", "", "extra body", ""]
+
+    rp.register_section(extra, name="test-extra")
+    try:
+        md, _ = _write(tmp_path, _res(REVERSED))
+    finally:
+        rp._SECTIONS[:] = [s for s in rp._SECTIONS if s[0] != "test-extra"]
+    assert "## Online guarantee" in md and "Online envelope keeps the guarantee" in md
+    assert "An extra difference." in md
+
+
+@pytest.mark.parametrize("seconds, text", [(376, "6 min 16 s"), (300, "5 min"), (12.34, "12.3 s")])
+def test_duration_format(seconds, text):
+    assert rp._duration(seconds) == text
