@@ -32,7 +32,7 @@ PROTOCOL = {
     "models": "MVLR, NLMap, 4HNN, LSTM, CNN-LSTM",
     "seeds": "not stated",
     "delta": "not stated",
-    "R": "max ‖h(x_i)‖ over the training sample (Eq. LB)",
+    "R": "R ≥ |f_h(h(x)) − τ_h| over the distribution (Eq. LB); value not stated",
     "envelope": "20–450 Hz band-pass, rectified, 3 Hz low-pass, MVC-normalised",
     "subjects_exp2": 5,
     "tasks_exp2": "PTT, LTT, RR, PP",

@@ -197,8 +197,9 @@ def _protocol_section(res: dict) -> list[str]:
                                               if m in set(test.model))),
             ("δ (confidence 1 − δ)", p["delta"], ", ".join(
                 f"{d:g}" for d in sorted(set(test.delta)))),
-            ("R", p["R"], f"same rule; {_num(test.R.min())}–{_num(test.R.max())} "
-                          "(feature units) across subjects, models and joints"),
+            ("R", p["R"], f"max_i |τ_h,i| of the training sample: {_num(test.R.min())}–"
+                          f"{_num(test.R.max())} N·m across subjects and joints"),
+            ("C", "max_i ‖h(x_i)‖ over the training sample", "same rule"),
         ]
     rows.append(("Seeds", p["seeds"], f"{cfg['seed']} (cohort, training and noise)"))
     rows.append(("EMG envelope", p["envelope"], "same filters; zero-phase offline "
