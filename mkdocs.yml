@@ -1,0 +1,53 @@
+site_name: emgdz
+site_description: EMG-driven assistive exoskeleton control with a provable matched-assistance guarantee
+docs_dir: docs
+site_dir: site
+strict: true
+theme:
+  name: material
+  features:
+    - navigation.sections
+    - content.code.copy
+  palette:
+    primary: blue grey
+nav:
+  - Home: index.md
+  - Getting started: getting-started.md
+  - Your own data: your-own-data.md
+  - How the guarantee works: guarantee.md
+  - Examples: examples.md
+  - Command line: cli.md
+  - Configuration keys: configuration.md
+  - API reference: api.md
+hooks:
+  - docs/hooks.py
+markdown_extensions:
+  - admonition
+  - tables
+  - toc:
+      permalink: true
+  - pymdownx.arithmatex:
+      generic: true
+  - pymdownx.highlight
+  - pymdownx.superfences
+  - pymdownx.snippets:
+      base_path: ["."]
+      check_paths: true
+extra_javascript:
+  - javascripts/mathjax.js
+  - https://cdn.jsdelivr.net/npm/mathjax@3/es5/tex-mml-chtml.js
+plugins:
+  - search
+  - mkdocstrings:
+      default_handler: python
+      handlers:
+        python:
+          paths: [src]
+          options:
+            docstring_style: numpy
+            show_source: false
+            show_root_heading: true
+            members_order: source
+            heading_level: 3
+exclude_docs: |
+  hooks.py
