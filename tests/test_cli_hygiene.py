@@ -91,3 +91,29 @@ def test_packaging_files():
     assert proj["project"]["classifiers"] and proj["project"]["urls"]
     meta = proj["project"]
     assert cff["version"] == meta["version"]
+
+
+def test_repeats_in_worker_processes_are_counted(tmp_path):
+    """Forked pool workers collapse their own repeats and print the count when they exit."""
+    import subprocess
+    import sys
+
+    script = tmp_path / "w.py"
+    script.write_text(
+        "import logging\n"
+        "from concurrent.futures import ProcessPoolExecutor\n"
+        "from emgdz.cli.common import setup_logging\n"
+        "log = logging.getLogger('emgdz')\n"
+        "def job(i):\n    log.info('read 1 subject(s)')\n    return i\n"
+        "if __name__ == '__main__':\n"
+        "    setup_logging(0)\n"
+        "    with ProcessPoolExecutor(2) as ex:\n        list(ex.map(job, range(20)))\n"
+        "    log.info('done')\n")
+    res = subprocess.run([sys.executable, str(script)], capture_output=True, text=True,
+                         check=True, timeout=120)
+    lines = res.stderr.splitlines()
+    firsts = [ln for ln in lines if ln == "INFO: read 1 subject(s)"]
+    counts = [int(m.group(1)) for ln in lines
+              if (m := re.search(r"repeated (\d+) more time", ln))]
+    assert 1 <= len(firsts) <= 2 and len(firsts) + sum(counts) == 20
+    assert lines[-1] == "INFO: done"

@@ -42,6 +42,7 @@ class CollapsingHandler(logging.StreamHandler):
             return
         if key == self._last:
             self._repeats += 1
+            self._flush_at_exit()
             return
         self._summary()
         self._last = key
@@ -50,6 +51,20 @@ class CollapsingHandler(logging.StreamHandler):
     def close(self) -> None:
         self._summary()
         super().close()
+
+    def _flush_at_exit(self) -> None:
+        """Print a pending count when this process exits: worker processes of a pool end
+        through multiprocessing's exit hook, not through ``logging.shutdown``."""
+        import os
+
+        if getattr(self, "_hooked_pid", None) == os.getpid():
+            return
+        self._hooked_pid = os.getpid()
+        import atexit
+        from multiprocessing import util
+
+        util.Finalize(self, CollapsingHandler._summary, args=(self,), exitpriority=10)
+        atexit.register(self._summary)
 
 
 def setup_logging(verbosity: int) -> None:
