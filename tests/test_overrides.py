@@ -81,6 +81,12 @@ def test_config_show_and_cli_errors(tmp_path):
                               str(tmp_path)])
     assert res.exit_code == 1 and "did you mean 'evaluate.subjects'" in res.stderr
     assert not (tmp_path / "evaluate").exists()                  # nothing half-written
+    res = runner.invoke(app, ["evaluate", "--set", "evaluate.human={model_error: 0.2}",
+                              "--out", str(tmp_path)])
+    assert res.exit_code == 1 and "set human.KEY instead" in res.stderr
+    res = runner.invoke(app, ["config", "show", "evaluate", "--set", "human.model_error=0.2"])
+    doc = yaml.safe_load(res.stdout)
+    assert doc["human"]["model_error"] == 0.2 and "human" not in doc["evaluate"]
 
 
 def test_train_set_reaches_the_run_folder(tmp_path):

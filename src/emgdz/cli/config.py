@@ -79,5 +79,9 @@ def show(
         raise ValueError(f"unknown command {command!r}: valid are {list(COMMANDS)}"
                          + (f"; did you mean {close[0]!r}?" if close else ""))
     sections = resolve(command, config, sets, model)
+    doc = overrides.as_dict(sections)
+    if command == "evaluate":           # derived from `models` and `human` when it runs
+        for derived in ("model_overrides", "human"):
+            doc["evaluate"].pop(derived, None)
     typer.echo(f"# effective configuration of `emgdz {command}`", nl=True)
-    typer.echo(yaml.safe_dump(overrides.as_dict(sections), sort_keys=False).rstrip())
+    typer.echo(yaml.safe_dump(doc, sort_keys=False).rstrip())

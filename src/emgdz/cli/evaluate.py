@@ -56,6 +56,10 @@ def _run(kind, out, seed, quick, data, subjects, models, executor, jobs, address
     defaults = default_sections("evaluate")
     sections = resolve({**defaults, "evaluate": cfg}, config=config, sets=sets or (),
                        command="emgdz evaluate")
+    for derived, where in (("model_overrides", "models.FAMILY.KEY"), ("human", "human.KEY")):
+        if getattr(sections["evaluate"], derived) != getattr(cfg, derived):
+            raise ValueError(f"evaluate.{derived} is derived from the other sections: set "
+                             f"{where} instead")
     model_over = {}
     for fam, mc in sections["models"].items():
         diff = changed(mc, defaults["models"][fam])
