@@ -140,7 +140,7 @@ def test_pci_per_model_bars_are_means_with_paper(rows):
 def test_sca_assistance_and_types(rows, assistance):
     fig = paper.sca_vs_dza(rows[rows.split == "test"])
     _check_style(fig)
-    assert any("0: DZA kept" in t.get_text() for a in fig.axes for t in a.texts)
+    assert any("0: DZA kept" in a.get_title() for a in fig.axes)
     plt.close(fig)
     fig = paper.assistance_figure(assistance)
     _check_style(fig)

@@ -233,8 +233,8 @@ def pci_per_model(df, paper: dict | None = None, ax=None):
     a.set_ylim(0, top * 1.15)
     a.set_ylabel("Average PCI with DZA (N·m)")
     if (df.pci_dza.abs() < 0.005).any():
-        style.note(a, "≈0: τ_r = 0 on almost every sample\n(|τ̂_h| rarely exceeds T_dz)",
-                   loc="upper left")
+        a.set_title("≈0: τ_r = 0 on almost every sample (|τ̂_h| rarely exceeds T_dz)",
+                    fontsize=6.5, fontweight="normal")
     from matplotlib.lines import Line2D
     from matplotlib.patches import Patch
 
@@ -375,7 +375,8 @@ def sca_vs_dza(df, ax=None):
                         a.text(xi, 0.01 * top, "0", ha="center", va="bottom", fontsize=5.5)
             a.set_xticks(x, d["subject"])
             if metric == "pci" and len(d) and (d["pci_dza"].abs() < 0.01 * top).any():
-                style.note(a, "0: DZA kept τ_r = 0 throughout (|τ̂_h| < T_dz)")
+                a.set_title("0: DZA kept τ_r = 0 throughout (|τ̂_h| < T_dz)", fontsize=6.5,
+                            fontweight="normal")
             if r == 0:
                 a.set_title(f"{MODEL_LABEL[model]}, {JOINT_TITLE[joint].lower()}")
                 a.set_ylim(0, 1.05)
