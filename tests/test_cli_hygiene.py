@@ -117,3 +117,20 @@ def test_repeats_in_worker_processes_are_counted(tmp_path):
               if (m := re.search(r"repeated (\d+) more time", ln))]
     assert 1 <= len(firsts) <= 2 and len(firsts) + sum(counts) == 20
     assert lines[-1] == "INFO: done"
+
+
+def test_simulate_plot_writes_the_file_its_help_names(public_dir, tmp_path, monkeypatch):
+    root, _ = public_dir
+    monkeypatch.chdir(tmp_path)
+    help_text = " ".join(_plain(runner.invoke(app, ["simulate", "plot", "--help"],
+                                              terminal_width=200).output).split())
+    assert "SUBJECT_PROTOCOL_TRIAL.png, e.g. S1_MJ_T0.png" in help_text
+    res = runner.invoke(app, ["simulate", "plot", str(root), "--subject", "S2", "--trial",
+                              "T1"])
+    assert res.exit_code == 0, res.output
+    assert (tmp_path / "S2_MJ_T1.png").read_bytes().startswith(b"\x89PNG")
+    res = runner.invoke(app, ["simulate", "plot", str(root), "--out", "t.pdf"])
+    assert res.exit_code == 0 and (tmp_path / "t.pdf").read_bytes().startswith(b"%PDF")
+    res = runner.invoke(app, ["simulate", "plot", str(root), "--out", "t.jpg"])
+    assert res.exit_code == 1 and "must be .png, .pdf or .svg" in res.stderr
+    assert not (tmp_path / "t.jpg").exists()

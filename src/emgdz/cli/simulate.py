@@ -73,22 +73,21 @@ def plot(
     subject: str = typer.Option("S1", "--subject", help="Subject id."),
     trial: str = typer.Option("T0", "--trial", help="Trial folder, e.g. T0."),
     protocol: str = typer.Option("MJ", "--protocol", help="Protocol folder of the trial."),
-    out: Path = typer.Option(None, "--out", help="Image file, .png (300 dpi) or .pdf "
+    out: Path = typer.Option(None, "--out", help="Image file, .png (300 dpi), .pdf or .svg "
                              "(default: SUBJECT_PROTOCOL_TRIAL.png, e.g. S1_MJ_T0.png)."),
 ):
-    """Draw one trial: joint angles, torques and the 8 EMG envelopes."""
+    """Draw one trial: joint angles, torques and the 8 EMG envelopes (shoulder and elbow
+    muscles in separate panels)."""
     from emgdz.data import load_quesada
-    from emgdz.plots.trial import plot_trial
-
-    ds = load_quesada(root, subjects=[subject], protocol=protocol)
-    tr = ds.subject(subject).trial(trial)
-    fig = plot_trial(tr)
-    out = out or Path(f"{subject}_{protocol}_{trial}.png")
     from emgdz.plots.style import render
+    from emgdz.plots.trial import plot_trial
     from emgdz.runs import atomic_write_bytes
 
-    fmt = out.suffix.lstrip(".").lower() or "png"
+    out = out or Path(f"{subject}_{protocol}_{trial}.png")
+    fmt = out.suffix.lstrip(".").lower()
     if fmt not in ("png", "pdf", "svg"):
         raise ValueError(f"--out {out}: the image must be .png, .pdf or .svg")
+    ds = load_quesada(root, subjects=[subject], protocol=protocol)
+    fig = plot_trial(ds.subject(subject).trial(trial))
     atomic_write_bytes(out, render(fig, fmt))
     typer.echo(f"wrote {out}")
