@@ -14,10 +14,13 @@ from emgdz.cli.common import handle_errors
 
 ConfigFile = Annotated[Path | None, typer.Option(
     "--config", metavar="FILE.yaml",
-    help="YAML overrides, shaped like `emgdz config show` (e.g. model: {hidden: 64}).")]
+    help="YAML overrides, a mapping of sections shaped like the output of `emgdz config "
+         "show COMMAND`.")]
 Sets = Annotated[list[str] | None, typer.Option(
     "--set", metavar="KEY.SUB=VALUE",
-    help="Override one key, e.g. --set model.hidden=64 (repeatable; applied after --config).")]
+    help="Override one key (value read as YAML), e.g. model.hidden=64 (train), "
+         "models.4hnn.hidden=64 (evaluate), robot.upper_mass=2.5 (simulate); repeatable, "
+         "applied after --config.")]
 
 COMMANDS = ("train", "evaluate", "simulate")
 
