@@ -74,9 +74,10 @@ def _run(kind, out, seed, quick, data, subjects, models, executor, jobs, address
         import json
 
         echo_json({"run": str(path), "report": str(path / "report.md"),
+                   "report_html": str(path / "report.html"),
                    **json.loads((path / "metrics.json").read_text())})
     else:
-        typer.echo(f"report: {path / 'report.md'}")
+        typer.echo(f"report: {path / 'report.md'} (and report.html, figures inline)")
 
 
 def _command(kind: str):
