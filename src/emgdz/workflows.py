@@ -63,12 +63,12 @@ def split_trials(trials, n_train: int, calibration=None, *, extra=()) -> tuple[l
 
 
 def train_run(data, subject: str, *, model: str = "4hnn", n_train: int = 3,
-              protocol: str = "MJ", seed: int = 0, threads: int | None = None,
+              protocol: str = "MJ", seed: int = 0, threads: int | None = 1,
               out="runs", progress: bool = False, envelope: str = "causal",
               R: str | float | None = None, threshold: str = "paper",
               level: float | None = None, beta: float | None = None,
-              calibration_trials=None, fmt: str = "auto", mapping=None
-              ) -> tuple[Path, dict]:
+              calibration_trials=None, fmt: str = "auto", mapping=None,
+              model_overrides: dict | None = None) -> tuple[Path, dict]:
     """Train ``model`` on the first ``n_train`` trials of ``subject``; evaluate on the rest;
     write a run directory. Returns (run path, metrics summary).
 
@@ -80,7 +80,10 @@ def train_run(data, subject: str, *, model: str = "4hnn", n_train: int = 3,
     :data:`DEFAULT_CALIBRATION_TRIALS` for them, none otherwise), which are then not
     tested. The rule changes nothing but T_dz. ``fmt`` and ``mapping`` are passed to
     :func:`emgdz.data.load`; outside the public layout the trials of the task ``protocol``
-    names (``MJ`` -> ``random_tracking``) are used."""
+    names (``MJ`` -> ``random_tracking``) are used. ``threads`` is the torch intra-op thread
+    count of the training (default 1, measured faster than torch's default for these small
+    models; None keeps torch's setting); ``model_overrides`` are fields of the model's
+    :class:`~emgdz.models.config.ModelConfig`."""
     from emgdz.bound import P_B_STAR
     from emgdz.bound.thresholds import check_certifiable, threshold_rule
     from emgdz.experiments.offline import diagnostic_fields, joint_rows
@@ -110,7 +113,10 @@ def train_run(data, subject: str, *, model: str = "4hnn", n_train: int = 3,
                           n_trials=len(cal), beta=beta, samples_per_trial=per)
     elif level is not None:
         check_certifiable(rule.name, level, n_trials=0)
-    cfg = model_config(model) if R is None else model_config(model, R=R)
+    over = dict(model_overrides or {})
+    if R is not None:
+        over["R"] = R
+    cfg = model_config(model, **over)
     config = {"envelope": envelope, "data": str(data), "format": fmt,
               "mapping": None if mapping is None else str(mapping), "subject": subject,
               "protocol": protocol,

@@ -8,6 +8,7 @@ from pathlib import Path
 import typer
 
 from emgdz.cli.common import echo_json, handle_errors, progress_enabled
+from emgdz.cli.config import ConfigFile, Sets
 
 app = typer.Typer(help="Simulate subjects (ABLE arm + 8-muscle human arm) in the public "
                        "dataset layout.", no_args_is_help=True)
@@ -23,20 +24,28 @@ def cohort(
     tasks: str = typer.Option("", "--tasks", help="Test tasks to add, comma-separated "
                               "(ptt,ltt,rr,pp), or 'all'."),
     raw: bool = typer.Option(False, "--raw", help="Also write raw 2 kHz EMG (emgRaw.csv)."),
-    duration: float = typer.Option(30.0, "--duration", help="Seconds per random-tracking "
-                                   "trial (the paper's: 30)."),
+    duration: float = typer.Option(None, "--duration", help="Seconds per random-tracking "
+                                   "trial (default: sim.tasks.duration, 30 s as in the "
+                                   "paper)."),
     jobs: int = typer.Option(0, "--jobs", min=0, help="Worker processes (0: all CPUs)."),
     overwrite: bool = typer.Option(False, "--overwrite", help="Replace a non-empty --out."),
     json_out: bool = typer.Option(False, "--json", help="One JSON document on stdout."),
+    config: ConfigFile = None,
+    sets: Sets = None,
 ):
     """Simulate a cohort and write it in the public layout (readable by load_quesada).
 
     The folder appears complete or not at all (written beside it, then renamed); a
     non-empty --out is refused without --overwrite, and a second concurrent writer is
-    refused by a lock file."""
+    refused by a lock file. Robot and simulation settings (`emgdz config show simulate`)
+    change with --config / --set, e.g. --set robot.upper_mass=2.5
+    --set sim.human.model_error=0.1.
+    """
+    from emgdz.cli.config import resolve
     from emgdz.sim.cohort import simulate_cohort
     from emgdz.sim.tasks import TEST_TASKS
 
+    sections = resolve("simulate", config, sets)
     task_list = list(TEST_TASKS) if tasks == "all" else [t for t in tasks.split(",") if t]
     bar = None
     if progress_enabled(json_out):
@@ -46,6 +55,7 @@ def cohort(
     t0 = time.perf_counter()
     simulate_cohort(subjects, trials, seed=seed, tasks=task_list, raw=raw,
                     jobs=jobs or None, out=out, duration=duration, overwrite=overwrite,
+                    settings=sections["sim"], able=sections["robot"],
                     progress=(lambda _: bar.update(1)) if bar else None)
     if bar:
         bar.close()
@@ -64,25 +74,25 @@ def cohort(
 @handle_errors
 def plot(
     root: Path = typer.Argument(..., help="Dataset folder (public layout)."),
-    subject: str = typer.Option("S1", "--subject"),
-    trial: str = typer.Option("T0", "--trial"),
-    protocol: str = typer.Option("MJ", "--protocol"),
-    out: Path = typer.Option(None, "--out", help="Image file (default: <subject>_<trial>.png)."),
+    subject: str = typer.Option("S1", "--subject", help="Subject id."),
+    trial: str = typer.Option("T0", "--trial", help="Trial folder, e.g. T0."),
+    protocol: str = typer.Option("MJ", "--protocol", help="Protocol folder of the trial."),
+    out: Path = typer.Option(None, "--out", help="Image file, .png (300 dpi), .pdf or .svg "
+                             "(default: SUBJECT_PROTOCOL_TRIAL.png, e.g. S1_MJ_T0.png)."),
 ):
-    """Draw one trial: joint angles, torques and the 8 EMG envelopes."""
-    import io
-
+    """Draw one trial: joint angles, torques and the 8 EMG envelopes (shoulder and elbow
+    muscles in separate panels)."""
     from emgdz.data import load_quesada
+    from emgdz.plots.style import render
     from emgdz.plots.trial import plot_trial
     from emgdz.runs import atomic_write_bytes, check_output
 
     out = out or Path(f"{subject}_{protocol}_{trial}.png")
+    fmt = out.suffix.lstrip(".").lower()
+    if fmt not in ("png", "pdf", "svg"):
+        raise ValueError(f"--out {out}: the image must be .png, .pdf or .svg")
     check_output(out, expect="file", inputs=[root])
     ds = load_quesada(root, subjects=[subject], protocol=protocol, raw=False, mvc=False)
-    tr = ds.subject(subject).trial(trial)
-    fig = plot_trial(tr)
-    buf = io.BytesIO()
-    fig.savefig(buf, format=out.suffix.lstrip(".").lower() or "png", dpi=120,
-                bbox_inches="tight")
-    atomic_write_bytes(out, buf.getvalue())
+    fig = plot_trial(ds.subject(subject).trial(trial))
+    atomic_write_bytes(out, render(fig, fmt))
     typer.echo(f"wrote {out}")

@@ -7,6 +7,7 @@ from pathlib import Path
 import typer
 
 from emgdz.cli.common import echo_json, handle_errors, progress_enabled
+from emgdz.cli.config import ConfigFile, Sets
 
 
 @handle_errors
@@ -23,7 +24,11 @@ def train(
                             help="auto, quesada, bids, edf, c3d, opensim or mat."),
     mapping: Path = typer.Option(None, "--mapping", help="Mapping file (YAML) for --data."),
     seed: int = typer.Option(0, "--seed", min=0, help="Random seed (recorded in env.json)."),
-    threads: int = typer.Option(0, "--threads", min=0, help="torch threads (0: default)."),
+    threads: int = typer.Option(1, "--threads", min=0, metavar="N",
+                                help="torch threads for this process. Default 1: one thread "
+                                     "per process, measured faster than torch's default for "
+                                     "these small models (scripts/bench_threads.py); 0: "
+                                     "torch's default (one per core)."),
     envelope: str = typer.Option("causal", "--envelope",
                                  help="Features: 'causal' (what runs online; needs "
                                       "emgRaw.csv + MVC or emgCausal.csv) or 'zero-phase' "
@@ -47,10 +52,17 @@ def train(
                                                 "after the training ones; default 4 for "
                                                 "conformal/trial-pac, else 0) or names, "
                                                 "e.g. T3,T4,PTT/T0 (pools other tasks)."),
+    config: ConfigFile = None,
+    sets: Sets = None,
 ):
-    """Train a model on a subject, retrain its heads under the bound, write a run folder."""
+    """Train a model on a subject, retrain its heads under the bound, write a run folder.
+
+    Model settings come from configs/models/MODEL.yaml; --config / --set change them (see
+    `emgdz config show train`); the effective values are written to the run's config.yaml.
+    """
     from emgdz._validation import check_option
     from emgdz.bound.retrain import R_RULES
+    from emgdz.cli.config import changed, default_sections, resolve
     from emgdz.data.schema import ENVELOPE_KINDS
     from emgdz.workflows import train_run
 
@@ -62,13 +74,17 @@ def train(
         except ValueError:
             raise ValueError(f"--R ({r_rule!r}) must be one of {list(R_RULES)} or a "
                              "number") from None
+    cfg = resolve("train", config, sets, model)["model"]
+    if cfg.family != default_sections("train", model)["model"].family:
+        raise ValueError("model.family cannot be overridden: use --model")
+    overrides = changed(cfg, default_sections("train", model)["model"])
     cal = _calibration(calibration_trials)
     run, summary = train_run(data, subject, model=model, n_train=train_trials,
                              protocol=protocol, fmt=fmt, mapping=mapping, seed=seed,
                              threads=threads or None, out=out,
                              progress=progress_enabled(json_out), envelope=envelope, R=R,
                              threshold=threshold, level=level, beta=beta,
-                             calibration_trials=cal)
+                             calibration_trials=cal, model_overrides=overrides)
     if json_out:
         echo_json({"run": str(run), **summary})
         return

@@ -77,8 +77,9 @@ def assistance_job(job: Job, context: dict) -> dict:
         res = sim.run("random_tracking", "viscous", rng)
         trials.append(sim.to_trial(res, f"T{k}", rng, condition="viscous").trial)
     envelope = context.get("envelope", "causal")
-    model = train_model(trials, model=model_config(job.model), random_state=job.seed,
-                        envelope=envelope)
+    overrides = context.get("model_overrides", {}).get(job.model, {})
+    model = train_model(trials, model=model_config(job.model, **overrides),
+                        random_state=job.seed, envelope=envelope)
     alt = _alternative_threshold(sim, model, context.get("threshold"), job)
     # familiarisation in transparent mode
     sim.run("ptt", "transparent", np.random.default_rng(s_fam), session="familiarisation")
@@ -224,8 +225,8 @@ def run_assistance(out: str | Path, *, n_subjects: int = 5, seed: int = 0,
                    conditions=CONDITIONS, executor: str = "process", n_jobs: int = 2,
                    address: str | None = None, progress: bool = False,
                    model: str = "4hnn", human: dict | None = None,
-                   envelope: str = "causal", threshold: dict | None = None, submitit=None
-                   ) -> tuple[pd.DataFrame, dict]:
+                   envelope: str = "causal", threshold: dict | None = None, submitit=None,
+                   model_overrides: dict | None = None) -> tuple[pd.DataFrame, dict]:
     """Run experiment 2 as a resumable sweep (one job per subject). ``human`` overrides
     fields of :class:`~emgdz.sim.human.HumanParams` for every subject and condition alike
     (for sensitivity studies; the default is the documented model). ``envelope``: the
@@ -233,7 +234,8 @@ def run_assistance(out: str | Path, *, n_subjects: int = 5, seed: int = 0,
     zero-phase model shows what the paper's offline bound says about the online error).
     ``threshold`` (``{"rule", "level", "beta", "n_calibration"}``) enables condition
     ``dzc``, the dead-zone with that rule's T_dz (thresholds in
-    ``thresholds["<S>/dzc"]``)."""
+    ``thresholds["<S>/dzc"]``). ``model_overrides`` maps a family to fields of its
+    :class:`~emgdz.models.config.ModelConfig`."""
     from emgdz._validation import check_option
     from emgdz.data.schema import ENVELOPE_KINDS
 
@@ -244,6 +246,8 @@ def run_assistance(out: str | Path, *, n_subjects: int = 5, seed: int = 0,
            "conditions": list(conditions), "human": dict(human or {}), "envelope": envelope}
     if threshold:
         ctx["threshold"] = dict(threshold)
+    if model_overrides:
+        ctx["model_overrides"] = dict(model_overrides)
     results = run_jobs(assistance_job, jobs, out, context=ctx, executor=executor,
                        n_jobs=n_jobs, address=address, progress=progress,
                        submitit=submitit)

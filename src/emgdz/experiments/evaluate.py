@@ -52,6 +52,10 @@ class EvalConfig:
     address: str | None = None
     #: SubmititOptions fields for --executor slurm / submitit-local (not part of the key)
     submitit: tuple[tuple[str, object], ...] = ()
+    #: per family, fields of ModelConfig that differ from configs/models/<family>.yaml
+    model_overrides: dict = field(default_factory=dict)
+    #: fields of sim.human.HumanParams that differ from the documented model (experiment 2)
+    human: dict = field(default_factory=dict)
 
     def resolved(self) -> EvalConfig:
         q = self.quick
@@ -62,7 +66,8 @@ class EvalConfig:
             assist_subjects=self.assist_subjects or (2 if q else 5),
             assist_tasks=tuple(self.assist_tasks), envelopes=tuple(self.envelopes),
             executor=self.executor, jobs=self.jobs, address=self.address,
-            submitit=tuple(self.submitit))
+            submitit=tuple(self.submitit), model_overrides=dict(self.model_overrides),
+            human=dict(self.human))
 
     def submitit_options(self):
         from emgdz.experiments.sweep import SubmititOptions
@@ -73,6 +78,9 @@ class EvalConfig:
         d = asdict(self.resolved())
         for k in ("executor", "jobs", "address", "submitit"):
             d.pop(k)
+        for k in ("model_overrides", "human"):           # keys of runs without overrides
+            if not d[k]:                                  # stay what they were
+                d.pop(k)
         from emgdz.sim import SIM_VERSION
 
         h = hashlib.sha256(json.dumps([kind, d, __version__, SIM_VERSION],
@@ -204,7 +212,8 @@ def _experiment1(run: RunDir, data: Path, cfg: EvalConfig, kind: str, res: dict,
                                       seed=cfg.seed, executor=cfg.executor, n_jobs=cfg.jobs,
                                       address=cfg.address, progress=progress,
                                       envelopes=envelopes,
-                                      submitit=cfg.submitit_options())
+                                      submitit=cfg.submitit_options(),
+                                      model_overrides=cfg.model_overrides)
     run.write_table(df_all, "tables/guarantee_rows")
     # figures, violations and the paper comparison use the primary kind; the envelope
     # comparison table puts the kinds side by side
@@ -220,7 +229,8 @@ def _experiment1(run: RunDir, data: Path, cfg: EvalConfig, kind: str, res: dict,
     if kind != "sca":
         _save(run, "guarantee_a", figs.guarantee_a(test))
         _save(run, "guarantee_b", figs.guarantee_b(test))
-        _save(run, "error_distributions", figs.error_distributions(hists, ERROR_BINS))
+        _save(run, "error_distributions", figs.error_distributions(
+            {"hists": hists, "bins": ERROR_BINS, "rows": test}))
         _save(run, "pci_per_model", figs.pci_per_model(test, paper.PCI))
         if (df.split != "test").any():
             _save(run, "unseen_tasks", figs.unseen_tasks(df))
@@ -240,7 +250,9 @@ def _experiment1(run: RunDir, data: Path, cfg: EvalConfig, kind: str, res: dict,
         row = test[(test.subject == sids[0]) & (test.model == model)
                    & (test.joint == "shoulder_elv")].iloc[0]
         _save(run, "assistance_types", figs.assistance_types(
-            arrays["tau_h"][:, 0], arrays["tau_hat"][:, 0], float(row.t_dz)))
+            {"tau_h": arrays["tau_h"][:, 0], "tau_hat": arrays["tau_hat"][:, 0],
+             "t_dz": float(row.t_dz), "subject": sids[0], "model": model,
+             "joint": "shoulder_elv"}))
 
 
 def _experiment2(run: RunDir, cfg: EvalConfig, res: dict, progress: bool) -> None:
@@ -251,7 +263,8 @@ def _experiment2(run: RunDir, cfg: EvalConfig, res: dict, progress: bool) -> Non
                                     cohort_seed=cfg.seed, duration=cfg.duration,
                                     tasks=cfg.assist_tasks, executor=cfg.executor,
                                     n_jobs=cfg.jobs, address=cfg.address, progress=progress,
-                                    submitit=cfg.submitit_options())
+                                    submitit=cfg.submitit_options(), human=cfg.human,
+                                    model_overrides=cfg.model_overrides)
     res["assistance"] = df
     res["thresholds"] = thresholds
     res["orderings"] = orderings(df)
@@ -268,7 +281,8 @@ def _experiment2(run: RunDir, cfg: EvalConfig, res: dict, progress: bool) -> Non
                                  tasks=cfg.assist_tasks, conditions=("dza", "da", "tr"),
                                  executor=cfg.executor, n_jobs=cfg.jobs, address=cfg.address,
                                  progress=progress, envelope=other,
-                                 submitit=cfg.submitit_options())
+                                 submitit=cfg.submitit_options(), human=cfg.human,
+                                 model_overrides=cfg.model_overrides)
         flat_o = df_o.drop(columns=["emg_mean", "emg_max", "tau_h_abs_mean"])
         res["assistance_other"] = flat_o
         run.write_table(flat_o, f"tables/assistance_{other}")

@@ -46,8 +46,9 @@ def cohort_specs(n_subjects: int, seed: int = 0) -> list[SubjectSpec]:
 
 
 def _one(args) -> tuple[str, Subject | None]:
-    spec, n_trials, tasks, raw, settings, out = args
-    subj = simulate_subject(spec, n_trials=n_trials, tasks=tasks, raw=raw, settings=settings)
+    spec, n_trials, tasks, raw, settings, out, able = args
+    subj = simulate_subject(spec, n_trials=n_trials, tasks=tasks, raw=raw, settings=settings,
+                            able=able)
     if out is not None:
         write_quesada(Dataset([subj]), out, raw=raw)
         return spec.id, None
@@ -58,7 +59,7 @@ def simulate_cohort(n_subjects: int = 17, n_trials: int = 10, *, seed: int = 0,
                     tasks: Sequence[str] = (), raw: bool = False, jobs: int | None = None,
                     out: str | Path | None = None, settings: SimSettings | None = None,
                     duration: float | None = None, progress=None,
-                    overwrite: bool = False) -> Dataset | Path:
+                    overwrite: bool = False, able=None) -> Dataset | Path:
     """Simulate a cohort; return it as a Dataset, or write it to ``out`` and return the path.
 
     Parameters
@@ -88,6 +89,8 @@ def simulate_cohort(n_subjects: int = 17, n_trials: int = 10, *, seed: int = 0,
         ``overwrite``.
     EMGFileError
         When another process is writing ``out``.
+    able : AbleConfig, optional
+        ABLE arm parameters (default: the packaged ``configs/robot/able.yaml``).
     """
     valid = sorted(set(TASKS) - {"random_tracking"})
     for t in tasks:
@@ -104,7 +107,7 @@ def simulate_cohort(n_subjects: int = 17, n_trials: int = 10, *, seed: int = 0,
         settings = replace(settings, tasks=replace(settings.tasks, duration=float(duration)))
     jobs = max(1, min(jobs or os.cpu_count() or 1, len(specs)))
     if out is None:
-        results = _simulate(specs, n_trials, tasks, raw, settings, None, jobs, progress)
+        results = _simulate(specs, n_trials, tasks, raw, settings, None, jobs, progress, able)
         return Dataset([results[s.id] for s in specs])
     out = check_output(out, expect="dir")
     real = out.resolve()
@@ -124,7 +127,7 @@ def simulate_cohort(n_subjects: int = 17, n_trials: int = 10, *, seed: int = 0,
         tmp = real.parent / f".{real.name}.tmp-{os.getpid()}-{secrets.token_hex(3)}"
         tmp.mkdir()
         try:
-            _simulate(specs, n_trials, tasks, raw, settings, tmp, jobs, progress)
+            _simulate(specs, n_trials, tasks, raw, settings, tmp, jobs, progress, able)
             _replace_dir(tmp, real)
         except BaseException:
             shutil.rmtree(tmp, ignore_errors=True)
@@ -144,8 +147,8 @@ def _replace_dir(tmp: Path, dest: Path) -> None:
     fsync_dir(dest.parent)
 
 
-def _simulate(specs, n_trials, tasks, raw, settings, out, jobs, progress) -> dict:
-    work = [(s, int(n_trials), tuple(tasks), raw, settings, out) for s in specs]
+def _simulate(specs, n_trials, tasks, raw, settings, out, jobs, progress, able=None) -> dict:
+    work = [(s, int(n_trials), tuple(tasks), raw, settings, out, able) for s in specs]
     log.info("simulating %d subject(s) x %d trial(s) (+%d test task(s)) on %d process(es)",
              len(specs), n_trials, len(tasks), jobs)
     results: dict[str, Subject | None] = {}
