@@ -11,6 +11,8 @@ from emgdz.cli import simulate as simulate_cmd
 from emgdz.cli.common import STATE, setup_logging
 from emgdz.cli.export import export
 from emgdz.cli.info import info
+from emgdz.cli.live import run as run_live
+from emgdz.cli.live import stream as stream_cmd
 from emgdz.cli.train import predict, train
 
 app = typer.Typer(
@@ -43,6 +45,8 @@ app.command("info")(info)
 app.command("train")(train)
 app.command("predict")(predict)
 app.command("export")(export)
+app.command("run")(run_live)
+simulate_cmd.app.command("stream")(stream_cmd)
 app.add_typer(data_cmd.app, name="data")
 app.add_typer(simulate_cmd.app, name="simulate")
 app.add_typer(evaluate_cmd.app, name="evaluate")

@@ -204,7 +204,8 @@ def _match_channels(model, info, name: str, kind: str):
 
 def run_lsl(model, lsl_in: str, lsl_out: str | None = None, *, duration: float | None = None,
             mvc=None, kind: str = "auto", resolve_timeout: float = 5.0,
-            rate_tolerance: float = 0.02, idle_timeout: float = 2.0) -> LiveResult:
+            rate_tolerance: float = 0.02, idle_timeout: float = 2.0,
+            modulation=None) -> LiveResult:
     """Run the real-time pipeline on an LSL EMG stream and publish its output.
 
     Parameters
@@ -222,11 +223,15 @@ def run_lsl(model, lsl_in: str, lsl_out: str | None = None, *, duration: float |
         ``auto``: envelope if the stream type is ``EMGEnvelope``, else raw.
     idle_timeout : float
         Stop when no sample has arrived for this long (s).
+    modulation : optional
+        Default ``DeadZone(model.t_dz)`` (T_dz = 2 L_B*).
     """
     from emgdz._validation import check_option
     from emgdz.live.runner import LiveRunner
 
     pylsl = _pylsl()
+    from pylsl.util import LostError
+
     check_option("kind", kind, ["auto", "raw", "envelope"])
     inlet = resolve_inlet(lsl_in, resolve_timeout)
     info = inlet.info(float(resolve_timeout))
@@ -248,7 +253,7 @@ def run_lsl(model, lsl_in: str, lsl_out: str | None = None, *, duration: float |
         if mvc is None:
             raise ValueError(f"--lsl-in {lsl_in!r}: raw EMG needs an MVC per muscle; the "
                              "stream publishes none: pass --mvc")
-    runner = LiveRunner(model, mvc=mvc, fs_in=fs_in, kind=kind,
+    runner = LiveRunner(model, mvc=mvc, fs_in=fs_in, kind=kind, modulation=modulation,
                         rate_tolerance=rate_tolerance)
     out_name = lsl_out or f"{lsl_in}-emgdz"
     labels = runner.channel_labels(model.joints)
@@ -264,7 +269,11 @@ def run_lsl(model, lsl_in: str, lsl_out: str | None = None, *, duration: float |
     last_data = pylsl.local_clock()
     t_first = None
     while True:
-        data, stamps = inlet.pull_chunk(timeout=0.002, max_samples=4096)
+        try:
+            data, stamps = inlet.pull_chunk(timeout=0.002, max_samples=4096)
+        except LostError:
+            log.info("live: the stream %s ended", lsl_in)
+            break
         now = pylsl.local_clock()
         if stamps:
             x = np.asarray(data, dtype=float)[:, order]
@@ -290,7 +299,10 @@ def run_lsl(model, lsl_in: str, lsl_out: str | None = None, *, duration: float |
     res.watchdog_faults = int(runner.pipe.watchdog.faults)
     time.sleep(0.2)
     del outlet
-    inlet.close_stream()
+    try:
+        inlet.close_stream()
+    except Exception:  # noqa: BLE001 - a lost stream may refuse to close; nothing to free
+        pass
     return res
 
 
