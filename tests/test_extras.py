@@ -1,0 +1,59 @@
+"""Optional extras: a missing one is one line naming it, at the library and the CLI."""
+
+import pytest
+from typer.testing import CliRunner
+
+from emgdz._extras import EXTRAS, MissingExtraError, require
+
+
+def test_require_names_the_extra():
+    with pytest.raises(MissingExtraError) as info:
+        require("emgdz_no_such_module", "live")
+    assert str(info.value) == ("emgdz_no_such_module is not installed: this feature needs the "
+                               "'live' extra (pip install 'emgdz[live]')")
+    assert isinstance(info.value, ImportError)
+    assert set(EXTRAS) >= {"export", "sklearn", "slurm", "live"}
+
+
+@pytest.mark.parametrize("args, module, extra", [
+    (["simulate", "stream", "--duration", "1"], "pylsl", "live"),
+    (["export", "--run", "RUN", "out.onnx"], "onnx", "export"),
+])
+def test_cli_missing_extra_is_one_line(args, module, extra, monkeypatch, tmp_path):
+    import emgdz._extras as ex
+    from emgdz.cli.app import app
+
+    real = ex.importlib.import_module
+
+    def fake(name, *a):
+        if name == module:
+            raise ImportError(f"No module named {name!r}")
+        return real(name, *a)
+
+    import types
+
+    monkeypatch.setattr(ex, "importlib", types.SimpleNamespace(import_module=fake))
+    if args[0] == "export":
+        from emgdz.models import model_config, train_model
+        from tests.models.test_models import synthetic_trials
+
+        train_model(synthetic_trials()[:2], model=model_config("mvlr", max_epochs=2)).save(
+            tmp_path / "run")
+        args = ["export", "--run", str(tmp_path / "run"), str(tmp_path / "out.onnx")]
+    res = CliRunner().invoke(app, args)
+    assert res.exit_code == 1
+    assert res.output.strip() == (f"error: {module} is not installed: this feature needs the "
+                                  f"'{extra}' extra (pip install 'emgdz[{extra}]')")
+
+
+def test_core_import_stays_light():
+    import subprocess
+    import sys
+
+    code = ("import sys, emgdz, emgdz.models, emgdz.control.realtime, emgdz.live, "
+            "emgdz.experiments.sweep, emgdz.cli.app; "
+            "print(sorted(m for m in ('pylsl', 'onnx', 'onnxruntime', 'submitit', 'mapie') "
+            "if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True).stdout.strip()
+    assert out == "[]"
