@@ -17,8 +17,6 @@ pytest.importorskip("onnx")
 
 from emgdz.models.onnx_export import OnnxPredictor, export_onnx  # noqa: E402
 
-ERRORS: dict[str, float] = {}
-
 
 @pytest.mark.parametrize("name", MODEL_NAMES)
 def test_onnx_matches_torch_and_numpy(name, tmp_path):
@@ -35,9 +33,6 @@ def test_onnx_matches_torch_and_numpy(name, tmp_path):
     npm = m.numpy_predictor()                         # the numpy real-time path
     numpy_hat = np.stack([npm.predict(x) for x in X])
     dz = DeadZone(m.t_dz)
-    err = max(np.abs(tau_hat - torch_hat).max(), np.abs(tau_hat - numpy_hat).max(),
-              np.abs(tau_r - dz(numpy_hat)).max())
-    ERRORS[name] = float(err)
     np.testing.assert_allclose(tau_hat, torch_hat, rtol=0, atol=1e-5)
     np.testing.assert_allclose(tau_hat, numpy_hat, rtol=0, atol=1e-5)
     np.testing.assert_allclose(tau_r, dz(torch_hat), rtol=0, atol=1e-5)
@@ -63,12 +58,6 @@ def test_onnx_matches_torch_and_numpy(name, tmp_path):
     assert md["input_shape"][1:] == list(X.shape[1:])
     with pytest.raises(ValueError, match="emg_envelope must have shape"):
         ort.run(X[:, ..., :7])
-
-
-def test_onnx_errors_are_below_tolerance_report():
-    """Printed with -s: the per-family max abs error of the parametrised test above."""
-    if ERRORS:
-        print("ONNX max abs error per family:", json.dumps(ERRORS))
 
 
 def test_cli_export(tmp_path):
