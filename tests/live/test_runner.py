@@ -59,8 +59,10 @@ def test_timestamps_drive_ticks_and_match_offline(model):
 
 
 def _faulted(rows, t_fault, t0=100.0):
+    # armed from about t0 + 0.6 s: the envelope filter settles (0.41 s), 10 valid estimates
+    # re-arm the watchdog and its gain ramps up in 50 ms
     after = rows[(rows[:, 0] > t_fault + 0.06) & (rows[:, 0] < t_fault + 0.09)]
-    before = rows[(rows[:, 0] > t0 + 0.5) & (rows[:, 0] < t_fault)]
+    before = rows[(rows[:, 0] > t0 + 0.8) & (rows[:, 0] < t_fault)]
     return before, after
 
 
@@ -123,7 +125,10 @@ def test_envelope_input_and_bad_settings(model):
     rows = run(r, env, packet=1, stamps=100.0 + np.arange(env.shape[0]) / model.fs)
     ref = LiveRunner(model, mvc=mvc, fs_in=FS)
     rows_raw = run(ref, raw)
-    np.testing.assert_allclose(rows[:, 1:5], rows_raw[: len(rows), 1:5], atol=1e-9)
+    # the raw path holds its estimates back while the envelope filter settles (0.41 s);
+    # an envelope source has no filter to settle: compare once both run
+    late = rows[:, 0] > 100.0 + 1.0
+    np.testing.assert_allclose(rows[late, 1:5], rows_raw[: len(rows)][late, 1:5], atol=1e-9)
     with pytest.raises(ValueError, match="model rate"):
         LiveRunner(model, fs_in=2000.0, kind="envelope")
     with pytest.raises(ValueError, match="MVC"):

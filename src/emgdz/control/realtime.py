@@ -155,6 +155,7 @@ class AssistPipeline:
         self._rel_v = np.zeros((cap, 2))
         self.fault_counts = dict.fromkeys(FAULT_KINDS, 0)
         self.tau_hat_log: np.ndarray | None = None
+        self.last_index = -1           # 100-Hz sample index of the latest modulated estimate
         self.reset()
 
     def reset(self) -> None:
@@ -336,6 +337,7 @@ class AssistPipeline:
         lim = self.tau_limit
         # a NaN/inf anywhere in the features propagates to the output: one check suffices
         if math.isfinite(t1) and math.isfinite(t2) and abs(t1) <= lim and abs(t2) <= lim:
+            self.last_index = i                 # the sample being modulated (for wrappers)
             v1, v2 = self.modulation.pair(t1, t2)
             self._rel_state[s] = _VALID
             self._rel_v[s, 0] = v1

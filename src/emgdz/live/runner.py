@@ -126,8 +126,7 @@ class _RecordingModulation:
         self.estimates: dict[int, tuple[float, float]] = {}
 
     def pair(self, t1: float, t2: float) -> tuple[float, float]:
-        pipe = self.pipe
-        self.estimates[pipe.n_env - 1 + pipe.delay] = (t1, t2)
+        self.estimates[self.pipe.last_index] = (t1, t2)
         return self.inner.pair(t1, t2)
 
     def __call__(self, tau_hat):
@@ -186,6 +185,7 @@ class LiveRunner:
         self.n_joints = 2
         self.t0: float | None = None
         self.k_next = 0                      # next tick to run
+        self._n_fed = 0                      # samples fed to the pipeline
         self.offset: float | None = None     # min(local receipt time - stream time)
         self._last_local: float | None = None
 
@@ -232,10 +232,14 @@ class LiveRunner:
                 rows = rows.copy()
                 for r in np.flatnonzero(bad):
                     rows[r] = rows[r - 1] if r else 0.0
+            # the monitor keeps the sample count aligned with the clock (gaps held), so the
+            # index of a sample is the number fed before it: the packet's timestamp
+            start = self._n_fed
+            self._n_fed += rows.shape[0]
             if self.kind == "raw":
-                self.pipe.push_raw(rows)
+                self.pipe.push_raw(rows, start)
             else:
-                self.pipe.push_envelope(rows)
+                self.pipe.push_envelope(rows, start)
         if local_now is not None:
             off = local_now - float(self.monitor.last)
             self.offset = off if self.offset is None else min(self.offset, off)
