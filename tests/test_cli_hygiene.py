@@ -30,7 +30,8 @@ def test_help_shows_plain_metavars():
         assert "<bool>" not in out and "<int>" not in out and "<str>" not in out, args
     out = _plain(runner.invoke(app, ["train", "--help"], terminal_width=200).output)
     assert "--data" in out and "PATH" in out
-    assert "Default 1: one thread per process" in " ".join(out.split())
+    flat = " ".join(re.sub(r"[│╭╮╰╯─]", " ", out).split())    # rich wraps inside its box
+    assert "Default 1: one thread per process" in flat
 
 
 def test_repeated_log_line_collapses():

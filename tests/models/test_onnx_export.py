@@ -78,4 +78,4 @@ def test_cli_export(tmp_path):
     assert res.exit_code == 1 and "--format ('tflite') must be one of ['onnx']" in res.output
     assert not (tmp_path / "x.onnx").exists()
     res = runner.invoke(app, ["export", "--run", str(tmp_path / "nope"), str(tmp_path / "y")])
-    assert res.exit_code == 1 and "is missing" in res.output
+    assert res.exit_code == 1 and "is not a run folder" in res.output

@@ -88,10 +88,10 @@ def plot(
     from emgdz.runs import atomic_write_bytes, check_output
 
     out = out or Path(f"{subject}_{protocol}_{trial}.png")
+    check_output(out, expect="file", inputs=[root])
     fmt = out.suffix.lstrip(".").lower()
     if fmt not in ("png", "pdf", "svg"):
         raise ValueError(f"--out {out}: the image must be .png, .pdf or .svg")
-    check_output(out, expect="file", inputs=[root])
     ds = load_quesada(root, subjects=[subject], protocol=protocol, raw=False, mvc=False)
     fig = plot_trial(ds.subject(subject).trial(trial))
     atomic_write_bytes(out, render(fig, fmt))

@@ -85,6 +85,8 @@ def detect_format(path: str | Path, mapping: Mapping | None = None) -> str:
         fmts.discard("opensim")  # OpenSim tables accompany EMG files of another format
     if len(fmts) == 1:
         return fmts.pop()
+    if not exts and next(path.rglob("emgFilt.csv"), None) is not None:
+        return "quesada"          # a part of a public-layout dataset: its reader says which
     raise EMGFileError(path, f"cannot tell the format (recording files: {sorted(exts) or 'none'})"
                        f"; pass --format or files.emg in the mapping")
 

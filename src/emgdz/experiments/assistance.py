@@ -197,9 +197,16 @@ def online_guarantee(res, model, trial) -> dict:
     p_ea = excessive_probability(tau_r, tau_h)
     out = {"online_samples": int(ok.sum())}
     # the model on the recorded trial's causal envelopes (what the pipeline computes,
-    # whatever the envelopes the model was trained on), aligned to loop samples
+    # whatever the envelopes the model was trained on), aligned to loop samples; evaluated
+    # with the pipeline's float64 numpy export, so the two differ only by the streaming
+    # envelope (the float32 torch path differs by up to ~1e-6 N·m of rounding)
+    from emgdz.models.windows import make_inputs
+
     model.check_compatible(trial)
-    pred, first = model.predict_emg(trial.select_muscles(model.muscles, "causal"), pad=False)
+    X, first = make_inputs(trial.select_muscles(model.muscles, "causal"), delay=model.delay,
+                           window=model.window, sequence=model.config.sequence)
+    npred = model.numpy_predictor()
+    pred = np.array([npred.predict(x) for x in X]).reshape(-1, len(model.joints))
     t0 = -(-i0 // tps)            # loop sample of trial sample 0
     idx = t0 + first + np.arange(pred.shape[0])
     keep = idx < log_hat.shape[0]

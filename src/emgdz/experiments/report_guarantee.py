@@ -32,7 +32,9 @@ def headline(res: dict) -> list[str]:
     """The report's opening sentences: the guarantee beside the assistance it leaves, and
     which premises of Theorem 1 fail."""
     out = ["## Headline", ""]
-    if "guarantee" in res:
+    need = {"guarantee_holds", "bound_holds", "frac_zero_dza", "mean_abs_tau_r_dza", "pci_dza",
+            "p_ma_dza"}
+    if "guarantee" in res and need <= set(res["guarantee"].columns):
         test = res["guarantee"][res["guarantee"].split == "test"]
         n = len(test)
         n_ok = int(test.guarantee_holds.sum())
@@ -49,13 +51,14 @@ def headline(res: dict) -> list[str]:
                    f"{_frac(n_ok, n)} subject × model × joint cases (minimum "
                    f"{test.p_ma_dza.min():.3f}); L_test ≤ L_B* in "
                    f"{_frac(int(test.bound_holds.sum()), n)}; " + "; ".join(parts) + ".")
-        fails = premise_failures(test)
-        out.append("- Theorem 1's premises in these errors: " + "; ".join(
-            f"{name}: holds in {_frac(k, n)}" for name, k in fails.items()) + ".")
+        if "diag_zero_mean" in test:
+            fails = premise_failures(test)
+            out.append("- Theorem 1's premises in these errors: " + "; ".join(
+                f"{name}: holds in {_frac(k, n)}" for name, k in fails.items()) + ".")
     if "assistance_flat" in res:
         df = res["assistance_flat"]
         d = df[df.condition == "dza"]
-        if len(d):
+        if len(d) and "online_bound_holds_shoulder" in d:
             n = len(d)
             held = {j: int(d[f"online_bound_holds_{j}"].sum()) for j in ("shoulder", "elbow")}
             pma = {j: int((d[f"p_ma_{j}"] >= P_B_STAR).sum()) for j in ("shoulder", "elbow")}
@@ -66,7 +69,9 @@ def headline(res: dict) -> list[str]:
                 f"{held['shoulder']}/{n} and {held['elbow']}/{n}; assistance on "
                 f"{_pct(1 - d.frac_zero_shoulder.mean())} (shoulder) and "
                 f"{_pct(1 - d.frac_zero_elbow.mean())} (elbow) of samples.")
-    if "guarantee" in res:
+    if len(out) == 2:
+        return []
+    if "guarantee" in res and need <= set(res["guarantee"].columns):
         out += ["", "![Safety beside assistance](figures/assistance_given.png)", "",
                 "*P(M_a) with the dead-zone beside the fraction of samples assisted and the "
                 "mean |τ_r|, per model and joint* ([PDF](figures/assistance_given.pdf))"]
