@@ -53,9 +53,9 @@ def error_diagnostics(arrays: dict, rows, *, model: str, fs: float = 100.0, ax=N
         a_acf.axhspan(-band, band, color="0.85", label="white-noise 95 % band")
         a_acf.axhline(0, color="k", lw=0.5)
         d = rows[rows.joint == joint]
-        style.title(a_acf, f"{JOINT_TITLE[joint]}: ACF of the errors",
-                    f"lag-1 {d.diag_acf_lag1.median():.3f}, n_eff "
-                    f"{d.diag_n_eff.median():.0f} of {d.n_test.median():.0f} (medians)")
+        style.title(a_acf, f"{JOINT_TITLE[joint]}: ACF",
+                    f"median lag-1 {d.diag_acf_lag1.median():.3f}, n_eff "
+                    f"{d.diag_n_eff.median():.0f}/{d.n_test.median():.0f}")
         a_acf.set_xlabel("lag (s)")
         a_acf.set_ylabel("autocorrelation (–)")
         if errs:
@@ -70,13 +70,12 @@ def error_diagnostics(arrays: dict, rows, *, model: str, fs: float = 100.0, ax=N
             (osm, osr), (slope, icpt, _) = stats.probplot(et, dist="norm")
             a_qq.scatter(osm, osr, s=5, color=BLUE, label="thinned errors")
             a_qq.plot(osm, slope * osm + icpt, color="k", lw=0.8, label="Gaussian (fit)")
-            style.title(a_qq, f"{JOINT_TITLE[joint]}: QQ plot",
-                        f"{s0}, thinned to {et.size} samples")
+            style.title(a_qq, f"{JOINT_TITLE[joint]}: QQ plot", f"{s0}, {et.size} thinned")
             a_qq.set_xlabel("standard normal quantile (–)")
             a_qq.set_ylabel("error quantile (N·m)")
             allv = np.concatenate(errs)
             lo, hi = np.quantile(allv, [0.001, 0.999])
-            bins = np.linspace(lo, hi, 60)
+            bins = np.linspace(lo, hi, 40)
             a_hist.hist(allv, bins=bins, density=True, color=SKY,
                         label="errors, all subjects")
             x = np.linspace(lo, hi, 200)
@@ -84,9 +83,8 @@ def error_diagnostics(arrays: dict, rows, *, model: str, fs: float = 100.0, ax=N
                         label="Gaussian (fit)")
             a_hist.axvline(0, color=ORANGE, lw=0.8, ls="--", label="zero error")
             style.title(a_hist, f"{JOINT_TITLE[joint]}: histogram",
-                        f"μ {allv.mean():+.2f} N·m, σ {allv.std():.2f}, skew "
-                        f"{stats.skew(allv):+.2f}, excess kurtosis "
-                        f"{stats.kurtosis(allv):+.2f}")
+                        f"μ {allv.mean():+.2f}, σ {allv.std():.2f} N·m; skew "
+                        f"{stats.skew(allv):+.2f}, kurt. {stats.kurtosis(allv):+.2f}")
             a_hist.set_xlabel("τ_h − τ̂_h (N·m)")
             a_hist.set_ylabel("density (1/(N·m))")
     style.panel_labels(ax)
@@ -121,9 +119,15 @@ def assistance_given(df, ax=None):
             if col == "p_ma_dza":
                 a.axhline(0.89, color=ORANGE, ls="--", lw=0.8, label="P_B* = 0.89")
                 a.set_ylim(0.8, 1.005)
+            else:
+                top = max([float(v.max()) for v in vals if v.size] + [0.0])
+                a.set_ylim(0, top * 1.15 if top > 0 else 1.0)
+                if top == 0:
+                    style.note(a, "no assistance: τ_r = 0 on every sample")
             a.set_xticks(x, [MODEL_LABEL[m] for m in models])
             a.set_ylabel(label)
-            style.title(a, f"{JOINT_TITLE[joint]}: {label.split(' (')[0].split(',')[0]}")
+            short = JOINT_TITLE[joint].split()[0]
+            style.title(a, f"{short}: {label.split(' (')[0].split(',')[0]}")
     style.panel_labels(ax)
     style.legend_outside(fig)
     return fig
