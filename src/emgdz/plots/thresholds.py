@@ -4,30 +4,29 @@
 
 from __future__ import annotations
 
-import numpy as np
+from emgdz.plots import style
+from emgdz.plots.style import OKABE_ITO as _C
 
 RULE_ORDER = ("paper", "dependent", "dependent-trials", "conformal", "trial-pac",
               "conformal-matched", "trial-pac-matched")
-RULE_STYLE = {"paper": ("k", "o"), "dependent": ("tab:purple", "s"),
-              "dependent-trials": ("tab:brown", "v"), "conformal": ("tab:blue", "^"),
-              "trial-pac": ("tab:green", "D"), "conformal-matched": ("tab:cyan", "<"),
-              "trial-pac-matched": ("tab:olive", ">")}
+#: colour-blind-safe colour (Okabe-Ito) and marker per rule; the matched-score variants
+#: share their base rule's colour with another marker
+RULE_STYLE = {"paper": (_C["black"], "o"), "dependent": (_C["reddish_purple"], "s"),
+              "dependent-trials": (_C["orange"], "v"), "conformal": (_C["blue"], "^"),
+              "trial-pac": (_C["bluish_green"], "D"), "conformal-matched": (_C["blue"], "<"),
+              "trial-pac-matched": (_C["bluish_green"], ">")}
 
 
 def _axes(ax, n):
-    import matplotlib.pyplot as plt
-
-    if ax is None:
-        fig, ax = plt.subplots(1, n, figsize=(5 * n, 4.2), squeeze=False)
-        return fig, ax[0]
-    ax = np.atleast_1d(ax)
-    return ax[0].figure, ax
+    fig, axes = style.figure(1, n, height=2.8, ax=ax)
+    return fig, axes[0]
 
 
 def _groups(summary):
     return [g for g in ("seen", "unseen") if g in set(summary["group"])]
 
 
+@style.styled
 def coverage_vs_level(summary, ax=None):
     """Empirical P(M_a) against the promised level per rule: the mean over cases (line) and
     the 10 % quantile (dashed); the diagonal is the promise. One panel per group."""
@@ -40,17 +39,19 @@ def coverage_vs_level(summary, ax=None):
         for rule in [r for r in RULE_ORDER if r in set(d.rule)]:
             s = d[d.rule == rule].sort_values("level")
             c, m = RULE_STYLE[rule]
-            a.plot(s.level, s.mean_p_ma, color=c, marker=m, label=rule)
+            a.plot(s.level, s.mean_p_ma, color=c, marker=m, ms=4, label=rule)
             a.plot(s.level, s.q10_p_ma, color=c, ls="--", lw=0.8)
-        a.set_xlabel("promised level")
-        a.set_ylabel("empirical P(M_a) (mean; dashed: 10 % quantile)")
-        a.set_title(f"{g} task(s)")
+        a.set_xlabel("promised level 1 − α (–)")
+        a.set_ylabel("empirical P(M_a) (–)")
+        style.title(a, f"{g.capitalize()} tasks", "line: mean over cases; dashed: 10 % "
+                                                   "quantile")
         a.set_ylim(min(lo, float(d.q10_p_ma.min()) - 0.02), 1.005)
-    ax[0].legend(fontsize=8, loc="lower right")
-    fig.tight_layout()
+    style.panel_labels(ax)
+    style.legend_outside(fig)
     return fig
 
 
+@style.styled
 def pci_vs_level(summary, ax=None):
     """Mean PCI (N·m) against the promised level per rule; one panel per group."""
     groups = _groups(summary)
@@ -60,13 +61,13 @@ def pci_vs_level(summary, ax=None):
         for rule in [r for r in RULE_ORDER if r in set(d.rule)]:
             s = d[d.rule == rule].sort_values("level")
             c, m = RULE_STYLE[rule]
-            a.plot(s.level, s.mean_pci, color=c, marker=m, label=rule)
+            a.plot(s.level, s.mean_pci, color=c, marker=m, ms=4, label=rule)
         a.axhline(0, color="k", lw=0.5)
-        a.set_xlabel("promised level")
+        a.set_xlabel("promised level 1 − α (–)")
         a.set_ylabel("mean PCI (N·m)")
-        a.set_title(f"{g} task(s)")
-    ax[0].legend(fontsize=8)
-    fig.tight_layout()
+        style.title(a, f"{g.capitalize()} tasks")
+    style.panel_labels(ax)
+    style.legend_outside(fig)
     return fig
 
 
