@@ -32,8 +32,9 @@ JOINTS = ("shoulder_elv", "elbow_flexion")
 
 #: The last measured full reproduction (``emgdz evaluate`` with the defaults: 17 + 5
 #: simulated subjects, 10 trials of 30 s, five models), on the 2-core development machine.
-FULL_RUN = {"command": "emgdz evaluate --out runs", "seconds": 376.0,
-            "machine": "a shared 2-core CPU machine (2 worker processes), no GPU"}
+FULL_RUN = {"command": "emgdz evaluate --out runs", "seconds": 746.7,
+            "machine": "a shared 2-core CPU machine (2 worker processes, no GPU, the test "
+                       "suite running beside it; the simulated cohort already cached)"}
 #: Relative tolerance under which a numeric claim of the paper counts as reproduced.
 TOLERANCE = 0.20
 
@@ -213,8 +214,9 @@ def _protocol_section(res: dict) -> list[str]:
              f"max_i |τ_h,i| of the training sample: {_num(test.R.min())}–"
              f"{_num(test.R.max())} N·m across subjects and joints"),
             ("Estimation delay", "0.1 s (electromechanical delay)",
-             ", ".join(f"{e}: {_num(d.delay_s.median(), 2, 's')}"
-                       for e, d in g.groupby("envelope")) if "envelope" in g else "0.1 s"),
+             ", ".join(f"{e}: {_num(d.delay_s.median(), 2, 's')}" for e, d in
+                       res.get("guarantee_all", g).groupby("envelope"))
+             if "envelope" in g else "0.1 s"),
             ("C", "max_i ‖h(x_i)‖ over the training sample", "same rule"),
         ]
     rows.append(("Seeds", p["seeds"], f"{cfg['seed']} (cohort, training and noise)"))
