@@ -83,8 +83,8 @@ def error_diagnostics(arrays: dict, rows, *, model: str, fs: float = 100.0, ax=N
                         label="Gaussian (fit)")
             a_hist.axvline(0, color=ORANGE, lw=0.8, ls="--", label="zero error")
             style.title(a_hist, f"{JOINT_TITLE[joint]}: histogram",
-                        f"μ {allv.mean():+.2f}, σ {allv.std():.2f} N·m; skew "
-                        f"{stats.skew(allv):+.2f}, kurt. {stats.kurtosis(allv):+.2f}")
+                        f"μ {allv.mean():+.2f}, σ {allv.std():.2f}; skew "
+                        f"{stats.skew(allv):+.2f}, kurt {stats.kurtosis(allv):+.2f}")
             a_hist.set_xlabel("τ_h − τ̂_h (N·m)")
             a_hist.set_ylabel("density (1/(N·m))")
     style.panel_labels(ax)
@@ -124,7 +124,8 @@ def assistance_given(df, ax=None):
                 a.set_ylim(0, top * 1.15 if top > 0 else 1.0)
                 if top == 0:
                     style.note(a, "no assistance: τ_r = 0 on every sample")
-            a.set_xticks(x, [MODEL_LABEL[m] for m in models])
+            a.set_xticks(x, [MODEL_LABEL[m] for m in models], rotation=30, ha="right",
+                         rotation_mode="anchor")
             a.set_ylabel(label)
             short = JOINT_TITLE[joint].split()[0]
             style.title(a, f"{short}: {label.split(' (')[0].split(',')[0]}")
