@@ -106,7 +106,7 @@ def test_full_evaluation_writes_every_figure_and_the_report(tiny, tmp_path):
     for needle in ("## Protocol", "## The paper's claims, checked", "## Experiment 1",
                    "**Violations**", "gain, paper", "## The guarantee on unseen tasks",
                    "## SCA vs DZA", "## Experiment 2", "paper 8.12", "**Orderings in this run**",
-                   "## Where we differ", "**Full reproduction**", "## Headline",
+                   "## Where we differ", "**Full reproduction**", "**In short**",
                    "receives assistance", "## Causal vs zero-phase features",
                    "## Are Theorem 1's premises true here?", "**Which premises hold**",
                    "## The guarantee online", "**Online error under the offline bound**"):

@@ -31,7 +31,7 @@ def _frac(k: int, n: int) -> str:
 def headline(res: dict) -> list[str]:
     """The report's opening sentences: the guarantee beside the assistance it leaves, and
     which premises of Theorem 1 fail."""
-    out = ["## Headline", ""]
+    out = ["**In short** (the guarantee beside the assistance it leaves):", ""]
     need = {"guarantee_holds", "bound_holds", "frac_zero_dza", "mean_abs_tau_r_dza", "pci_dza",
             "p_ma_dza"}
     if "guarantee" in res and need <= set(res["guarantee"].columns):
@@ -71,10 +71,6 @@ def headline(res: dict) -> list[str]:
                 f"{_pct(1 - d.frac_zero_elbow.mean())} (elbow) of samples.")
     if len(out) == 2:
         return []
-    if "guarantee" in res and need <= set(res["guarantee"].columns):
-        out += ["", "![Safety beside assistance](figures/assistance_given.png)", "",
-                "*P(M_a) with the dead-zone beside the fraction of samples assisted and the "
-                "mean |τ_r|, per model and joint* ([PDF](figures/assistance_given.pdf))"]
     return out + [""]
 
 
@@ -115,6 +111,10 @@ def envelope_section(res: dict) -> list[str]:
            "cannot compute; the closed loop runs causal ones. Both kinds on the same trials "
            "(delay: zero-phase uses the lab's 0.1 s; causal uses the best-fitting lag the "
            "80-ms EMG packets allow):", "", _md(t), ""]
+    out += ["![Safety beside assistance](figures/assistance_given.png)", "",
+            "*P(M_a) with the dead-zone beside the fraction of samples assisted and the mean "
+            "|τ_r|, per model and joint (primary envelope kind)* "
+            "([PDF](figures/assistance_given.pdf))", ""]
     te = df[df.split == "test"]
     c, z = te[te.envelope == "causal"], te[te.envelope == "zero-phase"]
     if len(c) and len(z):
