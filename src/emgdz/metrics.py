@@ -19,13 +19,16 @@ MATCHED, REVERSED, EXCESSIVE = 0, 1, 2
 EVENT_NAMES = ("M_a", "R_a", "E_a")
 
 
-def _pair(tau_r, tau_h) -> tuple[np.ndarray, np.ndarray]:
+def _pair(tau_r, tau_h, names: tuple[str, str] = ("tau_r", "tau_h")
+          ) -> tuple[np.ndarray, np.ndarray]:
+    """Two torque arrays of one shape, finite, as float (``names`` for the messages)."""
     r = np.asarray(tau_r, dtype=float)
     h = np.asarray(tau_h, dtype=float)
+    a, b = names
     if r.shape != h.shape:
-        raise ValueError(f"tau_r {r.shape} and tau_h {h.shape} must have the same shape")
+        raise ValueError(f"{a} {r.shape} and {b} {h.shape} must have the same shape")
     if not (np.isfinite(r).all() and np.isfinite(h).all()):
-        raise ValueError("tau_r and tau_h must be finite")
+        raise ValueError(f"{a} and {b} must be finite")
     return r, h
 
 

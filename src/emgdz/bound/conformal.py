@@ -184,12 +184,9 @@ def matched_scores(tau_hat, tau_h) -> np.ndarray:
     ndarray of that shape, ``0 <= T* <= |tau_h - tau_hat|`` (up to a few ulps: T* is
     nudged so that the dead-zone at T* is matched in floating point too).
     """
-    p = np.asarray(tau_hat, dtype=float)
-    h = np.asarray(tau_h, dtype=float)
-    if p.shape != h.shape:
-        raise ValueError(f"tau_hat {p.shape} and tau_h {h.shape} must have the same shape")
-    if not (np.isfinite(p).all() and np.isfinite(h).all()):
-        raise ValueError("tau_hat and tau_h must be finite")
+    from emgdz.metrics import _pair
+
+    p, h = _pair(tau_hat, tau_h, ("tau_hat", "tau_h"))
     same = (p * h) > 0
     ap, ah = np.abs(p), np.abs(h)
     t = np.where(same, np.maximum(ap - ah, 0.0), ap)
