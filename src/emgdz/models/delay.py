@@ -6,7 +6,9 @@ reference facts §2; the paper's choice). A zero-phase envelope at t − 0.1 s a
 contains EMG from after t − 0.1 s, so that model cannot run online.
 
 For causal envelopes every d >= 0 is causal, and the filter lag (the causal 3 Hz order-5
-low-pass has a group delay of about 0.2 s) makes the envelope *lag* the torque. The lead
+low-pass has a group delay of about 0.2 s) takes up the electromechanical lead: on five
+simulated subjects the measured lead of causal envelopes over the torque is -0.02 to
++0.03 s, against +0.16 to +0.20 s for the zero-phase ones. The lead
 of the features over the torque is measured here as the shift that maximises the R² of a
 least-squares linear map (with intercept) from the envelopes at t − d to τ(t), pooled
 over the training trials and joints (:func:`measure_lead`). The delay is then the
