@@ -99,3 +99,17 @@ def test_train_zero_phase_and_R_options(tiny, tmp_path):
     res = runner.invoke(app, ["train", "--data", str(tiny), "--subject", "S1", "--R",
                               "big", "--out", str(tmp_path)])
     assert res.exit_code == 1 and "--R" in res.stderr
+
+
+def test_causal_training_without_raw_emg_is_one_line_and_writes_nothing(tmp_path):
+    """The hand-written layout holds envelopes only: the default (causal) training says how
+    to get causal envelopes, exit 1, and leaves no run folder behind."""
+    from tests.conftest import make_public_layout
+
+    make_public_layout(tmp_path / "ds", n_subjects=1, n_trials=4)
+    res = runner.invoke(app, ["-q", "train", "--data", str(tmp_path / "ds"), "--subject", "S1",
+                              "--model", "mvlr", "--out", str(tmp_path / "runs")])
+    assert res.exit_code == 1
+    (line,) = res.stderr.strip().splitlines()
+    assert "no causal envelopes" in line and "--envelope zero-phase" in line
+    assert not (tmp_path / "runs").exists()

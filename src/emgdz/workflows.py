@@ -116,6 +116,8 @@ def train_run(data, subject: str, *, model: str = "4hnn", n_train: int = 3,
     over = dict(model_overrides or {})
     if R is not None:
         over["R"] = R
+    for t in train:                  # before the run folder exists: nothing half-written
+        t.envelopes(envelope)
     cfg = model_config(model, **over)
     config = {"envelope": envelope, "data": str(data), "format": fmt,
               "mapping": None if mapping is None else str(mapping), "subject": subject,

@@ -169,7 +169,8 @@ class Trial:
             raise ValueError(
                 f"trial {where} has no causal envelopes: they are computed from raw EMG "
                 "(emgRaw.csv, with the subject's MVC recordings) or read from "
-                "emgCausal.csv; use envelope='zero-phase' to train on emgFilt.csv")
+                "emgCausal.csv; train on emgFilt.csv with --envelope zero-phase "
+                "(envelope='zero-phase')")
         return self.emg_causal
 
     def select_muscles(self, muscles: Iterable[str], kind: str = "zero-phase") -> np.ndarray:
