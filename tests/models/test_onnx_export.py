@@ -79,3 +79,22 @@ def test_cli_export(tmp_path):
     assert not (tmp_path / "x.onnx").exists()
     res = runner.invoke(app, ["export", "--run", str(tmp_path / "nope"), str(tmp_path / "y")])
     assert res.exit_code == 1 and "is not a run folder" in res.output
+
+
+def test_metadata_names_the_envelope_kind_and_threshold_rule():
+    """A controller must know which envelopes the model needs and which rule set T_dz: a
+    zero-phase model is marked as such (not computable online); another rule is named."""
+    import json
+
+    from emgdz.models.onnx_export import onnx_metadata
+
+    trials = synthetic_trials()
+    zp = train_model(trials[:2], model=model_config("mvlr", **FAST), envelope="zero-phase")
+    meta = {k: json.loads(v) if v[:1] in "[{" else v for k, v in onnx_metadata(zp).items()}
+    assert meta["envelope"]["kind"] == "zero-phase" and meta["envelope"]["causal"] is False
+    assert "NOT computable online" in meta["envelope"]["chain"]
+    c = train_model(trials[:2], model=model_config("mvlr", **FAST))
+    assert json.loads(onnx_metadata(c)["envelope"])["causal"] is True
+    assert onnx_metadata(c)["threshold_rule"].startswith("T_dz = 2 L_B*")
+    c.set_threshold("conformal", 0.9, calibration_trials=[trials[2]])
+    assert "'conformal' at level 0.9" in onnx_metadata(c)["threshold_rule"]

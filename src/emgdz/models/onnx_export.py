@@ -7,7 +7,8 @@ The exported graph is the whole per-sample computation after the envelope stage:
 * input ``emg_envelope``: float32 of shape (batch, n_muscles) for MVLR, NLMap and 4HNN, or
   (batch, window, n_muscles) for LSTM and CNN-LSTM (oldest sample first). The newest
   sample of the input is the envelope at t - delay; the outputs refer to time t
-  (the electromechanical delay the model was trained with, ``delay_s`` in the metadata).
+  (the delay the model was trained with, ``delay_s`` in the metadata; ``envelope.kind``
+  says which envelopes it expects).
 * output ``tau_hat_h``: float64 (batch, n_joints), the estimate τ̂_h (N·m);
 * output ``tau_r``: float64 (batch, n_joints), the dead-zone (Eq. dz) with the per-joint
   threshold T_dz = 2 L_B* (Remark 1) as graph constants: ``sign(τ̂) max(|τ̂| - T_dz, 0)``.
@@ -93,6 +94,7 @@ def onnx_metadata(model, t_dz=None) -> dict[str, str]:
     from emgdz.emg.envelope import EnvelopeParams
 
     cfg = model.config
+    kind = getattr(model, "envelope", "zero-phase")
     shape = (["batch", int(model.window), len(model.muscles)] if cfg.sequence
              else ["batch", len(model.muscles)])
     meta = {
@@ -110,19 +112,30 @@ def onnx_metadata(model, t_dz=None) -> dict[str, str]:
         "delay_s": float(model.delay / model.fs),
         "window_samples": int(model.window),
         "envelope": {**asdict(EnvelopeParams()), "mvc_normalised": True,
-                     "causal": True, "chain": "remove first-sample offset (band-pass steady "
-                     "state) -> Butterworth band-pass -> |.| -> Butterworth low-pass -> "
-                     "/ MVC -> keep every fs_raw/fs_out-th sample"},
+                     "causal": kind == "causal", "kind": kind,
+                     "chain": ("remove first-sample offset (band-pass steady state) -> "
+                               "Butterworth band-pass -> |.| -> Butterworth low-pass -> / MVC "
+                               "-> keep every fs_raw/fs_out-th sample" if kind == "causal"
+                               else "zero-phase (forward-backward) filters over a whole "
+                               "recording: NOT computable online; the bound L_B* and T_dz do "
+                               "not cover causal envelopes")},
         "l_b_star": [float(v) for v in model.l_b_star],
         "t_dz": [float(v) for v in t_dz],
         "k_star": [int(b.k_star) for b in model.bounds],
         "delta": [float(b.delta) for b in model.bounds],
-        "threshold_rule": ("T_dz = 2 L_B* (Remark 1), dead-zone Eq. (dz)"
-                           if np.array_equal(t_dz, model.t_dz) else
-                           "user-set T_dz (not 2 L_B*), dead-zone Eq. (dz)"),
+        "threshold_rule": (_rule_text(model) if np.array_equal(t_dz, model.t_dz) else
+                           "user-set T_dz (not the model's rule), dead-zone Eq. (dz)"),
         "normalisation": "inside the graph: (x - mean) / std with the training statistics",
     }
     return {k: v if isinstance(v, str) else json.dumps(v) for k, v in meta.items()}
+
+
+def _rule_text(model) -> str:
+    th = model.threshold_info
+    if th.rule == "paper" and model.threshold is None:
+        return "T_dz = 2 L_B* (Remark 1), dead-zone Eq. (dz)"
+    return (f"rule {th.rule!r} at level {th.level:.4g} (emgdz.bound.THRESHOLDS: "
+            f"{th.promise}), dead-zone Eq. (dz)")
 
 
 def _threshold(model, t_dz) -> np.ndarray:
