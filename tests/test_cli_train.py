@@ -113,3 +113,30 @@ def test_causal_training_without_raw_emg_is_one_line_and_writes_nothing(tmp_path
     (line,) = res.stderr.strip().splitlines()
     assert "no causal envelopes" in line and "--envelope zero-phase" in line
     assert not (tmp_path / "runs").exists()
+
+
+@pytest.mark.parametrize("args, needle", [
+    (["--set", "model.hidden=-5"], "model.hidden (-5) must be an integer"),
+    (["--set", "model.batch_size=0"], "model.batch_size (0)"),
+    (["--set", "model.window=0"], "model.window (0"),
+    (["--set", "model.causal_delay=0.01"], "model.causal_delay"),
+    (["--R", "0"], "model.R (0.0)"),
+    (["--R", "nan"], "model.R (nan)"),
+    (["--threshold", "conformal", "--level", "1.5"], "--level (1.5) must be in (0, 1)"),
+    (["--beta", "0.2"], "--beta applies to the trial-pac rules only"),
+    (["--threshold", "conformal", "--calibration-trials", "T3,T3"], "named more than once"),
+])
+def test_bad_settings_are_one_line_before_anything_is_written(tiny, tmp_path, args, needle):
+    res = runner.invoke(app, ["-q", "train", "--data", str(tiny), "--subject", "S1",
+                              "--model", "mvlr", "--out", str(tmp_path / "runs"), *args])
+    assert res.exit_code == 1, res.output
+    (line,) = res.stderr.strip().splitlines()
+    assert needle in line and "Traceback" not in res.output
+    assert not (tmp_path / "runs").exists()
+
+
+def test_data_convert_refuses_an_output_inside_its_input(tiny):
+    res = runner.invoke(app, ["-q", "data", "convert", str(tiny), str(tiny / "out"), "--to",
+                              "quesada"])
+    assert res.exit_code == 1 and "inside the input" in res.stderr
+    assert not (tiny / "out").exists()

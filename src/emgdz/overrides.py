@@ -104,6 +104,10 @@ def _coerce(key: str, value: Any, annotation: str, current: Any, where: str) -> 
         kinds = inner if fixed else [inner[0]] * len(value)
         return tuple(_coerce(f"{key}[{i}]", v, k, None, where)
                      for i, (v, k) in enumerate(zip(value, kinds, strict=True)))
+    if base in ("str|float", "float|str"):       # e.g. model.R, model.causal_delay
+        if isinstance(value, bool) or not isinstance(value, (str, int, float)):
+            raise bad("a name or a number")
+        return float(value) if isinstance(value, int) else value
     # an annotation we do not model: keep the type of the current value
     if current is not None and not isinstance(value, type(current)):
         raise bad(f"of type {type(current).__name__}")

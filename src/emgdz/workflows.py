@@ -36,12 +36,17 @@ def split_trials(trials, n_train: int, calibration=None, *, extra=()) -> tuple[l
     elif isinstance(calibration, int):
         if calibration < 0 or calibration >= len(rest):
             raise ValueError(f"--calibration-trials {calibration} leaves "
-                             f"{len(rest) - calibration} test trial(s) of {len(trials)} "
-                             f"after {n_train} training one(s); need at least one")
+                             f"{max(len(rest) - calibration, 0)} test trial(s): the subject "
+                             f"has {len(rest)} trial(s) after {n_train} training one(s), and "
+                             "at least one must be left to test")
         cal = rest[:calibration]
     else:
         from emgdz.data.quesada import protocol_folder
 
+        dup = sorted({n for n in calibration if list(calibration).count(n) > 1})
+        if dup:
+            raise ValueError(f"--calibration-trials: {dup} named more than once; each "
+                             "calibration trial counts once")
         by_name = {t.name: t for t in rest}
         by_id = {f"{protocol_folder(t.task)}/{t.name}": t for t in extra}
         cal = []
@@ -91,6 +96,15 @@ def train_run(data, subject: str, *, model: str = "4hnn", n_train: int = 3,
     from emgdz.plots.bound import plot_lb_trace
 
     rule = threshold_rule(threshold)
+    import math
+
+    if level is not None and not (math.isfinite(level) and 0 < level < 1):
+        raise ValueError(f"--level ({level}) must be in (0, 1)")
+    if beta is not None:
+        if "trial-pac" not in rule.name:
+            raise ValueError(f"--beta applies to the trial-pac rules only, not to {rule.name!r}")
+        if not (math.isfinite(beta) and 0 < beta < 1):
+            raise ValueError(f"--beta ({beta}) must be in (0, 1)")
     check_output(out, expect="dir", inputs=[data])
     # causal envelopes come from emgCausal.csv or from emgRaw.csv + the MVC recordings
     need_raw = envelope == "causal"

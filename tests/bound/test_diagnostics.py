@@ -38,12 +38,12 @@ def test_acf_pooled_equals_direct_computation():
     e = np.concatenate(segs)
     rho = acf(e, segments=[s.size for s in segs], max_lag=40)
     mu = e.mean()
-    direct = []
+    direct = []               # the biased estimator: every lag over the same total count
     for lag in range(41):
-        num = sum(float(((s[lag:] - mu) * (s[: s.size - lag] - mu)).sum()) for s in segs)
-        cnt = sum(s.size - lag for s in segs)
-        direct.append(num / cnt)
+        direct.append(sum(float(((s[lag:] - mu) * (s[: s.size - lag] - mu)).sum())
+                          for s in segs))
     direct = np.array(direct) / direct[0]
+    assert np.abs(rho).max() <= 1.0
     np.testing.assert_allclose(rho, direct, atol=1e-10)
 
 
@@ -81,6 +81,9 @@ def test_premises_verdicts():
     assert pv["independent"] is False
     heavy = rng.standard_t(3, size=20_000)
     assert premises(error_diagnostics(heavy, fs=100.0))["gaussian"] is False
+    # too few thinned samples for the test: not tested, not "failing"
+    short = error_diagnostics(ar1(0.99, 900, rng), fs=100.0)
+    assert short["n_thinned"] < 20 and premises(short)["gaussian"] is None
 
 
 def test_diagnostics_validate_inputs():

@@ -44,7 +44,8 @@ def _segments(e: np.ndarray, segments: Sequence[int] | None) -> list[np.ndarray]
 
 def acf(errors, *, segments: Sequence[int] | None = None, max_lag: int = 200) -> np.ndarray:
     """Autocorrelation ρ(0..max_lag) of an error series, pooled over ``segments`` (trial
-    lengths); each trial contributes lag products within itself only.
+    lengths); each trial contributes lag products within itself only, and every lag is
+    normalised by the same total (the biased estimator, |ρ| <= 1).
 
     Returns
     -------
@@ -58,7 +59,6 @@ def acf(errors, *, segments: Sequence[int] | None = None, max_lag: int = 200) ->
     mu = e.mean()
     max_lag = int(max_lag)
     num = np.zeros(max_lag + 1)
-    cnt = np.zeros(max_lag + 1)
     for seg in _segments(e, segments):
         x = seg - mu
         n = x.size
@@ -67,15 +67,14 @@ def acf(errors, *, segments: Sequence[int] | None = None, max_lag: int = 200) ->
         f = np.fft.rfft(x, size)
         c = np.fft.irfft(f * np.conj(f), size)[: L + 1]
         num[: L + 1] += c
-        cnt[: L + 1] += n - np.arange(L + 1)
-    var = num[0] / cnt[0]
-    if var <= 0:
+    if num[0] <= 0:
         out = np.zeros(max_lag + 1)
         out[0] = 1.0
         return out
-    with np.errstate(invalid="ignore", divide="ignore"):
-        rho = np.where(cnt > 0, num / np.maximum(cnt, 1) / var, 0.0)
-    return rho
+    # the standard (biased) estimator: every lag's sum over the same total count, so the
+    # ACF is positive semi-definite and |rho| <= 1 (dividing lag k by its own count n - k
+    # inflates the long lags that Geyer's sum reads)
+    return num / num[0]
 
 
 def geyer_tau(rho: np.ndarray) -> float:
@@ -169,15 +168,16 @@ def premises(diag: dict) -> dict:
     """Which premises of Theorem 1 / Proposition 1 the diagnostics support.
 
     * ``zero_mean``: the autocorrelation-aware 95 % interval of the mean contains 0;
-    * ``gaussian``: D'Agostino-Pearson on the thinned series does not reject at α;
+    * ``gaussian``: D'Agostino-Pearson on the thinned series does not reject at α
+      (``None``: not tested, fewer than 20 thinned samples);
     * ``independent``: lag-1 autocorrelation inside the white-noise band ±1.96/sqrt(n)
       (i.e. the samples could be i.i.d.), equivalently n_eff close to n.
     """
     lo, hi = diag["mean_ci95"]
     p = diag["normaltest_p_thinned"]
     band = 1.96 / math.sqrt(diag["n"])
-    return {"zero_mean": bool(lo <= 0.0 <= hi),
-            "gaussian": bool(np.isfinite(p) and p >= diag.get("alpha", 0.05)),
+    gaussian = None if p is None or not np.isfinite(p) else bool(p >= diag.get("alpha", 0.05))
+    return {"zero_mean": bool(lo <= 0.0 <= hi), "gaussian": gaussian,
             "independent": bool(abs(diag["acf_lag1"]) <= band)}
 
 

@@ -163,6 +163,12 @@ class BoundedLinearHead(RegressorMixin, BaseEstimator):
         if self.R_rule_ == "norm-ball":
             self.R_ = self._y_max + self.C_ * float(trace.norm_a[k_star])
         self.coef_ = self._spectral.coef(k_star)
+        if self.R_rule_ == "user":
+            worst = float(np.abs(H @ self.coef_ - y).max())
+            if self.R_ < worst:
+                log.warning("R (%.4g) is below the largest training residual of the selected "
+                            "head (%.4g): Eq. (LB) assumes the loss stays within [0, R], so "
+                            "L_B* is not a bound", self.R_, worst)
         log.debug("bounded head: n=%d m=%d C=%.4g R=%.4g delta=%.3g lr=%.3g -> k*=%d "
                  "L_B*=%.4g (MAE %.4g, ||a|| %.4g)", n, m, self.C_, self.R_, self.delta_, lr,
                  self.k_star_, self.l_b_star_, trace.mae[k_star], trace.norm_a[k_star])

@@ -64,6 +64,8 @@ def convert(
 ):
     """Convert recordings to the public layout or to BIDS (EMG + motion)."""
     from emgdz.data import convert as convert_data
+    from emgdz.runs import check_output
 
+    check_output(out, expect="dir", inputs=[src])      # never inside or onto the input
     path = convert_data(src, to, out, format=fmt, mapping=mapping, protocol=protocol)
     typer.echo(f"wrote {to} dataset to {path}")

@@ -24,7 +24,7 @@ def train(
                             help="auto, quesada, bids, edf, c3d, opensim or mat."),
     mapping: Path = typer.Option(None, "--mapping", help="Mapping file (YAML) for --data."),
     seed: int = typer.Option(0, "--seed", min=0, help="Random seed (recorded in env.json)."),
-    threads: int = typer.Option(1, "--threads", min=0, metavar="N",
+    threads: int = typer.Option(1, "--threads", min=0, max=256, metavar="N",
                                 help="torch threads for this process. Default 1: one thread "
                                      "per process, measured faster than torch's default for "
                                      "these small models (scripts/bench_threads.py); 0: "
@@ -102,7 +102,9 @@ def train(
                    f"{100 * j['frac_zero_dza']:.0f} %  mean|τ_r| "
                    f"{j['mean_abs_tau_r_dza']:.2f} N·m")
         fails = [p for p in ("zero_mean", "gaussian", "independent")
-                 if not j[f"diag_{p}"]]
+                 if j[f"diag_{p}"] is False]
+        if j["diag_gaussian"] is None:
+            fails.append("gaussian not tested (too few independent samples)")
         typer.echo(f"  {'':<14} errors: mean {j['diag_mean']:+.2f} N·m [95 % "
                    f"{j['diag_mean_ci_lo']:+.2f}, {j['diag_mean_ci_hi']:+.2f}], n_eff "
                    f"{j['diag_n_eff']:.0f}/{j['n_test']}, lag-1 ACF {j['diag_acf_lag1']:.3f}, "

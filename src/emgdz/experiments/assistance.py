@@ -174,12 +174,12 @@ def online_guarantee(res, model, trial) -> dict:
     pipeline computed during the trial (``pipeline.tau_hat_log``, one per 100-Hz sample),
     against the human's muscle torque τ_h at the same instants, over the recorded part.
 
-    Returns, per joint (``_shoulder``, ``_elbow``): the online L_test (N·m) and whether it
-    stayed under the model's offline L_B*; P(M_a), P(R_a), P(E_a) of the applied τ_r
-    (1 kHz) and the Theorem-1 bound for the threshold used; the assistance given (fraction
-    of τ_r = 0, mean |τ_r|, matched |τ_r|/|τ_h|). Also the largest difference between the
-    online estimate and the offline causal prediction on the same trial (the identity the
-    real-time pipeline is tested for)."""
+    Returns, per joint (``_shoulder``, ``_elbow``): the online L_test (N·m) and whether
+    it stayed under the model's offline L_B*; P(R_a), P(E_a) of the applied τ_r (1 kHz;
+    the caller adds P(M_a)) and the Theorem-1 bound for the threshold used; the assistance
+    given (fraction of τ_r = 0, mean |τ_r|, matched |τ_r|/|τ_h|). Also the largest
+    difference between the online estimate and the offline causal prediction on the same
+    trial (the identity the real-time pipeline is tested for)."""
     from emgdz.bound import matched_assistance_bound
     from emgdz.metrics import assistance_given, excessive_probability, reversed_probability
 

@@ -75,10 +75,11 @@ def headline(res: dict) -> list[str]:
 
 
 def premise_failures(test: pd.DataFrame) -> dict:
-    """How many cases support each premise (diag_* verdicts of the rows)."""
-    return {"zero-mean": int(test.diag_zero_mean.sum()),
-            "Gaussian": int(test.diag_gaussian.sum()),
-            "independent samples": int(test.diag_independent.sum())}
+    """How many cases support each premise (diag_* verdicts of the rows; a Gaussian verdict
+    of None -- too few thinned samples to test -- supports nothing)."""
+    return {"zero-mean": int((test.diag_zero_mean == True).sum()),  # noqa: E712
+            "Gaussian": int((test.diag_gaussian == True).sum()),  # noqa: E712
+            "independent samples": int((test.diag_independent == True).sum())}  # noqa: E712
 
 
 def envelope_section(res: dict) -> list[str]:
@@ -144,7 +145,7 @@ def premises_section(res: dict) -> list[str]:
         "CI ∋ 0": [_frac(int(a), int(b)) for a, b in zip(g.zero_mean, g.n, strict=True)],
         "skew": g["skew"], "excess kurtosis": g["kurt"],
         "Gaussian (thinned DP test)": [_frac(int(a), int(b))
-                                       for a, b in zip(g.gaussian, g.n, strict=True)],
+                                       for a, b in zip(g.gaussian, g.tested, strict=True)],
         "lag-1 ACF": g.lag1, "ACF first zero (s)": g.zero_s,
         "n_eff / n": [f"{a:.0f}/{b:.0f}" for a, b in zip(g.n_eff, g.n_test, strict=True)],
         "L_B* (N·m)": g.lb, "L_B* with n_eff (train, N·m)": g.lb_eff})

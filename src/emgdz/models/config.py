@@ -62,6 +62,59 @@ class ModelConfig:
     max_steps: int = 100_000
     stop: str = "first"
 
+    def __post_init__(self) -> None:
+        """Validate the values (one message naming the key), so that a bad setting fails
+        before anything is trained or written."""
+        import math
+
+        def num(key, lo, hi, *, integer=False, lo_open=False):
+            v = getattr(self, key)
+            ok = isinstance(v, (int, float)) and not isinstance(v, bool)
+            if ok and integer:
+                ok = float(v).is_integer()
+            if ok:
+                ok = math.isfinite(v) and (v > lo if lo_open else v >= lo) and v <= hi
+            if not ok:
+                kind = "an integer" if integer else "a number"
+                rng = f"{'(' if lo_open else '['}{lo}, {hi}]"
+                raise ValueError(f"model.{key} ({v!r}) must be {kind} in {rng}")
+
+        num("hidden", 1, 1024, integer=True)
+        num("delay", 0.0, 0.5)
+        num("min_delay", 0.0, 0.5)
+        num("max_lead", 0.0, 2.0, lo_open=True)
+        num("window", 0.0, 2.0, lo_open=True)
+        num("max_epochs", 1, 1e6, integer=True)
+        num("patience", 0, 1e6, integer=True)
+        num("batch_size", 1, 1e7, integer=True)
+        num("lr", 0.0, 10.0, lo_open=True)
+        num("weight_decay", 0.0, 10.0)
+        num("delta", 0.0, 1.0, lo_open=True)
+        num("max_steps", 1, 1e9, integer=True)
+        if self.delta >= 1.0:
+            raise ValueError(f"model.delta ({self.delta}) must be < 1")
+        if self.stop not in ("first", "min"):
+            raise ValueError(f"model.stop ({self.stop!r}) must be 'first' or 'min'")
+        if self.causal_delay != "auto":
+            try:
+                d = float(self.causal_delay)
+            except (TypeError, ValueError):
+                raise ValueError(f"model.causal_delay ({self.causal_delay!r}) must be 'auto' "
+                                 "or a delay in seconds") from None
+            if not (math.isfinite(d) and self.min_delay <= d <= 0.5):
+                raise ValueError(f"model.causal_delay ({self.causal_delay!r}) must be 'auto' "
+                                 f"or in [min_delay = {self.min_delay}, 0.5] s (the EMG "
+                                 "packets must arrive before their estimates are due)")
+        from emgdz.bound.retrain import R_RULES
+
+        if isinstance(self.R, str):
+            if self.R not in R_RULES:
+                raise ValueError(f"model.R ({self.R!r}) must be one of {list(R_RULES)} or a "
+                                 "positive number")
+        elif not (isinstance(self.R, (int, float)) and math.isfinite(self.R) and self.R > 0):
+            raise ValueError(f"model.R ({self.R!r}) must be one of {list(R_RULES)} or a "
+                             "positive number")
+
     @property
     def sequence(self) -> bool:
         return self.family in ("lstm", "cnn_lstm")

@@ -86,7 +86,7 @@ def resolve_delay(cfg, kind: str, trials: Sequence, muscles: Sequence[str], fs: 
     meas = measure_lead(trials, muscles, kind, fs=fs, max_lead=cfg.max_lead)
     lags, r2 = meas["lags"], meas["r2"]
     d_min = int(np.ceil(cfg.min_delay * fs - 1e-9))
-    ok = lags >= d_min
+    ok = (lags >= d_min) & (lags <= int(round(0.5 * fs)))    # checkpoints allow <= 0.5 s
     if not ok.any():
         raise ValueError(f"min_delay ({cfg.min_delay} s) exceeds max_lead ({cfg.max_lead} s)")
     i = int(np.flatnonzero(ok)[np.argmax(r2[ok])])

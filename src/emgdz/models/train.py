@@ -327,6 +327,8 @@ def train_model(trials: Sequence, *, model: str | ModelConfig = "4hnn",
         tr.envelopes(envelope)          # a clear error when a trial lacks this kind
     delay_s, delay_info = resolve_delay(cfg, envelope, trials, muscles, fs)
     cfg = replace(cfg, delay=delay_s)
+    if cfg.causal_delay != "auto":              # a number given as text (--set, YAML)
+        cfg = replace(cfg, causal_delay=float(cfg.causal_delay))
     delay = lag_samples(cfg.delay, fs)
     window = lag_samples(cfg.window, fs) if cfg.sequence else 1
     t0 = time.perf_counter()
