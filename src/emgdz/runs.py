@@ -18,6 +18,7 @@ import logging
 import os
 import platform
 import re
+import secrets
 import subprocess
 import tempfile
 from pathlib import Path
@@ -223,9 +224,13 @@ def exclusive_lock(lock: str | Path, what: str):
     lock = Path(lock)
     lock.parent.mkdir(parents=True, exist_ok=True)
     host = platform.node()
+    # the lock appears with its content in one step (a hard link of a written file): a
+    # second writer never reads an empty lock and mistakes it for a stale one
+    mine = lock.with_name(f"{lock.name}.{os.getpid()}-{secrets.token_hex(4)}")
+    mine.write_text(f"{os.getpid()} {host}\n")
     for _ in range(2):
         try:
-            fd = os.open(lock, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
+            os.link(mine, lock)
         except FileExistsError:
             try:
                 pid_s, _, lock_host = lock.read_text().partition(" ")
@@ -237,14 +242,15 @@ def exclusive_lock(lock: str | Path, what: str):
                 with contextlib.suppress(FileNotFoundError):
                     lock.unlink()
                 continue
+            mine.unlink()
             raise EMGFileError(what, f"another process (pid {pid} on {lock_host.strip()}) is "
                                f"writing it (lock {lock}); wait for it, or remove the lock "
                                "if that process no longer runs") from None
-        with os.fdopen(fd, "w") as fh:
-            fh.write(f"{os.getpid()} {host}\n")
         break
     else:  # pragma: no cover - a third process raced us twice
+        mine.unlink()
         raise EMGFileError(what, f"could not take the lock {lock}")
+    mine.unlink()
     try:
         yield lock
     finally:
