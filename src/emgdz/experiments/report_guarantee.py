@@ -134,7 +134,9 @@ def premises_section(res: dict) -> list[str]:
     g = test.groupby(["model", "joint"], sort=False).agg(
         n=("subject", "size"), mean=("diag_mean", "mean"),
         zero_mean=("diag_zero_mean", "sum"), skew=("diag_skewness", "mean"),
-        kurt=("diag_excess_kurtosis", "mean"), gaussian=("diag_gaussian", "sum"),
+        kurt=("diag_excess_kurtosis", "mean"),
+        gaussian=("diag_gaussian", lambda v: int((v == True).sum())),  # noqa: E712
+        tested=("diag_gaussian", lambda v: int(v.notna().sum())),
         lag1=("diag_acf_lag1", "median"), zero_s=("diag_acf_first_zero_s", "median"),
         n_eff=("diag_n_eff", "median"), n_test=("n_test", "median"),
         independent=("diag_independent", "sum"), lb=("l_b_star", "mean"),
@@ -161,7 +163,9 @@ def premises_section(res: dict) -> list[str]:
            "`figures/error_diagnostics` shows the ACF, a QQ plot and the histogram with the "
            "fitted Gaussian.", "", _md(t), "",
            f"**Which premises hold**: zero-mean in {_frac(f['zero-mean'], n)} cases, "
-           f"Gaussian in {_frac(f['Gaussian'], n)}, independent samples in "
+           f"Gaussian in {_frac(f['Gaussian'], n)} (tested in "
+           f"{int(test.diag_gaussian.notna().sum())}; too few independent samples for the "
+           f"others), independent samples in "
            f"{_frac(f['independent samples'], n)} (median lag-1 autocorrelation "
            f"{test.diag_acf_lag1.median():.3f}; median n_eff "
            f"{test.diag_n_eff.median():.0f} of {test.n_test.median():.0f} samples). With "
