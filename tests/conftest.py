@@ -76,3 +76,15 @@ def public_dir(tmp_path):
     root = tmp_path / "ds"
     truth = make_public_layout(root)
     return root, truth
+
+
+def simulate_cli(root: Path, *args: str) -> Path:
+    """``emgdz -q simulate cohort ARGS --out ROOT`` through the CLI, asserting success (the
+    tiny cohorts of the CLI and evaluation tests)."""
+    from typer.testing import CliRunner
+
+    from emgdz.cli.app import app
+
+    res = CliRunner().invoke(app, ["-q", "simulate", "cohort", *args, "--out", str(root)])
+    assert res.exit_code == 0, res.output
+    return root

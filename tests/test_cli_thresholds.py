@@ -10,7 +10,7 @@ import pytest
 from typer.testing import CliRunner
 
 from emgdz.cli.app import app
-from tests.conftest import make_public_layout
+from tests.conftest import make_public_layout, simulate_cli
 
 runner = CliRunner()
 
@@ -18,9 +18,7 @@ runner = CliRunner()
 @pytest.fixture(scope="module")
 def sim8(tmp_path_factory):
     root = tmp_path_factory.mktemp("sim8") / "c"
-    res = runner.invoke(app, ["-q", "simulate", "cohort", "--subjects", "1", "--trials", "8",
-                              "--duration", "6", "--seed", "5", "--out", str(root)])
-    assert res.exit_code == 0, res.output
+    simulate_cli(root, "--subjects", "1", "--trials", "8", "--duration", "6", "--seed", "5")
     return root
 
 

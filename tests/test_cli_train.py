@@ -7,6 +7,7 @@ import pytest
 from typer.testing import CliRunner
 
 from emgdz.cli.app import app
+from tests.conftest import simulate_cli
 
 runner = CliRunner()
 
@@ -14,9 +15,7 @@ runner = CliRunner()
 @pytest.fixture(scope="module")
 def tiny(tmp_path_factory):
     root = tmp_path_factory.mktemp("tiny") / "c"
-    res = runner.invoke(app, ["-q", "simulate", "cohort", "--subjects", "1", "--trials", "4",
-                              "--duration", "8", "--seed", "5", "--out", str(root)])
-    assert res.exit_code == 0, res.output
+    simulate_cli(root, "--subjects", "1", "--trials", "4", "--duration", "8", "--seed", "5")
     return root
 
 

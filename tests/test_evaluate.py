@@ -11,7 +11,7 @@ import pandas as pd
 import pytest
 from typer.testing import CliRunner
 
-from emgdz.cli.app import app
+from tests.conftest import simulate_cli
 
 runner = CliRunner()
 VOLATILE = ["train_seconds", "seconds"]
@@ -20,10 +20,8 @@ VOLATILE = ["train_seconds", "seconds"]
 @pytest.fixture(scope="module")
 def tiny(tmp_path_factory):
     root = tmp_path_factory.mktemp("eval") / "c"
-    res = runner.invoke(app, ["-q", "simulate", "cohort", "--subjects", "3", "--trials", "4",
-                              "--duration", "8", "--seed", "2", "--tasks", "rr",
-                              "--out", str(root)])
-    assert res.exit_code == 0, res.output
+    simulate_cli(root, "--subjects", "3", "--trials", "4", "--duration", "8", "--seed", "2",
+                 "--tasks", "rr")
     return root
 
 

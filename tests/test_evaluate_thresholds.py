@@ -10,6 +10,7 @@ from typer.testing import CliRunner
 
 from emgdz.bound import P_B_STAR, threshold_for
 from emgdz.cli.app import app
+from tests.conftest import simulate_cli
 
 runner = CliRunner()
 
@@ -17,10 +18,8 @@ runner = CliRunner()
 @pytest.fixture(scope="module")
 def cohort(tmp_path_factory):
     root = tmp_path_factory.mktemp("thr") / "c"
-    res = runner.invoke(app, ["-q", "simulate", "cohort", "--subjects", "1", "--trials", "9",
-                              "--duration", "6", "--seed", "3", "--tasks", "rr",
-                              "--out", str(root)])
-    assert res.exit_code == 0, res.output
+    simulate_cli(root, "--subjects", "1", "--trials", "9", "--duration", "6", "--seed", "3",
+                 "--tasks", "rr")
     return root
 
 

@@ -12,6 +12,7 @@ from typer.testing import CliRunner
 
 from emgdz.cli.app import app
 from emgdz.experiments.guarantee import run_guarantee
+from tests.conftest import simulate_cli
 
 runner = CliRunner()
 VOLATILE = ["train_seconds", "seconds"]
@@ -21,9 +22,7 @@ VOLATILE = ["train_seconds", "seconds"]
 def tiny(tmp_path_factory):
     # the scale of tests/test_evaluate.py's cohort
     root = tmp_path_factory.mktemp("sweep") / "c"
-    res = runner.invoke(app, ["-q", "simulate", "cohort", "--subjects", "3", "--trials", "4",
-                              "--duration", "8", "--seed", "2", "--out", str(root)])
-    assert res.exit_code == 0, res.output
+    simulate_cli(root, "--subjects", "3", "--trials", "4", "--duration", "8", "--seed", "2")
     return root
 
 

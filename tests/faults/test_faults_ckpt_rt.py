@@ -24,6 +24,7 @@ from hypothesis import strategies as st
 from typer.testing import CliRunner
 
 from emgdz.cli.app import app
+from tests.conftest import simulate_cli
 
 runner = CliRunner()
 
@@ -33,9 +34,7 @@ runner = CliRunner()
 def data(tmp_path_factory):
     """One simulated subject, 3 trials of 8 s (learnable: the heads are not all zero)."""
     root = tmp_path_factory.mktemp("faults") / "ds"
-    res = runner.invoke(app, ["-q", "simulate", "cohort", "--subjects", "1", "--trials", "3",
-                              "--duration", "8", "--seed", "5", "--out", str(root)])
-    assert res.exit_code == 0, res.output
+    simulate_cli(root, "--subjects", "1", "--trials", "3", "--duration", "8", "--seed", "5")
     return root
 
 

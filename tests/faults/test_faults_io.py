@@ -29,6 +29,7 @@ from emgdz.cli.app import app
 from emgdz.data import EMGFileError, load_quesada
 from emgdz.data.csvio import ReadLimits, read_numeric_csv
 from emgdz.runs import RunDir, atomic_write_text, require_complete
+from tests.conftest import simulate_cli
 
 runner = CliRunner()
 T0 = Path("S1") / "MJ" / "T0"
@@ -38,10 +39,8 @@ T0 = Path("S1") / "MJ" / "T0"
 @pytest.fixture(scope="module")
 def cohort(tmp_path_factory) -> Path:
     root = tmp_path_factory.mktemp("faults") / "cohort"
-    res = runner.invoke(app, ["-q", "simulate", "cohort", "--subjects", "1", "--trials", "4",
-                              "--duration", "2", "--seed", "1", "--jobs", "1",
-                              "--out", str(root)])
-    assert res.exit_code == 0, res.output
+    simulate_cli(root, "--subjects", "1", "--trials", "4", "--duration", "2", "--seed", "1",
+                 "--jobs", "1")
     return root
 
 
