@@ -45,6 +45,16 @@ def _offsets(n: int, width: float = 0.6) -> np.ndarray:
     return np.zeros(1) if n == 1 else np.linspace(-width / 2, width / 2, n)
 
 
+def _subject_rows(d, models, subjects, off):
+    """(x, row) for every model and subject present: the model's slot plus the subject's
+    offset, so the paired-point figures place subjects alike."""
+    for i, m in enumerate(models):
+        dm = d[d.model == m].set_index("subject")
+        for k, s in enumerate(subjects):
+            if s in dm.index:
+                yield i + off[k], dm.loc[s]
+
+
 @style.styled
 def guarantee_a(df, ax=None):
     """L_test against L_B* (Proposition 1) per model and joint (Fig. guarantee A): for each
@@ -56,20 +66,14 @@ def guarantee_a(df, ax=None):
     off = _offsets(len(subjects))
     for a, joint in zip(ax[0], JOINTS, strict=True):
         d = df[df.joint == joint]
-        for i, m in enumerate(models):
-            dm = d[d.model == m].set_index("subject")
-            for k, s in enumerate(subjects):
-                if s not in dm.index:
-                    continue
-                r = dm.loc[s]
-                x = i + off[k]
-                ok = bool(r.l_test <= r.l_b_star)
-                a.plot([x, x], [r.l_test, r.l_b_star], color="0.6" if ok else
-                       style.OKABE_ITO["vermillion"], lw=0.8, zorder=1)
-                a.plot(x, r.l_test, "o", color=SERIES_COLOR["l_test"], zorder=2,
-                       label="L_test (held-out trials; subjects S1… left to right)")
-                a.plot(x, r.l_b_star, "^", color=SERIES_COLOR["l_b_star"], zorder=2,
-                       label="L_B* (bound, Eq. LB)")
+        for x, r in _subject_rows(d, models, subjects, off):
+            ok = bool(r.l_test <= r.l_b_star)
+            a.plot([x, x], [r.l_test, r.l_b_star], color="0.6" if ok else
+                   style.OKABE_ITO["vermillion"], lw=0.8, zorder=1)
+            a.plot(x, r.l_test, "o", color=SERIES_COLOR["l_test"], zorder=2,
+                   label="L_test (held-out trials; subjects S1… left to right)")
+            a.plot(x, r.l_b_star, "^", color=SERIES_COLOR["l_b_star"], zorder=2,
+                   label="L_B* (bound, Eq. LB)")
         a.set_xticks(range(len(models)), [MODEL_LABEL[m] for m in models])
         a.set_xlim(-0.6, len(models) - 0.4)
         a.set_ylim(0, None)
@@ -94,18 +98,12 @@ def guarantee_b(df, ax=None):
     off = _offsets(len(subjects), 0.5)
     for a, joint in zip(ax[0], JOINTS, strict=True):
         d = df[df.joint == joint]
-        for i, m in enumerate(models):
-            dm = d[d.model == m].set_index("subject")
-            for k, s in enumerate(subjects):
-                if s not in dm.index:
-                    continue
-                r = dm.loc[s]
-                x = i + off[k]
-                a.plot([x, x], [r.p_ma_da, r.p_ma_dza], color="0.7", lw=0.7, zorder=1)
-                a.plot(x, r.p_ma_da, "o", color=SERIES_COLOR["p_ma_da"], zorder=2,
-                       label="DA (T_dz = 0)")
-                a.plot(x, r.p_ma_dza, "s", color=SERIES_COLOR["p_ma_dza"], zorder=2,
-                       label="DZA (T_dz = 2 L_B*)")
+        for x, r in _subject_rows(d, models, subjects, off):
+            a.plot([x, x], [r.p_ma_da, r.p_ma_dza], color="0.7", lw=0.7, zorder=1)
+            a.plot(x, r.p_ma_da, "o", color=SERIES_COLOR["p_ma_da"], zorder=2,
+                   label="DA (T_dz = 0)")
+            a.plot(x, r.p_ma_dza, "s", color=SERIES_COLOR["p_ma_dza"], zorder=2,
+                   label="DZA (T_dz = 2 L_B*)")
         a.axhline(P_B_STAR, color="k", ls="--", lw=0.7, zorder=0)
         style.line_label(a, P_B_STAR, f"P_B*\n= {P_B_STAR:.2f}")
         a.set_xticks(range(len(models)), [MODEL_LABEL[m] for m in models])
