@@ -62,11 +62,10 @@ def guarantee_job(job: Job, context: dict) -> dict:
             for i, j in enumerate(model.joints)}
     from emgdz.experiments.offline import predictions
 
-    pred, tau = predictions(model, mj[n_train:])
-    pairs = {"tau_h": tau[::5], "tau_hat": pred[::5]}     # for the illustration figure
     from emgdz.bound.diagnostics import acf
 
-    _, _, counts = predictions(model, mj[n_train:], counts=True)
+    pred, tau, counts = predictions(model, mj[n_train:], counts=True)
+    pairs = {"tau_h": tau[::5], "tau_hat": pred[::5]}     # for the illustration figure
     for i, j in enumerate(model.joints):                  # for the diagnostics figure
         pairs[f"acf/{j}"] = acf(tau[:, i] - pred[:, i], segments=counts,
                                 max_lag=int(2 * model.fs))
