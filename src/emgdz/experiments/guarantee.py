@@ -60,9 +60,8 @@ def guarantee_job(job: Job, context: dict) -> dict:
     rows, errors = joint_rows(model, mj[n_train:], split="test")
     hist = {j: np.histogram(errors[:, i], ERROR_BINS)[0].tolist()
             for i, j in enumerate(model.joints)}
-    from emgdz.experiments.offline import predictions
-
     from emgdz.bound.diagnostics import acf
+    from emgdz.experiments.offline import predictions
 
     pred, tau, counts = predictions(model, mj[n_train:], counts=True)
     pairs = {"tau_h": tau[::5], "tau_hat": pred[::5]}     # for the illustration figure
