@@ -168,3 +168,26 @@ def test_online_guarantee_is_checked_on_what_runs(tmp_path):
     da = df[df.condition == "da"].iloc[0]
     assert da.frac_zero_shoulder < 0.05          # DA assists almost always
     assert df[df.condition == "tr"].iloc[0].frac_zero_shoulder == 1.0
+
+
+def test_variants_in_one_sweep_equal_their_own_sweeps(tmp_path, caplog):
+    """``run_assistance(also=...)`` runs a second variant (zero-phase model) in the same
+    sweep: the same rows and thresholds as two sweeps, under the same keys (a sweep of
+    either form resumes the other without recomputing)."""
+    import logging
+
+    from emgdz.experiments.assistance import run_assistance
+
+    kw = dict(n_subjects=1, duration=6.0, tasks=("rr",), conditions=("dza", "tr"), n_jobs=1)
+    (main, th), (other, th_o) = run_assistance(tmp_path / "one",
+                                               also=[("zero-phase", ("dza", "tr"))], **kw)
+    ref, ref_th = run_assistance(tmp_path / "sep", **kw)
+    ref_o, ref_th_o = run_assistance(tmp_path / "sep", envelope="zero-phase", **kw)
+    pd.testing.assert_frame_equal(main, ref)
+    pd.testing.assert_frame_equal(other, ref_o)
+    assert (th, th_o) == (ref_th, ref_th_o) and set(other.envelope) == {"zero-phase"}
+    with caplog.at_level(logging.INFO, logger="emgdz"):
+        run_assistance(tmp_path / "one", envelope="zero-phase", **kw)
+    assert "1 already done, 0 to run" in caplog.text
+    with pytest.raises(ValueError, match="given twice"):
+        run_assistance(tmp_path / "x", also=[("causal", ("tr",))], **kw)

@@ -144,3 +144,16 @@ def test_one_pool_serves_nested_sweeps_with_modules_preloaded(tmp_path, monkeypa
     assert all(r["preloaded"] for r in a + b)              # imported before the fork
     run_jobs(_pid_job, jobs, tmp_path / "c", n_jobs=2, context=ctx)   # a pool of its own
     assert len(made) == 2
+
+
+def test_memoised_file_digests_give_the_same_keys(tiny):
+    from emgdz.experiments.sweep import _input_files, input_key
+
+    ctx = {"data": str(tiny)}
+    jobs = [Job(g.job_kind(e), "S1", m) for e in ENVELOPES for m in MODELS]
+    hashes: dict = {}
+    got = [input_key(g.guarantee_job, j, ctx, g.guarantee_inputs, ("data",), hashes)
+           for j in jobs]
+    ref = [input_key(g.guarantee_job, j, ctx, g.guarantee_inputs, ("data",)) for j in jobs]
+    assert got == ref and len(set(got)) == len(jobs)
+    assert len(hashes) == len(_input_files([tiny / "S1"]))       # each file hashed once

@@ -66,3 +66,39 @@ def test_trial_without_causal_envelopes_says_how_to_get_them():
     assert m.envelope == "zero-phase" and m.delay == 10
     with pytest.raises(ValueError, match="envelope"):
         train_model(bare, model="mvlr", envelope="acausal")
+
+
+def _lag_r2_full_design(trials, muscles, kind, lags):
+    """The direct form: one least-squares fit on the full design per lag."""
+    lo, hi = min(lags), max(lags)
+    out = []
+    for d in lags:
+        Xs, Ys = [], []
+        for tr in trials:
+            e, y = tr.select_muscles(muscles, kind), tr.tau
+            t0, t1 = max(hi, 0), e.shape[0] + min(lo, 0)
+            Xs.append(e[t0 - d: t1 - d])
+            Ys.append(y[t0:t1])
+        X = np.column_stack([np.concatenate(Xs), np.ones(sum(len(x) for x in Xs))])
+        Y = np.concatenate(Ys)
+        coef, *_ = np.linalg.lstsq(X, Y, rcond=None)
+        out.append(1.0 - ((Y - X @ coef) ** 2).sum() / ((Y - Y.mean(axis=0)) ** 2).sum())
+    return np.array(out)
+
+
+@pytest.mark.parametrize("flat_channel", [False, True])
+def test_lag_r2_equals_the_full_design_least_squares(flat_channel):
+    from emgdz.models.delay import lag_r2
+
+    trials = lead_trials(7, n=600, seed=3)
+    rng = np.random.default_rng(5)
+    for tr in trials:          # a noisier map, so R² is not ~1 at the best lag
+        tr.tau = tr.tau + 0.5 * rng.normal(size=tr.tau.shape)
+        if flat_channel:       # a dead electrode: the Gram matrix is singular
+            tr.emg_causal[:, 3] = 0.2
+    lags = list(range(-20, 21))
+    got = lag_r2(trials, trials[0].muscles, "causal", lags)
+    ref = _lag_r2_full_design(trials, trials[0].muscles, "causal", lags)
+    np.testing.assert_allclose(got, ref, rtol=0, atol=1e-9)
+    assert int(np.argmax(got)) == int(np.argmax(ref)) == lags.index(7)
+    assert 0.0 < ref.min() < ref.max() < 0.999

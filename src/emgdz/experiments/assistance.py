@@ -240,7 +240,8 @@ def run_assistance(out: str | Path, *, n_subjects: int = 5, seed: int = 0,
                    address: str | None = None, progress: bool = False,
                    model: str = "4hnn", human: dict | None = None,
                    envelope: str = "causal", threshold: dict | None = None, submitit=None,
-                   model_overrides: dict | None = None) -> tuple[pd.DataFrame, dict]:
+                   model_overrides: dict | None = None, also=()
+                   ) -> tuple[pd.DataFrame, dict]:
     """Run experiment 2 as a resumable sweep (one job per subject). ``human`` overrides
     fields of :class:`~emgdz.sim.human.HumanParams` for every subject and condition alike
     (for sensitivity studies; the default is the documented model). ``envelope``: the
@@ -249,30 +250,53 @@ def run_assistance(out: str | Path, *, n_subjects: int = 5, seed: int = 0,
     ``threshold`` (``{"rule", "level", "beta", "n_calibration"}``) enables condition
     ``dzc``, the dead-zone with that rule's T_dz (thresholds in
     ``thresholds["<S>/dzc"]``). ``model_overrides`` maps a family to fields of its
-    :class:`~emgdz.models.config.ModelConfig`."""
+    :class:`~emgdz.models.config.ModelConfig`.
+
+    ``also``: more variants ``(envelope, conditions)`` of the same experiment, run in the
+    same sweep (one pool, the longest jobs first, so that no worker idles between two
+    sweeps); their jobs, keys and folders are those they would have run alone. With
+    ``also``, returns ``[(df, thresholds)]`` for the main variant then each of ``also``.
+    """
     from emgdz._validation import check_option
     from emgdz.data.schema import ENVELOPE_KINDS
-
-    check_option("envelope", envelope, list(ENVELOPE_KINDS))
     from emgdz.experiments.validate import check_human_overrides
 
     check_human_overrides(human)
-    kind = "assistance" if envelope == "causal" else f"assistance-{envelope}"
-    jobs = [Job(kind, f"S{i + 1}", model, seed) for i in range(int(n_subjects))]
-    ctx = {"cohort_seed": cohort_seed, "duration": duration, "tasks": list(tasks),
-           "conditions": list(conditions), "human": dict(human or {}), "envelope": envelope}
+    variants = [(envelope, tuple(conditions))] + [(e, tuple(c)) for e, c in also]
+    common = {"cohort_seed": cohort_seed, "duration": duration, "tasks": list(tasks),
+              "human": dict(human or {})}
     if threshold:
-        ctx["threshold"] = dict(threshold)
+        common["threshold"] = dict(threshold)
     if model_overrides:
-        ctx["model_overrides"] = dict(model_overrides)
-    results = run_jobs(assistance_job, jobs, out, context=ctx, executor=executor,
-                       n_jobs=n_jobs, address=address, progress=progress,
-                       submitit=submitit)
-    df = normalise_activation(pd.DataFrame([r for res in results for r in res["rows"]]))
-    thresholds = {res["job"]["subject"]: res["t_dz"] for res in results}
-    thresholds.update({f"{res['job']['subject']}/dzc": res["threshold_alt"]["t_dz"]
-                       for res in results if "threshold_alt" in res})
-    return df, thresholds
+        common["model_overrides"] = dict(model_overrides)
+    jobs, job_context, kinds = [], {}, []
+    for env, conds in variants:
+        check_option("envelope", env, list(ENVELOPE_KINDS))
+        kind = "assistance" if env == "causal" else f"assistance-{env}"
+        if kind in kinds:
+            raise ValueError(f"envelope {env!r} is given twice")
+        kinds.append(kind)
+        for i in range(int(n_subjects)):
+            job = Job(kind, f"S{i + 1}", model, seed)
+            jobs.append(job)
+            job_context[job.key] = {"conditions": list(conds), "envelope": env}
+    # the per-job contexts hold everything: the keys are those of a sweep of one variant
+    # whose context is ``common`` plus its conditions and envelope
+    order = sorted(range(len(jobs)), key=lambda k: -len(job_context[jobs[k].key]
+                                                         ["conditions"]))
+    results = run_jobs(assistance_job, [jobs[k] for k in order], out, context=common,
+                       job_context=job_context, executor=executor, n_jobs=n_jobs,
+                       address=address, progress=progress, submitit=submitit)
+    by_key = {Job(**res["job"]).key: res for res in results}
+    outs = []
+    for kind in kinds:
+        mine = [by_key[j.key] for j in jobs if j.kind == kind]
+        df = normalise_activation(pd.DataFrame([r for res in mine for r in res["rows"]]))
+        thresholds = {res["job"]["subject"]: res["t_dz"] for res in mine}
+        thresholds.update({f"{res['job']['subject']}/dzc": res["threshold_alt"]["t_dz"]
+                           for res in mine if "threshold_alt" in res})
+        outs.append((df, thresholds))
+    return outs if also else outs[0]
 
 
 def normalise_activation(df: pd.DataFrame) -> pd.DataFrame:

@@ -295,12 +295,19 @@ def _experiment2(run: RunDir, cfg: EvalConfig, res: dict, progress: bool) -> Non
     from emgdz.experiments.assistance import orderings, run_assistance
     from emgdz.plots import paper as figs
 
-    df, thresholds = run_assistance(run.path, n_subjects=cfg.assist_subjects, seed=cfg.seed,
-                                    cohort_seed=cfg.seed, duration=cfg.duration,
-                                    tasks=cfg.assist_tasks, executor=cfg.executor,
-                                    n_jobs=cfg.jobs, address=cfg.address, progress=progress,
-                                    submitit=cfg.submitit_options(), human=cfg.human,
-                                    model_overrides=cfg.model_overrides)
+    # with two envelope kinds, the same closed loop with a model trained on the other one
+    # (zero-phase): what the paper's offline bound says about the online error
+    # (experiment-2 tables only); both variants run in one sweep
+    other = (cfg.envelopes[1] if len(cfg.envelopes) > 1 and cfg.envelopes[1] != "causal"
+             else None)
+    out = run_assistance(run.path, n_subjects=cfg.assist_subjects, seed=cfg.seed,
+                         cohort_seed=cfg.seed, duration=cfg.duration,
+                         tasks=cfg.assist_tasks, executor=cfg.executor,
+                         n_jobs=cfg.jobs, address=cfg.address, progress=progress,
+                         submitit=cfg.submitit_options(), human=cfg.human,
+                         model_overrides=cfg.model_overrides,
+                         also=[(other, ("dza", "da", "tr"))] if other else ())
+    (df, thresholds), *rest = out if other else [out]
     res["assistance"] = df
     res["thresholds"] = thresholds
     res["orderings"] = orderings(df)
@@ -308,17 +315,8 @@ def _experiment2(run: RunDir, cfg: EvalConfig, res: dict, progress: bool) -> Non
         tau_h_abs_shoulder=[v[0] for v in df.tau_h_abs_mean],
         tau_h_abs_elbow=[v[1] for v in df.tau_h_abs_mean])
     res["assistance_flat"] = flat
-    if len(cfg.envelopes) > 1 and cfg.envelopes[1] != "causal":
-        # the same closed loop with a model trained on the other kind (zero-phase): what the
-        # paper's offline bound says about the online error (experiment-2 tables only)
-        other = cfg.envelopes[1]
-        df_o, _ = run_assistance(run.path, n_subjects=cfg.assist_subjects, seed=cfg.seed,
-                                 cohort_seed=cfg.seed, duration=cfg.duration,
-                                 tasks=cfg.assist_tasks, conditions=("dza", "da", "tr"),
-                                 executor=cfg.executor, n_jobs=cfg.jobs, address=cfg.address,
-                                 progress=progress, envelope=other,
-                                 submitit=cfg.submitit_options(), human=cfg.human,
-                                 model_overrides=cfg.model_overrides)
+    if other:
+        df_o = rest[0][0]
         flat_o = df_o.drop(columns=["emg_mean", "emg_max", "tau_h_abs_mean"])
         res["assistance_other"] = flat_o
         run.write_table(flat_o, f"tables/assistance_{other}")

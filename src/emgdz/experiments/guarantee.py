@@ -102,13 +102,13 @@ def guarantee_job(job: Job, context: dict, shared=None) -> dict:
                          f"need more than {n_train}")
     model = train_model(mj[:n_train], model=model_config(job.model, **overrides),
                         random_state=job.seed, envelope=envelope)
-    rows, errors = joint_rows(model, mj[n_train:], split="test")
-    hist = {j: np.histogram(errors[:, i], ERROR_BINS)[0].tolist()
-            for i, j in enumerate(model.joints)}
     from emgdz.bound.diagnostics import acf
     from emgdz.experiments.offline import predictions
 
-    pred, tau, counts = predictions(model, mj[n_train:], counts=True)
+    pred, tau, counts = predicted = predictions(model, mj[n_train:], counts=True)
+    rows, errors = joint_rows(model, mj[n_train:], split="test", predicted=predicted)
+    hist = {j: np.histogram(errors[:, i], ERROR_BINS)[0].tolist()
+            for i, j in enumerate(model.joints)}
     pairs = {"tau_h": tau[::5], "tau_hat": pred[::5]}     # for the illustration figure
     for i, j in enumerate(model.joints):                  # for the diagnostics figure
         pairs[f"acf/{j}"] = acf(tau[:, i] - pred[:, i], segments=counts,

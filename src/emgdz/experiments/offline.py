@@ -49,14 +49,18 @@ def diagnostic_fields(diag: dict, prefix: str = "diag_") -> dict:
     return out
 
 
-def joint_rows(model, trials: Sequence, *, split: str) -> tuple[list[dict], np.ndarray]:
+def joint_rows(model, trials: Sequence, *, split: str, predicted=None
+               ) -> tuple[list[dict], np.ndarray]:
     """Per-joint metrics of ``model`` on ``trials``: L_test vs L_B*, P(M_a) and PCI under
     DA, DZA (the model's T_dz: 2 L_B* unless another rule was chosen, see
     :meth:`~emgdz.models.TrainedModel.set_threshold`) and SCA, the bound, and the error
     distribution. ``guarantee_holds`` compares P(M_a) with the rule's promised level.
 
-    Returns the rows and the errors τ_h − τ̂_h of shape (n, n_joints)."""
-    pred, tau, counts = predictions(model, trials, counts=True)
+    ``predicted``: ``predictions(model, trials, counts=True)`` when the caller already
+    has it (it is not recomputed). Returns the rows and the errors τ_h − τ̂_h of shape
+    (n, n_joints)."""
+    pred, tau, counts = (predictions(model, trials, counts=True) if predicted is None
+                         else predicted)
     mods = {"da": Direct(), "dza": DeadZone(model.t_dz),
             **{f"sca{s:g}": Scaled(s) for s in SCA_FACTORS}}
     lt = l_test(pred, tau)

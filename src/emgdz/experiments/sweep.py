@@ -160,12 +160,15 @@ def _input_files(paths) -> list[Path]:
 
 
 def input_key(fn: Callable, job: Job, context: dict, inputs: Callable | None = None,
-              location_keys: Sequence[str] = ()) -> str:
+              location_keys: Sequence[str] = (), hashes: dict | None = None) -> str:
     """SHA-256 of everything a job's result depends on (see the module docstring).
 
     Input files enter by their path relative to the input they were listed under, size and
     SHA-256; ``location_keys`` name context entries that only locate the inputs (a dataset
     folder): they are left out, so a moved but identical dataset keeps its results.
+    ``hashes``: a dict that memoises file digests by (path, size, mtime) across the calls
+    of one sweep (the ten jobs of a subject list the same folder: hashed once, not ten
+    times).
     """
     from emgdz import __version__
     from emgdz.sim import SIM_VERSION
@@ -175,7 +178,14 @@ def input_key(fn: Callable, job: Job, context: dict, inputs: Callable | None = N
         top = Path(top)
         for f in _input_files([top]):
             rel = f.relative_to(top).as_posix() if top.is_dir() else f.name
-            files.append([i, rel, f.stat().st_size, _file_sha256(f)])
+            st = f.stat()
+            memo = (str(f), st.st_size, st.st_mtime_ns)
+            digest = None if hashes is None else hashes.get(memo)
+            if digest is None:
+                digest = _file_sha256(f)
+                if hashes is not None:
+                    hashes[memo] = digest
+            files.append([i, rel, st.st_size, digest])
     ctx = {k: v for k, v in context.items() if k not in set(location_keys)}
     doc = {"job": asdict(job), "fn": f"{fn.__module__}.{fn.__qualname__}",
            "context": ctx, "emgdz": __version__, "sim_version": SIM_VERSION,
@@ -355,7 +365,8 @@ def run_jobs(fn: Callable[[Job, dict], dict], jobs: Sequence[Job], root: str | P
     contexts = {job.key: {**context, **extra.get(job.key, {})} for job in jobs}
     results: dict[str, dict] = {}
     todo = []
-    keys = {job.key: input_key(fn, job, contexts[job.key], inputs, location_keys)
+    hashes: dict = {}               # each input file hashed once per sweep
+    keys = {job.key: input_key(fn, job, contexts[job.key], inputs, location_keys, hashes)
             for job in jobs}
     for job in jobs:
         done = load_done(root, job, keys[job.key])
