@@ -4,6 +4,8 @@ digest behind it sees every change of contents and none of construction."""
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pandas as pd
 import pytest
@@ -140,3 +142,30 @@ def test_resumed_evaluation_redraws_nothing_unchanged(tmp_path):
     evaluate("guarantee", cfg, tmp_path / "out")
     now = {p.name: p.stat().st_mtime_ns for p in figs.iterdir()}
     assert {k for k in now if now[k] != stamps.get(k)} == {"guarantee_a.png", "guarantee_a.pdf"}
+
+
+def test_figures_in_a_process_pool_write_what_serial_drawing_writes(tmp_path):
+    """RunDir.figures with a pool: the same PNG bytes and records as one at a time, the
+    up-to-date figures skipped, and a failing draw raises in the caller."""
+    from concurrent.futures import ProcessPoolExecutor
+
+    specs = [(f"f{i}", bars, (_df((1.0, 2.0, float(i))),), {"title": f"t{i}"})
+             for i in range(3)]
+    serial = RunDir(tmp_path / "serial")
+    assert serial.figures(specs) == [True] * 3
+    pooled = RunDir(tmp_path / "pooled")
+    with ProcessPoolExecutor(2) as ex:
+        assert pooled.figures(specs[:1]) == [True]
+        assert pooled.figures(specs, executor=ex) == [False, True, True]
+        for i in range(3):
+            assert ((pooled.path / "figures" / f"f{i}.png").read_bytes()
+                    == (serial.path / "figures" / f"f{i}.png").read_bytes())
+            # the PDF carries its creation time: the records agree on inputs and PNG
+            rec, ref = (json.loads((r.path / ".figures" / f"f{i}.json").read_text())
+                        for r in (pooled, serial))
+            assert (rec["inputs"], rec["png"]) == (ref["inputs"], ref["png"])
+        assert pooled.figures(specs, executor=ex) == [False] * 3
+        bad = [("g0", bars, (_df(),), {"title": "x"}), ("g1", bars, ("no frame",), {})]
+        with pytest.raises(TypeError):
+            pooled.figures(bad, executor=ex)
+    assert not (pooled.path / ".figures" / "g1.json").exists()

@@ -326,6 +326,24 @@ def _sha256(path: Path) -> str:
     return hashlib.sha256(Path(path).read_bytes()).hexdigest()
 
 
+def render_figure(folder, name: str, draw, args=(), kwargs=None) -> None:
+    """Draw ``draw(*args, **kwargs)`` and write ``<folder>/figures/<name>.png`` (300 dpi)
+    and ``.pdf`` atomically (:func:`emgdz.plots.style.render`); used by
+    :meth:`RunDir.figures`, in this process or in a worker."""
+    import matplotlib.pyplot as plt
+
+    from emgdz.plots.style import render
+
+    fig = draw(*args, **(kwargs or {}))
+    try:
+        for ext in ("png", "pdf"):
+            path = Path(folder) / "figures" / f"{name}.{ext}"
+            path.parent.mkdir(parents=True, exist_ok=True)
+            atomic_write_bytes(path, render(fig, ext))
+    finally:
+        plt.close(fig)
+
+
 def _figure_key(draw, args, kwargs) -> str:
     """The digest of a figure's inputs and of the code that draws it (RunDir.figure): the
     source of every module of :mod:`emgdz.plots` and of ``draw``'s own module."""
@@ -450,26 +468,46 @@ class RunDir:
         ``.figures/<name>.json``, written after them. A figure is redrawn when that record
         is missing or different, or when either file is missing or no longer matches it.
         """
-        import matplotlib.pyplot as plt
+        return self.figures([(name, draw, args, kwargs)]) == [True]
 
-        record = self.file(f".figures/{name}.json")
-        key = _figure_key(draw, args, kwargs)
+    def figures(self, specs, executor=None) -> list[bool]:
+        """:meth:`figure` for several ``(name, draw, args, kwargs)``; with ``executor`` (a
+        :class:`concurrent.futures.Executor`, e.g. the run's process pool) the figures that
+        must be redrawn are drawn and rendered there in parallel. The files and records
+        are those :meth:`figure` writes, whatever the executor. Returns, per figure,
+        whether it was drawn."""
+        todo = []
+        for name, draw, args, kwargs in specs:
+            key = _figure_key(draw, args, kwargs)
+            if self._figure_current(name, key):
+                log.debug("figure %s: inputs unchanged, not redrawn", name)
+            else:
+                todo.append((name, draw, args, kwargs, key))
+        if executor is None or len(todo) < 2:
+            for name, draw, args, kwargs, _ in todo:
+                render_figure(self.path, name, draw, args, kwargs)
+        else:
+            futures = [executor.submit(render_figure, self.path, name, draw, args, kwargs)
+                       for name, draw, args, kwargs, _ in todo]
+            for f in futures:
+                f.result()
+        for name, _, _, _, key in todo:
+            files = [self.path / "figures" / f"{name}.{ext}" for ext in ("png", "pdf")]
+            write_json(self.file(f".figures/{name}.json"),
+                       {"inputs": key, **{f.suffix[1:]: _sha256(f) for f in files}})
+        drawn = {t[0] for t in todo}
+        return [spec[0] in drawn for spec in specs]
+
+    def _figure_current(self, name: str, key: str) -> bool:
+        """Whether ``figures/<name>`` was saved from inputs of digest ``key`` and both of
+        its files are still what was saved."""
         files = [self.path / "figures" / f"{name}.{ext}" for ext in ("png", "pdf")]
         try:
-            old = json.loads(record.read_text())
-            if old.get("inputs") == key and all(
-                    f.is_file() and _sha256(f) == old.get(f.suffix[1:]) for f in files):
-                log.debug("figure %s: inputs unchanged, not redrawn", name)
-                return False
+            old = json.loads((self.path / ".figures" / f"{name}.json").read_text())
+            return old.get("inputs") == key and all(
+                f.is_file() and _sha256(f) == old.get(f.suffix[1:]) for f in files)
         except (OSError, ValueError, AttributeError):
-            pass
-        fig = draw(*args, **kwargs)
-        try:
-            self.save_figure(fig, name)
-        finally:
-            plt.close(fig)
-        write_json(record, {"inputs": key, **{f.suffix[1:]: _sha256(f) for f in files}})
-        return True
+            return False
 
     def start_log(self) -> None:
         """Copy the package logger's records (INFO and up) to ``log.txt``."""

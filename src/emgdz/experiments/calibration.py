@@ -438,9 +438,15 @@ def write_calibration(trials, out_dir: str | Path, **kwargs) -> pd.DataFrame:
     (and ``.parquet`` when pyarrow is installed), atomically. ``out_dir`` is a folder or a
     :class:`emgdz.runs.RunDir`. Returns the table (put it in ``res["calibration"]`` for the
     report section)."""
+    df = calibration_table(trials, **kwargs)            # computed before anything is written
+    return write_calibration_table(df, out_dir)
+
+
+def write_calibration_table(df: pd.DataFrame, out_dir: str | Path) -> pd.DataFrame:
+    """Write a :func:`calibration_table` to ``<out_dir>/tables/calibration.csv`` (and
+    ``.parquet``) atomically; return it."""
     from emgdz.runs import write_table
 
-    df = calibration_table(trials, **kwargs)            # computed before anything is written
     out = Path(getattr(out_dir, "path", out_dir)) / "tables"
     out.mkdir(parents=True, exist_ok=True)
     write_table(df, out / "calibration")

@@ -196,17 +196,31 @@ def _summary(res: dict) -> dict:
             or k in ("orderings", "violations_total")}
 
 
-def _save(run: RunDir, name: str, fig) -> None:
-    import matplotlib.pyplot as plt
+def _open_pool():
+    """The process pool of this run (:func:`_pool`), or None when it runs without one."""
+    from emgdz.experiments.sweep import _OPEN_POOL
 
-    run.save_figure(fig, name)
-    plt.close(fig)
+    return _OPEN_POOL.get("ex")
 
 
-def _figure(run: RunDir, name: str, draw, *args, **kwargs) -> None:
-    """``draw(*args, **kwargs)`` saved as ``figures/<name>``; not redrawn on a resume whose
-    inputs are unchanged (:meth:`~emgdz.runs.RunDir.figure`)."""
-    run.figure(name, draw, *args, **kwargs)
+class _Done:
+    """An already computed result with the ``result()`` of a future."""
+
+    def __init__(self, value):
+        self.value = value
+
+    def result(self):
+        return self.value
+
+
+def _calibration(data: Path, sids) -> pd.DataFrame:
+    """The calibration table (:func:`emgdz.experiments.calibration.calibration_table`) of
+    the subjects' random-tracking trials; run in a worker of the pool."""
+    from emgdz.data import load_quesada
+    from emgdz.experiments.calibration import calibration_table
+
+    mj = load_quesada(data, subjects=sids, protocol=["MJ"], raw=False, mvc=False)
+    return calibration_table(mj.trials())
 
 
 def _pool(cfg: EvalConfig):
@@ -245,12 +259,11 @@ def _experiment1(run: RunDir, data: Path, cfg: EvalConfig, kind: str, res: dict,
                                       model_overrides=cfg.model_overrides)
     run.write_table(df_all, "tables/guarantee_rows")
     # the input statistics of the random-tracking (training-protocol) trials beside their
-    # sources: the simulated cohort's calibration, or the real data's own statistics
-    from emgdz.data import load_quesada
-    from emgdz.experiments.calibration import write_calibration
-
-    mj = load_quesada(data, subjects=sids, protocol=["MJ"], raw=False, mvc=False)
-    res["calibration"] = write_calibration(mj.trials(), run)
+    # sources: the simulated cohort's calibration, or the real data's own statistics;
+    # computed in a worker of the run's pool while the others draw the figures
+    pool = _open_pool()
+    calibration = (pool.submit(_calibration, data, sids) if pool is not None
+                   else _Done(_calibration(data, sids)))
     # figures, violations and the paper comparison use the primary kind; the envelope
     # comparison table puts the kinds side by side
     df = df_all[df_all.envelope == primary].reset_index(drop=True)
@@ -262,15 +275,20 @@ def _experiment1(run: RunDir, data: Path, cfg: EvalConfig, kind: str, res: dict,
     res["violations"] = viol
     run.write_table(viol, "tables/guarantee_violations")
     test = df[df.split == "test"]
+    specs = []                              # (name, draw, args, kwargs), drawn together
+
+    def figure(name, draw, *args, **kwargs):
+        specs.append((name, draw, args, kwargs))
+
     if kind != "sca":
-        _figure(run, "guarantee_a", figs.guarantee_a, test)
-        _figure(run, "guarantee_b", figs.guarantee_b, test)
-        _figure(run, "error_distributions", figs.error_distributions,
-                {"hists": hists, "bins": ERROR_BINS, "rows": test})
-        _figure(run, "pci_per_model", figs.pci_per_model, test, paper.PCI)
+        figure("guarantee_a", figs.guarantee_a, test)
+        figure("guarantee_b", figs.guarantee_b, test)
+        figure("error_distributions", figs.error_distributions,
+               {"hists": hists, "bins": ERROR_BINS, "rows": test})
+        figure("pci_per_model", figs.pci_per_model, test, paper.PCI)
         if (df.split != "test").any():
-            _figure(run, "unseen_tasks", figs.unseen_tasks, df)
-    _figure(run, "sca_vs_dza", figs.sca_vs_dza, test)
+            figure("unseen_tasks", figs.unseen_tasks, df)
+    figure("sca_vs_dza", figs.sca_vs_dza, test)
     from emgdz.experiments.guarantee import job_kind
     from emgdz.plots import guarantee_online as gfigs
 
@@ -279,16 +297,20 @@ def _experiment1(run: RunDir, data: Path, cfg: EvalConfig, kind: str, res: dict,
     if kind != "sca":
         acfs = {s: load_arrays(run.path, Job(job_kind(primary), s, model, cfg.seed))
                 for s in sids}
-        _figure(run, "error_diagnostics", gfigs.error_diagnostics, acfs,
-                test[test.model == model], model=model, fs=100.0)
-        _figure(run, "assistance_given", gfigs.assistance_given, test)
+        figure("error_diagnostics", gfigs.error_diagnostics, acfs,
+               test[test.model == model], model=model, fs=100.0)
+        figure("assistance_given", gfigs.assistance_given, test)
     if arrays:
         row = test[(test.subject == sids[0]) & (test.model == model)
                    & (test.joint == "shoulder_elv")].iloc[0]
-        _figure(run, "assistance_types", figs.assistance_types,
-                {"tau_h": arrays["tau_h"][:, 0], "tau_hat": arrays["tau_hat"][:, 0],
-                 "t_dz": float(row.t_dz), "subject": sids[0], "model": model,
-                 "joint": "shoulder_elv"})
+        figure("assistance_types", figs.assistance_types,
+               {"tau_h": arrays["tau_h"][:, 0], "tau_hat": arrays["tau_hat"][:, 0],
+                "t_dz": float(row.t_dz), "subject": sids[0], "model": model,
+                "joint": "shoulder_elv"})
+    run.figures(specs, executor=pool)
+    from emgdz.experiments.calibration import write_calibration_table
+
+    res["calibration"] = write_calibration_table(calibration.result(), run)
 
 
 def _experiment2(run: RunDir, cfg: EvalConfig, res: dict, progress: bool) -> None:
@@ -321,10 +343,11 @@ def _experiment2(run: RunDir, cfg: EvalConfig, res: dict, progress: bool) -> Non
         res["assistance_other"] = flat_o
         run.write_table(flat_o, f"tables/assistance_{other}")
     run.write_table(flat, "tables/assistance")
-    _figure(run, "assistance", figs.assistance_figure, df)
     from emgdz.plots import guarantee_online as gfigs
 
-    _figure(run, "online_vs_offline", gfigs.online_vs_offline, df)
+    run.figures([("assistance", figs.assistance_figure, (df,), {}),
+                 ("online_vs_offline", gfigs.online_vs_offline, (df,), {})],
+                executor=_open_pool())
     atomic_write_text(run.file("tables/thresholds.json"), json.dumps(thresholds, indent=1))
 
 

@@ -423,9 +423,11 @@ def run_jobs(fn: Callable[[Job, dict], dict], jobs: Sequence[Job], root: str | P
 #: Modules a local process pool's workers use, imported once in the parent before the pool
 #: forks (or preloaded by the fork server) instead of once per worker and pool. Measured
 #: here: ``torch`` 1.1 s, ``torch._dynamo`` 0.9 s (the first ``torch.optim`` optimizer
-#: imports it), the emgdz training and evaluation modules 0.9 s.
+#: imports it), the emgdz training and evaluation modules 0.9 s, the figure modules and
+#: pyplot 0.24 s (figures are drawn in the workers: :meth:`emgdz.runs.RunDir.figures`).
 PRELOAD = ("torch", "torch._dynamo", "emgdz.data", "emgdz.models", "emgdz.bound.diagnostics",
-           "emgdz.experiments.offline")
+           "emgdz.experiments.offline", "matplotlib.pyplot", "emgdz.plots.paper",
+           "emgdz.plots.guarantee_online")
 
 _OPEN_POOL: dict = {}          # the pool of the innermost process_pool(): {"n", "ex"}
 
