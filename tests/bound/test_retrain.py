@@ -110,3 +110,19 @@ def test_R_rules_follow_their_definitions():
     assert user.R_rule_ == "user" and user.R_ == 7.5
     with pytest.raises(ValueError, match="R"):
         BoundedLinearHead(R="huge").fit(H, y)
+
+
+def test_a_shared_svd_gives_the_same_head():
+    """The heads of several joints on the same features share one SVD of H (train.py):
+    exactly the head computed with its own."""
+    rng = np.random.default_rng(4)
+    H = np.column_stack([rng.normal(size=(300, 5)), np.ones(300)])
+    svd = np.linalg.svd(H, full_matrices=False)
+    for _joint in range(2):
+        y = H @ rng.normal(size=6) + rng.normal(0, 0.3, 300)
+        own = BoundedLinearHead().fit(H, y)
+        shared = BoundedLinearHead().fit(H, y, svd=svd)
+        np.testing.assert_array_equal(own.coef_, shared.coef_)
+        assert (own.k_star_, own.l_b_star_) == (shared.k_star_, shared.l_b_star_)
+    with pytest.raises(ValueError, match="thin SVD"):
+        BoundedLinearHead().fit(H[:200], y[:200], svd=svd)

@@ -130,8 +130,12 @@ class BoundedLinearHead(RegressorMixin, BaseEstimator):
         self.trace = trace
 
     # -- public API -------------------------------------------------------------------------
-    def fit(self, H, y) -> BoundedLinearHead:
-        """Fit on features H of shape (n, m) and targets y of shape (n,)."""
+    def fit(self, H, y, *, svd=None) -> BoundedLinearHead:
+        """Fit on features H of shape (n, m) and targets y of shape (n,).
+
+        ``svd``: the thin SVD ``np.linalg.svd(H, full_matrices=False)`` when the caller
+        has it (the heads of several joints on the same features share one); the result
+        is then exactly that of computing it here."""
         H, y = self._validate(H, y)
         n, m = H.shape
         self.C_ = float(np.sqrt((H ** 2).sum(axis=1)).max())
@@ -142,7 +146,10 @@ class BoundedLinearHead(RegressorMixin, BaseEstimator):
         self.delta_ = float(self.delta)
         self.n_samples_ = n
         self.n_features_in_ = m
-        U, s, Vt = np.linalg.svd(H, full_matrices=False)
+        U, s, Vt = np.linalg.svd(H, full_matrices=False) if svd is None else svd
+        if U.shape != (n, min(n, m)) or s.shape != (min(n, m),) or Vt.shape[1] != m:
+            raise ValueError(f"svd has shapes {U.shape}, {s.shape}, {Vt.shape}; expected "
+                             f"the thin SVD of H of shape {H.shape}")
         keep = s > s[0] * 1e-12 if s.size and s[0] > 0 else np.zeros_like(s, bool)
         U, s, Vt = U[:, keep], s[keep], Vt[keep]
         lam_max = float(s[0] ** 2) if s.size else 1.0

@@ -399,7 +399,9 @@ def fit_arrays(X: np.ndarray, Y: np.ndarray, *, model: ModelConfig, muscles: Seq
         model = TrainedModel(cfg, net, muscles, joints, fs, x_mean, x_std, [],
                              envelope=envelope)
         H = model.features(X)
-        model.bounds = [_bounded_head(H, Y[:, j], cfg, counts, fs) for j in range(Y.shape[1])]
+        svd = np.linalg.svd(H, full_matrices=False)         # shared by the joints' heads
+        model.bounds = [_bounded_head(H, Y[:, j], cfg, counts, fs, svd)
+                        for j in range(Y.shape[1])]
         model.info = {"epochs": epochs, "random_state": int(random_state),
                       "n_train": int(X.shape[0])}
         return model
@@ -407,8 +409,8 @@ def fit_arrays(X: np.ndarray, Y: np.ndarray, *, model: ModelConfig, muscles: Seq
         torch.set_num_threads(old_threads)
 
 
-def _bounded_head(H: np.ndarray, y: np.ndarray, cfg: ModelConfig, counts, fs: float
-                  ) -> JointBound:
+def _bounded_head(H: np.ndarray, y: np.ndarray, cfg: ModelConfig, counts, fs: float,
+                  svd=None) -> JointBound:
     """Stage 2 for one joint (Eq. LB), with the premise diagnostics of its training
     residuals and L_B* recomputed with the effective sample size in place of n."""
     from emgdz.bound import l_b
@@ -416,7 +418,7 @@ def _bounded_head(H: np.ndarray, y: np.ndarray, cfg: ModelConfig, counts, fs: fl
 
     R = cfg.R if isinstance(cfg.R, str) else float(cfg.R)
     head = BoundedLinearHead(delta=cfg.delta, max_steps=cfg.max_steps, stop=cfg.stop,
-                             R=R).fit(H, y)
+                             R=R).fit(H, y, svd=svd)
     k = head.k_star_
     resid = y - H @ head.coef_
     diag = error_diagnostics(resid, fs=fs, segments=counts)
