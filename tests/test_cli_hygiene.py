@@ -135,3 +135,16 @@ def test_simulate_plot_writes_the_file_its_help_names(public_dir, tmp_path, monk
     res = runner.invoke(app, ["simulate", "plot", str(root), "--out", "t.jpg"])
     assert res.exit_code == 1 and "must be .png, .pdf or .svg" in res.stderr
     assert not (tmp_path / "t.jpg").exists()
+
+
+def test_a_pending_count_for_a_closed_stream_is_dropped_quietly(capsys):
+    """A handler whose stream is gone (a test runner's captured stream at exit) drops the
+    pending count instead of printing a logging error."""
+    buf = io.StringIO()
+    h = CollapsingHandler(buf)
+    rec = logging.LogRecord("emgdz", logging.INFO, __file__, 0, "same", (), None)
+    h.emit(rec)
+    h.emit(rec)
+    buf.close()
+    h._summary()
+    assert h._repeats == 0 and "Logging error" not in capsys.readouterr().err

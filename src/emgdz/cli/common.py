@@ -30,6 +30,8 @@ class CollapsingHandler(logging.StreamHandler):
     def _summary(self) -> None:
         if self._repeats:
             n, self._repeats = self._repeats, 0
+            if getattr(self.stream, "closed", False):    # e.g. a test runner's captured
+                return                                   # stream, gone before exit
             rec = logging.LogRecord("emgdz", logging.INFO, __file__, 0,
                                     "(the previous message was repeated %d more time%s)",
                                     (n, "s" if n > 1 else ""), None)
