@@ -142,3 +142,22 @@ def test_shared_read_gives_the_per_job_rows(cohort, monkeypatch):
     alone = thresholds_job(job, ctx)
     shared = thresholds_job(job, ctx, shared=thresholds_data([job], ctx))
     assert pd.DataFrame(shared["rows"]).equals(pd.DataFrame(alone["rows"]))
+
+
+def test_edited_data_is_recomputed_not_reused(cohort, tmp_path, caplog):
+    """The study's jobs are keyed on the subject's files: a dataset edited in place (same
+    path) recomputes its jobs instead of reusing results computed from the old files."""
+    import logging
+    import shutil
+
+    from emgdz.experiments.thresholds import run_thresholds
+
+    data = tmp_path / "data"
+    shutil.copytree(cohort, data)
+    first = run_thresholds(data, tmp_path / "out", models=["mvlr"], n_jobs=1)
+    f = data / "S1" / "S1.json"
+    f.write_text(json.dumps({**json.loads(f.read_text()), "note": "edited"}))
+    with caplog.at_level(logging.INFO, logger="emgdz"):
+        again = run_thresholds(data, tmp_path / "out", models=["mvlr"], n_jobs=1)
+    assert "0 already done, 1 to run" in caplog.text
+    pd.testing.assert_frame_equal(first, again)      # the edit changed no number

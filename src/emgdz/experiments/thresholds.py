@@ -141,10 +141,12 @@ def run_thresholds(data: str | Path, out: str | Path, *, models, subjects=None, 
     ctx = {"data": str(data), "n_train": 3, "n_calibration": N_CALIBRATION, "threads": 1,
            "rules": list(RULES), "levels": list(LEVELS),
            "model_overrides": model_overrides or {}}
-    from emgdz.experiments.guarantee import by_subject
+    from emgdz.experiments.guarantee import by_subject, guarantee_inputs
 
+    # keyed on the subject's files, like experiment 1: data edited in place is recomputed
     results = run_jobs(thresholds_job, jobs, study_root(out, ctx), context=ctx,
                        executor=executor, n_jobs=n_jobs, address=address, progress=progress,
+                       inputs=guarantee_inputs, location_keys=("data",),
                        shared=Shared(by_subject, thresholds_data))
     return pd.DataFrame([r for res in results for r in res["rows"]])
 
