@@ -9,7 +9,8 @@
    tracking and DZA assistance with a 4HNN on PTT (target of issue 13: DZA >= 150x real
    time on one core). For DZA the compiled run's time is split into the compiled ticks,
    the EMG generation (load sharing, excitation, EMG synthesis), the pipeline's packet work
-   (causal envelope, model, modulation) and its 1 kHz ticks.
+   (causal envelope, model, modulation) and its 1 kHz ticks (per tick, or compiled a block
+   of ticks per call: ``AssistPipeline.tick_block``).
 3. Four DZA trials one at a time and in lockstep (load sharing batched across them).
 4. The compiled loop's one-time cost: a fresh process with an empty numba cache (compile)
    and a second one with the cache filled (load).
@@ -246,6 +247,7 @@ def main() -> None:
     timer.wrap(assist.EMGGenerator, "__call__", "emg_generation")
     timer.wrap(realtime.AssistPipeline, "push_raw", "pipeline_packets")
     timer.wrap(realtime.AssistPipeline, "tick", "pipeline_ticks")
+    timer.wrap(realtime.AssistPipeline, "tick_block", "pipeline_tick_blocks")
     try:
         t0 = time.perf_counter()
         res = dza(7)

@@ -72,6 +72,12 @@ FAULT_KINDS = ("stale", "nan", "raw_range", "feature_range", "output", "replay",
 
 _EMPTY, _NOT_READY, _VALID, _INVALID = -1, 0, 1, 2
 
+# layout of the flat state of AssistPipeline.tick_block (see _tick_block): integers ...
+(_FI_HAS_LAST, _FI_LAST, _FI_STALE, _FI_ARMED, _FI_GOOD, _FI_SINCE, _FI_FAULTS, _FI_JUMP,
+ _FI_NSTALE, _FI_OUTPUT, _FI_TPS, _FI_CAP, _FI_STALE_TICKS, _FI_REARM, _FI_N) = range(15)
+# ... and floats
+_FF_GAIN, _FF_LV0, _FF_LV1, _FF_DT, _FF_T_NEWEST, _FF_STALE_AFTER, _FF_RAMP, _FF_N = range(8)
+
 
 class AssistPipeline:
     """EMG -> τ_r for one subject's trained model.
@@ -154,6 +160,8 @@ class AssistPipeline:
         self._rel_state = np.full(cap, _EMPTY, dtype=np.int8)
         self._rel_v = np.zeros((cap, 2))
         self.fault_counts = dict.fromkeys(FAULT_KINDS, 0)
+        self._flat_i = np.zeros(_FI_N, dtype=np.int64)    # tick_block's flat state
+        self._flat_f = np.zeros(_FF_N)
         self.tau_hat_log: np.ndarray | None = None
         self.last_index = -1           # 100-Hz sample index of the latest modulated estimate
         self.reset()
@@ -385,3 +393,190 @@ class AssistPipeline:
         if not (math.isfinite(out[0]) and math.isfinite(out[1])):   # pragma: no cover
             return 0.0, 0.0
         return out
+
+    def tick_block(self, k0: int, k1: int, out: np.ndarray) -> np.ndarray:
+        """τ_r of control ticks k0..k1-1 into ``out`` (N·m, shape (k1 − k0, 2)): exactly
+        what :meth:`tick` returns for k = k0, ..., k1 − 1 called in turn, and the same
+        state afterwards (tick clock, stale flag, release ring, ``fault_counts``, the
+        watchdog), with no packet pushed in between.
+
+        With numba (see :mod:`emgdz.sim._jit`) the ticks run as one compiled call of
+        :func:`_tick_block` on the pipeline's state in flat arrays, the same operations in
+        the same order as :meth:`tick` and the :class:`Watchdog` methods (bit-identical
+        outputs). Without numba, with ``EMGDZ_JIT=0``, for ``out`` not float64, or for a
+        subclass overriding :meth:`tick` or a watchdog method, it is the loop over
+        :meth:`tick` itself (the reference).
+
+        Returns
+        -------
+        out : ndarray of shape (k1 − k0, 2)
+        """
+        k0, k1 = int(k0), int(k1)
+        if k1 < k0:
+            raise ValueError(f"k1 ({k1}) must be >= k0 ({k0})")
+        if not isinstance(out, np.ndarray) or out.shape != (k1 - k0, 2):
+            raise ValueError(f"out must be an array of shape ({k1 - k0}, 2), got "
+                             f"{getattr(out, 'shape', type(out).__name__)}")
+        kernel = _tick_kernel() if self._flat_ok(out) else None
+        if kernel is None:
+            tick = self.tick
+            for k in range(k0, k1):
+                out[k - k0] = tick(k)
+        else:
+            self._tick_flat(kernel, k0, k1, out)
+        return out
+
+    def _flat_ok(self, out: np.ndarray) -> bool:
+        """Whether :func:`_tick_block` computes what :meth:`tick` does here."""
+        wd = type(self.watchdog)
+        return (out.dtype == np.float64 and out.flags.writeable
+                and type(self).tick is AssistPipeline.tick
+                and type(self)._fault is AssistPipeline._fault
+                and all(getattr(wd, m) is getattr(Watchdog, m)
+                        for m in ("tick", "output", "sample", "hold", "fault", "_fault")))
+
+    def _tick_flat(self, kernel, k0: int, k1: int, out: np.ndarray) -> None:
+        """Run ``kernel`` (:func:`_tick_block`, compiled or not) on the state packed into
+        flat arrays, then unpack it."""
+        wd, fc = self.watchdog, self.fault_counts
+        si, sf = self._flat_i, self._flat_f
+        last = self._last_k
+        si[_FI_HAS_LAST] = last is not None
+        si[_FI_LAST] = 0 if last is None else last
+        si[_FI_STALE] = self._stale
+        si[_FI_ARMED] = wd.armed
+        si[_FI_GOOD] = wd.good
+        si[_FI_SINCE] = wd.since
+        si[_FI_FAULTS] = wd.faults
+        si[_FI_JUMP] = fc["tick_jump"]
+        si[_FI_NSTALE] = fc["stale"]
+        si[_FI_OUTPUT] = fc["output"]
+        si[_FI_TPS] = self.ticks_per_sample
+        si[_FI_CAP] = self._cap
+        si[_FI_STALE_TICKS] = wd.stale_ticks
+        si[_FI_REARM] = wd.rearm_samples
+        sf[_FF_GAIN] = wd.gain
+        sf[_FF_LV0], sf[_FF_LV1] = wd.last_valid
+        sf[_FF_DT] = self.dt
+        sf[_FF_T_NEWEST] = self._t_newest
+        sf[_FF_STALE_AFTER] = wd.stale_after
+        sf[_FF_RAMP] = wd.ramp
+        kernel(k0, k1, si, sf, self._rel_i, self._rel_state, self._rel_v, out)
+        if k1 > k0:
+            self._last_k = int(si[_FI_LAST])
+        self._stale = bool(si[_FI_STALE])
+        wd.armed = bool(si[_FI_ARMED])
+        wd.good = int(si[_FI_GOOD])
+        wd.since = int(si[_FI_SINCE])
+        wd.faults = int(si[_FI_FAULTS])
+        fc["tick_jump"] = int(si[_FI_JUMP])
+        fc["stale"] = int(si[_FI_NSTALE])
+        fc["output"] = int(si[_FI_OUTPUT])
+        wd.gain = float(sf[_FF_GAIN])
+        wd.last_valid = (float(sf[_FF_LV0]), float(sf[_FF_LV1]))
+
+
+def _tick_block(k0, k1, si, sf, rel_i, rel_state, rel_v, out):
+    """:meth:`AssistPipeline.tick` for k = k0..k1-1 (with the :class:`Watchdog` methods it
+    calls inlined) on flat state: ``si`` (int64) and ``sf`` (float64) in the ``_FI_*`` /
+    ``_FF_*`` layouts, updated in place, the release ring (``rel_i``, ``rel_state``,
+    ``rel_v``) and τ_r into ``out`` (k1 − k0, 2). Plain Python here (this module does not
+    import numba); :meth:`AssistPipeline.tick_block` runs it compiled."""
+    has_last, last, was_stale = si[_FI_HAS_LAST] != 0, si[_FI_LAST], si[_FI_STALE] != 0
+    armed, good, since, faults = si[_FI_ARMED] != 0, si[_FI_GOOD], si[_FI_SINCE], \
+        si[_FI_FAULTS]
+    n_jump, n_stale, n_output = si[_FI_JUMP], si[_FI_NSTALE], si[_FI_OUTPUT]
+    tps, cap, stale_ticks, rearm = si[_FI_TPS], si[_FI_CAP], si[_FI_STALE_TICKS], \
+        si[_FI_REARM]
+    gain, lv0, lv1 = sf[_FF_GAIN], sf[_FF_LV0], sf[_FF_LV1]
+    dt, t_newest, stale_after, ramp = sf[_FF_DT], sf[_FF_T_NEWEST], sf[_FF_STALE_AFTER], \
+        sf[_FF_RAMP]
+    for k in range(k0, k1):
+        if has_last and k != last + 1:
+            n_jump += 1                         # _fault("tick_jump") -> Watchdog._fault
+            if armed:
+                faults += 1
+            armed = False
+            good = 0
+        has_last = True
+        last = k
+        stale = k * dt - t_newest > stale_after
+        if stale and not was_stale:
+            n_stale += 1                        # _fault("stale")
+            if armed:
+                faults += 1
+            armed = False
+            good = 0
+        was_stale = stale
+        if k % tps == 0:
+            i = k // tps
+            s = i % cap
+            if rel_i[s] == i:
+                rel_i[s] = -1
+                state = rel_state[s]
+                if stale or state == _NOT_READY:
+                    since = 0                   # Watchdog.hold
+                    good = 0
+                elif state == _VALID:
+                    since = 0                   # Watchdog.sample(True, value)
+                    good += 1
+                    lv0 = rel_v[s, 0]
+                    lv1 = rel_v[s, 1]
+                    if not armed and good >= rearm:
+                        armed = True
+                else:
+                    n_output += 1               # Watchdog.sample(False)
+                    since = 0
+                    if armed:
+                        faults += 1
+                    armed = False
+                    good = 0
+        since += 1                              # Watchdog.tick
+        if since > stale_ticks and (armed or good != 0):
+            if armed:
+                faults += 1
+            armed = False
+            good = 0
+        if armed:
+            g = gain + ramp                     # min(1.0, gain + ramp)
+            gain = g if g < 1.0 else 1.0
+        else:
+            g = gain - ramp                     # max(0.0, gain - ramp)
+            gain = g if g > 0.0 else 0.0
+        o1, o2 = gain * lv0, gain * lv1         # Watchdog.output
+        if not (math.isfinite(o1) and math.isfinite(o2)):   # pragma: no cover
+            o1 = o2 = 0.0
+        out[k - k0, 0] = o1
+        out[k - k0, 1] = o2
+    si[_FI_HAS_LAST] = has_last
+    si[_FI_LAST] = last
+    si[_FI_STALE] = was_stale
+    si[_FI_ARMED] = armed
+    si[_FI_GOOD] = good
+    si[_FI_SINCE] = since
+    si[_FI_FAULTS] = faults
+    si[_FI_JUMP] = n_jump
+    si[_FI_NSTALE] = n_stale
+    si[_FI_OUTPUT] = n_output
+    sf[_FF_GAIN] = gain
+    sf[_FF_LV0] = lv0
+    sf[_FF_LV1] = lv1
+
+
+_KERNEL: list = []      # [emgdz.sim._jit, the compiled _tick_block], filled on first use
+
+
+def _tick_kernel():
+    """The compiled :func:`_tick_block`, or None when numba is absent or disabled (also
+    within :func:`emgdz.sim._jit.reference_path`). numba is imported on first use, so that
+    the control package stays importable, and light, without it."""
+    if not _KERNEL:
+        from emgdz.sim import _jit
+
+        _KERNEL.append(_jit)
+    jit = _KERNEL[0]
+    if not jit.ENABLED:
+        return None
+    if len(_KERNEL) == 1:
+        _KERNEL.append(jit.njit(_tick_block))
+    return _KERNEL[1]

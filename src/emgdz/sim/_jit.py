@@ -32,7 +32,7 @@ log = logging.getLogger("emgdz")
 #: names the cache directory.
 SOURCES = ("sim/_jit.py", "sim/human.py", "sim/muscles.py", "sim/plant.py", "sim/loop.py",
            "_sosfilt.py",
-           "control/lowlevel.py", "control/safety.py")
+           "control/lowlevel.py", "control/safety.py", "control/realtime.py")
 
 _WANTED = os.environ.get("EMGDZ_JIT", "1").strip() != "0"
 _numba = None

@@ -106,15 +106,15 @@ class SimulatedAssistSource:
         loop: the same calls as :meth:`reference` tick by tick. Between two packets the
         pipeline's output depends only on what was pushed and on the tick index, so a
         whole block can be computed at its start (``k0`` a multiple of ``block``,
-        ``k1 − k0 <= block``; the histories complete up to k0 − 1)."""
+        ``k1 − k0 <= block``; the histories complete up to k0 − 1), in one call of
+        :meth:`AssistPipeline.tick_block <emgdz.control.realtime.AssistPipeline.tick_block>`
+        (compiled; bit-identical to the per-tick calls)."""
         if k0 % self.block or not 0 < k1 - k0 <= self.block:
             raise ValueError(f"ticks {k0}..{k1 - 1} are not within one block of "
                              f"{self.block} starting at a block boundary")
         if k0 - self.done >= self.block:
             self._generate(self.done + self.block)
-        tick = self.pipeline.tick
-        for k in range(k0, k1):
-            out[k - k0] = tick(k)
+        self.pipeline.tick_block(k0, k1, out)
 
     def finish(self, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Generate the rest (whole bins) and return raw EMG, activations, infeasible."""
