@@ -17,18 +17,23 @@ from scipy import signal
 
 def _df2t(sos, x, zi, y):
     """y[n, c] from x (n, ch) through the cascade ``sos`` (n_sec, 6), state zi
-    (n_sec, 2, ch) updated in place (scipy's layout for axis=0)."""
+    (n_sec, 2, ch) updated in place (scipy's layout for axis=0). Each channel runs
+    scipy's recursion with its operations in scipy's order; the channels are the
+    innermost loop, so that their independent recursions overlap in the CPU instead of
+    waiting on one another's latency (the same numbers, several times faster)."""
     n, ch = x.shape
     n_sec = sos.shape[0]
-    for c in range(ch):
-        for k in range(n):
-            x_cur = x[k, c]
-            for s in range(n_sec):
-                x_new = sos[s, 0] * x_cur + zi[s, 0, c]
-                zi[s, 0, c] = sos[s, 1] * x_cur - sos[s, 4] * x_new + zi[s, 1, c]
-                zi[s, 1, c] = sos[s, 2] * x_cur - sos[s, 5] * x_new
-                x_cur = x_new
-            y[k, c] = x_cur
+    for k in range(n):
+        for c in range(ch):
+            y[k, c] = x[k, c]
+        for s in range(n_sec):
+            b0, b1, b2, a1, a2 = sos[s, 0], sos[s, 1], sos[s, 2], sos[s, 4], sos[s, 5]
+            for c in range(ch):
+                x_cur = y[k, c]
+                x_new = b0 * x_cur + zi[s, 0, c]
+                zi[s, 0, c] = b1 * x_cur - a1 * x_new + zi[s, 1, c]
+                zi[s, 1, c] = b2 * x_cur - a2 * x_new
+                y[k, c] = x_new
 
 
 _KERNEL: list = []      # [compiled _df2t] or [None] (numba absent / disabled), on first use
