@@ -114,3 +114,29 @@ def test_compiled_load_sharing_equals_the_vectorised_form(monkeypatch):
     feas = ~inf_c
     np.testing.assert_allclose(np.einsum("nij,nj->ni", m.torque_matrix(q), a_c)[feas],
                                tau[feas], atol=1e-8)
+
+
+def test_compiled_moment_arms_equal_pchip_exactly(monkeypatch):
+    """The compiled moment arms run scipy's PPoly evaluation of the PCHIP interpolants
+    step by step: bit-identical to scipy, inside and outside the tabulated range, at the
+    breakpoints (half-open intervals, the last one closed) and for NaN angles."""
+    from emgdz.sim import _jit
+    from emgdz.sim.muscles import _EL_ANGLES, _SH_ANGLES
+
+    if not _jit.ENABLED:
+        pytest.skip("numba not installed (the scipy interpolants are the only path)")
+    rng = np.random.default_rng(4)
+    m = MuscleModel(strength=1.3)
+    q = rng.uniform(-1.0, 3.5, (5000, 2))
+    q[:4, 0], q[:4, 1] = _SH_ANGLES, _EL_ANGLES[::-1]
+    q[4:8] = np.nextafter(q[:4], -10.0)                # just below each breakpoint
+    q[8:12] = np.nextafter(q[:4], 10.0)                # and just above
+    q[12, 0] = q[13, 1] = np.nan
+    fast = m.moment_arms(q)
+    one = m.moment_arms(q[20])                          # a single posture (2,)
+    monkeypatch.setattr(_jit, "ENABLED", False)
+    ref = m.moment_arms(q)
+    assert fast.shape == ref.shape == (5000, 2, 10)
+    np.testing.assert_array_equal(fast, ref)            # NaN where scipy gives NaN
+    assert np.isnan(ref[12, 0]).all() and np.isfinite(ref[12, 1]).all()
+    np.testing.assert_array_equal(one, ref[20:21])

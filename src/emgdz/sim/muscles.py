@@ -89,9 +89,21 @@ class MuscleModel:
         self._el = PchipInterpolator(_EL_ANGLES, np.array(
             [_ELBOW_CM.get(m, zero) for m in MUSCLES]).T / 100.0, extrapolate=False)
 
+        # the interpolants' breakpoints and power-basis coefficients for _arms_kernel
+        self._pp = tuple(np.ascontiguousarray(a, dtype=float)
+                         for a in (self._sh.x, self._sh.c, self._el.x, self._el.c))
+
     def moment_arms(self, q: np.ndarray) -> np.ndarray:
-        """Moment arms R of shape (n, 2, 10) in m for q of shape (n, 2) (rad)."""
+        """Moment arms R of shape (n, 2, 10) in m for q of shape (n, 2) (rad).
+
+        Compiled (numba), :func:`_arms_kernel` evaluates the PCHIP polynomials with the
+        operations of scipy's ``PPoly`` evaluation in its order (bit-identical, pinned by
+        a test); without numba the scipy interpolants run."""
         q = np.atleast_2d(q)
+        if _jit.ENABLED and q.ndim == 2 and q.shape[1] == 2:
+            out = np.empty((q.shape[0], 2, len(self.names)))
+            _arms_kernel(np.ascontiguousarray(q, dtype=float), *self._pp, out)
+            return out
         qs = np.clip(q[:, 0], _SH_ANGLES[0], _SH_ANGLES[-1])
         qe = np.clip(q[:, 1], _EL_ANGLES[0], _EL_ANGLES[-1])
         return np.stack([self._sh(qs), self._el(qe)], axis=1)
@@ -324,5 +336,51 @@ def _share_kernel(tau, A, c, a_out, fnorm_out, max_iter, tol):
         fnorm_out[k] = fnorm
 
 
+def _ppoly_eval(x, c, xq, out, r, j):
+    """``out[r, j, :]`` = the piecewise polynomial (breakpoints ``x``, power-basis
+    coefficients ``c`` of shape (k + 1, n_intervals, m), no extrapolation) at ``xq``
+    clipped to [x[0], x[-1]], as scipy's ``PPoly.__call__`` computes it: the interval i
+    with x[i] <= xq < x[i + 1] (the last one closed), then
+    ``res = res + c[k - p, i] * z * 1.0`` for p = 0..k with z = 1, s, s·s, ... and
+    s = xq − x[i]; NaN for a NaN ``xq``."""
+    nx = x.shape[0]
+    lo, hi = x[0], x[nx - 1]
+    v = xq
+    if v < lo:                          # np.clip (NaN passes)
+        v = lo
+    elif v > hi:
+        v = hi
+    m = c.shape[2]
+    if not (lo <= v <= hi):
+        for i in range(m):
+            out[r, j, i] = np.nan
+        return
+    if v == hi:
+        iv = nx - 2
+    else:
+        iv = 0
+        while iv < nx - 2 and v >= x[iv + 1]:
+            iv += 1
+    s = v - x[iv]
+    kk = c.shape[0]
+    for i in range(m):
+        res = 0.0
+        z = 1.0
+        for p in range(kk):
+            res = res + c[kk - p - 1, iv, i] * z * 1.0
+            if p < kk - 1:
+                z *= s
+        out[r, j, i] = res
+
+
+def _arms_kernel(q, x_sh, c_sh, x_el, c_el, out):
+    """Moment arms (n, 2, m) of :meth:`MuscleModel.moment_arms` for q (n, 2)."""
+    for r in range(q.shape[0]):
+        _ppoly_eval(x_sh, c_sh, q[r, 0], out, r, 0)
+        _ppoly_eval(x_el, c_el, q[r, 1], out, r, 1)
+
+
+_ppoly_eval = _jit.njit(_ppoly_eval)
+_arms_kernel = _jit.njit(_arms_kernel)
 _dual = _jit.njit(_dual)
 _share_kernel = _jit.njit(_share_kernel)
