@@ -140,3 +140,21 @@ def test_compiled_moment_arms_equal_pchip_exactly(monkeypatch):
     np.testing.assert_array_equal(fast, ref)            # NaN where scipy gives NaN
     assert np.isnan(ref[12, 0]).all() and np.isfinite(ref[12, 1]).all()
     np.testing.assert_array_equal(one, ref[20:21])
+
+
+def test_compiled_excitation_equals_numpy_exactly(monkeypatch, mm):
+    """The compiled inverse activation dynamics: the numpy steps element by element
+    (bit-identical), with and without the previous sample, clipping at 0 and 1."""
+    from emgdz.sim import _jit
+
+    if not _jit.ENABLED:
+        pytest.skip("numba not installed (numpy is the only path)")
+    rng = np.random.default_rng(5)
+    a = np.clip(np.cumsum(rng.normal(0, 0.05, (300, 10)), axis=0) % 1.2, 0, 1)
+    prev = rng.random(10)
+    fast = [mm.excitation(a, 0.01), mm.excitation(a, 0.01, prev), mm.excitation(a[:1], 0.01)]
+    monkeypatch.setattr(_jit, "ENABLED", False)
+    ref = [mm.excitation(a, 0.01), mm.excitation(a, 0.01, prev), mm.excitation(a[:1], 0.01)]
+    for f, r in zip(fast, ref, strict=True):
+        np.testing.assert_array_equal(f, r)
+    assert (ref[1] == 0).any() and (ref[1] == 1).any() and ((ref[1] > 0) & (ref[1] < 1)).any()

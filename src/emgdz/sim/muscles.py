@@ -228,7 +228,17 @@ class MuscleModel:
         """Neural excitation u (n, 10) whose first-order activation dynamics give ``a``:
         ``da/dt = (u - a) / tau``, tau = tau_act if rising else tau_deact, with a causal
         (backward) difference from ``a_prev`` (the sample before ``a[0]``; default a[0]);
-        u clipped to [0, 1]."""
+        u clipped to [0, 1]. Compiled (numba) in :func:`_excitation_kernel`, the same
+        elementwise operations (bit-identical)."""
+        if (_jit.ENABLED and isinstance(a, np.ndarray) and a.ndim == 2 and a.shape[0] > 0
+                and a.dtype == np.float64):
+            prev = a[0] if a_prev is None else np.asarray(a_prev, dtype=float)
+            if prev.shape == a.shape[1:]:
+                out = np.empty_like(a, order="C")
+                _excitation_kernel(np.ascontiguousarray(a), np.ascontiguousarray(prev),
+                                   float(dt), float(self.params.tau_act),
+                                   float(self.params.tau_deact), out)
+                return out
         prev = a[:1] if a_prev is None else np.asarray(a_prev)[None, :]
         da = np.diff(np.vstack([prev, a]), axis=0) / dt
         tau = np.where(da > 0, self.params.tau_act, self.params.tau_deact)
@@ -380,6 +390,24 @@ def _arms_kernel(q, x_sh, c_sh, x_el, c_el, out):
         _ppoly_eval(x_el, c_el, q[r, 1], out, r, 1)
 
 
+def _excitation_kernel(a, prev, dt, tau_act, tau_deact, out):
+    """:meth:`MuscleModel.excitation` for a (n, m) after ``prev`` (m,): per element
+    ``da = (a[k] - a[k-1]) / dt``, ``tau = tau_act if da > 0 else tau_deact``,
+    ``out = clip(a + tau * da, 0, 1)`` as ``np.clip`` (NaN passes)."""
+    n, m = a.shape
+    for k in range(n):
+        for i in range(m):
+            before = prev[i] if k == 0 else a[k - 1, i]
+            da = (a[k, i] - before) / dt
+            tau = tau_act if da > 0 else tau_deact
+            x = a[k, i] + tau * da
+            if not np.isnan(x):
+                x = x if x > 0.0 else 0.0
+                x = x if x < 1.0 else 1.0
+            out[k, i] = x
+
+
+_excitation_kernel = _jit.njit(_excitation_kernel)
 _ppoly_eval = _jit.njit(_ppoly_eval)
 _arms_kernel = _jit.njit(_arms_kernel)
 _dual = _jit.njit(_dual)
