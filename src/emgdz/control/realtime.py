@@ -300,17 +300,19 @@ class AssistPipeline:
         rows = self.stream.process(chunk, validate=False)     # checked above
         j0 = -(-start // dec)
         lo, hi = self.env_limits
+        r_min, r_max = rows.min(axis=1), rows.max(axis=1)     # per row, as row.min() does
+        bad = ((r_min < lo) | (r_max > hi)).tolist()
         # the packet's estimates in one product (4HNN), for the rows before any bad one
         pre = None
         block = getattr(self.predictor, "predict_block", None)
         if block is not None and not self.sequence and rows.shape[0] > 1:
-            ok = (rows.min(axis=1) >= lo) & (rows.max(axis=1) <= hi)
+            ok = (r_min >= lo) & (r_max <= hi)
             n_ok = rows.shape[0] if ok.all() else int(np.argmin(ok))
             if n_ok > 1:
                 pre = block(rows[:n_ok])
         for r in range(rows.shape[0]):
             row = rows[r]
-            if row.min() < lo or row.max() > hi:
+            if bad[r]:
                 self._fault("feature_range")
                 self._need_restart = True
                 self.stream.reset()
