@@ -57,7 +57,9 @@ class DeadZone:
 
     @property
     def _t2(self) -> tuple[float, float]:
-        t = np.broadcast_to(self.t_dz, (2,))
+        t = self.t_dz
+        if t.shape != (2,):                 # (one per joint: no broadcast needed per call)
+            t = np.broadcast_to(t, (2,))
         return float(t[0]), float(t[1])
 
     def __repr__(self) -> str:
@@ -102,7 +104,9 @@ class Scaled:
         return np.asarray(tau_hat, dtype=float) * self.s
 
     def pair(self, t1: float, t2: float) -> tuple[float, float]:
-        s = np.broadcast_to(self.s, (2,))
+        s = self.s
+        if s.shape != (2,):
+            s = np.broadcast_to(s, (2,))
         return t1 * float(s[0]), t2 * float(s[1])
 
     def __repr__(self) -> str:
