@@ -291,7 +291,23 @@ class EnvelopeStream:
 
 def _block_maps(sos: np.ndarray, L: int):
     """Linear maps of ``sosfilt`` over a block of L samples, per channel: outputs
-    ``y = O z0 + T u`` and final state ``z1 = A z0 + G u`` (z the flattened (n_sec, 2) zi)."""
+    ``y = O z0 + T u`` and final state ``z1 = A z0 + G u`` (z the flattened (n_sec, 2) zi).
+    Built once per filter and block length (every stream of a run shares them; the
+    arrays are read-only)."""
+    sos = np.ascontiguousarray(sos, dtype=float)
+    return _block_maps_of(sos.tobytes(), sos.shape, int(L))
+
+
+@functools.lru_cache(maxsize=32)
+def _block_maps_of(sos_bytes: bytes, shape: tuple, L: int):
+    sos = np.frombuffer(sos_bytes, dtype=float).reshape(shape).copy()
+    maps = _build_block_maps(sos, L)
+    for a in maps:
+        a.setflags(write=False)
+    return maps
+
+
+def _build_block_maps(sos: np.ndarray, L: int):
     ns = 2 * sos.shape[0]
     O, A = np.empty((L, ns)), np.empty((ns, ns))
     for i in range(ns):

@@ -19,6 +19,7 @@ Only the 8 recorded muscles are returned; the biceps only leak in through crosst
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -179,7 +180,15 @@ _shape_block = _jit.njit(_shape_block)
 
 
 def _stationary_std(sos: np.ndarray) -> float:
-    """Std of unit white noise through ``sos`` (from the impulse response energy)."""
+    """Std of unit white noise through ``sos`` (from the impulse response energy),
+    computed once per filter (every synthesiser of a run uses the same two)."""
+    sos = np.ascontiguousarray(sos, dtype=float)
+    return _stationary_std_of(sos.tobytes(), sos.shape)
+
+
+@functools.lru_cache(maxsize=64)
+def _stationary_std_of(sos_bytes: bytes, shape: tuple) -> float:
+    sos = np.frombuffer(sos_bytes, dtype=float).reshape(shape).copy()
     imp = np.zeros(20000)
     imp[0] = 1.0
     return float(np.sqrt((signal.sosfilt(sos, imp) ** 2).sum()))
