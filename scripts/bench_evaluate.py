@@ -21,6 +21,7 @@ The compiled loop's cache is warmed for each tree by one short run before timing
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 import statistics
@@ -74,6 +75,9 @@ def main() -> None:
                     help="another source tree (its src/ folder) timed in the same run")
     ap.add_argument("--repeats", type=int, default=1)
     ap.add_argument("--json", type=Path, default=None, help="also write the results here")
+    ap.add_argument("--keep", type=Path, default=None,
+                    help="write the runs into this new folder and keep them (to compare "
+                         "their tables); default: a temporary folder")
     args = ap.parse_args()
     trees = [("new", HERE)] + ([("reference", args.reference.resolve())]
                                if args.reference else [])
@@ -82,8 +86,12 @@ def main() -> None:
             raise SystemExit(f"{src}: not a source tree (no emgdz/__init__.py)")
     env = dict(os.environ)
     results: dict = {}
-    with tempfile.TemporaryDirectory(prefix="emgdz-bench-evaluate-") as tmp:
+    if args.keep is not None and args.keep.exists():
+        raise SystemExit(f"{args.keep}: exists; --keep needs a new folder")
+    with (contextlib.nullcontext(str(args.keep)) if args.keep
+          else tempfile.TemporaryDirectory(prefix="emgdz-bench-evaluate-")) as tmp:
         tmp = Path(tmp)
+        tmp.mkdir(parents=True, exist_ok=True)
         for name, src in trees:       # warm the numba cache; simulate the default cohort
             _run(src, ["evaluate", "--quick", "--out", str(tmp / f"warm-{name}")], env)
             subprocess.run([sys.executable, "-c", _COHORT], env={**env, "PYTHONPATH": str(src)},
