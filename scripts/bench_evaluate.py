@@ -58,11 +58,12 @@ def _run(src: Path, args: list[str], env: dict) -> float:
     return wall
 
 
-def time_once(src: Path, what: str, tmp: Path, env: dict, k: int) -> list[float]:
+def time_once(src: Path, what: str, tmp: Path, env: dict, k: int, label: str
+              ) -> list[float]:
     """Wall times (s) of the commands of ``what``, each writing to its own new folder."""
     out = []
     for i, cmd in enumerate(COMMANDS[what]):
-        dest = tmp / f"{src.parent.name}-{what}-{k}-{i}"
+        dest = tmp / f"{label}-{what}-{k}-{i}"
         out.append(_run(src, cmd + ["--out", str(dest)], env))
     return out
 
@@ -99,7 +100,7 @@ def main() -> None:
         for what in args.what:
             for k in range(args.repeats):
                 for name, src in trees:   # interleaved, so drifts hit both alike
-                    walls = time_once(src, what, tmp, env, k)
+                    walls = time_once(src, what, tmp, env, k, name)
                     results.setdefault(what, {}).setdefault(name, []).append(walls)
                     print(f"{what} {name} #{k + 1}: " + " + ".join(f"{w:.1f}" for w in walls)
                           + f" = {sum(walls):.1f} s", flush=True)
