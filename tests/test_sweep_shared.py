@@ -106,6 +106,8 @@ def test_tasks_are_groups_split_to_a_multiple_of_the_workers():
     assert all(len({j.subject for j in t}) == 1 for t in tasks)
     tasks = _tasks(_jobs(17, 10), by, 2)                    # 17 -> 18: one group halved
     assert [len(t) for t in tasks] == [10] * 16 + [5, 5]
+    group = [j for j in _jobs(17, 10) if j.subject == tasks[-1][0].subject]
+    assert tasks[-2:] == [group[0::2], group[1::2]]        # alternate jobs, not front/back
     tasks = _tasks(_jobs(3, 10), by, 16)                    # few groups, many workers
     assert len(tasks) == 16 and sum(map(len, tasks)) == 30
     assert sorted(j.key for t in tasks for j in t) == sorted(j.key for j in _jobs(3, 10))

@@ -242,7 +242,11 @@ def _run_task(fn: Callable, jobs: Sequence[Job], contexts: Mapping[str, dict], r
 def _tasks(todo: Sequence[Job], shared: Shared | None, n_workers: int) -> list[list[Job]]:
     """The jobs to run, as tasks: one per job, or with ``shared`` one per group, the
     largest split in halves until the task count is a multiple of ``n_workers`` (at most
-    one per job), larger tasks first (the halves last, to even out the end)."""
+    one per job), larger tasks first (the halves last, to even out the end). A group is
+    halved by alternate jobs, so that each half gets its share of every kind (a subject's
+    causal and zero-phase jobs, each model): the zero-phase sequence models train for
+    more epochs, and a front/back split left one worker idle for 6 s at the end of the
+    17-subject experiment 1."""
     if shared is None:
         return [[job] for job in todo]
     groups: dict[str, list[Job]] = {}
@@ -254,7 +258,7 @@ def _tasks(todo: Sequence[Job], shared: Shared | None, n_workers: int) -> list[l
     while len(tasks) < target:
         i = max(range(len(tasks)), key=lambda k: len(tasks[k]))
         t = tasks.pop(i)
-        tasks[i:i] = [t[:(len(t) + 1) // 2], t[(len(t) + 1) // 2:]]
+        tasks[i:i] = [t[0::2], t[1::2]]
     return sorted(tasks, key=len, reverse=True)
 
 
