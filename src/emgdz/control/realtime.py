@@ -301,17 +301,15 @@ class AssistPipeline:
         j0 = -(-start // dec)
         lo, hi = self.env_limits
         n = rows.shape[0]
-        if n > 1:       # the rows' range check in two reductions (the per-row values)
-            r_min, r_max = rows.min(axis=1), rows.max(axis=1)
-            bad = ((r_min < lo) | (r_max > hi)).tolist()
-        else:
-            bad = [rows[0].min() < lo or rows[0].max() > hi] if n else []
+        # the rows' range check in two reductions (the per-row minima and maxima)
+        r_min, r_max = rows.min(axis=1), rows.max(axis=1)
+        bad = ((r_min < lo) | (r_max > hi)).tolist()
         # the packet's estimates in one product (4HNN), for the rows before any bad one
         pre = None
         block = getattr(self.predictor, "predict_block", None)
         if block is not None and not self.sequence and n > 1:
             ok = (r_min >= lo) & (r_max <= hi)
-            n_ok = rows.shape[0] if ok.all() else int(np.argmin(ok))
+            n_ok = n if ok.all() else int(np.argmin(ok))
             if n_ok > 1:
                 pre = block(rows[:n_ok])
         for r in range(n):
