@@ -64,19 +64,9 @@ class CommandLimiter:
         self.last = [a, b]
 
     def __call__(self, u1: float, u2: float) -> tuple[float, float]:
-        out = self.last
-        for j, u in ((0, u1), (1, u2)):
-            prev = out[j]
-            if not math.isfinite(u):
-                u = prev
-            lim, st = self.limit[j], self.step[j]
-            u = lim if u > lim else (-lim if u < -lim else u)
-            if u > prev + st:
-                u = prev + st
-            elif u < prev - st:
-                u = prev - st
-            out[j] = u
-        return out[0], out[1]
+        """The limited command; a non-finite input holds the last one (:func:`limit_tick`,
+        the one implementation of the rule, which the compiled loop runs too)."""
+        return limit_tick(self.limit + self.step, self.last, u1, u2)
 
     def flat_params(self) -> np.ndarray:
         """``(limit_1, limit_2, step_1, step_2)`` for :func:`limit_tick`."""
