@@ -203,16 +203,6 @@ def _open_pool():
     return _OPEN_POOL.get("ex")
 
 
-class _Done:
-    """An already computed result with the ``result()`` of a future."""
-
-    def __init__(self, value):
-        self.value = value
-
-    def result(self):
-        return self.value
-
-
 def _calibration(data: Path, sids) -> pd.DataFrame:
     """The calibration table (:func:`emgdz.experiments.calibration.calibration_table`) of
     the subjects' random-tracking trials; run in a worker of the pool."""
@@ -262,8 +252,7 @@ def _experiment1(run: RunDir, data: Path, cfg: EvalConfig, kind: str, res: dict,
     # sources: the simulated cohort's calibration, or the real data's own statistics;
     # computed in a worker of the run's pool while the others draw the figures
     pool = _open_pool()
-    calibration = (pool.submit(_calibration, data, sids) if pool is not None
-                   else _Done(_calibration(data, sids)))
+    calibration = pool.submit(_calibration, data, sids) if pool is not None else None
     # figures, violations and the paper comparison use the primary kind; the envelope
     # comparison table puts the kinds side by side
     df = df_all[df_all.envelope == primary].reset_index(drop=True)
@@ -310,7 +299,8 @@ def _experiment1(run: RunDir, data: Path, cfg: EvalConfig, kind: str, res: dict,
     run.figures(specs, executor=pool)
     from emgdz.experiments.calibration import write_calibration_table
 
-    res["calibration"] = write_calibration_table(calibration.result(), run)
+    table = calibration.result() if calibration is not None else _calibration(data, sids)
+    res["calibration"] = write_calibration_table(table, run)
 
 
 def _experiment2(run: RunDir, cfg: EvalConfig, res: dict, progress: bool) -> None:
