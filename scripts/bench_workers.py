@@ -2,8 +2,8 @@
 
 Three sweeps of 4 jobs on 2 workers, as ``emgdz evaluate all`` runs experiment 1 and the
 two experiment-2 sweeps. Each job does what a model job does before its own work: import
-torch and the emgdz training modules and build its first ``torch.optim`` optimizer (which
-imports ``torch._dynamo``), and reports how long that took in the worker.
+torch and the emgdz training modules and build stage 1's first optimizer
+(:data:`emgdz.models.train.OPTIMIZER`), and reports how long that took in the worker.
 
 * reference: one pool per sweep, nothing imported before the fork (``PRELOAD = ()``, no
   outer pool: the code before issue 13);
@@ -35,8 +35,9 @@ def first_job_overhead(job, context) -> dict:
 
     import emgdz.experiments.offline  # noqa: F401
     from emgdz.models import model_config, train_model  # noqa: F401
+    from emgdz.models.train import OPTIMIZER
 
-    torch.optim.Adam(torch.nn.Linear(4, 2).parameters(), lr=1e-3)
+    OPTIMIZER(torch.nn.Linear(4, 2).parameters(), lr=1e-3)
     return {"overhead_s": time.perf_counter() - t0}
 
 

@@ -129,7 +129,7 @@ def test_one_pool_serves_nested_sweeps_with_modules_preloaded(tmp_path, monkeypa
     from emgdz.experiments import sweep
     from emgdz.experiments.sweep import process_pool
 
-    assert "torch._dynamo" in sweep.PRELOAD
+    assert "torch" in sweep.PRELOAD and "torch._dynamo" not in sweep.PRELOAD
     monkeypatch.delitem(sys.modules, "colorsys", raising=False)   # a module nobody needs
     monkeypatch.setattr(sweep, "PRELOAD", ("colorsys",))
     ctx = {"module": "colorsys"}
@@ -158,4 +158,6 @@ def test_memoised_file_digests_give_the_same_keys(tiny):
            for j in jobs]
     ref = [input_key(g.guarantee_job, j, ctx, g.guarantee_inputs, ("data",)) for j in jobs]
     assert got == ref and len(set(got)) == len(jobs)
-    assert len(hashes) == len(_input_files([tiny / "S1"]))       # each file hashed once
+    digests = [k for k in hashes if k[0] != "listing"]
+    assert len(digests) == len(_input_files([tiny / "S1"]))       # each file hashed once
+    assert [k for k in hashes if k[0] == "listing"] == [("listing", str(tiny / "S1"))]

@@ -65,27 +65,6 @@ def test_training_is_deterministic():
     assert not np.allclose(a, c)
 
 
-@pytest.mark.parametrize("name", ["4hnn", "lstm", "cnn_lstm"])
-def test_multi_tensor_adam_trains_bit_identical_weights(name, monkeypatch):
-    """Stage 1 uses torch's multi-tensor Adam for speed (``ADAM_FOREACH``); it must train
-    exactly the weights of the one-tensor-at-a-time loop (torch's CPU default)."""
-    import torch
-
-    import emgdz.models.train as train
-
-    trials = synthetic_trials(n=400)
-    cfg = model_config(name, max_epochs=4, patience=2)
-    runs = {}
-    for foreach in (False, True):
-        monkeypatch.setattr(train, "ADAM_FOREACH", foreach)
-        m = train_model(trials[:2], model=cfg, random_state=3)
-        runs[foreach] = (m.net.state_dict(), m.coef, m.info["epochs"])
-    (sa, ca, ea), (sb, cb, eb) = runs[False], runs[True]
-    assert ea == eb and sa.keys() == sb.keys()
-    assert all(torch.equal(sa[k], sb[k]) for k in sa)
-    np.testing.assert_array_equal(ca, cb)
-
-
 def test_learns_better_than_chance():
     trials = synthetic_trials(n=1500)
     m = train_model(trials[:2], model=model_config("4hnn", max_epochs=60), random_state=0)

@@ -241,6 +241,12 @@ def _experiment1(run: RunDir, data: Path, cfg: EvalConfig, kind: str, res: dict,
         check_option("envelopes", e, list(ENVELOPE_KINDS))
     primary = cfg.envelopes[0]
     envelopes = cfg.envelopes if kind != "sca" else (primary,)
+    # the input statistics of the random-tracking (training-protocol) trials beside their
+    # sources: the simulated cohort's calibration, or the real data's own statistics;
+    # computed in a worker of the run's pool, queued before the sweep's jobs (it needs
+    # none of their results) rather than run alone after them
+    pool = _open_pool()
+    calibration = pool.submit(_calibration, data, sids) if pool is not None else None
     df_all, hists_all = run_guarantee(data, run.path, models=models, subjects=sids,
                                       seed=cfg.seed, executor=cfg.executor, n_jobs=cfg.jobs,
                                       address=cfg.address, progress=progress,
@@ -248,11 +254,6 @@ def _experiment1(run: RunDir, data: Path, cfg: EvalConfig, kind: str, res: dict,
                                       submitit=cfg.submitit_options(),
                                       model_overrides=cfg.model_overrides)
     run.write_table(df_all, "tables/guarantee_rows")
-    # the input statistics of the random-tracking (training-protocol) trials beside their
-    # sources: the simulated cohort's calibration, or the real data's own statistics;
-    # computed in a worker of the run's pool while the others draw the figures
-    pool = _open_pool()
-    calibration = pool.submit(_calibration, data, sids) if pool is not None else None
     # figures, violations and the paper comparison use the primary kind; the envelope
     # comparison table puts the kinds side by side
     df = df_all[df_all.envelope == primary].reset_index(drop=True)

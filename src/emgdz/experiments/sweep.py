@@ -166,9 +166,9 @@ def input_key(fn: Callable, job: Job, context: dict, inputs: Callable | None = N
     Input files enter by their path relative to the input they were listed under, size and
     SHA-256; ``location_keys`` name context entries that only locate the inputs (a dataset
     folder): they are left out, so a moved but identical dataset keeps its results.
-    ``hashes``: a dict that memoises file digests by (path, size, mtime) across the calls
-    of one sweep (the ten jobs of a subject list the same folder: hashed once, not ten
-    times).
+    ``hashes``: a dict that memoises, across the calls of one sweep, each input's listing
+    and each file's digest by (path, size, mtime) (the ten jobs of a subject list the same
+    folder: listed and hashed once, not ten times).
     """
     from emgdz import __version__
     from emgdz.sim import SIM_VERSION
@@ -176,16 +176,22 @@ def input_key(fn: Callable, job: Job, context: dict, inputs: Callable | None = N
     files = []
     for i, top in enumerate(inputs(job, context) if inputs else ()):
         top = Path(top)
-        for f in _input_files([top]):
-            rel = f.relative_to(top).as_posix() if top.is_dir() else f.name
-            st = f.stat()
-            memo = (str(f), st.st_size, st.st_mtime_ns)
-            digest = None if hashes is None else hashes.get(memo)
-            if digest is None:
-                digest = _file_sha256(f)
-                if hashes is not None:
-                    hashes[memo] = digest
-            files.append([i, rel, st.st_size, digest])
+        listed = None if hashes is None else hashes.get(("listing", str(top)))
+        if listed is None:
+            listed = []
+            for f in _input_files([top]):
+                rel = f.relative_to(top).as_posix() if top.is_dir() else f.name
+                st = f.stat()
+                memo = (str(f), st.st_size, st.st_mtime_ns)
+                digest = None if hashes is None else hashes.get(memo)
+                if digest is None:
+                    digest = _file_sha256(f)
+                    if hashes is not None:
+                        hashes[memo] = digest
+                listed.append((rel, st.st_size, digest))
+            if hashes is not None:
+                hashes[("listing", str(top))] = listed
+        files += [[i, rel, size, digest] for rel, size, digest in listed]
     ctx = {k: v for k, v in context.items() if k not in set(location_keys)}
     doc = {"job": asdict(job), "fn": f"{fn.__module__}.{fn.__qualname__}",
            "context": ctx, "emgdz": __version__, "sim_version": SIM_VERSION,
@@ -426,10 +432,12 @@ def run_jobs(fn: Callable[[Job, dict], dict], jobs: Sequence[Job], root: str | P
 
 #: Modules a local process pool's workers use, imported once in the parent before the pool
 #: forks (or preloaded by the fork server) instead of once per worker and pool. Measured
-#: here: ``torch`` 1.1 s, ``torch._dynamo`` 0.9 s (the first ``torch.optim`` optimizer
-#: imports it), the emgdz training and evaluation modules 0.9 s, the figure modules and
-#: pyplot 0.24 s (figures are drawn in the workers: :meth:`emgdz.runs.RunDir.figures`).
-PRELOAD = ("torch", "torch._dynamo", "emgdz.data", "emgdz.models", "emgdz.bound.diagnostics",
+#: here: ``torch`` 1.1 s, the emgdz training and evaluation modules 0.9 s, the figure
+#: modules and pyplot 0.24 s (figures are drawn in the workers:
+#: :meth:`emgdz.runs.RunDir.figures`). ``torch._dynamo`` (1.3 s) is not among them: stage 1
+#: does not use ``torch.optim``, whose first optimiser imports it
+#: (:mod:`emgdz.models.adam`).
+PRELOAD = ("torch", "emgdz.data", "emgdz.models", "emgdz.bound.diagnostics",
            "emgdz.experiments.offline", "matplotlib.pyplot", "emgdz.plots.paper",
            "emgdz.plots.guarantee_online")
 

@@ -16,6 +16,7 @@ import numpy as np
 import torch
 
 from emgdz.bound import BoundedLinearHead
+from emgdz.models.adam import Adam
 from emgdz.models.config import ModelConfig, model_config
 from emgdz.models.nets import FEATURES, TorqueModel
 from emgdz.models.windows import lag_samples, make_inputs, stack_trials
@@ -395,7 +396,12 @@ def fit_arrays(X: np.ndarray, Y: np.ndarray, *, model: ModelConfig, muscles: Seq
         y_scale = Y.std(axis=0) + 1e-9
         Xn = ((X - x_mean) / x_std).astype(np.float32)
         Yn = (Y / y_scale).astype(np.float32)
-        epochs = _stage1(net, Xn, Yn, n_val, cfg, gen, progress)
+        if _has_trainable_features(net):
+            epochs = _stage1(net, Xn, Yn, n_val, cfg, gen, progress)
+        else:
+            # h has no parameters (MVLR: h(x) = [x, 1]): stage 1 could only fit the head,
+            # which stage 2 refits from a = 0 on the same features, so it is skipped
+            epochs = 0
         model = TrainedModel(cfg, net, muscles, joints, fs, x_mean, x_std, [],
                              envelope=envelope)
         H = model.features(X)
@@ -407,6 +413,11 @@ def fit_arrays(X: np.ndarray, Y: np.ndarray, *, model: ModelConfig, muscles: Seq
         return model
     finally:
         torch.set_num_threads(old_threads)
+
+
+def _has_trainable_features(net) -> bool:
+    """Whether the feature extractor h has parameters for stage 1 to train."""
+    return any(p.requires_grad for p in net.features.parameters())
 
 
 def _bounded_head(H: np.ndarray, y: np.ndarray, cfg: ModelConfig, counts, fs: float,
@@ -432,12 +443,11 @@ def _bounded_head(H: np.ndarray, y: np.ndarray, cfg: ModelConfig, counts, fs: fl
                       **per_trial)
 
 
-#: Stage 1's Adam updates all parameters with torch's multi-tensor ("foreach") kernels
-#: instead of one tensor at a time (torch's CPU default). The arithmetic per element is the
-#: same, so the trained weights are bit-identical (``tests/models/test_train.py``); it
-#: takes about 0.3 ms of Python off each optimiser step, 7-28 % of a step of the five
-#: families here (measured: 4HNN 0.98 -> 0.70 ms, LSTM 4.76 -> 4.40 ms per batch of 256).
-ADAM_FOREACH = True
+#: Stage 1's optimiser class: :class:`emgdz.models.adam.Adam`, torch's update rule on its
+#: multi-tensor kernels without ``torch.optim``'s per-step Python (bit-identical weights,
+#: ``tests/models/test_adam.py``). Any class with torch.optim.Adam's constructor and
+#: ``zero_grad``/``step`` fits (the tests put torch's own here).
+OPTIMIZER = Adam
 
 
 def _stage1(net, Xn, Yn, n_val, cfg: ModelConfig, gen, progress) -> int:
@@ -448,8 +458,7 @@ def _stage1(net, Xn, Yn, n_val, cfg: ModelConfig, gen, progress) -> int:
     else:
         Xtr, Ytr = torch.from_numpy(Xn), torch.from_numpy(Yn)
         Xva, Yva = Xtr, Ytr
-    opt = torch.optim.Adam(net.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay,
-                           foreach=ADAM_FOREACH)
+    opt = OPTIMIZER(net.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
     lossf = torch.nn.MSELoss()
     best, best_state, wait, epochs_run = float("inf"), None, 0, 0
     bar = None
