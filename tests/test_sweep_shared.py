@@ -161,3 +161,39 @@ def test_memoised_file_digests_give_the_same_keys(tiny):
     digests = [k for k in hashes if k[0] != "listing"]
     assert len(digests) == len(_input_files([tiny / "S1"]))       # each file hashed once
     assert [k for k in hashes if k[0] == "listing"] == [("listing", str(tiny / "S1"))]
+
+
+def _slow_job(job, context):
+    import time
+
+    time.sleep(0.05)
+    return {"done_at": time.time()}
+
+
+def _stamp():
+    import time
+
+    return time.time()
+
+
+def test_then_queues_work_behind_the_sweeps_tasks(tmp_path):
+    """``then(ex)`` runs once, after the last task is submitted; what it submits runs on
+    the same workers after the sweep's tasks started; no call when nothing is to run."""
+    from emgdz.experiments.sweep import process_pool
+
+    jobs = [Job("slow", f"S{i}", "m") for i in range(4)]
+    calls = []
+
+    def then(ex):
+        calls.append(ex.submit(_stamp))
+
+    with process_pool(2) as pool:
+        res = run_jobs(_slow_job, jobs, tmp_path / "a", n_jobs=2, then=then)
+        assert len(calls) == 1
+        assert calls[0].result() >= min(r["done_at"] for r in res)   # queued behind them
+        again = run_jobs(_slow_job, jobs, tmp_path / "a", n_jobs=2, then=then)
+        assert again == res and len(calls) == 1                      # all done: no call
+        run_jobs(_slow_job, jobs, tmp_path / "b", executor=pool, then=then)
+        assert len(calls) == 2                                         # executor object
+    run_jobs(_slow_job, jobs, tmp_path / "c", n_jobs=1, then=then)     # in-process: none
+    assert len(calls) == 2

@@ -242,17 +242,25 @@ def _experiment1(run: RunDir, data: Path, cfg: EvalConfig, kind: str, res: dict,
     primary = cfg.envelopes[0]
     envelopes = cfg.envelopes if kind != "sca" else (primary,)
     # the input statistics of the random-tracking (training-protocol) trials beside their
-    # sources: the simulated cohort's calibration, or the real data's own statistics;
-    # computed in a worker of the run's pool, queued before the sweep's jobs (it needs
-    # none of their results) rather than run alone after them
+    # sources: the simulated cohort's calibration, or the real data's own statistics. It
+    # needs none of the sweep's results: in a pool it is queued behind the sweep's tasks
+    # (the first worker the sweep leaves idle computes it), not run alone after them
     pool = _open_pool()
-    calibration = pool.submit(_calibration, data, sids) if pool is not None else None
+    calibration = []
+
+    def queue_calibration(ex):
+        if ex is pool:
+            calibration.append(pool.submit(_calibration, data, sids))
+
     df_all, hists_all = run_guarantee(data, run.path, models=models, subjects=sids,
                                       seed=cfg.seed, executor=cfg.executor, n_jobs=cfg.jobs,
                                       address=cfg.address, progress=progress,
                                       envelopes=envelopes,
                                       submitit=cfg.submitit_options(),
-                                      model_overrides=cfg.model_overrides)
+                                      model_overrides=cfg.model_overrides,
+                                      then=queue_calibration if pool is not None else None)
+    if pool is not None and not calibration:        # nothing ran: every job was done
+        queue_calibration(pool)
     run.write_table(df_all, "tables/guarantee_rows")
     # figures, violations and the paper comparison use the primary kind; the envelope
     # comparison table puts the kinds side by side
@@ -300,7 +308,7 @@ def _experiment1(run: RunDir, data: Path, cfg: EvalConfig, kind: str, res: dict,
     run.figures(specs, executor=pool)
     from emgdz.experiments.calibration import write_calibration_table
 
-    table = calibration.result() if calibration is not None else _calibration(data, sids)
+    table = calibration[0].result() if calibration else _calibration(data, sids)
     res["calibration"] = write_calibration_table(table, run)
 
 

@@ -150,12 +150,13 @@ def run_guarantee(data: str | Path, out: str | Path, *, models, subjects=None,
                   n_train: int = 3, seed: int = 0, executor: str = "process",
                   n_jobs: int = 2, address: str | None = None, progress: bool = False,
                   model_overrides: dict | None = None,
-                  envelopes=("causal",), submitit=None) -> tuple[pd.DataFrame, dict]:
+                  envelopes=("causal",), submitit=None, then=None
+                  ) -> tuple[pd.DataFrame, dict]:
     """Run experiment 1 as a resumable sweep; return (rows table, error histograms).
 
     ``envelopes``: the envelope kinds to train on (one job per subject × model × kind);
     rows carry an ``envelope`` column and histograms are keyed (subject, model, kind).
-    ``executor``, ``n_jobs``, ``address``, ``submitit``: as for
+    ``executor``, ``n_jobs``, ``address``, ``submitit``, ``then``: as for
     :func:`~emgdz.experiments.sweep.run_jobs`."""
     from emgdz.data.quesada import _subject_dirs
 
@@ -167,7 +168,8 @@ def run_guarantee(data: str | Path, out: str | Path, *, models, subjects=None,
     results = run_jobs(guarantee_job, jobs, out, context=ctx, executor=executor,
                        n_jobs=n_jobs, address=address, progress=progress,
                        inputs=guarantee_inputs, location_keys=("data",),
-                       submitit=submitit, shared=Shared(by_subject, guarantee_data))
+                       submitit=submitit, shared=Shared(by_subject, guarantee_data),
+                       then=then)
     rows = [r for res in results for r in res["rows"]]
     hists = {(res["job"]["subject"], res["job"]["model"],
               envelope_of(Job(**res["job"]))): res["error_hist"] for res in results}

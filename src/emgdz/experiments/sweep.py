@@ -337,7 +337,8 @@ def run_jobs(fn: Callable[[Job, dict], dict], jobs: Sequence[Job], root: str | P
              location_keys: Sequence[str] = (),
              submitit: SubmititOptions | None = None,
              job_context: Mapping[str, dict] | None = None,
-             shared: Shared | None = None) -> list[dict]:
+             shared: Shared | None = None,
+             then: Callable[[object], None] | None = None) -> list[dict]:
     """Run ``fn(job, context)`` for every job not already completed under ``root``.
 
     ``fn`` must be a module-level function (it is pickled to the workers) returning a
@@ -360,6 +361,12 @@ def run_jobs(fn: Callable[[Job, dict], dict], jobs: Sequence[Job], root: str | P
     shared : Shared, optional
         Read the data a group of jobs shares once per group (module docstring); ``fn``
         then takes ``shared=``.
+    then : callable, optional
+        ``then(executor)`` is called once every task of the sweep has been submitted to a
+        futures-style executor (a local process pool, or an executor object): what it
+        submits there queues behind the sweep's tasks, so it runs on the workers the
+        sweep's last tasks leave idle. It is not called when nothing is to run, or with
+        the ``dask``, ``slurm`` or one-job executors.
     """
     if isinstance(executor, str):
         check_option("executor", executor, list(EXECUTORS))
@@ -408,7 +415,7 @@ def run_jobs(fn: Callable[[Job, dict], dict], jobs: Sequence[Job], root: str | P
     if todo:
         run = (fn, tasks, contexts, root, finished, keys, load)
         if not isinstance(executor, str):
-            _run_futures(executor, *run, window=None)
+            _run_futures(executor, *run, window=None, then=then)
         elif executor == "dask":
             _run_dask(*run, address)
         elif executor in ("slurm", "submitit-local"):
@@ -417,14 +424,14 @@ def run_jobs(fn: Callable[[Job, dict], dict], jobs: Sequence[Job], root: str | P
             if executor == "slurm":     # one job array, n_jobs running at once
                 _run_futures(ex, *run, window=None, batch=True)
             else:   # the local backend starts every submitted job at once: n_jobs in flight
-                _run_futures(ex, *run, window=max(1, n_jobs))
+                _run_futures(ex, *run, window=max(1, n_jobs), then=then)
         elif n_jobs <= 1:
             for task in tasks:
                 finished(_run_task(fn, task, _of(contexts, task), str(root),
                                    [keys[j.key] for j in task], load))
         else:
             with process_pool(n_jobs) as ex:
-                _run_futures(ex, *run, window=None)
+                _run_futures(ex, *run, window=None, then=then)
     if bar:
         bar.close()
     return [results[j.key] for j in jobs]
@@ -515,10 +522,10 @@ def _submit(ex, fn, task, contexts, root, keys, load, **kw):
 
 
 def _run_futures(ex, fn, tasks, contexts, root, finished, keys, load, window: int | None,
-                 batch: bool = False) -> None:
+                 batch: bool = False, then: Callable | None = None) -> None:
     """Submit ``_run_task`` per task to a futures-style executor, at most ``window`` in
     flight (None: all at once; ``batch``: all in one submitit job array), and collect each
-    task's results as it completes."""
+    task's results as it completes; ``then(ex)`` once the last task is submitted."""
     from concurrent.futures import FIRST_COMPLETED, Future, wait
 
     queue = list(tasks)
@@ -530,6 +537,8 @@ def _run_futures(ex, fn, tasks, contexts, root, finished, keys, load, window: in
     while queue or running:
         while queue and (window is None or len(running) < window):
             running.append(_submit(ex, fn, queue.pop(0), contexts, root, keys, load))
+            if not queue and then is not None:
+                then(ex)
         if all(isinstance(f, Future) for f in running):
             done, _ = wait(running, return_when=FIRST_COMPLETED)
             done = list(done)

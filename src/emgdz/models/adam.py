@@ -8,9 +8,9 @@ optimiser's methods are wrapped by ``torch._disable_dynamo``). :class:`Adam` iss
 same kernels in the same order as ``torch.optim.Adam(foreach=True)`` with the default
 ``capturable=False`` (``torch/optim/adam.py::_multi_tensor_adam``), so the trained weights
 are bit-identical to torch's, with either of its CPU paths
-(``tests/models/test_adam.py``). Measured per step on the five families (batch 256, one
-core): NLMap 0.21 -> 0.07 ms, 4HNN 0.32 -> 0.16, LSTM 0.53 -> 0.30, CNN-LSTM 1.01 -> 0.41
-(``scripts/bench_train.py``).
+(``tests/models/test_adam.py``). Measured, one optimiser step after a batch of 256 on one
+core: NLMap 0.21 -> 0.07 ms, 4HNN 0.32 -> 0.16, LSTM 0.53 -> 0.30, CNN-LSTM 1.01 -> 0.41;
+``scripts/bench_train.py`` times a subject's whole training both ways.
 
 Only what stage 1 uses is supported: L2 weight decay added to the gradient (Adam's
 ``weight_decay``, not AdamW's), no AMSGrad, no ``maximize``, dense real tensors on one
