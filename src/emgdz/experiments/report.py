@@ -32,7 +32,7 @@ JOINTS = ("shoulder_elv", "elbow_flexion")
 
 #: The last measured full reproduction (``emgdz evaluate`` with the defaults: 17 + 5
 #: simulated subjects, 10 trials of 30 s, five models), on the 2-core development machine.
-FULL_RUN = {"command": "emgdz evaluate --out runs", "seconds": 238.7,
+FULL_RUN = {"command": "emgdz evaluate --out runs", "seconds": 216.6,
             "machine": "a 2-core CPU machine (2 worker processes, no GPU, numba installed; "
                        "the default cohort already cached, simulating it takes about 26 s "
                        "more; nothing else computing)"}
