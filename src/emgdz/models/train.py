@@ -1,5 +1,6 @@
-"""Training: stage 1 (any training: Adam + MSE, early stopping on a held-out trial), then
-stage 2 (freeze h, retrain each joint's head with :class:`emgdz.bound.BoundedLinearHead`).
+"""Training: stage 1 (any training: Adam + MSE, early stopping on a held-out trial; skipped
+when h has no parameters, as MVLR's, since stage 2 refits the head from zero), then stage 2
+(freeze h, retrain each joint's head with :class:`emgdz.bound.BoundedLinearHead`).
 """
 
 from __future__ import annotations
