@@ -102,11 +102,12 @@ class EMGSynth:
     def __call__(self, u: np.ndarray) -> np.ndarray:
         """Raw EMG of shape (n * up, 8) from excitations ``u`` of shape (n, 10).
 
-        With numba (:mod:`emgdz.sim._jit`), the elementwise work (repeat, clip, the two
-        shaping filters, the log-normal scale's exponent) runs in one compiled call of
-        :func:`_shape_block`, in the operations and order of the numpy expression below;
-        the noise draws, ``u ** alpha``, ``exp`` and the crosstalk product stay the numpy
-        calls they are. The output is bit-identical to the numpy path (a test pins it)."""
+        With numba (:mod:`emgdz.sim._jit`), the elementwise work (repeat, clip, the
+        log-normal scale's exponent) runs in one compiled call of :func:`_shape_block`, in
+        the operations and order of the numpy expression below; the noise draws, the two
+        shaping filters (:func:`~emgdz._sosfilt.sosfilt_axis0`), ``u ** alpha``, ``exp``
+        and the crosstalk product stay the calls they are. The output is bit-identical to
+        the numpy path (a test pins it)."""
         p = self.params
         u = np.asarray(u, dtype=float)
         if _jit.ENABLED and u.ndim == 2 and u.shape[1] == len(MUSCLES):
@@ -127,26 +128,24 @@ class EMGSynth:
         """:meth:`__call__` with its elementwise steps compiled (same draws, same values)."""
         p = self.params
         n, n_src = u.shape[0] * self.up, u.shape[1]
-        w = self._rng_w.standard_normal((n, n_src))      # filtered in place
-        z = self._rng_z.standard_normal((n, n_src))      # -> k z / z_std - k²
+        w, self._zw = sosfilt_axis0(self._sos_w, self._rng_w.standard_normal((n, n_src)),
+                                    self._zw)
+        z, self._zz = sosfilt_axis0(self._sos_z, self._rng_z.standard_normal((n, n_src)),
+                                    self._zz)
         uc = np.empty((n, n_src))
-        zw = np.array(self._zw, dtype=np.float64, order="C")
-        zz = np.array(self._zz, dtype=np.float64, order="C")
-        _shape_block(np.ascontiguousarray(u), self.up, self._sos_w, zw, self._sos_z, zz,
-                     float(p.kappa), self._z_scale, self._w_scale, uc, z, w)
-        self._zw, self._zz = zw, zz
+        _shape_block(np.ascontiguousarray(u), self.up, float(p.kappa), self._z_scale,
+                     self._w_scale, uc, z, w)
         s = uc ** p.alpha * np.exp(z) * w
         raw = (s @ self._X) * self.gains
         raw += self.noise_std * self._rng_e.standard_normal(raw.shape)
         return raw
 
 
-def _shape_block(u, up, sos_w, zw, sos_z, zz, kappa, z_scale, w_scale, uc, z, w):
+def _shape_block(u, up, kappa, z_scale, w_scale, uc, z, w):
     """The elementwise part of :meth:`EMGSynth.__call__` on one chunk, per 2-kHz sample
-    r and source j: ``uc = clip(u[r // up], 0, 1)`` (as ``np.clip``), the white noises
-    ``w`` and ``z`` through their shaping filters (``sosfilt``'s recursion, states zw, zz
-    updated in place), then, in place, ``z <- k·z·z_scale − k·k`` with
-    ``k = kappa·(1 − uc)`` and ``w <- w·w_scale``."""
+    r and source j: ``uc = clip(u[r // up], 0, 1)`` (as ``np.clip``), then, in place on
+    the shaped noises, ``z <- k·z·z_scale − k·k`` with ``k = kappa·(1 − uc)`` and
+    ``w <- w·w_scale``."""
     n, m = w.shape
     for r in range(n):
         row = r // up
@@ -156,26 +155,11 @@ def _shape_block(u, up, sos_w, zw, sos_z, zz, kappa, z_scale, w_scale, uc, z, w)
                 x = x if x > 0.0 else 0.0
                 x = x if x < 1.0 else 1.0
             uc[r, j] = x
-            _sos_step(sos_w, zw, w, r, j)
-            _sos_step(sos_z, zz, z, r, j)
             k = kappa * (1.0 - x)
             z[r, j] = k * z[r, j] * z_scale - k * k
             w[r, j] = w[r, j] * w_scale
 
 
-def _sos_step(sos, zi, x, r, j):
-    """Sample x[r, j] through the cascade ``sos`` with state zi[:, :, j], in place (the
-    recursion of :func:`emgdz._sosfilt._df2t`, scipy's order of operations)."""
-    x_cur = x[r, j]
-    for s in range(sos.shape[0]):
-        x_new = sos[s, 0] * x_cur + zi[s, 0, j]
-        zi[s, 0, j] = sos[s, 1] * x_cur - sos[s, 4] * x_new + zi[s, 1, j]
-        zi[s, 1, j] = sos[s, 2] * x_cur - sos[s, 5] * x_new
-        x_cur = x_new
-    x[r, j] = x_cur
-
-
-_sos_step = _jit.njit(_sos_step)
 _shape_block = _jit.njit(_shape_block)
 
 
