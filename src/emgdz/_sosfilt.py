@@ -36,17 +36,13 @@ def _df2t(sos, x, zi, y):
                 y[k, c] = x_new
 
 
-_KERNEL: list = []      # [compiled _df2t] or [None] (numba absent / disabled), on first use
-
-
 def _kernel():
-    """The compiled recursion, imported on first use (numba's import costs ~1 s, which
-    commands that never filter a packet should not pay)."""
-    if not _KERNEL:
-        from emgdz.sim import _jit
+    """The compiled recursion or None (:func:`emgdz.sim._jit.compiled`), imported on first
+    use (numba's import costs ~1 s, which commands that never filter a packet should not
+    pay)."""
+    from emgdz.sim import _jit
 
-        _KERNEL.append(_jit.njit(_df2t) if _jit.ENABLED else None)
-    return _KERNEL[0]
+    return _jit.compiled(_df2t)
 
 
 def sosfilt_axis0(sos: np.ndarray, x: np.ndarray, zi: np.ndarray

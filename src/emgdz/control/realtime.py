@@ -567,20 +567,11 @@ def _tick_block(k0, k1, si, sf, rel_i, rel_state, rel_v, out):
     sf[_FF_LV1] = lv1
 
 
-_KERNEL: list = []      # [emgdz.sim._jit, the compiled _tick_block], filled on first use
-
-
 def _tick_kernel():
     """The compiled :func:`_tick_block`, or None when numba is absent or disabled (also
-    within :func:`emgdz.sim._jit.reference_path`). numba is imported on first use, so that
-    the control package stays importable, and light, without it."""
-    if not _KERNEL:
-        from emgdz.sim import _jit
+    within :func:`emgdz.sim._jit.reference_path`): :func:`emgdz.sim._jit.compiled`,
+    imported on first use, so that the control package stays importable, and light,
+    without numba."""
+    from emgdz.sim import _jit
 
-        _KERNEL.append(_jit)
-    jit = _KERNEL[0]
-    if not jit.ENABLED:
-        return None
-    if len(_KERNEL) == 1:
-        _KERNEL.append(jit.njit(_tick_block))
-    return _KERNEL[1]
+    return _jit.compiled(_tick_block)

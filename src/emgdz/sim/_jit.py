@@ -95,6 +95,21 @@ def njit(fn):
         cfg.CACHE_DIR = old
 
 
+_COMPILED: dict = {}        # fn -> njit(fn), for compiled()
+
+
+def compiled(fn):
+    """``njit(fn)``, compiled on the first call and kept, or None while the loop runs its
+    reference path (numba absent, ``EMGDZ_JIT=0``, or within :func:`reference_path`): for
+    modules that compile a kernel only when one is first needed."""
+    if not ENABLED:
+        return None
+    out = _COMPILED.get(fn)
+    if out is None:
+        out = _COMPILED[fn] = njit(fn)
+    return out
+
+
 @contextlib.contextmanager
 def reference_path():
     """Within this block the closed loop runs its pure-Python reference path (for
@@ -107,4 +122,4 @@ def reference_path():
         ENABLED = old
 
 
-__all__ = ["ENABLED", "SOURCES", "njit", "reference_path"]
+__all__ = ["ENABLED", "SOURCES", "compiled", "njit", "reference_path"]
