@@ -21,6 +21,14 @@ def _is_torch(x) -> bool:
     return type(x).__module__.startswith("torch")
 
 
+def _two(a: np.ndarray) -> tuple[float, float]:
+    """A per-joint setting (a scalar or one value per joint) as two floats; an array of
+    one value per joint is read as it is (no broadcast on the real-time path)."""
+    if a.shape != (2,):
+        a = np.broadcast_to(a, (2,))
+    return float(a[0]), float(a[1])
+
+
 class DeadZone:
     """Dead-zone modulation, Eq. (dz).
 
@@ -57,10 +65,7 @@ class DeadZone:
 
     @property
     def _t2(self) -> tuple[float, float]:
-        t = self.t_dz
-        if t.shape != (2,):                 # (one per joint: no broadcast needed per call)
-            t = np.broadcast_to(t, (2,))
-        return float(t[0]), float(t[1])
+        return _two(self.t_dz)
 
     def __repr__(self) -> str:
         return f"DeadZone(t_dz={self.t_dz.tolist()})"
@@ -104,10 +109,8 @@ class Scaled:
         return np.asarray(tau_hat, dtype=float) * self.s
 
     def pair(self, t1: float, t2: float) -> tuple[float, float]:
-        s = self.s
-        if s.shape != (2,):
-            s = np.broadcast_to(s, (2,))
-        return t1 * float(s[0]), t2 * float(s[1])
+        a, b = _two(self.s)
+        return t1 * a, t2 * b
 
     def __repr__(self) -> str:
         return f"Scaled(s={self.s.tolist()})"
