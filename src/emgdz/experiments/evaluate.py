@@ -258,8 +258,8 @@ def _experiment1(run: RunDir, data: Path, cfg: EvalConfig, kind: str, res: dict,
                                       envelopes=envelopes,
                                       submitit=cfg.submitit_options(),
                                       model_overrides=cfg.model_overrides,
-                                      then=queue_calibration if pool is not None else None)
-    if pool is not None and not calibration:        # nothing ran: every job was done
+                                      then=queue_calibration)
+    if not calibration and pool is not None:        # nothing ran: every job was done
         queue_calibration(pool)
     run.write_table(df_all, "tables/guarantee_rows")
     # figures, violations and the paper comparison use the primary kind; the envelope

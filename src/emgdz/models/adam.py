@@ -8,9 +8,9 @@ optimiser's methods are wrapped by ``torch._disable_dynamo``). :class:`Adam` iss
 same kernels in the same order as ``torch.optim.Adam(foreach=True)`` with the default
 ``capturable=False`` (``torch/optim/adam.py::_multi_tensor_adam``), so the trained weights
 are bit-identical to torch's, with either of its CPU paths
-(``tests/models/test_adam.py``). Measured, one optimiser step after a batch of 256 on one
-core: NLMap 0.21 -> 0.07 ms, 4HNN 0.32 -> 0.16, LSTM 0.53 -> 0.30, CNN-LSTM 1.01 -> 0.41;
-``scripts/bench_train.py`` times a subject's whole training both ways.
+(``tests/models/test_adam.py``). ``scripts/bench_train.py --threads 1`` times a
+subject's whole training both ways in the same run (medians of 3, one core): NLMap 0.54 ->
+0.37 s, 4HNN 0.41 -> 0.33 s, LSTM 2.21 -> 2.13 s, CNN-LSTM 2.88 -> 2.80 s.
 
 Only what stage 1 uses is supported: L2 weight decay added to the gradient (Adam's
 ``weight_decay``, not AdamW's), no AMSGrad, no ``maximize``, dense real tensors on one
