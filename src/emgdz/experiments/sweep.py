@@ -454,7 +454,9 @@ _OPEN_POOL: dict = {}          # the pool of the innermost process_pool(): {"n",
 @contextlib.contextmanager
 def process_pool(n_jobs: int):
     """A local process pool of ``n_jobs`` workers whose workers start with :data:`PRELOAD`
-    imported.
+    imported and their BLAS / OpenMP threads limited to their share of the cores
+    (:func:`emgdz._workers.limit_threads`: unlimited, one worker's spinning BLAS threads
+    slowed the others by 1.2-1.4x).
 
     Inside an open ``process_pool(n)``, ``run_jobs(executor="process", n_jobs=n)`` and a
     nested ``process_pool(n)`` reuse it, so the sweeps of one ``emgdz evaluate`` run share
@@ -469,6 +471,8 @@ def process_pool(n_jobs: int):
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor
 
+    from emgdz._workers import limit_threads, threads_per_worker
+
     ctx = multiprocessing.get_context()
     if ctx.get_start_method() == "fork":
         t0 = time.perf_counter()
@@ -479,7 +483,8 @@ def process_pool(n_jobs: int):
     elif ctx.get_start_method() == "forkserver":
         ctx.set_forkserver_preload(list(PRELOAD))
     outer = dict(_OPEN_POOL)
-    with ProcessPoolExecutor(max_workers=n_jobs, mp_context=ctx) as ex:
+    with ProcessPoolExecutor(max_workers=n_jobs, mp_context=ctx, initializer=limit_threads,
+                             initargs=(threads_per_worker(n_jobs),)) as ex:
         _OPEN_POOL.update(n=n_jobs, ex=ex)
         try:
             yield ex

@@ -159,7 +159,10 @@ def _simulate(specs, n_trials, tasks, raw, settings, out, jobs, progress, able=N
             if progress:
                 progress(sid)
     else:
-        with ProcessPoolExecutor(max_workers=jobs) as ex:
+        from emgdz._workers import limit_threads, threads_per_worker
+
+        with ProcessPoolExecutor(max_workers=jobs, initializer=limit_threads,
+                                 initargs=(threads_per_worker(jobs),)) as ex:
             for sid, subj in ex.map(_one, work):
                 results[sid] = subj
                 if progress:
