@@ -5,7 +5,8 @@ call its threads spin, waiting for the next one, for a while. In a pool of one w
 core, each worker's BLAS threads then take CPU from the other workers: measured on this
 project's 2-core machine, two experiment-1 job sequences (one subject's five models each)
 ran 1.20-1.23x slower side by side than alone, and two experiment-2 jobs 1.40x slower;
-with OpenBLAS limited to one thread per worker both ran as fast side by side as alone.
+with OpenBLAS limited to one thread per worker both ran as fast side by side as alone
+(``scripts/bench_pool_threads.py`` times both pools in one run).
 (torch's own thread pool is set per job by ``torch.set_num_threads``.)
 
 :func:`limit_threads` is the pools' ``initializer``: it limits the libraries already
