@@ -32,9 +32,9 @@ JOINTS = ("shoulder_elv", "elbow_flexion")
 
 #: The last measured full reproduction (``emgdz evaluate`` with the defaults: 17 + 5
 #: simulated subjects, 10 trials of 30 s, five models), on the 2-core development machine.
-FULL_RUN = {"command": "emgdz evaluate --out runs", "seconds": 216.6,
+FULL_RUN = {"command": "emgdz evaluate --out runs", "seconds": 197.7,
             "machine": "a 2-core CPU machine (2 worker processes, no GPU, numba installed; "
-                       "the default cohort already cached, simulating it takes about 26 s "
+                       "the default cohort already cached, simulating it takes about 20 s "
                        "more; nothing else computing)"}
 #: Relative tolerance under which a numeric claim of the paper counts as reproduced.
 TOLERANCE = 0.20
