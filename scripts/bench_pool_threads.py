@@ -45,7 +45,6 @@ def _assistance_task(subject: str) -> list:
 
 
 def _sweep(limit: bool, tasks) -> tuple[float, list]:
-    import multiprocessing
     from concurrent.futures import ProcessPoolExecutor
 
     from emgdz._workers import limit_threads, threads_per_worker
@@ -53,7 +52,7 @@ def _sweep(limit: bool, tasks) -> tuple[float, list]:
     kw = ({"initializer": limit_threads, "initargs": (threads_per_worker(2),)} if limit
           else {})
     t0 = time.perf_counter()
-    with ProcessPoolExecutor(2, mp_context=multiprocessing.get_context("fork"), **kw) as ex:
+    with ProcessPoolExecutor(2, **kw) as ex:            # the platform's start method
         out = [f.result() for f in [ex.submit(fn, *args) for fn, *args in tasks]]
     return time.perf_counter() - t0, out
 
@@ -63,7 +62,7 @@ def main(argv=None) -> None:
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--subjects", type=int, default=4, help="tasks per sweep (even)")
     args = ap.parse_args(argv)
-    import torch  # noqa: F401  (imported before the pools fork, as PRELOAD does)
+    import torch  # noqa: F401  (imported before a forking pool starts, as PRELOAD is)
 
     import emgdz.experiments.assistance  # noqa: F401
     import emgdz.experiments.guarantee  # noqa: F401

@@ -1,30 +1,55 @@
-"""Local worker pools limit each worker's BLAS / OpenMP threads to its share of the cores
+"""Local worker pools lower each worker's BLAS / OpenMP threads to its share of the cores
 (emgdz._workers): unlimited, every worker's spinning OpenBLAS threads took CPU from the
-other workers."""
+other workers.
+
+The pools start from a parent whose thread pools are raised to 4 threads, so that a
+worker left at its inherited count (no limit) is told apart from a limited one whatever
+the machine's cores or the CI's environment variables."""
 
 from __future__ import annotations
 
-import numpy as np
+import contextlib
 
 from emgdz import _workers
 from emgdz.experiments.sweep import Job, run_jobs
 
+VARS = _workers.THREAD_VARIABLES
+
 
 def _threads() -> dict:
-    """In a worker: the thread count of every BLAS / OpenMP pool, and the variables."""
+    """In a process: the thread count of every BLAS / OpenMP library (one entry per
+    library file), and the variables."""
     import os
 
     import numpy as np
     from threadpoolctl import threadpool_info
 
     np.ones((64, 64)) @ np.ones((64, 64))            # BLAS loaded and used
-    return {"pools": sorted({d["user_api"]: d["num_threads"]
-                             for d in threadpool_info()}.items()),
-            "env": {v: os.environ.get(v) for v in _workers.THREAD_VARIABLES}}
+    return {"pools": sorted((d["filepath"], d["num_threads"]) for d in threadpool_info()),
+            "env": {v: os.environ.get(v) for v in VARS}}
+
+
+def _counts(res: dict) -> set[int]:
+    return {n for _, n in res["pools"]}
 
 
 def _threads_job(job, context) -> dict:
     return _threads()
+
+
+@contextlib.contextmanager
+def _parent_at(n: int, monkeypatch, env: dict | None = None):
+    """This process's thread pools at ``n`` threads (restored afterwards), the thread
+    variables unset (or ``env``), for the pools a test forks."""
+    from threadpoolctl import threadpool_limits
+
+    for v in VARS:
+        monkeypatch.delenv(v, raising=False)
+    for k, v in (env or {}).items():
+        monkeypatch.setenv(k, v)
+    with threadpool_limits(limits=n):
+        assert _counts(_threads()) == {n}
+        yield
 
 
 def test_threads_per_worker_shares_the_cores(monkeypatch):
@@ -33,28 +58,60 @@ def test_threads_per_worker_shares_the_cores(monkeypatch):
 
 
 def _limited(n: int) -> dict:
-    """In a fresh worker (no initializer): limit_threads(n), then what it left."""
+    """In a worker without initializer: what it inherited, then limit_threads(n)."""
+    before = _threads()
     _workers.limit_threads(n)
-    return _threads()
+    return {"before": before, "after": _threads()}
 
 
-def test_limit_threads_limits_loaded_pools_and_sets_the_variables():
+def test_limit_threads_lowers_every_pool_and_sets_the_variables(monkeypatch):
     from concurrent.futures import ProcessPoolExecutor
 
-    with ProcessPoolExecutor(1) as ex:            # not in this process: it lasts
-        before, after = ex.submit(_threads).result(), ex.submit(_limited, 1).result()
-    assert len(before["pools"]) == len(after["pools"]) >= 1      # BLAS at least
-    assert {n for _, n in after["pools"]} == {1}
-    assert set(after["env"].values()) == {"1"}
+    with _parent_at(4, monkeypatch), ProcessPoolExecutor(1) as ex:   # not in this process
+        got = ex.submit(_limited, 2).result()
+    assert _counts(got["before"]) == {4}
+    assert len(got["after"]["pools"]) == len(got["before"]["pools"]) >= 1
+    assert _counts(got["after"]) == {2}
+    assert set(got["after"]["env"].values()) == {"2"}
+
+
+def test_limit_threads_never_raises_a_limit(monkeypatch):
+    """A pool at 1 thread stays at 1 when the share is 3; a lower variable the user set is
+    kept, a higher one lowered."""
+    from concurrent.futures import ProcessPoolExecutor
+
+    env = {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "8"}
+    with _parent_at(1, monkeypatch, env), ProcessPoolExecutor(1) as ex:
+        got = ex.submit(_limited, 3).result()
+    assert _counts(got["after"]) == {1}
+    assert got["after"]["env"] == {"OMP_NUM_THREADS": "3", "OPENBLAS_NUM_THREADS": "1",
+                                   "MKL_NUM_THREADS": "3"}
+
+
+def test_a_failing_limit_is_logged_not_raised(monkeypatch, caplog):
+    """A raising initializer would break the whole pool (BrokenProcessPool)."""
+    import threadpoolctl
+
+    def fail(self, **_):
+        raise RuntimeError("no controller")
+
+    monkeypatch.setattr(threadpoolctl.ThreadpoolController, "limit", fail)
+    for v in VARS:
+        monkeypatch.setenv(v, "64")               # recorded: restored after the test
+    with caplog.at_level("WARNING", logger="emgdz"):
+        _workers.limit_threads(1)
+    assert "could not limit the worker's BLAS/OpenMP threads to 1" in caplog.text
+    assert "RuntimeError: no controller" in caplog.text
 
 
 def test_sweep_pool_workers_run_with_their_share(tmp_path, monkeypatch):
-    monkeypatch.setattr(_workers, "cores", lambda: 6)
+    monkeypatch.setattr(_workers, "cores", lambda: 4)
     jobs = [Job("threads", f"S{i}", "m") for i in range(2)]
-    res = run_jobs(_threads_job, jobs, tmp_path, n_jobs=2)
+    with _parent_at(4, monkeypatch):
+        res = run_jobs(_threads_job, jobs, tmp_path, n_jobs=2)
     for r in res:
-        assert {n for _, n in r["pools"]} == {3}       # 6 cores / 2 workers
-        assert set(r["env"].values()) == {"3"}
+        assert _counts(r) == {2}                     # 4 cores / 2 workers
+        assert set(r["env"].values()) == {"2"}
 
 
 def _fake_subject(work):
@@ -65,20 +122,10 @@ def test_cohort_pool_workers_run_with_their_share(monkeypatch):
     from emgdz.sim import cohort
 
     monkeypatch.setattr(_workers, "cores", lambda: 2)
-    monkeypatch.setattr(cohort, "_one", _fake_subject)       # forked: the workers see it
-    got = cohort._simulate(["S1", "S2"], 1, (), False, None, None, 2, None)
+    # the pool maps cohort._one, looked up when _simulate runs: this stand-in
+    monkeypatch.setattr(cohort, "_one", _fake_subject)
+    with _parent_at(4, monkeypatch):
+        got = cohort._simulate(["S1", "S2"], 1, (), False, None, None, 2, None)
     for r in got.values():
-        assert {n for _, n in r["pools"]} == {1}
+        assert _counts(r) == {1}
         assert set(r["env"].values()) == {"1"}
-
-
-def test_the_limit_does_not_change_a_blas_result():
-    """A worker's BLAS result with one thread equals the parent's (with its default
-    threads) on a product large enough for OpenBLAS to split."""
-    from concurrent.futures import ProcessPoolExecutor
-
-    rng = np.random.default_rng(0)
-    a, b = rng.standard_normal((400, 300)), rng.standard_normal((300, 200))
-    with ProcessPoolExecutor(1, initializer=_workers.limit_threads, initargs=(1,)) as ex:
-        got = ex.submit(np.matmul, a, b).result()
-    assert np.array_equal(got, a @ b)

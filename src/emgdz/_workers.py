@@ -1,18 +1,19 @@
 """Thread limits for the processes of a local worker pool.
 
 numpy's and scipy's OpenBLAS start one thread per core in every process, and after each
-call its threads spin, waiting for the next one, for a while. In a pool of one worker per
-core, each worker's BLAS threads then take CPU from the other workers: measured on this
-project's 2-core machine, two experiment-1 job sequences (one subject's five models each)
-ran 1.20-1.23x slower side by side than alone, and two experiment-2 jobs 1.40x slower;
-with OpenBLAS limited to one thread per worker both ran as fast side by side as alone
-(``scripts/bench_pool_threads.py`` times both pools in one run).
-(torch's own thread pool is set per job by ``torch.set_num_threads``.)
+call those threads spin for a while, waiting for the next one. In a pool of one worker per
+core, each worker's idle BLAS threads then take CPU from the other workers. On this
+project's 2-core machine, ``scripts/bench_pool_threads.py`` (the same 2-worker sweeps with
+and without the limit, in one run) measured experiment-1 tasks 1.07x and experiment-2
+closed-loop jobs 1.24x faster with one BLAS thread per worker, with equal results.
 
-:func:`limit_threads` is the pools' ``initializer``: it limits the libraries already
-loaded (by fork, from the parent) through ``threadpoolctl``, the ecosystem's tool for
-this, and sets the variables those runtimes read when they load, for the ones a worker
-loads later. :func:`threads_per_worker` shares the process's cores among the workers.
+:func:`limit_threads` is the initializer of the local pools (``sweep.process_pool``, the
+pool of ``simulate_cohort``). It only ever lowers a limit: the libraries already loaded
+(by fork, from the parent) through ``threadpoolctl``, the ecosystem's tool for this, and
+the variables the runtimes read when they load, for the ones a worker loads later (a lower
+value the user set is kept). The OpenMP runtime it limits is torch's; jobs that set
+``torch.set_num_threads`` themselves (every model job: ``--threads``) override it.
+:func:`threads_per_worker` shares the process's cores among the workers.
 """
 
 from __future__ import annotations
@@ -24,7 +25,11 @@ THREAD_VARIABLES = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"
 
 
 def cores() -> int:
-    """The cores this process may run on (its affinity mask, else the machine's count)."""
+    """The cores this process may run on: its affinity mask (``os.process_cpu_count`` on
+    Python >= 3.13), else the machine's count. CPU quotas of a container are not seen."""
+    count = getattr(os, "process_cpu_count", None)
+    if count is not None:           # pragma: no cover - Python >= 3.13
+        return count() or 1
     try:
         return len(os.sched_getaffinity(0))
     except AttributeError:          # pragma: no cover - not Linux
@@ -32,20 +37,39 @@ def cores() -> int:
 
 
 def threads_per_worker(n_workers: int) -> int:
-    """The native threads each of ``n_workers`` processes may use: the cores shared
-    evenly, at least one."""
+    """The native threads each of ``n_workers`` processes may use: the cores divided
+    among them (rounded down), at least one."""
     return max(1, cores() // max(1, int(n_workers)))
 
 
-def limit_threads(n_threads: int) -> None:
-    """Limit this process's BLAS and OpenMP thread pools to ``n_threads`` (for good: a
-    pool worker's initializer)."""
-    from threadpoolctl import threadpool_limits
+def _positive(value) -> int | None:
+    try:
+        n = int(value)
+    except (TypeError, ValueError):
+        return None
+    return n if n > 0 else None
 
+
+def limit_threads(n_threads: int) -> None:
+    """Lower this process's BLAS and OpenMP thread pools, and the variables their runtimes
+    read, to at most ``n_threads`` (for good: a pool worker's initializer). Best effort: a
+    failure is logged, not raised (a raising initializer would break the whole pool)."""
     n = max(1, int(n_threads))
-    for name in THREAD_VARIABLES:
-        os.environ[name] = str(n)
-    threadpool_limits(limits=n)
+    try:
+        for name in THREAD_VARIABLES:
+            user = _positive(os.environ.get(name))
+            os.environ[name] = str(n if user is None else min(n, user))
+        from threadpoolctl import ThreadpoolController
+
+        ctl = ThreadpoolController()
+        ctl.limit(limits={lib["filepath"]: min(int(lib["num_threads"]), n)
+                          for lib in ctl.info()})
+    except Exception as exc:  # noqa: BLE001 - a speed setting: never fail the pool
+        import logging
+
+        logging.getLogger("emgdz").warning(
+            "could not limit the worker's BLAS/OpenMP threads to %d (%s: %s)", n,
+            type(exc).__name__, exc)
 
 
 __all__ = ["THREAD_VARIABLES", "cores", "limit_threads", "threads_per_worker"]

@@ -454,9 +454,9 @@ _OPEN_POOL: dict = {}          # the pool of the innermost process_pool(): {"n",
 @contextlib.contextmanager
 def process_pool(n_jobs: int):
     """A local process pool of ``n_jobs`` workers whose workers start with :data:`PRELOAD`
-    imported and their BLAS / OpenMP threads limited to their share of the cores
-    (:func:`emgdz._workers.limit_threads`: unlimited, one worker's spinning BLAS threads
-    slowed the others by 1.2-1.4x).
+    imported and their BLAS / OpenMP threads lowered to their share of the cores
+    (:func:`emgdz._workers.limit_threads`: unlimited, each worker's idle OpenBLAS threads
+    spin and take CPU from the others; ``scripts/bench_pool_threads.py``).
 
     Inside an open ``process_pool(n)``, ``run_jobs(executor="process", n_jobs=n)`` and a
     nested ``process_pool(n)`` reuse it, so the sweeps of one ``emgdz evaluate`` run share
