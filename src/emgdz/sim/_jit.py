@@ -14,7 +14,10 @@ source file that holds compiled code (:data:`SOURCES`): editing any of them star
 cache. The directory is ``$NUMBA_CACHE_DIR/emgdz-<hash>`` when ``NUMBA_CACHE_DIR`` is set,
 else ``$XDG_CACHE_HOME/emgdz/numba/<hash>`` (default ``~/.cache``), else one under the
 temporary directory; when none is writable the functions are compiled in every process
-without a cache (never into numba's default per-file cache, which would go stale).
+without a cache (never into numba's default per-file cache, which would go stale). Each
+process that uses a cache directory refreshes its time stamp; sibling cache directories
+of other source versions that no process used for :data:`PRUNE_AFTER_DAYS` days are
+removed then (each is a few MB, one per edit or version).
 """
 
 from __future__ import annotations
@@ -23,7 +26,10 @@ import contextlib
 import hashlib
 import logging
 import os
+import re
+import shutil
 import tempfile
+import time
 from pathlib import Path
 
 log = logging.getLogger("emgdz")
@@ -49,6 +55,38 @@ if not ENABLED:
               "EMGDZ_JIT=0" if not _WANTED else "numba is not installed")
 
 
+#: A cache directory of another source version unused for this many days is removed.
+PRUNE_AFTER_DAYS = 30
+#: Names of emgdz's cache directories: ``<hash>`` in its own folders, ``emgdz-<hash>`` in
+#: ``$NUMBA_CACHE_DIR`` (16 hex digits).
+_TAG = re.compile(r"[0-9a-f]{16}")
+_PREFIXED_TAG = re.compile(r"emgdz-[0-9a-f]{16}")
+
+
+def prune(path: Path, days: float = PRUNE_AFTER_DAYS) -> list[Path]:
+    """Refresh the time stamp of the cache directory ``path`` (in use) and remove the
+    sibling cache directories (named as ``path`` is: ``<hash>``, or ``emgdz-<hash>``) not
+    used for ``days`` days; return those removed. Nothing else beside them is touched;
+    errors are ignored (another process may be pruning too)."""
+    pattern = _PREFIXED_TAG if path.name.startswith("emgdz-") else _TAG
+    removed = []
+    with contextlib.suppress(OSError):
+        os.utime(path)
+        cutoff = time.time() - days * 86400.0
+        for other in path.parent.iterdir():
+            if (other.name == path.name or not pattern.fullmatch(other.name)
+                    or other.is_symlink() or not other.is_dir()):
+                continue
+            with contextlib.suppress(OSError):
+                if other.stat().st_mtime < cutoff:
+                    shutil.rmtree(other)
+                    removed.append(other)
+    if removed:
+        log.debug("removed %d numba cache director%s unused for %g days: %s", len(removed),
+                  "y" if len(removed) == 1 else "ies", days, ", ".join(map(str, removed)))
+    return removed
+
+
 def _cache_dir() -> str | None:
     root = Path(__file__).resolve().parent.parent
     h = hashlib.sha256()
@@ -64,12 +102,16 @@ def _cache_dir() -> str | None:
     else:
         xdg = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
         candidates = [Path(xdg) / "emgdz" / "numba" / tag]
-    candidates.append(Path(tempfile.gettempdir()) / f"emgdz-numba-{os.getuid()}" / tag
-                      if hasattr(os, "getuid") else Path(tempfile.gettempdir()) / tag)
+    if hasattr(os, "getuid"):
+        candidates.append(Path(tempfile.gettempdir()) / f"emgdz-numba-{os.getuid()}" / tag)
+    else:                                   # pragma: no cover - not POSIX
+        candidates.append(Path(tempfile.gettempdir()) / f"emgdz-numba-{tag}")
     for path in candidates:
         try:
             path.mkdir(parents=True, exist_ok=True)
             if os.access(path, os.W_OK):
+                if not path.name.startswith("emgdz-numba-"):   # siblings ours to prune
+                    prune(path)
                 return str(path)
         except OSError:
             continue
