@@ -129,3 +129,43 @@ def test_cohort_pool_workers_run_with_their_share(monkeypatch):
     for r in got.values():
         assert _counts(r) == {1}
         assert set(r["env"].values()) == {"1"}
+
+
+def test_cgroup_cpus_reads_v2_and_v1_quotas(tmp_path):
+    v2, v1, none, bad = (tmp_path / n for n in ("v2", "v1", "none", "bad"))
+    v2.mkdir()
+    (v2 / "cpu.max").write_text("150000 100000\n")
+    assert _workers.cgroup_cpus(v2) == 2                       # 1.5 CPUs, rounded up
+    (v2 / "cpu.max").write_text("max 100000\n")
+    assert _workers.cgroup_cpus(v2) is None                    # no quota
+    (v1 / "cpu").mkdir(parents=True)
+    (v1 / "cpu" / "cpu.cfs_quota_us").write_text("400000\n")
+    (v1 / "cpu" / "cpu.cfs_period_us").write_text("100000\n")
+    assert _workers.cgroup_cpus(v1) == 4
+    (v1 / "cpu" / "cpu.cfs_quota_us").write_text("-1\n")       # v1: no quota
+    assert _workers.cgroup_cpus(v1) is None
+    none.mkdir()
+    assert _workers.cgroup_cpus(none) is None
+    bad.mkdir()
+    (bad / "cpu.max").write_text("garbage\n")
+    assert _workers.cgroup_cpus(bad) is None
+
+
+def test_cores_is_capped_by_the_quota(monkeypatch):
+    import os
+
+    monkeypatch.setattr(_workers, "cgroup_cpus", lambda *a: None)
+    free = _workers.cores()
+    assert free >= 1
+    if hasattr(os, "sched_getaffinity") and not hasattr(os, "process_cpu_count"):
+        assert free == len(os.sched_getaffinity(0))
+    monkeypatch.setattr(_workers, "cgroup_cpus", lambda *a: 1)
+    assert _workers.cores() == 1
+    monkeypatch.setattr(_workers, "cgroup_cpus", lambda *a: 10_000)
+    assert _workers.cores() == free
+
+
+def test_evaluate_defaults_to_the_usable_cores():
+    from emgdz.experiments.evaluate import EvalConfig
+
+    assert EvalConfig().jobs == _workers.cores()

@@ -13,27 +13,55 @@ pool of ``simulate_cohort``). It only ever lowers a limit: the libraries already
 the variables the runtimes read when they load, for the ones a worker loads later (a lower
 value the user set is kept). The OpenMP runtime it limits is torch's; jobs that set
 ``torch.set_num_threads`` themselves (every model job: ``--threads``) override it.
-:func:`threads_per_worker` shares the process's cores among the workers.
+:func:`threads_per_worker` shares the process's cores among the workers; :func:`cores`
+(also the default worker count of ``EvalConfig`` and ``simulate_cohort``) counts the cores
+of the affinity mask (a SLURM or ``taskset`` CPU set), capped by a container's CPU quota.
 """
 
 from __future__ import annotations
 
+import math
 import os
+from pathlib import Path
 
 #: Variables the BLAS and OpenMP runtimes read when they load.
 THREAD_VARIABLES = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
 
 
+def cgroup_cpus(root: str | Path = "/sys/fs/cgroup") -> int | None:
+    """The CPUs a container's CPU quota allows (``docker --cpus``, Kubernetes limits),
+    rounded up: cgroup v2 ``cpu.max`` or v1 ``cpu/cpu.cfs_quota_us`` and
+    ``cpu.cfs_period_us`` under ``root``; None without a quota or a readable one."""
+    root = Path(root)
+    try:
+        quota, period = (root / "cpu.max").read_text().split()[:2]
+    except (OSError, ValueError):
+        try:
+            quota = (root / "cpu" / "cpu.cfs_quota_us").read_text().strip()
+            period = (root / "cpu" / "cpu.cfs_period_us").read_text().strip()
+        except OSError:
+            return None
+    try:
+        q, p = int(quota), int(period)
+    except ValueError:                  # "max": no quota
+        return None
+    return max(1, math.ceil(q / p)) if q > 0 and p > 0 else None
+
+
 def cores() -> int:
-    """The cores this process may run on: its affinity mask (``os.process_cpu_count`` on
-    Python >= 3.13), else the machine's count. CPU quotas of a container are not seen."""
+    """The cores this process may use: its affinity mask (``os.process_cpu_count`` on
+    Python >= 3.13; else the machine's count), at most what a container's CPU quota
+    allows (:func:`cgroup_cpus`)."""
     count = getattr(os, "process_cpu_count", None)
     if count is not None:           # pragma: no cover - Python >= 3.13
-        return count() or 1
-    try:
-        return len(os.sched_getaffinity(0))
-    except AttributeError:          # pragma: no cover - not Linux
-        return os.cpu_count() or 1
+        n = count() or 1
+    else:
+        try:
+            n = len(os.sched_getaffinity(0))
+        except AttributeError:      # pragma: no cover - not Linux
+            n = os.cpu_count() or 1
+    quota = cgroup_cpus()
+    return max(1, min(n, quota) if quota else n)
 
 
 def threads_per_worker(n_workers: int) -> int:
@@ -72,4 +100,4 @@ def limit_threads(n_threads: int) -> None:
             type(exc).__name__, exc)
 
 
-__all__ = ["THREAD_VARIABLES", "cores", "limit_threads", "threads_per_worker"]
+__all__ = ["THREAD_VARIABLES", "cgroup_cpus", "cores", "limit_threads", "threads_per_worker"]

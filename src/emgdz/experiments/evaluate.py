@@ -26,6 +26,7 @@ import pandas as pd
 
 from emgdz import __version__
 from emgdz._validation import check_option
+from emgdz._workers import cores
 from emgdz.runs import RunDir, atomic_write_text, check_output, remove_stale
 
 log = logging.getLogger("emgdz")
@@ -49,7 +50,7 @@ class EvalConfig:
     #: experiment 1's envelope kinds; the first is the primary one (figures, headline)
     envelopes: tuple[str, ...] = ("causal", "zero-phase")
     executor: str = "process"
-    jobs: int = field(default_factory=lambda: os.cpu_count() or 1)
+    jobs: int = field(default_factory=cores)     # affinity mask and CPU quota
     address: str | None = None
     #: SubmititOptions fields for --executor slurm / submitit-local (not part of the key)
     submitit: tuple[tuple[str, object], ...] = ()

@@ -27,6 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
+from emgdz._workers import cores, limit_threads, threads_per_worker
 from emgdz.data.quesada import write_quesada
 from emgdz.data.schema import Dataset, Subject
 from emgdz.runs import check_output, exclusive_lock, fsync_dir, remove_stale
@@ -105,7 +106,7 @@ def simulate_cohort(n_subjects: int = 17, n_trials: int = 10, *, seed: int = 0,
             raise ValueError(f"duration ({duration}) must be a finite number of seconds, "
                              "at least 2")
         settings = replace(settings, tasks=replace(settings.tasks, duration=float(duration)))
-    jobs = max(1, min(jobs or os.cpu_count() or 1, len(specs)))
+    jobs = max(1, min(jobs or cores(), len(specs)))   # affinity mask and CPU quota
     if out is None:
         results = _simulate(specs, n_trials, tasks, raw, settings, None, jobs, progress, able)
         return Dataset([results[s.id] for s in specs])
@@ -159,8 +160,6 @@ def _simulate(specs, n_trials, tasks, raw, settings, out, jobs, progress, able=N
             if progress:
                 progress(sid)
     else:
-        from emgdz._workers import limit_threads, threads_per_worker
-
         with ProcessPoolExecutor(max_workers=jobs, initializer=limit_threads,
                                  initargs=(threads_per_worker(jobs),)) as ex:
             for sid, subj in ex.map(_one, work):
