@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import contextlib
 
+import pytest
+
 from emgdz import _workers
 from emgdz.experiments.sweep import Job, run_jobs
 
@@ -165,7 +167,24 @@ def test_cores_is_capped_by_the_quota(monkeypatch):
     assert _workers.cores() == free
 
 
-def test_evaluate_defaults_to_the_usable_cores():
-    from emgdz.experiments.evaluate import EvalConfig
+class _Seen(Exception):
+    pass
 
-    assert EvalConfig().jobs == _workers.cores()
+
+def test_evaluate_and_cohort_default_to_the_usable_cores(monkeypatch):
+    from emgdz.experiments.evaluate import EvalConfig
+    from emgdz.sim import cohort
+
+    def fake(specs, n, tasks, raw, settings, out, jobs, *a):
+        raise _Seen(jobs)
+
+    monkeypatch.setattr(_workers, "cgroup_cpus", lambda *a: 1)     # a 1-CPU container
+    assert EvalConfig().jobs == 1
+    monkeypatch.setattr(cohort, "_simulate", fake)
+    with pytest.raises(_Seen) as seen:
+        cohort.simulate_cohort(3, 1)
+    assert seen.value.args == (1,)
+    monkeypatch.setattr(_workers, "cgroup_cpus", lambda *a: None)
+    with pytest.raises(_Seen) as seen:
+        cohort.simulate_cohort(3, 1, jobs=0)
+    assert seen.value.args == (min(3, _workers.cores()),)

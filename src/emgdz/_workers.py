@@ -29,9 +29,12 @@ THREAD_VARIABLES = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"
 
 
 def cgroup_cpus(root: str | Path = "/sys/fs/cgroup") -> int | None:
-    """The CPUs a container's CPU quota allows (``docker --cpus``, Kubernetes limits),
-    rounded up: cgroup v2 ``cpu.max`` or v1 ``cpu/cpu.cfs_quota_us`` and
-    ``cpu.cfs_period_us`` under ``root``; None without a quota or a readable one."""
+    """The CPUs the CPU quota of the cgroup root as this process sees it allows, rounded
+    up (1.5 CPUs: 2): cgroup v2 ``cpu.max`` or v1 ``cpu/cpu.cfs_quota_us`` and
+    ``cpu.cfs_period_us`` under ``root``; None without a quota or a readable one. That is a
+    container's quota (``docker --cpus``, Kubernetes limits) when it has its own cgroup
+    namespace, the default; quotas of nested groups (systemd slices, a host's cgroup
+    namespace) are not read, so the count is never too low, only sometimes too high."""
     root = Path(root)
     try:
         quota, period = (root / "cpu.max").read_text().split()[:2]
@@ -39,7 +42,7 @@ def cgroup_cpus(root: str | Path = "/sys/fs/cgroup") -> int | None:
         try:
             quota = (root / "cpu" / "cpu.cfs_quota_us").read_text().strip()
             period = (root / "cpu" / "cpu.cfs_period_us").read_text().strip()
-        except OSError:
+        except (OSError, ValueError):     # unreadable, or not text
             return None
     try:
         q, p = int(quota), int(period)

@@ -4,9 +4,11 @@ used them for PRUNE_AFTER_DAYS days (emgdz.sim._jit.prune); nothing else is touc
 from __future__ import annotations
 
 import os
+import shutil
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import pytest
 
@@ -26,7 +28,7 @@ def _aged(path, days: float, *, file: bool = False):
     return path
 
 
-def test_prune_removes_only_old_sibling_caches(tmp_path):
+def test_prune_removes_only_old_sibling_caches(tmp_path, monkeypatch):
     cur = _aged(tmp_path / "0123456789abcdef", 90)            # in use, however old
     old = _aged(tmp_path / "fedcba9876543210", 31)
     recent = _aged(tmp_path / "aaaaaaaaaaaaaaaa", 5)
@@ -37,9 +39,17 @@ def test_prune_removes_only_old_sibling_caches(tmp_path):
     link = tmp_path / "dddddddddddddddd"
     link.symlink_to(_aged(tmp_path / "target", 90))
     os.utime(link, (time.time() - 90 * DAY,) * 2, follow_symlinks=False)
+    renamed, deleted = [], []
+    real_rename, real_rmtree = os.rename, shutil.rmtree
+    monkeypatch.setattr(os, "rename", lambda a, b: renamed.append(Path(a)) or real_rename(a, b))
+    monkeypatch.setattr(shutil, "rmtree",
+                        lambda p, **k: deleted.append(Path(p)) or real_rmtree(p, **k))
     assert _jit.prune(cur) == [old]
-    assert not old.exists()
+    assert renamed == [old]                                    # only it: never cur, the
+    assert [p.name for p in deleted] == [f".{old.name}.pruned-{os.getpid()}"]  # link...
+    assert not old.exists() and not deleted[0].exists()
     assert all(p.exists() for p in [cur, recent, link, *keep])
+    assert (tmp_path / "target" / "f.nbi").exists()           # the link's target too
     assert time.time() - cur.stat().st_mtime < 60              # marked as used now
     assert _jit.prune(cur, days=1) == [recent]
 
@@ -66,3 +76,23 @@ def test_importing_the_loop_prunes_old_caches(tmp_path):
                          env=env, capture_output=True, text=True, check=True).stdout.strip()
     assert out.startswith(str(tmp_path / "emgdz-")) and os.path.isdir(out)
     assert not old.exists() and recent.exists()
+
+
+def test_no_home_directory_falls_back_to_a_private_temp_folder(tmp_path, monkeypatch):
+    """Without HOME (and no passwd entry: Path.home() raises) the cache goes to a private
+    folder of the temporary directory, whose siblings are not pruned; a folder there that
+    is not private (another user's, or writable by others) is not used."""
+    def no_home():
+        raise RuntimeError("Could not determine home directory.")
+
+    for v in ("NUMBA_CACHE_DIR", "XDG_CACHE_HOME"):
+        monkeypatch.delenv(v, raising=False)
+    monkeypatch.setattr(Path, "home", staticmethod(no_home))
+    monkeypatch.setattr(_jit.tempfile, "gettempdir", lambda: str(tmp_path))
+    private = tmp_path / f"emgdz-numba-{os.getuid()}"
+    old = _aged(private, 0) / "fedcba9876543210"
+    _aged(old, 60)
+    got = Path(_jit._cache_dir())
+    assert got.parent == private and old.exists()             # not pruned there
+    private.chmod(0o777)                                       # writable by others
+    assert _jit._cache_dir() is None

@@ -27,7 +27,8 @@ def cohort(
     duration: float = typer.Option(None, "--duration", help="Seconds per random-tracking "
                                    "trial (default: sim.tasks.duration, 30 s as in the "
                                    "paper)."),
-    jobs: int = typer.Option(0, "--jobs", min=0, help="Worker processes (0: all CPUs)."),
+    jobs: int = typer.Option(0, "--jobs", min=0, help="Worker processes (0: the usable "
+                             "cores: the CPU set, capped by a container's CPU quota)."),
     overwrite: bool = typer.Option(False, "--overwrite", help="Replace a non-empty --out."),
     json_out: bool = typer.Option(False, "--json", help="One JSON document on stdout."),
     config: ConfigFile = None,

@@ -12,12 +12,13 @@ loop that inlines the human model would survive an edit of ``sim/human.py`` and 
 run the old equations. The cache therefore lives in a directory named by a hash of every
 source file that holds compiled code (:data:`SOURCES`): editing any of them starts a fresh
 cache. The directory is ``$NUMBA_CACHE_DIR/emgdz-<hash>`` when ``NUMBA_CACHE_DIR`` is set,
-else ``$XDG_CACHE_HOME/emgdz/numba/<hash>`` (default ``~/.cache``), else one under the
-temporary directory; when none is writable the functions are compiled in every process
-without a cache (never into numba's default per-file cache, which would go stale). Each
-process that uses a cache directory refreshes its time stamp; sibling cache directories
-of other source versions that no process used for :data:`PRUNE_AFTER_DAYS` days are
-removed then (each is a few MB, one per edit or version).
+else ``$XDG_CACHE_HOME/emgdz/numba/<hash>`` (default ``~/.cache``), else one in a private
+folder (``emgdz-numba-<uid>``, mode 0700, checked to be this user's) of the temporary
+directory; when none is usable the functions are compiled in every process without a
+cache (never into numba's default per-file cache, which would go stale). Each process that
+imports this module refreshes its cache directory's time stamp and removes the sibling
+directories of other source versions (a few MB each, one per edit or version) that no
+process has imported from for :data:`PRUNE_AFTER_DAYS` days; not in the temporary folder.
 """
 
 from __future__ import annotations
@@ -65,9 +66,12 @@ _PREFIXED_TAG = re.compile(r"emgdz-[0-9a-f]{16}")
 
 def prune(path: Path, days: float = PRUNE_AFTER_DAYS) -> list[Path]:
     """Refresh the time stamp of the cache directory ``path`` (in use) and remove the
-    sibling cache directories (named as ``path`` is: ``<hash>``, or ``emgdz-<hash>``) not
-    used for ``days`` days; return those removed. Nothing else beside them is touched;
-    errors are ignored (another process may be pruning too)."""
+    sibling cache directories (named as ``path`` is: ``<hash>``, or ``emgdz-<hash>``) that
+    no process has imported emgdz from for ``days`` days; return those removed. Each is
+    first renamed (atomically) to a hidden name, then deleted, so that no process finds a
+    half-deleted cache under its name. Nothing else beside them is touched; errors are
+    ignored (another process may be pruning too). A process that imported an old version
+    and still runs after ``days`` days loses only its cache (numba recompiles)."""
     pattern = _PREFIXED_TAG if path.name.startswith("emgdz-") else _TAG
     removed = []
     with contextlib.suppress(OSError):
@@ -79,12 +83,29 @@ def prune(path: Path, days: float = PRUNE_AFTER_DAYS) -> list[Path]:
                 continue
             with contextlib.suppress(OSError):
                 if other.stat().st_mtime < cutoff:
-                    shutil.rmtree(other)
+                    doomed = other.with_name(f".{other.name}.pruned-{os.getpid()}")
+                    os.rename(other, doomed)
+                    shutil.rmtree(doomed, ignore_errors=True)
                     removed.append(other)
     if removed:
         log.debug("removed %d numba cache director%s unused for %g days: %s", len(removed),
                   "y" if len(removed) == 1 else "ies", days, ", ".join(map(str, removed)))
     return removed
+
+
+def _private_dir(path: Path) -> bool:
+    """Create ``path`` (mode 0700) if needed; whether it is a real directory of this user
+    that nobody else can write (a shared temporary folder: another user could have made
+    it, or a symlink in its place, to plant or delete cache files)."""
+    import stat
+
+    try:
+        path.mkdir(mode=0o700, exist_ok=True)
+        st = os.lstat(path)
+    except OSError:
+        return False
+    return (stat.S_ISDIR(st.st_mode) and st.st_uid == os.getuid()
+            and not st.st_mode & (stat.S_IWGRP | stat.S_IWOTH))
 
 
 def _cache_dir() -> str | None:
@@ -96,21 +117,26 @@ def _cache_dir() -> str | None:
         except OSError:
             return None
     tag = h.hexdigest()[:16]
+    candidates = []                         # (folder, whether its siblings may be pruned)
     base = os.environ.get("NUMBA_CACHE_DIR")
     if base:
-        candidates = [Path(base) / f"emgdz-{tag}"]
+        candidates.append((Path(base) / f"emgdz-{tag}", True))
     else:
-        xdg = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
-        candidates = [Path(xdg) / "emgdz" / "numba" / tag]
-    if hasattr(os, "getuid"):
-        candidates.append(Path(tempfile.gettempdir()) / f"emgdz-numba-{os.getuid()}" / tag)
-    else:                                   # pragma: no cover - not POSIX
-        candidates.append(Path(tempfile.gettempdir()) / f"emgdz-numba-{tag}")
-    for path in candidates:
+        xdg = os.environ.get("XDG_CACHE_HOME")
+        if not xdg:
+            with contextlib.suppress(RuntimeError, KeyError):   # no home directory
+                xdg = str(Path.home() / ".cache")
+        if xdg:
+            candidates.append((Path(xdg) / "emgdz" / "numba" / tag, True))
+    if hasattr(os, "getuid"):               # a private folder in the shared temp folder
+        private = Path(tempfile.gettempdir()) / f"emgdz-numba-{os.getuid()}"
+        if _private_dir(private):
+            candidates.append((private / tag, False))
+    for path, prunable in candidates:
         try:
             path.mkdir(parents=True, exist_ok=True)
             if os.access(path, os.W_OK):
-                if not path.name.startswith("emgdz-numba-"):   # siblings ours to prune
+                if prunable:
                     prune(path)
                 return str(path)
         except OSError:

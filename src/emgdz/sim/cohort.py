@@ -75,7 +75,7 @@ def simulate_cohort(n_subjects: int = 17, n_trials: int = 10, *, seed: int = 0,
     raw : bool
         Keep raw 2 kHz EMG (``emgRaw.csv``).
     jobs : int, optional
-        Worker processes (default: the number of CPUs).
+        Worker processes (default: the usable cores, :func:`emgdz._workers.cores`).
     duration : float, optional
         Length of each random-tracking trial (s); default 30 (the paper's).
     progress : callable, optional
