@@ -47,12 +47,10 @@ def _assistance_task(subject: str) -> list:
 def _sweep(limit: bool, tasks) -> tuple[float, list]:
     from concurrent.futures import ProcessPoolExecutor
 
-    from emgdz._workers import limit_threads, threads_per_worker
+    from emgdz._workers import worker_pool
 
-    kw = ({"initializer": limit_threads, "initargs": (threads_per_worker(2),)} if limit
-          else {})
-    t0 = time.perf_counter()
-    with ProcessPoolExecutor(2, **kw) as ex:            # the platform's start method
+    t0 = time.perf_counter()           # the platform's start method, either way
+    with (worker_pool(2) if limit else ProcessPoolExecutor(2)) as ex:
         out = [f.result() for f in [ex.submit(fn, *args) for fn, *args in tasks]]
     return time.perf_counter() - t0, out
 

@@ -7,12 +7,13 @@ project's 2-core machine, ``scripts/bench_pool_threads.py`` (the same 2-worker s
 and without the limit, in one run) measured experiment-1 tasks 1.07x and experiment-2
 closed-loop jobs 1.24x faster with one BLAS thread per worker, with equal results.
 
-:func:`limit_threads` is the initializer of the local pools (``sweep.process_pool``, the
-pool of ``simulate_cohort``). It only ever lowers a limit: the libraries already loaded
-(by fork, from the parent) through ``threadpoolctl``, the ecosystem's tool for this, and
-the variables the runtimes read when they load, for the ones a worker loads later (a lower
-value the user set is kept). The OpenMP runtime it limits is torch's; jobs that set
-``torch.set_num_threads`` themselves (every model job: ``--threads``) override it.
+:func:`limit_threads` is the initializer of the local pools (:func:`worker_pool`, which
+``sweep.process_pool`` and ``simulate_cohort`` use). It only ever lowers a limit: the
+libraries already loaded (by fork, from the parent) through ``threadpoolctl``, the
+ecosystem's tool for this, and the variables the runtimes read when they load, for the
+ones a worker loads later (a lower value the user set is kept). The OpenMP runtime it
+limits is torch's; jobs that set ``torch.set_num_threads`` themselves (every model job:
+``--threads``) override it.
 :func:`threads_per_worker` shares the process's cores among the workers; :func:`cores`
 (also the default worker count of ``EvalConfig`` and ``simulate_cohort``) counts the cores
 of the affinity mask (a SLURM or ``taskset`` CPU set), capped by a container's CPU quota.
@@ -20,9 +21,12 @@ of the affinity mask (a SLURM or ``taskset`` CPU set), capped by a container's C
 
 from __future__ import annotations
 
+import logging
 import math
 import os
 from pathlib import Path
+
+log = logging.getLogger("emgdz")
 
 #: Variables the BLAS and OpenMP runtimes read when they load.
 THREAD_VARIABLES = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
@@ -96,11 +100,19 @@ def limit_threads(n_threads: int) -> None:
         ctl.limit(limits={lib["filepath"]: min(int(lib["num_threads"]), n)
                           for lib in ctl.info()})
     except Exception as exc:  # noqa: BLE001 - a speed setting: never fail the pool
-        import logging
-
-        logging.getLogger("emgdz").warning(
-            "could not limit the worker's BLAS/OpenMP threads to %d (%s: %s)", n,
-            type(exc).__name__, exc)
+        log.warning("could not limit the worker's BLAS/OpenMP threads to %d (%s: %s)", n,
+                    type(exc).__name__, exc)
 
 
-__all__ = ["THREAD_VARIABLES", "cgroup_cpus", "cores", "limit_threads", "threads_per_worker"]
+def worker_pool(n_workers: int, **kwargs):
+    """A ``concurrent.futures.ProcessPoolExecutor`` of ``n_workers`` whose workers start
+    with :func:`limit_threads` at their share (:func:`threads_per_worker`); ``kwargs``
+    (e.g. ``mp_context``) go to the executor."""
+    from concurrent.futures import ProcessPoolExecutor
+
+    return ProcessPoolExecutor(max_workers=n_workers, initializer=limit_threads,
+                               initargs=(threads_per_worker(n_workers),), **kwargs)
+
+
+__all__ = ["THREAD_VARIABLES", "cgroup_cpus", "cores", "limit_threads", "threads_per_worker",
+           "worker_pool"]

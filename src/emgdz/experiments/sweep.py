@@ -469,9 +469,8 @@ def process_pool(n_jobs: int):
         return
     import importlib
     import multiprocessing
-    from concurrent.futures import ProcessPoolExecutor
 
-    from emgdz._workers import limit_threads, threads_per_worker
+    from emgdz._workers import worker_pool
 
     ctx = multiprocessing.get_context()
     if ctx.get_start_method() == "fork":
@@ -483,8 +482,7 @@ def process_pool(n_jobs: int):
     elif ctx.get_start_method() == "forkserver":
         ctx.set_forkserver_preload(list(PRELOAD))
     outer = dict(_OPEN_POOL)
-    with ProcessPoolExecutor(max_workers=n_jobs, mp_context=ctx, initializer=limit_threads,
-                             initargs=(threads_per_worker(n_jobs),)) as ex:
+    with worker_pool(n_jobs, mp_context=ctx) as ex:
         _OPEN_POOL.update(n=n_jobs, ex=ex)
         try:
             yield ex

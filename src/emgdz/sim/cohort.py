@@ -21,13 +21,12 @@ import re
 import secrets
 import shutil
 from collections.abc import Sequence
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 
-from emgdz._workers import cores, limit_threads, threads_per_worker
+from emgdz._workers import cores, worker_pool
 from emgdz.data.quesada import write_quesada
 from emgdz.data.schema import Dataset, Subject
 from emgdz.runs import check_output, exclusive_lock, fsync_dir, remove_stale
@@ -160,8 +159,7 @@ def _simulate(specs, n_trials, tasks, raw, settings, out, jobs, progress, able=N
             if progress:
                 progress(sid)
     else:
-        with ProcessPoolExecutor(max_workers=jobs, initializer=limit_threads,
-                                 initargs=(threads_per_worker(jobs),)) as ex:
+        with worker_pool(jobs) as ex:
             for sid, subj in ex.map(_one, work):
                 results[sid] = subj
                 if progress:
