@@ -152,8 +152,8 @@ def _rows(obj, prefix: str, notes: dict[str, str], sources: dict[str, str]) -> l
 
 def config_reference() -> str:
     """One table per configurable section, with each key's default, meaning and source."""
+    from emgdz._core.yamlcfg import packaged
     from emgdz.cli.config import default_sections
-    from emgdz.config import packaged
     from emgdz.models.config import MODEL_NAMES, ModelConfig, model_config
 
     out = []

@@ -1,5 +1,5 @@
 """Benchmark: a local process pool's workers with their BLAS / OpenMP threads limited to
-their share of the cores (new, :func:`emgdz._workers.limit_threads`) against unlimited
+their share of the cores (new, :func:`emgdz._core.workers.limit_threads`) against unlimited
 (reference: numpy's OpenBLAS starts one thread per core in every worker), in the same run.
 
 Two workers run, side by side, what experiment 1 runs: one subject's five models (causal
@@ -47,7 +47,7 @@ def _assistance_task(subject: str) -> list:
 def _sweep(limit: bool, tasks) -> tuple[float, list]:
     from concurrent.futures import ProcessPoolExecutor
 
-    from emgdz._workers import worker_pool
+    from emgdz._core.workers import worker_pool
 
     t0 = time.perf_counter()           # the platform's start method, either way
     with (worker_pool(2) if limit else ProcessPoolExecutor(2)) as ex:

@@ -3,7 +3,7 @@
 1. Per-tick cost of the controller side (pipeline tick + PI + limiter; at every 10th tick
    also a 10-ms EMG packet: causal envelope, 4HNN numpy inference, dead-zone), on one core:
    p50 / p99 / max over 30,000 ticks (target p99 <= 100 µs; the budget is 1 ms).
-2. Full closed-loop trials against real time, the compiled loop (numba, ``emgdz.sim._jit``)
+2. Full closed-loop trials against real time, the compiled loop (numba, ``emgdz._core.jit``)
    and the pure-Python reference in the same run: µs per simulated tick and the ratio
    simulated seconds / wall seconds, medians of ``--repeats``, for viscous-mode random
    tracking and DZA assistance with a 4HNN on PTT (target of issue 13: DZA >= 150x real
@@ -39,7 +39,7 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 _COLD = """
 import time, numpy as np
 t0 = time.perf_counter()
-from emgdz.sim import _jit
+from emgdz._core import jit as _jit
 from emgdz.sim.subject import SimSettings, SimulatedSubject, sample_subject
 from emgdz.sim.tasks import TaskSettings
 t1 = time.perf_counter()
@@ -201,9 +201,9 @@ def main() -> None:
     import torch
 
     torch.set_num_threads(1)
+    from emgdz._core import jit as _jit
     from emgdz.control import DeadZone
     from emgdz.models import model_config, train_model
-    from emgdz.sim import _jit
     from emgdz.sim.subject import SimSettings, SimulatedSubject, sample_subject
     from emgdz.sim.tasks import TaskSettings
 

@@ -1,6 +1,6 @@
 import pytest
 
-from emgdz.config import from_dict, load_yaml, packaged
+from emgdz._core.yamlcfg import from_dict, load_yaml, packaged
 from emgdz.models.config import ModelConfig, model_config
 from emgdz.sim.subject import AbleConfig, load_able_config
 

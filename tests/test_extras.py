@@ -3,7 +3,7 @@
 import pytest
 from typer.testing import CliRunner
 
-from emgdz._extras import EXTRAS, MissingExtraError, require
+from emgdz._core.extras import EXTRAS, MissingExtraError, require
 
 
 def test_require_names_the_extra():
@@ -20,7 +20,7 @@ def test_require_names_the_extra():
     (["export", "--run", "RUN", "out.onnx"], "onnx", "export"),
 ])
 def test_cli_missing_extra_is_one_line(args, module, extra, monkeypatch, tmp_path):
-    import emgdz._extras as ex
+    import emgdz._core.extras as ex
     from emgdz.cli.app import app
 
     real = ex.importlib.import_module

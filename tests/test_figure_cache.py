@@ -10,7 +10,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from emgdz.digest import digest
+from emgdz._core.digest import digest
 from emgdz.runs import RunDir
 
 CALLS: list = []

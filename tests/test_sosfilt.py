@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from scipy import signal
 
-from emgdz._sosfilt import sosfilt_axis0
+from emgdz._core.sosfilt import sosfilt_axis0
 
 
 @pytest.mark.parametrize("n, ch", [(160, 8), (1, 3), (20, 10), (1000, 2)])

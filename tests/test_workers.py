@@ -1,5 +1,5 @@
 """Local worker pools lower each worker's BLAS / OpenMP threads to its share of the cores
-(emgdz._workers): unlimited, every worker's spinning OpenBLAS threads took CPU from the
+(emgdz._core.workers): unlimited, every worker's spinning OpenBLAS threads took CPU from the
 other workers.
 
 The pools start from a parent whose thread pools are raised to 4 threads, so that a
@@ -12,7 +12,7 @@ import contextlib
 
 import pytest
 
-from emgdz import _workers
+from emgdz._core import workers as _workers
 from emgdz.experiments.sweep import Job, run_jobs
 
 VARS = _workers.THREAD_VARIABLES

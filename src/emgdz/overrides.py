@@ -218,7 +218,7 @@ def resolve(sections: Mapping[str, Any], *, config: str | Path | None = None,
 
 def as_dict(sections: Mapping[str, Any]) -> dict[str, Any]:
     """The sections as plain data (lists for tuples), ready for YAML."""
-    from emgdz.runs import _jsonable
+    from emgdz._core.io import jsonable as _jsonable
 
     return {k: _jsonable(v) for k, v in sections.items()}
 

@@ -19,7 +19,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from emgdz._extras import require
+from emgdz._core.extras import require
 
 require("sklearn", "sklearn")
 

@@ -8,8 +8,9 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from emgdz._core.io import atomic_write_text, check_output, require_complete
 from emgdz.data import load_quesada
-from emgdz.runs import RunDir, atomic_write_text, check_output, require_complete
+from emgdz.runs import RunDir
 
 log = logging.getLogger("emgdz")
 

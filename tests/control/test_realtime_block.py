@@ -14,12 +14,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from emgdz._core import jit as _jit
 from emgdz.control import Direct
 from emgdz.control import realtime as rt
 from emgdz.control.realtime import AssistPipeline
 from emgdz.control.safety import Watchdog
 from emgdz.models import model_config, train_model
-from emgdz.sim import _jit
 from tests.models.test_models import synthetic_trials
 
 needs_jit = pytest.mark.skipif(not _jit.ENABLED, reason="numba not installed or EMGDZ_JIT=0")

@@ -5,9 +5,9 @@ import pytest
 import yaml
 from typer.testing import CliRunner
 
+from emgdz._core.errors import require
 from emgdz.cli.app import app
 from emgdz.data import EMGFileError, MissingExtraError, load, load_quesada, write_quesada
-from emgdz.data.errors import require
 from emgdz.data.formats.opensim import read_opensim
 from emgdz.data.mapping import load_mapping, parse_mapping
 from tests.conftest import make_public_layout

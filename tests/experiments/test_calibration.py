@@ -8,7 +8,7 @@ import pytest
 import yaml
 from scipy import signal
 
-from emgdz.config import packaged
+from emgdz._core.yamlcfg import packaged
 from emgdz.data.schema import PAPER_MUSCLES, Trial
 from emgdz.experiments import calibration as cal
 from emgdz.experiments import report as rp

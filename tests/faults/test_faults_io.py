@@ -25,10 +25,11 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
+from emgdz._core.io import atomic_write_text, require_complete
 from emgdz.cli.app import app
 from emgdz.data import EMGFileError, load_quesada
 from emgdz.data.csvio import ReadLimits, read_numeric_csv
-from emgdz.runs import RunDir, atomic_write_text, require_complete
+from emgdz.runs import RunDir
 from tests.conftest import simulate_cli
 
 runner = CliRunner()

@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from emgdz.sim import _jit
+from emgdz._core import jit as _jit
 from emgdz.sim.emg_synth import EMGSynth, EMGSynthParams
 
 needs_jit = pytest.mark.skipif(not _jit.ENABLED, reason="numba not installed or EMGDZ_JIT=0")

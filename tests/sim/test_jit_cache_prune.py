@@ -1,5 +1,5 @@
 """The numba cache directories of other source versions are removed once no process has
-used them for PRUNE_AFTER_DAYS days (emgdz.sim._jit.prune); nothing else is touched."""
+used them for PRUNE_AFTER_DAYS days (emgdz._core.jit.prune); nothing else is touched."""
 
 from __future__ import annotations
 
@@ -12,7 +12,7 @@ from pathlib import Path
 
 import pytest
 
-from emgdz.sim import _jit
+from emgdz._core import jit as _jit
 
 DAY = 86400.0
 
@@ -72,7 +72,7 @@ def test_importing_the_loop_prunes_old_caches(tmp_path):
     recent = _aged(tmp_path / "emgdz-aaaaaaaaaaaaaaaa", 1)
     env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path)}
     out = subprocess.run([sys.executable, "-c",
-                          "from emgdz.sim import _jit; print(_jit._CACHE_DIR)"],
+                          "from emgdz._core import jit as _jit; print(_jit._CACHE_DIR)"],
                          env=env, capture_output=True, text=True, check=True).stdout.strip()
     assert out.startswith(str(tmp_path / "emgdz-")) and os.path.isdir(out)
     assert not old.exists() and recent.exists()

@@ -11,11 +11,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from emgdz._core import jit as _jit
 from emgdz.control import DeadZone, Direct
 from emgdz.control.lowlevel import LowLevelController, PIGains, pi_tick
 from emgdz.control.safety import CommandLimiter, limit_tick
 from emgdz.experiments import validate as va
-from emgdz.sim import _jit
 from emgdz.sim import loop as lp
 from emgdz.sim.plant import JointLimits, step_flat
 from emgdz.sim.subject import SimSettings, SimulatedSubject, sample_subject
@@ -214,7 +214,7 @@ def test_env_switch_and_cache_key(tmp_path):
     import sys
     from pathlib import Path
 
-    code = "from emgdz.sim import _jit; print(_jit.ENABLED, _jit._CACHE_DIR)"
+    code = "from emgdz._core import jit as _jit; print(_jit.ENABLED, _jit._CACHE_DIR)"
     env = {**os.environ, "EMGDZ_JIT": "0"}
     out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,
                          text=True, check=True).stdout.split()

@@ -93,7 +93,7 @@ def test_bad_cocontraction_raises(mm):
 def test_compiled_load_sharing_equals_the_vectorised_form(monkeypatch):
     """The per-sample compiled kernel runs the numpy algorithm's steps: same activations
     (to the solver's tolerance) and the same infeasible samples, feasible or not."""
-    from emgdz.sim import _jit
+    from emgdz._core import jit as _jit
     from emgdz.sim.muscles import MuscleModel
 
     if not _jit.ENABLED:
@@ -120,7 +120,7 @@ def test_compiled_moment_arms_equal_pchip_exactly(monkeypatch):
     """The compiled moment arms run scipy's PPoly evaluation of the PCHIP interpolants
     step by step: bit-identical to scipy, inside and outside the tabulated range, at the
     breakpoints (half-open intervals, the last one closed) and for NaN angles."""
-    from emgdz.sim import _jit
+    from emgdz._core import jit as _jit
     from emgdz.sim.muscles import _EL_ANGLES, _SH_ANGLES
 
     if not _jit.ENABLED:
@@ -145,7 +145,7 @@ def test_compiled_moment_arms_equal_pchip_exactly(monkeypatch):
 def test_compiled_excitation_equals_numpy_exactly(monkeypatch, mm):
     """The compiled inverse activation dynamics: the numpy steps element by element
     (bit-identical), with and without the previous sample, clipping at 0 and 1."""
-    from emgdz.sim import _jit
+    from emgdz._core import jit as _jit
 
     if not _jit.ENABLED:
         pytest.skip("numba not installed (numpy is the only path)")

@@ -48,8 +48,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from emgdz._estimator import BaseEstimator, RegressorMixin
-from emgdz._validation import check_option
+from emgdz._core.estimator import BaseEstimator, RegressorMixin
+from emgdz._core.validation import check_option
 
 log = logging.getLogger("emgdz")
 
@@ -87,7 +87,7 @@ class BoundedLinearHead(RegressorMixin, BaseEstimator):
 
     A scikit-learn estimator (``sklearn.base.BaseEstimator`` when scikit-learn is
     installed: ``clone``, ``get_params``/``set_params``, pipelines, ``check_estimator``;
-    see :mod:`emgdz._estimator`). There is no intercept: append a constant feature to H
+    see :mod:`emgdz._core.estimator`). There is no intercept: append a constant feature to H
     (the model's feature extractors end with 1).
 
     Parameters

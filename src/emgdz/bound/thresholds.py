@@ -28,7 +28,7 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from emgdz._validation import lookup
+from emgdz._core.validation import lookup
 from emgdz.bound.conformal import (
     conformal_threshold,
     matched_scores,

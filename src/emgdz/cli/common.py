@@ -11,8 +11,8 @@ from typing import Any
 
 import typer
 
-from emgdz._extras import MissingExtraError
-from emgdz.data.errors import EMGFileError
+from emgdz._core.errors import EMGFileError
+from emgdz._core.extras import MissingExtraError
 
 STATE: dict[str, Any] = {"verbosity": 0, "json": False}
 
@@ -124,7 +124,7 @@ def handle_errors(fn: Callable) -> Callable:
 
 
 def echo_json(obj: Any) -> None:
-    from emgdz.runs import _jsonable
+    from emgdz._core.io import jsonable as _jsonable
 
     typer.echo(json.dumps(_jsonable(obj), indent=2))
 

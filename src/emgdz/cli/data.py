@@ -63,8 +63,8 @@ def convert(
     protocol: str = typer.Option("all", help="Protocol folder(s) of a public-layout SRC."),
 ):
     """Convert recordings to the public layout or to BIDS (EMG + motion)."""
+    from emgdz._core.io import check_output
     from emgdz.data import convert as convert_data
-    from emgdz.runs import check_output
 
     check_output(out, expect="dir", inputs=[src])      # never inside or onto the input
     path = convert_data(src, to, out, format=fmt, mapping=mapping, protocol=protocol)

@@ -56,7 +56,7 @@ def _run(kind, out, seed, quick, data, subjects, models, executor, jobs, address
                      executor=executor, jobs=jobs, address=address,
                      submitit=(("partition", partition), ("time_min", time_min),
                                ("mem_gb", mem_gb)), **kw)
-    from emgdz._validation import check_option
+    from emgdz._core.validation import check_option
     from emgdz.experiments.sweep import EXECUTORS
 
     check_option("--executor", executor, list(EXECUTORS))
@@ -86,7 +86,7 @@ def _run(kind, out, seed, quick, data, subjects, models, executor, jobs, address
     if json_out:
         import json
 
-        from emgdz.runs import require_complete
+        from emgdz._core.io import require_complete
 
         require_complete(path)
         echo_json({"run": str(path), "report": str(path / "report.md"),

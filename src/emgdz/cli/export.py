@@ -19,7 +19,7 @@ def export(
 ):
     """Export the feature extractor, the bounded linear head and the dead-zone (T_dz per
     joint) as one ONNX graph, with the controller's contract in its metadata."""
-    from emgdz._validation import check_option
+    from emgdz._core.validation import check_option
     from emgdz.models import TrainedModel
     from emgdz.models.onnx_export import export_onnx, onnx_metadata
 

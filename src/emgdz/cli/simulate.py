@@ -83,10 +83,10 @@ def plot(
 ):
     """Draw one trial: joint angles, torques and the 8 EMG envelopes (shoulder and elbow
     muscles in separate panels)."""
+    from emgdz._core.io import atomic_write_bytes, check_output
     from emgdz.data import load_quesada
     from emgdz.plots.style import render
     from emgdz.plots.trial import plot_trial
-    from emgdz.runs import atomic_write_bytes, check_output
 
     out = out or Path(f"{subject}_{protocol}_{trial}.png")
     check_output(out, expect="file", inputs=[root])

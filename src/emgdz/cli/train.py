@@ -60,7 +60,7 @@ def train(
     Model settings come from configs/models/MODEL.yaml; --config / --set change them (see
     `emgdz config show train`); the effective values are written to the run's config.yaml.
     """
-    from emgdz._validation import check_option
+    from emgdz._core.validation import check_option
     from emgdz.bound.retrain import R_RULES
     from emgdz.cli.config import changed, default_sections, resolve
     from emgdz.data.schema import ENVELOPE_KINDS

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from emgdz._validation import lookup
+from emgdz._core.validation import lookup
 
 
 def _is_torch(x) -> bool:

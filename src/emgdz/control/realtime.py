@@ -404,7 +404,7 @@ class AssistPipeline:
         state afterwards (tick clock, stale flag, release ring, ``fault_counts``, the
         watchdog), with no packet pushed in between.
 
-        With numba (see :mod:`emgdz.sim._jit`) the ticks run as one compiled call of
+        With numba (see :mod:`emgdz._core.jit`) the ticks run as one compiled call of
         :func:`_tick_block` on the pipeline's state in flat arrays, the same operations in
         the same order as :meth:`tick` and the :class:`Watchdog` methods (bit-identical
         outputs). Without numba, with ``EMGDZ_JIT=0``, for ``out`` not float64, or for a
@@ -569,9 +569,9 @@ def _tick_block(k0, k1, si, sf, rel_i, rel_state, rel_v, out):
 
 def _tick_kernel():
     """The compiled :func:`_tick_block`, or None when numba is absent or disabled (also
-    within :func:`emgdz.sim._jit.reference_path`): :func:`emgdz.sim._jit.compiled`,
+    within :func:`emgdz._core.jit.reference_path`): :func:`emgdz._core.jit.compiled`,
     imported on first use, so that the control package stays importable, and light,
     without numba."""
-    from emgdz.sim import _jit
+    from emgdz._core import jit as _jit
 
     return _jit.compiled(_tick_block)

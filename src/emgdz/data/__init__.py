@@ -1,7 +1,7 @@
 """Data model, the public dataset reader/writer, and splits."""
 
+from emgdz._core.errors import EMGFileError, MissingExtraError
 from emgdz.data.csvio import ReadLimits
-from emgdz.data.errors import EMGFileError, MissingExtraError
 from emgdz.data.load import FORMATS, convert, load
 from emgdz.data.mapping import Mapping, load_mapping
 from emgdz.data.quesada import load_quesada, write_quesada

@@ -30,7 +30,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from emgdz.data.errors import EMGFileError
+from emgdz._core.errors import EMGFileError
 
 #: Channel kinds with a plausibility range, and what they hold (for messages).
 KINDS = {
@@ -386,7 +386,7 @@ def read_numeric_csv(path: Path, required: Sequence[str] = (),
 
 def write_csv(path: Path, columns: dict[str, np.ndarray], fmt: str = "%.10g") -> None:
     """Write columns as a CSV atomically (temp file + fsync + rename)."""
-    from emgdz.runs import atomic_write_bytes
+    from emgdz._core.io import atomic_write_bytes
 
     names = list(columns)
     data = np.column_stack([np.asarray(columns[c], dtype=float) for c in names])

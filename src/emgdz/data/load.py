@@ -21,7 +21,7 @@ import re
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
-from emgdz.data.errors import EMGFileError
+from emgdz._core.errors import EMGFileError
 from emgdz.data.mapping import Mapping, load_mapping
 from emgdz.data.schema import Dataset, Subject
 from emgdz.data.signals import Signals, assemble_trial, mvc_from_files, mvc_from_mapping
@@ -159,7 +159,7 @@ def load(path: str | Path, format: str = "auto", mapping: Mapping | str | Path |
     MissingExtraError
         An optional reader is not installed (``pip install 'emgdz[io]'``).
     """
-    from emgdz._validation import check_option
+    from emgdz._core.validation import check_option
 
     check_option("format", format, FORMATS)
     mp = load_mapping(mapping) if not isinstance(mapping, Mapping) else mapping
@@ -283,7 +283,7 @@ def convert(src: str | Path, to: str, out: str | Path, *, format: str = "auto",
 
     Refuses a non-empty ``out`` folder, so that nothing is mixed with older files.
     """
-    from emgdz._validation import check_option
+    from emgdz._core.validation import check_option
 
     check_option("to", to, ("quesada", "bids"))
     out = Path(out)

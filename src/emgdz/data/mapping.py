@@ -38,7 +38,7 @@ from typing import Any
 
 import yaml
 
-from emgdz.data.errors import EMGFileError
+from emgdz._core.errors import EMGFileError
 from emgdz.data.schema import PAPER_JOINTS, PAPER_MUSCLES
 
 EMG_KINDS = ("auto", "raw", "envelope")

@@ -31,8 +31,9 @@ from pathlib import Path
 
 import numpy as np
 
+from emgdz._core.errors import EMGFileError
+from emgdz._core.io import atomic_write_text
 from emgdz.data.csvio import ReadLimits, check_size, read_numeric_csv, write_csv
-from emgdz.data.errors import EMGFileError
 from emgdz.data.schema import (
     PAPER_JOINTS,
     PAPER_MUSCLES,
@@ -41,7 +42,6 @@ from emgdz.data.schema import (
     Subject,
     Trial,
 )
-from emgdz.runs import atomic_write_text
 
 log = logging.getLogger("emgdz")
 

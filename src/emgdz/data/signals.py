@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 from scipy import signal
 
-from emgdz.data.errors import EMGFileError
+from emgdz._core.errors import EMGFileError
 from emgdz.data.mapping import Mapping
 from emgdz.data.schema import MVCRecording, Trial
 

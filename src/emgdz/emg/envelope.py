@@ -27,8 +27,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import signal
 
-from emgdz._sosfilt import sosfilt_axis0
-from emgdz._validation import as_2d_float, check_finite, check_positive
+from emgdz._core.sosfilt import sosfilt_axis0
+from emgdz._core.validation import as_2d_float, check_finite, check_positive
 
 log = logging.getLogger("emgdz")
 

@@ -257,7 +257,7 @@ def run_assistance(out: str | Path, *, n_subjects: int = 5, seed: int = 0,
     sweeps); their jobs, keys and folders are those they would have run alone. With
     ``also``, returns ``[(df, thresholds)]`` for the main variant then each of ``also``.
     """
-    from emgdz._validation import check_option
+    from emgdz._core.validation import check_option
     from emgdz.data.schema import ENVELOPE_KINDS
     from emgdz.experiments.validate import check_human_overrides
 

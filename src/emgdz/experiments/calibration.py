@@ -445,7 +445,7 @@ def write_calibration(trials, out_dir: str | Path, **kwargs) -> pd.DataFrame:
 def write_calibration_table(df: pd.DataFrame, out_dir: str | Path) -> pd.DataFrame:
     """Write a :func:`calibration_table` to ``<out_dir>/tables/calibration.csv`` (and
     ``.parquet``) atomically; return it."""
-    from emgdz.runs import write_table
+    from emgdz._core.io import write_table
 
     out = Path(getattr(out_dir, "path", out_dir)) / "tables"
     out.mkdir(parents=True, exist_ok=True)

@@ -25,9 +25,10 @@ from pathlib import Path
 import pandas as pd
 
 from emgdz import __version__
-from emgdz._validation import check_option
-from emgdz._workers import cores
-from emgdz.runs import RunDir, atomic_write_text, check_output, remove_stale
+from emgdz._core.io import atomic_write_text, check_output, remove_stale
+from emgdz._core.validation import check_option
+from emgdz._core.workers import cores
+from emgdz.runs import RunDir
 
 log = logging.getLogger("emgdz")
 

@@ -22,10 +22,10 @@ from dataclasses import dataclass, field
 import numpy as np
 import pandas as pd
 
+from emgdz._core.io import atomic_write_text
 from emgdz.bound import P_B_STAR
 from emgdz.experiments import paper
 from emgdz.plots.style import MODEL_LABEL, MODEL_ORDER
-from emgdz.runs import atomic_write_text
 
 JOINT_LABEL = {"shoulder_elv": "shoulder", "elbow_flexion": "elbow"}
 JOINTS = ("shoulder_elv", "elbow_flexion")

@@ -192,7 +192,7 @@ class RobustnessConfig:
 
     def check(self) -> RobustnessConfig:
         """Validate the settings (one ``ValueError`` naming the option); return resolved."""
-        from emgdz._validation import check_option
+        from emgdz._core.validation import check_option
         from emgdz.experiments.sweep import EXECUTORS
         from emgdz.sim.tasks import TEST_TASKS
 
@@ -337,7 +337,7 @@ def sample_draws(n: int, *, ranges: dict | None = None, seed: int = 0,
     DataFrame of shape (n, 1 + n_parameters)
         ``draw`` (``"d000"``, ...) and one column per parameter, in its units.
     """
-    from emgdz._validation import check_option
+    from emgdz._core.validation import check_option
     from emgdz.experiments.validate import frozen_human
 
     check_option("method", method, ["sobol", "lhs"])
@@ -618,10 +618,11 @@ def run_robustness(config: RobustnessConfig = RobustnessConfig(), out: str | Pat
     ``metrics.json``. Rerunning the same settings resumes finished jobs."""
     import matplotlib.pyplot as plt
 
+    from emgdz._core.io import check_output
     from emgdz.experiments import report_robustness  # noqa: F401  (registers the section)
     from emgdz.experiments.report import write_report
     from emgdz.plots.robustness import driver_heatmap, outcome_distributions
-    from emgdz.runs import RunDir, check_output
+    from emgdz.runs import RunDir
 
     cfg = config.check()
     table = ranges_table()                                  # RANGES valid before any output

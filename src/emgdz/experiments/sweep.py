@@ -52,9 +52,10 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
-from emgdz._extras import require
-from emgdz._validation import check_option
-from emgdz.runs import _jsonable, atomic_write_text, write_json
+from emgdz._core.extras import require
+from emgdz._core.io import atomic_write_text, write_json
+from emgdz._core.io import jsonable as _jsonable
+from emgdz._core.validation import check_option
 
 log = logging.getLogger("emgdz")
 
@@ -216,7 +217,7 @@ def _run_one(fn: Callable, job: Job, context: dict, root: str, key: str = "",
 
         import numpy as np
 
-        from emgdz.runs import atomic_write_bytes
+        from emgdz._core.io import atomic_write_bytes
 
         buf = io.BytesIO()
         np.savez_compressed(buf, **{k: np.asarray(v, dtype=float) for k, v in arrays.items()})
@@ -455,7 +456,7 @@ _OPEN_POOL: dict = {}          # the pool of the innermost process_pool(): {"n",
 def process_pool(n_jobs: int):
     """A local process pool of ``n_jobs`` workers whose workers start with :data:`PRELOAD`
     imported and their BLAS / OpenMP threads lowered to their share of the cores
-    (:func:`emgdz._workers.limit_threads`: unlimited, each worker's idle OpenBLAS threads
+    (:func:`emgdz._core.workers.limit_threads`: unlimited, each worker's idle OpenBLAS threads
     spin and take CPU from the others; ``scripts/bench_pool_threads.py``).
 
     Inside an open ``process_pool(n)``, ``run_jobs(executor="process", n_jobs=n)`` and a
@@ -470,7 +471,7 @@ def process_pool(n_jobs: int):
     import importlib
     import multiprocessing
 
-    from emgdz._workers import worker_pool
+    from emgdz._core.workers import worker_pool
 
     ctx = multiprocessing.get_context()
     if ctx.get_start_method() == "fork":

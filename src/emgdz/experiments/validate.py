@@ -87,7 +87,7 @@ def check_human_overrides(over: dict | None) -> dict:
     fields, not drawn per subject, values the model accepts. Returns them unchanged."""
     from dataclasses import fields, replace
 
-    from emgdz._validation import lookup
+    from emgdz._core.validation import lookup
 
     over = dict(over or {})
     names = {f.name: f for f in fields(frozen_human())}

@@ -38,7 +38,7 @@ from dataclasses import fields
 from pathlib import Path
 from typing import Any
 
-from emgdz.data.errors import EMGFileError
+from emgdz._core.errors import EMGFileError
 
 FORMAT = "emgdz-model/2"
 OLD_FORMATS = {"emgdz-model/1": "it has no SHA-256 of its weights; retrain the model with "

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass, replace
 
-from emgdz._validation import lookup
-from emgdz.config import load_yaml, packaged
+from emgdz._core.validation import lookup
+from emgdz._core.yamlcfg import load_yaml, packaged
 
 
 @dataclass(frozen=True)

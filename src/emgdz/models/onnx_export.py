@@ -35,7 +35,7 @@ from pathlib import Path
 
 import numpy as np
 
-from emgdz._extras import require
+from emgdz._core.extras import require
 
 log = logging.getLogger("emgdz")
 
@@ -170,7 +170,7 @@ def export_onnx(model, path: str | Path, *, opset: int = OPSET, t_dz=None) -> Pa
     onnx = require("onnx", "export")
     import torch
 
-    from emgdz.runs import atomic_write_bytes
+    from emgdz._core.io import atomic_write_bytes
 
     if not model.bounds:
         raise ValueError("the model has no bounded heads (train it with train_model first)")

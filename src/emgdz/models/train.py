@@ -187,8 +187,9 @@ class TrainedModel:
         (schema ``emgdz-model/2``, :mod:`emgdz.models.checkpoint`), the weights first."""
         from safetensors.torch import save
 
+        from emgdz._core.io import atomic_write_bytes, write_json
+        from emgdz._core.io import jsonable as _jsonable
         from emgdz.models.checkpoint import _CORE_KEY, FORMAT, core_of, sha256_bytes
-        from emgdz.runs import _jsonable, atomic_write_bytes, write_json
 
         folder = Path(folder)
         folder.mkdir(parents=True, exist_ok=True)
@@ -278,7 +279,7 @@ def _trial_summary(residuals) -> dict:
 
 
 def build_net(cfg: ModelConfig, n_in: int, n_joints: int) -> TorqueModel:
-    from emgdz._validation import lookup
+    from emgdz._core.validation import lookup
 
     feat = lookup(FEATURES, cfg.family, "model")(n_in, hidden=cfg.hidden)
     return TorqueModel(feat, n_joints)
@@ -312,7 +313,7 @@ def train_model(trials: Sequence, *, model: str | ModelConfig = "4hnn",
     """
     from dataclasses import replace
 
-    from emgdz._validation import check_option
+    from emgdz._core.validation import check_option
     from emgdz.data.schema import ENVELOPE_KINDS
     from emgdz.models.delay import resolve_delay
 

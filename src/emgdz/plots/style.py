@@ -185,7 +185,7 @@ def render(fig, fmt: str) -> bytes:
 
 def save(fig, stem: str | Path) -> list[Path]:
     """Write ``<stem>.pdf`` (vector) and ``<stem>.png`` (300 dpi) atomically."""
-    from emgdz.runs import atomic_write_bytes
+    from emgdz._core.io import atomic_write_bytes
 
     stem = Path(stem)
     return [atomic_write_bytes(stem.with_name(f"{stem.name}.{fmt}"), render(fig, fmt))

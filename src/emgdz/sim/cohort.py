@@ -26,10 +26,10 @@ from pathlib import Path
 
 import numpy as np
 
-from emgdz._workers import cores, worker_pool
+from emgdz._core.io import check_output, exclusive_lock, fsync_dir, remove_stale
+from emgdz._core.workers import cores, worker_pool
 from emgdz.data.quesada import write_quesada
 from emgdz.data.schema import Dataset, Subject
-from emgdz.runs import check_output, exclusive_lock, fsync_dir, remove_stale
 from emgdz.sim.subject import SimSettings, SubjectSpec, sample_subject, simulate_subject
 from emgdz.sim.tasks import TASKS
 
@@ -74,7 +74,7 @@ def simulate_cohort(n_subjects: int = 17, n_trials: int = 10, *, seed: int = 0,
     raw : bool
         Keep raw 2 kHz EMG (``emgRaw.csv``).
     jobs : int, optional
-        Worker processes (default: the usable cores, :func:`emgdz._workers.cores`).
+        Worker processes (default: the usable cores, :func:`emgdz._core.workers.cores`).
     duration : float, optional
         Length of each random-tracking trial (s); default 30 (the paper's).
     progress : callable, optional

@@ -25,8 +25,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import signal
 
-from emgdz._sosfilt import sosfilt_axis0
-from emgdz.sim import _jit
+from emgdz._core import jit as _jit
+from emgdz._core.sosfilt import sosfilt_axis0
 from emgdz.sim.muscles import MUSCLES, RECORDED
 
 #: Crosstalk fractions (recorded muscle <- source muscle), ASSUMED.
@@ -102,10 +102,10 @@ class EMGSynth:
     def __call__(self, u: np.ndarray) -> np.ndarray:
         """Raw EMG of shape (n * up, 8) from excitations ``u`` of shape (n, 10).
 
-        With numba (:mod:`emgdz.sim._jit`), the elementwise work (repeat, clip, the
+        With numba (:mod:`emgdz._core.jit`), the elementwise work (repeat, clip, the
         log-normal scale's exponent) runs in one compiled call of :func:`_shape_block`, in
         the operations and order of the numpy expression below; the noise draws, the two
-        shaping filters (:func:`~emgdz._sosfilt.sosfilt_axis0`), ``u ** alpha``, ``exp``
+        shaping filters (:func:`~emgdz._core.sosfilt.sosfilt_axis0`), ``u ** alpha``, ``exp``
         and the crosstalk product stay the calls they are. The output is bit-identical to
         the numpy path (a test pins it)."""
         p = self.params

@@ -16,7 +16,7 @@ The loop only composes the human functions, the plant step and the robot's tick;
 state lives in preallocated arrays (no numpy temporaries per tick).
 
 Two paths run these ticks. The Python loop in :func:`run_closed_loop` is the readable
-reference. When numba is installed (the ``fast`` extra; see :mod:`emgdz.sim._jit`) and the
+reference. When numba is installed (the ``fast`` extra; see :mod:`emgdz._core.jit`) and the
 robot offers a compiled form (:meth:`ViscousMode.compiled`,
 :meth:`InteractionControl.compiled`, the validation's field robot), :func:`_ticks` runs the
 same operations in the same order, compiled, on the same arrays: the human functions of
@@ -40,11 +40,11 @@ from typing import Protocol
 
 import numpy as np
 
+from emgdz._core import jit as _jit
+from emgdz._core.jit import njit
 from emgdz.control.lowlevel import pi_tick
 from emgdz.control.safety import limit_tick
-from emgdz.sim import _jit
 from emgdz.sim import human as hm
-from emgdz.sim._jit import njit
 from emgdz.sim.arm import TwoLinkParams
 from emgdz.sim.human import N_ADAPT, N_MUSCLES, HumanParams, HumanState
 from emgdz.sim.plant import Plant, dyn_flat, gravity_flat, step_flat

@@ -25,7 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.interpolate import PchipInterpolator
 
-from emgdz.sim import _jit
+from emgdz._core import jit as _jit
 
 log = logging.getLogger("emgdz")
 

@@ -28,7 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from emgdz.sim._jit import njit
+from emgdz._core.jit import njit
 from emgdz.sim.arm import TwoLinkParams
 
 

@@ -19,7 +19,7 @@ from dataclasses import asdict, dataclass, field, replace
 import numpy as np
 from scipy import signal
 
-from emgdz.config import load_yaml, packaged
+from emgdz._core.yamlcfg import load_yaml, packaged
 from emgdz.data.schema import PAPER_JOINTS, MVCRecording, Subject, Trial
 from emgdz.emg import envelope, mvc_from_recordings
 from emgdz.sim.arm import (

@@ -20,7 +20,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy import signal
 
-from emgdz._validation import lookup
+from emgdz._core.validation import lookup
 from emgdz.sim.arm import PlanarGeometry
 
 

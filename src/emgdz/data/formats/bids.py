@@ -32,7 +32,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from emgdz.data.errors import EMGFileError, require
+from emgdz._core.errors import EMGFileError, require
 from emgdz.data.mapping import Mapping
 from emgdz.data.schema import Dataset, Subject
 from emgdz.data.signals import Signals, assemble_trial, mvc_from_files, mvc_from_mapping
@@ -256,7 +256,7 @@ def _write_emg(root: Path, sid: str, task: str, run: int, raw, extra: dict) -> P
 
 
 def _write_motion(root: Path, sid: str, task: str, run: int, tr) -> None:
-    from emgdz.runs import atomic_write_text
+    from emgdz._core.io import atomic_write_text
 
     stem = f"sub-{sid}_task-{task}_tracksys-{TRACKSYS}_run-{run}"
     mdir = root / f"sub-{sid}" / "motion"

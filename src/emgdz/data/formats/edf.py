@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from emgdz.data.errors import EMGFileError, require
+from emgdz._core.errors import EMGFileError, require
 from emgdz.data.signals import Signals
 
 

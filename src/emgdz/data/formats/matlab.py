@@ -24,7 +24,7 @@ from typing import Any
 
 import numpy as np
 
-from emgdz.data.errors import EMGFileError, require
+from emgdz._core.errors import EMGFileError, require
 from emgdz.data.signals import Signals
 
 _TIME_KEYS = ("time", "t")

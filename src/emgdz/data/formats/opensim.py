@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from emgdz.data.errors import EMGFileError
+from emgdz._core.errors import EMGFileError
 from emgdz.data.signals import Signals
 
 
@@ -92,7 +92,7 @@ def read_opensim(path: str | Path) -> list[Signals]:
 def write_opensim(path: str | Path, time: np.ndarray, columns: dict[str, np.ndarray], *,
                   name: str = "emgdz", in_degrees: bool = False) -> Path:
     """Write an OpenSim table (version 1 header, tab-separated) atomically."""
-    from emgdz.runs import atomic_write_text
+    from emgdz._core.io import atomic_write_text
 
     labels = ["time", *columns]
     data = np.column_stack([time, *[np.asarray(v, float) for v in columns.values()]])

@@ -4,6 +4,9 @@ from __future__ import annotations
 
 from pathlib import Path
 
+# one definition for every optional extra, re-exported for the readers
+from emgdz._core.extras import MissingExtraError, require
+
 
 class EMGFileError(Exception):
     """A file of a dataset is missing, garbled or inconsistent.
@@ -17,5 +20,5 @@ class EMGFileError(Exception):
         super().__init__(f"{self.path}: {reason}")
 
 
-# one definition for every optional extra (emgdz._extras), re-exported for the readers
-from emgdz._extras import MissingExtraError, require  # noqa: E402, F401
+
+__all__ = ["EMGFileError", "MissingExtraError", "require"]

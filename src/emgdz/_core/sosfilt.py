@@ -37,10 +37,10 @@ def _df2t(sos, x, zi, y):
 
 
 def _kernel():
-    """The compiled recursion or None (:func:`emgdz.sim._jit.compiled`), imported on first
+    """The compiled recursion or None (:func:`emgdz._core.jit.compiled`), imported on first
     use (numba's import costs ~1 s, which commands that never filter a packet should not
     pay)."""
-    from emgdz.sim import _jit
+    from emgdz._core import jit as _jit
 
     return _jit.compiled(_df2t)
 
