@@ -189,7 +189,7 @@ def config_reference() -> str:
     for name, command, text in (
             ("sim", "simulate", "Simulation-wide settings (`emgdz.sim.subject.SimSettings`); "
                                 "nested: tasks, human motor control, EMG synthesis."),
-            ("evaluate", "evaluate", "The evaluation (`emgdz.experiments.evaluate."
+            ("evaluate", "evaluate", "The evaluation (`emgdz.evaluate."
                                      "EvalConfig`); command-line options set the same keys."),
             ("human", "evaluate", "The simulated human of experiment 2 "
                                   "(`emgdz.sim.human.HumanParams`), the same for every "

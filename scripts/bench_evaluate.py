@@ -41,7 +41,7 @@ COMMANDS = {
 
 
 #: the default cohort of ``emgdz evaluate`` (cached; simulated once when missing)
-_COHORT = ("from emgdz.experiments.evaluate import EvalConfig, default_cohort; "
+_COHORT = ("from emgdz.evaluate import EvalConfig, default_cohort; "
            "c = EvalConfig().resolved(); "
            "print(default_cohort(c.subjects, c.trials, c.duration, c.seed))")
 

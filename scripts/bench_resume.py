@@ -34,7 +34,7 @@ def main() -> None:
     import matplotlib
 
     matplotlib.use("Agg")
-    from emgdz.experiments.evaluate import EvalConfig, evaluate
+    from emgdz.evaluate import EvalConfig, evaluate
     from emgdz.sim.cohort import simulate_cohort
     from emgdz.sim.tasks import TEST_TASKS
 

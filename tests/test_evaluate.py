@@ -90,7 +90,7 @@ def test_dask_needs_an_address(tiny, tmp_path):
 
 
 def test_full_evaluation_writes_every_figure_and_the_report(tiny, tmp_path):
-    from emgdz.experiments.evaluate import EvalConfig, evaluate
+    from emgdz.evaluate import EvalConfig, evaluate
 
     cfg = EvalConfig(quick=True, data=str(tiny), subjects=2, models=("mvlr", "4hnn"),
                      assist_subjects=1, assist_tasks=("rr",), duration=8.0, jobs=2)

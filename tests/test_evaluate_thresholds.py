@@ -24,7 +24,7 @@ def cohort(tmp_path_factory):
 
 
 def _cfg(cohort):
-    from emgdz.experiments.evaluate import EvalConfig
+    from emgdz.evaluate import EvalConfig
 
     return EvalConfig(data=str(cohort), models=("mvlr",), assist_subjects=1,
                       assist_tasks=("rr",), duration=6.0, jobs=1)
@@ -32,7 +32,7 @@ def _cfg(cohort):
 
 @pytest.fixture(scope="module")
 def run(cohort, tmp_path_factory):
-    from emgdz.experiments.evaluate import evaluate
+    from emgdz.evaluate import evaluate
 
     out = tmp_path_factory.mktemp("out")
     path = evaluate("thresholds", _cfg(cohort), out)
@@ -87,7 +87,7 @@ def test_only_the_threshold_varies(run):
 
 
 def test_rerun_resumes(cohort, run, caplog):
-    from emgdz.experiments.evaluate import evaluate
+    from emgdz.evaluate import evaluate
 
     doc, out = run
     with caplog.at_level("INFO", logger="emgdz"):

@@ -125,7 +125,7 @@ def test_digest_sees_contents_not_construction():
 def test_resumed_evaluation_redraws_nothing_unchanged(tmp_path):
     """``emgdz evaluate`` rerun on a finished run: every job is loaded and no figure is
     redrawn (files untouched); one figure deleted is the only one drawn again."""
-    from emgdz.experiments.evaluate import EvalConfig, evaluate
+    from emgdz.evaluate import EvalConfig, evaluate
     from tests.conftest import simulate_cli
 
     data = simulate_cli(tmp_path / "c", "--subjects", "1", "--trials", "4", "--duration",

@@ -1,6 +1,6 @@
 """The report as a short paper: protocol and claims tables first, numbers formatted, each
 difference once, call-outs computed from the results (not hard-coded), HTML with inline
-figures, and sections other modules register."""
+figures, and sections given explicitly."""
 
 import re
 
@@ -8,7 +8,9 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from emgdz.experiments import report as rp
+from emgdz.evaluate import report_sections, report_title
+from emgdz.report.markdown import Claim, Section, fmt_duration
+from emgdz.report.writer import FULL_RUN, write_report
 from emgdz.runs import RunDir
 
 MODELS = ("mvlr", "nlmap", "4hnn", "lstm", "cnn_lstm")
@@ -65,11 +67,11 @@ def _res(activation):
             "thresholds": {"S1": [8.0, 5.0], "S2": [8.4, 6.0]}, "orderings": orderings(a)}
 
 
-def _write(tmp_path, res):
+def _write(tmp_path, res, extra=()):
     run = RunDir(tmp_path / "run")
     (run.path / "figures").mkdir()
     (run.path / "figures" / "guarantee_a.png").write_bytes(b"\x89PNG fake")
-    rp.write_report(run, res)
+    write_report(run, res, [*report_sections(res["kind"]), *extra], report_title(res["kind"]))
     return (run.path / "report.md").read_text(), (run.path / "report.html").read_text()
 
 
@@ -86,7 +88,7 @@ def test_report_opens_with_protocol_then_claims(tmp_path):
     for needle in ("| Subjects, experiment 1 | 17 | 3 |", "| Trial duration | 30 s per "
                    "trajectory | 15 s |", "3 train / 7 test", "| δ (confidence 1 − δ) | not "
                    "stated | 0.05 |", "**Full reproduction**: `emgdz evaluate",
-                   rp._duration(rp.FULL_RUN["seconds"])):
+                   fmt_duration(FULL_RUN["seconds"])):
         assert needle in protocol, needle
     claims = md.split("## The paper's claims, checked")[1].split("## ")[0]
     assert "| L_test ≤ L_B* for every model, subject and joint (Prop. 1) | all | 30/30 | yes" \
@@ -122,22 +124,18 @@ def test_each_difference_once_and_callouts_computed(tmp_path):
     assert "| Muscle activation, DZA vs TR | -8.9 % | -8.3 % | yes |" in md2
 
 
-def test_registered_sections_extend_the_report(tmp_path):
+def test_extra_sections_extend_the_report(tmp_path):
     def extra(res, report):
-        report.claims.append(rp.Claim("Online envelope keeps the guarantee", "–", "yes",
+        report.claims.append(Claim("Online envelope keeps the guarantee", "–", "yes",
                                       "yes", "test"))
         report.differences.append("An extra difference.")
         return ["## Online guarantee", "", "extra body", ""]
 
-    rp.register_section(extra, name="test-extra")
-    try:
-        md, _ = _write(tmp_path, _res(REVERSED))
-    finally:
-        rp._SECTIONS[:] = [s for s in rp._SECTIONS if s[0] != "test-extra"]
+    md, _ = _write(tmp_path, _res(REVERSED), extra=[Section("test-extra", extra)])
     assert "## Online guarantee" in md and "Online envelope keeps the guarantee" in md
     assert "An extra difference." in md
 
 
 @pytest.mark.parametrize("seconds, text", [(376, "6 min 16 s"), (300, "5 min"), (12.34, "12.3 s")])
 def test_duration_format(seconds, text):
-    assert rp._duration(seconds) == text
+    assert fmt_duration(seconds) == text

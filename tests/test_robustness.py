@@ -160,7 +160,7 @@ def test_orderings_criteria_at_their_edges():
 
 
 def test_isj_tolerance_is_the_reports():
-    from emgdz.experiments.report import TOLERANCE
+    from emgdz.report.markdown import TOLERANCE
 
     assert rb.ISJ_TOLERANCE == TOLERANCE
 
@@ -375,8 +375,8 @@ def test_tiny_cli_run_writes_tables_figures_report_and_resumes(tmp_path):
 
 
 def test_report_section_on_a_synthetic_study():
-    from emgdz.experiments.report import Report
-    from emgdz.experiments.report_robustness import robustness_section, verdict
+    from emgdz.report.markdown import Report
+    from emgdz.report.robustness import robustness_section, verdict
 
     assert (verdict(0.55, 0.9), verdict(0.1, 0.45), verdict(0.3, 0.7)) == ("yes", "no", "n/a")
     d = rb.sample_draws(32, seed=0)

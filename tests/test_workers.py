@@ -172,7 +172,7 @@ class _Seen(Exception):
 
 
 def test_evaluate_and_cohort_default_to_the_usable_cores(monkeypatch):
-    from emgdz.experiments.evaluate import EvalConfig
+    from emgdz.evaluate import EvalConfig
     from emgdz.sim import cohort
 
     def fake(specs, n, tasks, raw, settings, out, jobs, *a):

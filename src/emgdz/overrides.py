@@ -3,7 +3,7 @@
 The effective configuration of a command is a tree of sections, each a frozen dataclass
 (``model``: :class:`emgdz.models.config.ModelConfig`, ``robot``:
 :class:`emgdz.sim.subject.AbleConfig`, ``sim``: :class:`emgdz.sim.subject.SimSettings`,
-``evaluate``: :class:`emgdz.experiments.evaluate.EvalConfig`). An override file has the
+``evaluate``: :class:`emgdz.evaluate.EvalConfig`). An override file has the
 same shape as the tree ``emgdz config show`` prints::
 
     model:

@@ -11,8 +11,8 @@ from scipy import signal
 from emgdz._core.yamlcfg import packaged
 from emgdz.data.schema import PAPER_MUSCLES, Trial
 from emgdz.experiments import calibration as cal
-from emgdz.experiments import report as rp
-from emgdz.experiments.report_calibration import calibration_section
+from emgdz.report import markdown as rp
+from emgdz.report.calibration import SECTION, calibration_section
 
 FS = 100.0
 IDX = {m: i for i, m in enumerate(PAPER_MUSCLES)}
@@ -206,7 +206,9 @@ def test_write_read_round_trip_and_report_section(tmp_path):
     assert f"| q_p95 | elbow | rad | {q95:.3f} | [0, 2.19] | bound | **no** |" in md
     assert len(rep.differences) == 1 and "q_p95 (elbow)" in rep.differences[0]
     assert calibration_section({}, rp.Report()) == []          # nothing saved: no section
-    assert "calibration" in [k for k, _ in rp._SECTIONS]       # registered on import
+    from emgdz.evaluate import report_sections
+
+    assert SECTION in report_sections("guarantee")           # listed by experiment 1
 
 
 def test_read_calibration_rejects_bad_files(tmp_path):

@@ -130,7 +130,7 @@ def test_tiny_validation_end_to_end(tmp_path):
 def test_human_overrides_that_would_not_reach_the_subjects_are_refused(over, match):
     with pytest.raises(ValueError, match=match):
         va.check_human_overrides(over)
-    from emgdz.experiments.evaluate import EvalConfig
+    from emgdz.evaluate import EvalConfig
 
     with pytest.raises(ValueError, match=match):
         EvalConfig(human=over).resolved()

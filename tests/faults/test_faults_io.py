@@ -644,7 +644,7 @@ def test_stale_lock_and_temporaries_are_cleaned(tmp_path):
 
 def test_stale_cache_build_is_cleaned(tmp_path, monkeypatch):
     import emgdz.sim.cohort as cohort_mod
-    from emgdz.experiments import evaluate as ev
+    from emgdz import evaluate as ev
 
     monkeypatch.setenv("EMGDZ_CACHE_DIR", str(tmp_path))
     dead = mp.get_context("fork").Process(target=os._exit, args=(0,))

@@ -35,7 +35,7 @@ def _points(ax):
 
 
 def test_outcome_distributions_show_every_draw_and_the_paper(draws):
-    fig = outcome_distributions(draws)
+    fig = outcome_distributions(draws, rb.OUTCOMES, rb.ISJ_TOLERANCE)
     _check_style(fig)
     axes = fig.axes
     assert len(axes) == len(rb.OUTCOMES)
@@ -56,7 +56,7 @@ def test_outcome_distributions_show_every_draw_and_the_paper(draws):
 
 def test_driver_heatmap_is_the_rank_correlation_table(draws):
     drv = rb.drivers(draws, list(rb.RANGES))
-    fig = driver_heatmap(drv)
+    fig = driver_heatmap(drv, rb.OUTCOMES)
     a = fig.axes[0]
     img = a.get_images()[0].get_array()
     want = drv.pivot(index="parameter", columns="outcome", values="rho").reindex(

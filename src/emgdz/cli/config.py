@@ -35,7 +35,7 @@ def default_sections(command: str, model: str = "4hnn") -> dict:
 
         return {"model": model_config(model)}
     if command == "evaluate":
-        from emgdz.experiments.evaluate import EvalConfig
+        from emgdz.evaluate import EvalConfig
         from emgdz.models.config import MODEL_NAMES, model_config
         from emgdz.sim.human import HumanParams
 

@@ -9,6 +9,7 @@ import typer
 
 from emgdz.cli.common import echo_json, handle_errors, progress_enabled
 from emgdz.cli.config import ConfigFile, Sets
+from emgdz.evaluate import EXPERIMENTS, experiment
 
 app = typer.Typer(help="Reproduce the paper: `emgdz evaluate` runs everything; the "
                        "subcommands run one experiment.", invoke_without_command=True)
@@ -43,7 +44,7 @@ def _run(kind, out, seed, quick, data, subjects, models, executor, jobs, address
     from dataclasses import replace
 
     from emgdz.cli.config import changed, default_sections
-    from emgdz.experiments.evaluate import EvalConfig, evaluate
+    from emgdz.evaluate import EvalConfig, evaluate
     from emgdz.overrides import resolve
 
     kw = {}
@@ -106,24 +107,13 @@ def _command(kind: str):
         _run(kind, out, seed, quick, data, subjects, models, executor, jobs, address,
              json_out, partition, time_min, mem_gb, config, sets)
 
-    cmd.__doc__ = {
-        "guarantee": "Experiment 1: L_test vs L_B*, P(M_a) with and without the dead-zone, "
-                     "PCI, error distributions, and the guarantee on unseen tasks.",
-        "assistance": "Experiment 2: closed-loop DZA, DA, TR and SCA with the simulated "
-                      "human on PTT, LTT, RR and PP (ISJ, muscle activation).",
-        "sca": "SCA vs DZA offline (P(M_a) and PCI per subject).",
-        "thresholds": "Beyond the paper: the dead-zone threshold rules (paper, dependent, "
-                      "conformal, trial-pac) at levels 0.80/0.89/0.95/0.99 on seen and "
-                      "unseen tasks: coverage, PCI, T_dz.",
-        "validate": "The simulated human against published experiments (Lenzi 2012, "
-                    "Franklin 2003 / Burdet 2001, Gribble 2003), with the frozen "
-                    "parameters experiment 2 uses.",
-    }[kind]
+    cmd.__doc__ = experiment(kind).help
     return cmd
 
 
-for _kind in ("guarantee", "assistance", "sca", "thresholds", "validate"):
-    app.command(_kind)(_command(_kind))
+for _exp in EXPERIMENTS:
+    if _exp.run is not None:               # robustness has a command of its own, below
+        app.command(_exp.name)(_command(_exp.name))
 
 
 @app.callback()
@@ -174,7 +164,8 @@ def robustness(out: Out = Path("runs"), seed: Seed = 0,
     humans drawn over literature ranges (emgdz.experiments.robustness.RANGES): for each of
     the paper's orderings, the fraction of draws where it holds with a 95 % interval, and
     the parameters that drive each outcome."""
-    from emgdz.experiments.robustness import RobustnessConfig, run_robustness
+    from emgdz.evaluate import run_robustness
+    from emgdz.experiments.robustness import RobustnessConfig
 
     for name, v in (("--draws", draws), ("--subjects", subjects), ("--jobs", jobs)):
         if v is not None and v < 1:

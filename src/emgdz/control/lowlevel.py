@@ -84,17 +84,17 @@ class LowLevelController:
         """The controller as a parameter array for :func:`pi_tick` (layout: the exo's
         gravity parameters g1s, g1c, g2s, g2c, then kp, ki, feedforward, integral_limit,
         the two torque limits and dt), or None when its gravity compensation is not a
-        plant's :meth:`~emgdz.sim.plant.Plant.gravity_exo` (then only :meth:`tick` can
-        run it)."""
-        from emgdz.sim.plant import Plant
-
-        plant = getattr(self.gravity, "__self__", None)
-        if not isinstance(plant, Plant) or getattr(self.gravity, "__func__", None) \
-                is not Plant.gravity_exo:
+        plant's flat gravity model (a bound method marked ``flat_gravity``, as
+        :meth:`emgdz.sim.plant.Plant.gravity_exo` is, whose owner gives the parameters
+        through ``exo_gravity_params()``; otherwise only :meth:`tick` can run it)."""
+        owner = getattr(self.gravity, "__self__", None)
+        func = getattr(self.gravity, "__func__", None)
+        if owner is None or not getattr(func, "flat_gravity", False):
             return None
         k = self.gains
-        return np.array([*plant.exo.as_tuple()[4:], k.kp, k.ki, 1.0 if k.feedforward else 0.0,
-                         k.integral_limit, self.limit[0], self.limit[1], self.dt])
+        return np.array([*owner.exo_gravity_params(), k.kp, k.ki,
+                         1.0 if k.feedforward else 0.0, k.integral_limit, self.limit[0],
+                         self.limit[1], self.dt])
 
     def flat_state(self) -> np.ndarray:
         """The state (∫e of both joints, saturation flags) as an array for :func:`pi_tick`."""

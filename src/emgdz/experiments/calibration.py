@@ -493,6 +493,3 @@ __all__ = ["BASES", "CALIBRATION_SOURCES", "COLUMNS", "JOINT_MUSCLES", "Referenc
            "calibration_table", "emg_torque_lead", "input_statistics", "net_drive",
            "read_calibration", "reference_for", "sources_frame", "write_calibration",
            "xcorr_lead"]
-
-# registers the report section (emgdz.experiments.report.register_section)
-from emgdz.experiments import report_calibration as _report_calibration  # noqa: E402,F401

@@ -63,6 +63,8 @@ import numpy as np
 import pandas as pd
 
 from emgdz.experiments.sweep import Job, run_jobs
+from emgdz.plots.robustness import driver_heatmap, outcome_distributions
+from emgdz.runs import RunDir
 
 log = logging.getLogger("emgdz")
 
@@ -607,71 +609,64 @@ def drivers(outcomes: pd.DataFrame, params, outcome_cols=None) -> pd.DataFrame:
 
 
 # --- the study -------------------------------------------------------------------------------
-def run_robustness(config: RobustnessConfig = RobustnessConfig(), out: str | Path = "runs",
-                   progress: bool = False) -> Path:
-    """Run the study; return the run folder (``<out>/evaluate/robustness-...``) with
-    ``tables/robustness_draws.csv`` (parameters and outcomes per draw),
+def robustness_study(run: RunDir, cfg: RobustnessConfig, progress: bool = False) -> dict:
+    """Run the study into ``run`` and return its results for the report.
+
+    Writes ``tables/robustness_draws.csv`` (parameters and outcomes per draw),
     ``tables/robustness_summary.csv`` (orderings, fractions, intervals),
     ``tables/robustness_drivers.csv``, ``tables/robustness_ranges.csv``,
-    ``tables/robustness_rows.csv`` (experiment 2's rows of every draw), the figures
-    ``robustness_outcomes`` and ``robustness_drivers``, ``report.md`` / ``report.html`` and
-    ``metrics.json``. Rerunning the same settings resumes finished jobs."""
-    import matplotlib.pyplot as plt
+    ``tables/robustness_rows.csv`` (experiment 2's rows of every draw) and the figures
+    ``robustness_outcomes`` and ``robustness_drivers``. Finished jobs are resumed.
 
-    from emgdz._core.io import check_output
-    from emgdz.experiments import report_robustness  # noqa: F401  (registers the section)
-    from emgdz.experiments.report import write_report
-    from emgdz.plots.robustness import driver_heatmap, outcome_distributions
-    from emgdz.runs import RunDir
+    Parameters
+    ----------
+    run : RunDir
+        The run folder (created by :func:`emgdz.evaluate.run_robustness`).
+    cfg : RobustnessConfig
+        Checked settings (:meth:`RobustnessConfig.check`).
+    progress : bool
+        Show progress bars.
 
-    cfg = config.check()
-    table = ranges_table()                                  # RANGES valid before any output
-    check_output(out, expect="dir")
-    t0 = time.perf_counter()
-    run = RunDir.create(out, "evaluate", run_id=config.key(), config=asdict(cfg),
-                        seed=cfg.seed)
-    try:
-        draws = sample_draws(cfg.draws, seed=cfg.seed, method=cfg.method)
-        log.info("robustness: %d draw(s) x %d subject(s) x %d task(s) x %d conditions "
-                 "(%s over %d parameters, seed %d)", cfg.draws, cfg.subjects, len(cfg.tasks),
-                 len(CONDITIONS), cfg.method, len(table), cfg.seed)
-        rows = run_draws(run.path, draws, n_subjects=cfg.subjects, seed=cfg.seed,
-                         duration=cfg.duration, tasks=cfg.tasks, executor=cfg.executor,
-                         n_jobs=cfg.jobs, address=cfg.address, progress=progress)
-        params = list(table.parameter)
-        res_draws = draws.merge(draw_outcomes(rows), on="draw", validate="one_to_one")
-        summary = summarise(res_draws)
-        drv = drivers(res_draws, params)
-        flat = rows.drop(columns=[c for c in ("emg_mean", "emg_max", "tau_h_abs_mean")
-                                  if c in rows])
-        cost = {k: rows.attrs[k] for k in ("job_seconds", "job_cpu_seconds", "n_jobs")}
-        run.write_table(res_draws, "tables/robustness_draws")
-        run.write_table(summary, "tables/robustness_summary")
-        run.write_table(drv, "tables/robustness_drivers")
-        run.write_table(table, "tables/robustness_ranges")
-        run.write_table(flat, "tables/robustness_rows")
-        for name, fig in (("robustness_outcomes", outcome_distributions(res_draws)),
-                          ("robustness_drivers", driver_heatmap(drv))):
-            run.save_figure(fig, name)
-            plt.close(fig)
-        res = {"kind": "robustness",
-               "config": {**asdict(cfg), "data": None, "envelopes": ["causal"]},
-               "robustness": {"draws": res_draws, "summary": summary, "drivers": drv,
-                              "ranges": table, "rows": flat, "cost": cost}}
-        res["seconds"] = round(time.perf_counter() - t0, 1)
-        write_report(run, res)
-        run.write_json("metrics.json", {
-            "kind": "robustness", "seconds": res["seconds"], "config": asdict(cfg), **cost,
-            "orderings": summary.drop(columns=["label", "criterion"]).to_dict("records")})
-        log.info("robustness study finished in %.1f s: %s", res["seconds"],
-                 run.path / "report.md")
-        run.finish()
-    finally:
-        run.close()
-    return run.path
+    Returns
+    -------
+    dict
+        ``kind``, ``config`` and ``robustness`` (the tables and the job cost), as
+        :mod:`emgdz.report.robustness` reads them.
+    """
+    import matplotlib.pyplot as plt  # lazy: matplotlib only when figures are drawn
+
+    table = ranges_table()
+    draws = sample_draws(cfg.draws, seed=cfg.seed, method=cfg.method)
+    log.info("robustness: %d draw(s) x %d subject(s) x %d task(s) x %d conditions "
+             "(%s over %d parameters, seed %d)", cfg.draws, cfg.subjects, len(cfg.tasks),
+             len(CONDITIONS), cfg.method, len(table), cfg.seed)
+    rows = run_draws(run.path, draws, n_subjects=cfg.subjects, seed=cfg.seed,
+                     duration=cfg.duration, tasks=cfg.tasks, executor=cfg.executor,
+                     n_jobs=cfg.jobs, address=cfg.address, progress=progress)
+    params = list(table.parameter)
+    res_draws = draws.merge(draw_outcomes(rows), on="draw", validate="one_to_one")
+    summary = summarise(res_draws)
+    drv = drivers(res_draws, params)
+    flat = rows.drop(columns=[c for c in ("emg_mean", "emg_max", "tau_h_abs_mean")
+                              if c in rows])
+    cost = {k: rows.attrs[k] for k in ("job_seconds", "job_cpu_seconds", "n_jobs")}
+    run.write_table(res_draws, "tables/robustness_draws")
+    run.write_table(summary, "tables/robustness_summary")
+    run.write_table(drv, "tables/robustness_drivers")
+    run.write_table(table, "tables/robustness_ranges")
+    run.write_table(flat, "tables/robustness_rows")
+    for name, fig in (("robustness_outcomes",
+                       outcome_distributions(res_draws, OUTCOMES, ISJ_TOLERANCE)),
+                      ("robustness_drivers", driver_heatmap(drv, OUTCOMES))):
+        run.save_figure(fig, name)
+        plt.close(fig)
+    return {"kind": "robustness",
+            "config": {**asdict(cfg), "data": None, "envelopes": ["causal"]},
+            "robustness": {"draws": res_draws, "summary": summary, "drivers": drv,
+                           "ranges": table, "rows": flat, "cost": cost}}
 
 
 __all__ = ["CONDITIONS", "ISJ_TOLERANCE", "ORDERINGS", "OUTCOMES", "RANGES",
            "RobustnessConfig", "add_orderings", "check_fields", "check_ranges", "clopper_pearson",
            "draw_outcomes", "drivers", "first_order_index", "ranges_table", "run_draws",
-           "run_robustness", "robustness_job", "sample_draws", "spearman", "summarise"]
+           "robustness_study", "robustness_job", "sample_draws", "spearman", "summarise"]

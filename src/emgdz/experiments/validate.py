@@ -414,42 +414,7 @@ def run_validate_experiment(run, cfg, res: dict, progress: bool) -> None:
     plt.close(fig)
 
 
-def validate_section(res: dict, rep) -> list[str]:
-    """Report section (registered with :func:`emgdz.experiments.report.register_section`)."""
-    if "validate_summary" not in res:
-        return []
-    from dataclasses import asdict
-
-    from emgdz.experiments.report import _fig
-
-    s: pd.DataFrame = res["validate_summary"]
-    n = res["validate_rows"].subject.nunique()
-    out = ["## The simulated human against published experiments", "",
-           f"Before the paper's conditions run, the human model (frozen defaults of "
-           f"`HumanParams`) is run through three published protocols on {n} simulated "
-           f"subject(s). {int(s.reproduced.sum())} of {len(s)} effects are reproduced in "
-           "direction. The published papers' text gives the direction of each effect; "
-           "their magnitudes were not available to us, so our numbers stand beside the "
-           "published statements, not beside published numbers.", "",
-           "| effect | reference | published | ours (mean over subjects) | reproduced | "
-           "in subjects |", "|---|---|---|---|---|---|"]
-    for _, r in s.iterrows():
-        out.append(f"| {r.effect} ({r.measure}) | {r.reference} | {r.published} | "
-                   f"{r.ours} | {'yes' if r.reproduced else '**no**'} | "
-                   f"{r.get('subjects', '–')} |")
-    out += ["", _fig("validate", "Validation of the simulated human: proportional EMG "
-                     "assistance (Lenzi 2012), stable and unstable fields (Franklin 2003, "
-                     "Burdet 2001), accuracy demands (Gribble 2003)."), ""]
-    hp = asdict(frozen_human())
-    out += ["Frozen parameters (read by experiment 2 and the robustness study): "
-            + ", ".join(f"`{k}` = {v}" for k, v in hp.items()) + ".", ""]
-    if not s.reproduced.all():
-        rep.differences.append("Validation: not reproduced in direction: "
-                               + ", ".join(s.effect[~s.reproduced]) + ".")
-    return out
-
-
 __all__ = ["FIELDS", "GRIBBLE_TOLERANCES", "LENZI_GAINS", "PER_SUBJECT", "PUBLISHED",
            "FieldRobot", "check_human_overrides",
            "ProportionalSource", "experiment_settings", "frozen_human", "run_validate",
-           "run_validate_experiment", "summarise", "validate_job", "validate_section"]
+           "run_validate_experiment", "summarise", "validate_job"]

@@ -15,6 +15,7 @@ from collections.abc import Mapping
 
 import numpy as np
 
+from emgdz.bound import P_B_STAR
 from emgdz.plots import style
 from emgdz.plots.style import (
     CONDITION_COLOR,
@@ -86,13 +87,11 @@ def guarantee_a(df, ax=None):
 
 
 @style.styled
-def guarantee_b(df, ax=None):
+def guarantee_b(df, paper_min: float | None = None, ax=None):
     """P(M_a) without (T_dz = 0, DA) and with the dead-zone (T_dz = 2 L_B*, DZA) per model
     and joint, a segment per subject, with P_B* = 0.89 of Theorem 1 (Fig. guarantee B).
-    ``df``: the ``test`` rows of experiment 1."""
-    from emgdz.bound import P_B_STAR
-    from emgdz.experiments import paper
-
+    ``df``: the ``test`` rows of experiment 1; ``paper_min``: the paper's minimum P(M_a)
+    with the dead-zone (:data:`emgdz.experiments.paper.P_MA_MIN`), named in the titles."""
     fig, ax = style.figure(1, 2, height=2.5, ax=ax)
     models, subjects = _models(df), _subjects(df)
     off = _offsets(len(subjects), 0.5)
@@ -112,7 +111,8 @@ def guarantee_b(df, ax=None):
         a.set_ylabel("P(M_a) (fraction of samples)")
         below = int((d.p_ma_dza < P_B_STAR).sum())
         style.title(a, JOINT_TITLE[joint], f"DZA < P_B* in {below}/{len(d)}; min "
-                    f"{d.p_ma_dza.min():.2f} (paper {paper.P_MA_MIN})")
+                    f"{d.p_ma_dza.min():.2f}"
+                    + (f" (paper {paper_min})" if paper_min is not None else ""))
     style.panel_labels(ax)
     style.legend_outside(fig)
     return fig
@@ -395,8 +395,6 @@ def unseen_tasks(df, ax=None):
     P(M_a) with T_dz = 2 L_B* (row B; the line is P_B* = 0.89) per test task, model and
     joint, a dot per subject. ``df``: every row of experiment 1 (splits other than
     ``test`` are the test tasks)."""
-    from emgdz.bound import P_B_STAR
-
     d = df[df.split != "test"]
     fig, ax = style.figure(2, 2, height=3.9, ax=ax, sharey="row")
     tasks = [t for t in ("ptt", "ltt", "rr", "pp") if t in set(d.split)]

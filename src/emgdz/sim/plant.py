@@ -189,6 +189,16 @@ class Plant:
         g2 = g2s * math.sin(q12) + g2c * math.cos(q12)
         return g1s * math.sin(q1) + g1c * math.cos(q1) + g2, g2
 
+    #: Marks :meth:`gravity_exo` as the gravity model whose parameters
+    #: :meth:`exo_gravity_params` gives flat (what the compiled PI tick reads; an override
+    #: in a subclass is a new function without the mark, so it runs through ``tick``).
+    gravity_exo.flat_gravity = True  # type: ignore[attr-defined]
+
+    def exo_gravity_params(self) -> tuple[float, float, float, float]:
+        """The exo's gravity parameters (g1s, g1c, g2s, g2c) of :meth:`gravity_exo`."""
+        g1s, g1c, g2s, g2c = self.exo.as_tuple()[4:]
+        return g1s, g1c, g2s, g2c
+
     def simulate_passive(self, q0, dq0, duration: float, dt: float = 1e-3) -> tuple[np.ndarray,
                                                                                     np.ndarray]:
         """Integrate with zero human and motor torque; returns q, dq of shape (n, 2)."""

@@ -6,6 +6,8 @@ from __future__ import annotations
 import pandas as pd
 
 from emgdz.bound import P_B_STAR, THRESHOLDS
+from emgdz.experiments.thresholds import CLOSED_LOOP_RULE, N_CALIBRATION
+from emgdz.report.markdown import Report, Section, fig_ref, md_table
 
 
 def _lvl(x: float) -> str:
@@ -14,8 +16,6 @@ def _lvl(x: float) -> str:
 
 def thresholds_section(res: dict, differ: list[str]) -> list[str]:
     """Markdown lines of the threshold-study section (appends to ``differ``)."""
-    from emgdz.experiments.report import _fig, _md
-    from emgdz.experiments.thresholds import N_CALIBRATION
 
     s: pd.DataFrame = res["thresholds_summary"]
     rows: pd.DataFrame = res["thresholds_rows"]
@@ -53,10 +53,10 @@ def thresholds_section(res: dict, differ: list[str]) -> list[str]:
                 continue
             t = d[list(cols)].rename(columns=cols)
             t["failures"] = [f"{f}/{c}" for f, c in zip(d.failures, d.cases, strict=True)]
-            out += [f"*{g}*:", "", _md(t), ""]
-    out += [_fig("thresholds_coverage", "Empirical P(M_a) against the promised level per "
+            out += [f"*{g}*:", "", md_table(t), ""]
+    out += [fig_ref("thresholds_coverage", "Empirical P(M_a) against the promised level per "
                  "rule (mean; dashed: 10 % quantile of the cases); dotted: the promise"),
-            _fig("thresholds_pci", "Mean PCI against the promised level per rule")]
+            fig_ref("thresholds_pci", "Mean PCI against the promised level per rule")]
     out += _closing(s, differ)
     if "thresholds_closed_loop" in res:
         out += _closed_loop(res)
@@ -64,8 +64,6 @@ def thresholds_section(res: dict, differ: list[str]) -> list[str]:
 
 
 def _closed_loop(res: dict) -> list[str]:
-    from emgdz.experiments.report import _md
-    from emgdz.experiments.thresholds import CLOSED_LOOP_RULE
 
     m = res["thresholds_closed_loop"]
     th = res["thresholds_closed_loop_t_dz"]
@@ -86,7 +84,7 @@ def _closed_loop(res: dict) -> list[str]:
         p, a = np.asarray(paper), np.asarray(alt)
         out += [f"Mean T_dz: DZA shoulder {p[:, 0].mean():.2f} / elbow {p[:, 1].mean():.2f} "
                 f"N·m; DZC shoulder {a[:, 0].mean():.2f} / elbow {a[:, 1].mean():.2f} N·m.", ""]
-    out += [_md(t), ""]
+    out += [md_table(t), ""]
     rows = res.get("thresholds_closed_loop_rows")
     if rows is not None:
         parts = []
@@ -168,3 +166,13 @@ def _best_free(s: pd.DataFrame, lv: float) -> str:
 
 
 __all__ = ["kept_promise", "thresholds_section"]
+
+
+def section(res: dict, rep: Report) -> list[str]:
+    """The threshold study's section (``[]`` without its tables)."""
+    if "thresholds_summary" not in res:
+        return []
+    return thresholds_section(res, rep.differences)
+
+
+SECTION = Section("thresholds", section)

@@ -1,13 +1,13 @@
-"""The report section of the robustness study (``emgdz evaluate robustness``), registered
-with :func:`emgdz.experiments.report.register_section`; every number is computed here from
-the tables of :func:`emgdz.experiments.robustness.run_robustness`."""
+"""The report section of the robustness study (``emgdz evaluate robustness``); every number
+is computed here from the tables of :func:`emgdz.experiments.robustness.robustness_study`."""
 
 from __future__ import annotations
 
 import numpy as np
 import pandas as pd
 
-from emgdz.experiments.report import Claim, register_section
+from emgdz.experiments.robustness import CONDITIONS, LOW_ASSISTANCE, OUTCOMES
+from emgdz.report.markdown import Claim, Section, fig_ref, md_table
 
 #: Paper wording per ordering (the claims table's "paper" column).
 _PAPER = {"isj_dza_eq_tr_lt_da": "DZA comparable to TR; DA least smooth",
@@ -40,7 +40,6 @@ def _drivers_text(drv: pd.DataFrame, outcome: str, k: int = 3) -> str:
 
 def _assistance_note(draws: pd.DataFrame) -> list[str]:
     """How much DZA assists across the draws, and the draws where it is TR in effect."""
-    from emgdz.experiments.robustness import LOW_ASSISTANCE
 
     if "dza_assisted" not in draws:
         return []
@@ -61,8 +60,6 @@ def robustness_section(res: dict, rep) -> list[str]:
     """Markdown lines of the robustness section (adds claims and differences)."""
     if "robustness" not in res:
         return []
-    from emgdz.experiments.report import _fig, _md
-    from emgdz.experiments.robustness import CONDITIONS, OUTCOMES
 
     r = res["robustness"]
     draws, summary, drv, ranges, rows = (r["draws"], r["summary"], r["drivers"],
@@ -81,7 +78,7 @@ def robustness_section(res: dict, rep) -> list[str]:
            f"({', '.join(t.upper() for t in sorted(set(rows.task)))}). Every draw sees the "
            "same subjects and noise seeds, so draws differ only by the human's parameters. "
            "Outcomes are averaged over subjects and tasks per draw, as in experiment 2.", "",
-           _md(ranges.assign(low=ranges.low.map("{:g}".format),
+           md_table(ranges.assign(low=ranges.low.map("{:g}".format),
                              high=ranges.high.map("{:g}".format),
                              frozen=ranges.frozen.map("{:g}".format))), ""]
     t = summary.assign(holds=[f"{int(a)}/{int(b)}" for a, b in
@@ -94,7 +91,7 @@ def robustness_section(res: dict, rep) -> list[str]:
                  "holds": "draws where it holds", "ci": "95 % CI (Clopper-Pearson)"})
     out += ["**Orderings across human models** (the fraction of draws where each holds; the "
             "interval is over the human models of these ranges, not over people):", "",
-            _md(t), ""]
+            md_table(t), ""]
     if int(summary.n_nonfinite.max()) > 0:
         out += [f"Draws with a non-finite outcome (counted as not holding): "
                 f"{int(summary.n_nonfinite.max())}.", ""]
@@ -108,11 +105,11 @@ def robustness_section(res: dict, rep) -> list[str]:
                   "strongest drivers (Spearman)": _drivers_text(drv, key)})
     out += ["**Outcomes and what drives them** (η² is the binned first-order index; a "
             f"parameter without influence gives about {drv.eta2_null.median():.2f} by "
-            "chance here):", "", _md(pd.DataFrame(q)), "",
-            _fig("robustness_outcomes", "Each outcome across the draws (points: draws; "
+            "chance here):", "", md_table(pd.DataFrame(q)), "",
+            fig_ref("robustness_outcomes", "Each outcome across the draws (points: draws; "
                  "green: the ordering holds; black line: the paper's value; dotted: the "
                  "ordering's boundary)"),
-            _fig("robustness_drivers", "Spearman rank correlation of each parameter with "
+            fig_ref("robustness_drivers", "Spearman rank correlation of each parameter with "
                  "each outcome (* Benjamini-Hochberg adjusted p < 0.05)")]
     crit = "holds in most human models: 95 % CI of the fraction of draws above 1/2"
     for row in summary.itertuples():
@@ -148,6 +145,6 @@ def robustness_section(res: dict, rep) -> list[str]:
     return out
 
 
-register_section(robustness_section, name="robustness")
+SECTION = Section("robustness", robustness_section)
 
 __all__ = ["robustness_section", "verdict"]

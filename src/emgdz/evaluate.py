@@ -14,25 +14,133 @@ from __future__ import annotations
 
 import contextlib
 import hashlib
+import importlib
 import json
 import logging
 import os
 import re
 import time
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-
-import pandas as pd
+from typing import TYPE_CHECKING
 
 from emgdz import __version__
 from emgdz._core.io import atomic_write_text, check_output, remove_stale
-from emgdz._core.validation import check_option
+from emgdz._core.validation import check_option, lookup
 from emgdz._core.workers import cores
 from emgdz.runs import RunDir
 
+if TYPE_CHECKING:
+    import pandas as pd
+
+    from emgdz.experiments.robustness import RobustnessConfig
+    from emgdz.report.markdown import Section
+
 log = logging.getLogger("emgdz")
 
-KINDS = ("all", "guarantee", "assistance", "sca", "thresholds", "validate")
+@dataclass(frozen=True)
+class Experiment:
+    """One experiment of ``emgdz evaluate`` (an entry of :data:`EXPERIMENTS`).
+
+    Attributes
+    ----------
+    name : str
+        The subcommand (``emgdz evaluate NAME``) and the run folder's prefix.
+    title : str
+        What its report reproduces, for the heading.
+    help : str
+        The subcommand's help.
+    run : str or None
+        ``"module:function"`` of ``function(run, cfg, res, progress)``, which fills ``res``
+        with the experiment's tables and writes them and its figures into ``run``; None for
+        a study with a command of its own (``robustness``). Resolved when the experiment
+        runs, so that listing the experiments imports nothing heavy (the CLI parses first).
+    sections : tuple of str
+        ``"module:attribute"`` of each :class:`~emgdz.report.markdown.Section` of its
+        report, in order.
+    checks_data : bool
+        Whether ``--data`` is read (and so validated) before any output is written.
+    """
+
+    name: str
+    title: str
+    help: str
+    run: str | None
+    sections: tuple[str, ...]
+    checks_data: bool = False
+
+    def run_function(self) -> Callable:
+        """The resolved :attr:`run` function."""
+        if self.run is None:
+            raise ValueError(f"experiment {self.name!r} has a command of its own")
+        return _resolve(self.run)
+
+    def report_sections(self) -> list[Section]:
+        """The resolved :attr:`sections`."""
+        return [_resolve(s) for s in self.sections]
+
+
+def _resolve(ref: str):
+    module, _, attr = ref.partition(":")
+    return getattr(importlib.import_module(module), attr)
+
+
+_EXP1 = ("emgdz.report.guarantee:SECTION", "emgdz.report.calibration:SECTION")
+
+#: Every experiment, listed once, in report order. ``emgdz evaluate`` (``kind="all"``)
+#: runs :data:`ALL`; adding an experiment is one entry here plus its module in
+#: :mod:`emgdz.experiments` and its section in :mod:`emgdz.report`.
+EXPERIMENTS: tuple[Experiment, ...] = (
+    Experiment("guarantee", "experiment 1 (the guarantee)",
+               "Experiment 1: L_test vs L_B*, P(M_a) with and without the dead-zone, PCI, "
+               "error distributions, and the guarantee on unseen tasks.",
+               "emgdz.evaluate:_run_guarantee", _EXP1, checks_data=True),
+    Experiment("assistance", "experiment 2 (closed-loop assistance)",
+               "Experiment 2: closed-loop DZA, DA, TR and SCA with the simulated human on "
+               "PTT, LTT, RR and PP (ISJ, muscle activation).",
+               "emgdz.evaluate:_experiment2", ("emgdz.report.assistance:SECTION",)),
+    Experiment("sca", "SCA vs DZA offline", "SCA vs DZA offline (P(M_a) and PCI per subject).",
+               "emgdz.evaluate:_run_sca", _EXP1, checks_data=True),
+    Experiment("thresholds", "thresholds",
+               "Beyond the paper: the dead-zone threshold rules (paper, dependent, conformal, "
+               "trial-pac) at levels 0.80/0.89/0.95/0.99 on seen and unseen tasks: coverage, "
+               "PCI, T_dz.",
+               "emgdz.evaluate:_run_thresholds", ("emgdz.report.thresholds:SECTION",)),
+    Experiment("validate", "validation of the simulated human",
+               "The simulated human against published experiments (Lenzi 2012, Franklin "
+               "2003 / Burdet 2001, Gribble 2003), with the frozen parameters experiment 2 "
+               "uses.",
+               "emgdz.experiments.validate:run_validate_experiment",
+               ("emgdz.report.validate:SECTION",)),
+    Experiment("robustness", "experiment 2 across plausible simulated humans",
+               "Beyond the paper: experiment 2 on simulated humans drawn over literature "
+               "ranges.", None, ("emgdz.report.robustness:SECTION",)),
+)
+#: What ``emgdz evaluate`` runs: the paper's two experiments.
+ALL = ("guarantee", "assistance")
+#: The ``kind`` values :func:`evaluate` accepts.
+KINDS = ("all", *(e.name for e in EXPERIMENTS if e.run is not None))
+
+
+def experiment(name: str) -> Experiment:
+    """The entry of ``name`` in :data:`EXPERIMENTS` (unknown names raise with the valid
+    ones)."""
+    return lookup({e.name: e for e in EXPERIMENTS}, name, "experiment")
+
+
+def report_title(kind: str) -> str:
+    """What a run of ``kind`` reproduces, for its report's heading."""
+    return "both experiments" if kind == "all" else experiment(kind).title
+
+
+def _experiments(kind: str) -> list[Experiment]:
+    return [experiment(k) for k in (ALL if kind == "all" else (kind,))]
+
+
+def report_sections(kind: str) -> list[Section]:
+    """The report sections of a run of ``kind``, in order, each once."""
+    return list(dict.fromkeys(s for e in _experiments(kind) for s in e.report_sections()))
 
 
 @dataclass(frozen=True)
@@ -131,12 +239,30 @@ def default_cohort(n_subjects: int, n_trials: int, duration: float, seed: int) -
 
 def evaluate(kind: str = "all", config: EvalConfig = EvalConfig(), out: str | Path = "runs",
              progress: bool = False) -> Path:
-    """Run ``kind`` (all, guarantee, assistance, sca); return the run folder with
-    ``report.md``, tables (CSV + Parquet) and ``figures/`` (PNG + PDF)."""
+    """Run ``kind`` (``all`` or an entry of :data:`EXPERIMENTS`).
+
+    Parameters
+    ----------
+    kind : str
+        ``all`` (the paper's experiments, :data:`ALL`) or one experiment's name.
+    config : EvalConfig
+        The settings; ``quick`` picks the reduced defaults.
+    out : path
+        Root of the run folders.
+    progress : bool
+        Show progress bars.
+
+    Returns
+    -------
+    Path
+        The run folder with ``report.md``, tables (CSV + Parquet) and ``figures/`` (PNG +
+        PDF).
+    """
     check_option("kind", kind, KINDS)
+    exps = _experiments(kind)
     cfg = config.resolved()
     check_output(out, expect="dir", inputs=[cfg.data])
-    if cfg.data and kind in ("all", "guarantee", "sca"):
+    if cfg.data and any(e.checks_data for e in exps):
         _check_data(Path(cfg.data), cfg.subjects)       # a bad file fails before any output
     t0 = time.perf_counter()
     run = RunDir.create(out, "evaluate", run_id=config.key(kind), config=asdict(cfg),
@@ -145,28 +271,12 @@ def evaluate(kind: str = "all", config: EvalConfig = EvalConfig(), out: str | Pa
     pool = contextlib.ExitStack()
     try:
         pool.enter_context(_pool(cfg))          # shared by every sweep of this run
-        if kind in ("all", "guarantee", "sca"):
-            data = Path(cfg.data) if cfg.data else default_cohort(
-                cfg.subjects, cfg.trials, cfg.duration, cfg.seed)
-            res["data"] = str(data)
-            _experiment1(run, data, cfg, kind, res, progress)
-        if kind in ("all", "assistance"):
-            _experiment2(run, cfg, res, progress)
-        if kind == "validate":                   # the human model, before the paper's runs
-            from emgdz.experiments.validate import run_validate_experiment
-
-            run_validate_experiment(run, cfg, res, progress)
-        if kind == "thresholds":                 # beyond the paper: not part of "all"
-            from emgdz.experiments.thresholds import run_thresholds_experiment
-
-            data = Path(cfg.data) if cfg.data else default_cohort(
-                cfg.subjects, cfg.trials, cfg.duration, cfg.seed)
-            res["data"] = str(data)
-            run_thresholds_experiment(run, data, cfg, res, progress)
+        for e in exps:
+            e.run_function()(run, cfg, res, progress)
         res["seconds"] = round(time.perf_counter() - t0, 1)
-        from emgdz.experiments.report import write_report
+        from emgdz.report.writer import write_report
 
-        write_report(run, res)
+        write_report(run, res, report_sections(kind), report_title(kind))
         run.write_json("metrics.json", _summary(res))
         log.info("evaluation %s finished in %.1f s: %s", kind, res["seconds"],
                  run.path / "report.md")
@@ -175,6 +285,28 @@ def evaluate(kind: str = "all", config: EvalConfig = EvalConfig(), out: str | Pa
         pool.close()
         run.close()
     return run.path
+
+
+def _dataset(cfg: EvalConfig, res: dict) -> Path:
+    """Experiment 1's dataset: ``--data`` or the default cohort (simulated once)."""
+    data = Path(cfg.data) if cfg.data else default_cohort(
+        cfg.subjects, cfg.trials, cfg.duration, cfg.seed)
+    res["data"] = str(data)
+    return data
+
+
+def _run_guarantee(run: RunDir, cfg: EvalConfig, res: dict, progress: bool) -> None:
+    _experiment1(run, _dataset(cfg, res), cfg, "guarantee", res, progress)
+
+
+def _run_sca(run: RunDir, cfg: EvalConfig, res: dict, progress: bool) -> None:
+    _experiment1(run, _dataset(cfg, res), cfg, "sca", res, progress)
+
+
+def _run_thresholds(run: RunDir, cfg: EvalConfig, res: dict, progress: bool) -> None:
+    from emgdz.experiments.thresholds import run_thresholds_experiment
+
+    run_thresholds_experiment(run, _dataset(cfg, res), cfg, res, progress)
 
 
 def _check_data(data: Path, n_subjects: int) -> None:
@@ -194,6 +326,8 @@ def _check_data(data: Path, n_subjects: int) -> None:
 
 
 def _summary(res: dict) -> dict:
+    import pandas as pd  # lazy: the CLI lists the experiments without importing pandas
+
     return {k: v for k, v in res.items() if not isinstance(v, (pd.DataFrame, dict))
             or k in ("orderings", "violations_total")}
 
@@ -282,7 +416,7 @@ def _experiment1(run: RunDir, data: Path, cfg: EvalConfig, kind: str, res: dict,
 
     if kind != "sca":
         figure("guarantee_a", figs.guarantee_a, test)
-        figure("guarantee_b", figs.guarantee_b, test)
+        figure("guarantee_b", figs.guarantee_b, test, paper_min=paper.P_MA_MIN)
         figure("error_distributions", figs.error_distributions,
                {"hists": hists, "bins": ERROR_BINS, "rows": test})
         figure("pci_per_model", figs.pci_per_model, test, paper.PCI)
@@ -353,3 +487,52 @@ def _experiment2(run: RunDir, cfg: EvalConfig, res: dict, progress: bool) -> Non
 
 
 __all__ = ["EvalConfig", "default_cohort", "evaluate"]
+
+
+def run_robustness(config: RobustnessConfig | None = None, out: str | Path = "runs",
+                   progress: bool = False) -> Path:
+    """Run the robustness study (:func:`emgdz.experiments.robustness.robustness_study`)
+    in a run folder of its own with its report.
+
+    Parameters
+    ----------
+    config : RobustnessConfig, optional
+        The study's settings (default: ``RobustnessConfig()``).
+    out : path
+        Root of the run folders.
+    progress : bool
+        Show progress bars.
+
+    Returns
+    -------
+    Path
+        ``<out>/evaluate/robustness-...`` with the study's tables and figures,
+        ``report.md`` / ``report.html`` and ``metrics.json``. Rerunning the same settings
+        resumes finished jobs.
+    """
+    from emgdz.experiments.robustness import RobustnessConfig, ranges_table, robustness_study
+    from emgdz.report.writer import write_report
+
+    config = RobustnessConfig() if config is None else config
+    cfg = config.check()
+    ranges_table()                                          # RANGES valid before any output
+    check_output(out, expect="dir")
+    t0 = time.perf_counter()
+    run = RunDir.create(out, "evaluate", run_id=config.key(), config=asdict(cfg),
+                        seed=cfg.seed)
+    try:
+        res = robustness_study(run, cfg, progress)
+        res["seconds"] = round(time.perf_counter() - t0, 1)
+        exp = experiment("robustness")
+        write_report(run, res, exp.report_sections(), exp.title)
+        summary = res["robustness"]["summary"]
+        run.write_json("metrics.json", {
+            "kind": "robustness", "seconds": res["seconds"], "config": asdict(cfg),
+            **res["robustness"]["cost"],
+            "orderings": summary.drop(columns=["label", "criterion"]).to_dict("records")})
+        log.info("robustness study finished in %.1f s: %s", res["seconds"],
+                 run.path / "report.md")
+        run.finish()
+    finally:
+        run.close()
+    return run.path

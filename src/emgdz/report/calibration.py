@@ -1,10 +1,10 @@
 """The report section of the simulator calibration: the input statistics of the training
 trials (:func:`emgdz.experiments.calibration.calibration_table`) beside their references.
 
-Registered with :func:`emgdz.experiments.report.register_section` on import (importing
-:mod:`emgdz.experiments.calibration` imports this module). The section renders, in order of
-preference, ``res["calibration"]`` (a DataFrame), the CSV at ``res["calibration_csv"]``, or
-``<res["run_path"]>/tables/calibration.csv`` when that file exists; otherwise it is empty.
+Listed by experiment 1's entry in :data:`emgdz.evaluate.EXPERIMENTS`. The section renders,
+in order of preference, ``res["calibration"]`` (a DataFrame), the CSV at
+``res["calibration_csv"]``, or ``<res["run_path"]>/tables/calibration.csv`` when that file
+exists; otherwise it is empty.
 """
 
 from __future__ import annotations
@@ -13,7 +13,8 @@ from pathlib import Path
 
 import pandas as pd
 
-from emgdz.experiments.report import register_section
+from emgdz.experiments.calibration import read_calibration
+from emgdz.report.markdown import Section, md_table
 
 BASIS_LABEL = {"dataset": "dataset", "published": "published", "bound": "bound",
                "assumption": "ASSUMED", "none": "–"}
@@ -24,8 +25,6 @@ TARGET_LABEL = {"shoulder_elv": "shoulder", "elbow_flexion": "elbow", "both": "b
 
 
 def _table(res: dict) -> tuple[pd.DataFrame | None, str]:
-    from emgdz.experiments.calibration import read_calibration
-
     df = res.get("calibration")
     if isinstance(df, pd.DataFrame):
         return df, "the run"
@@ -55,8 +54,6 @@ def _verdict(w) -> str:
 def calibration_section(res: dict, report) -> list[str]:
     """Markdown lines of the calibration section (appends one difference to
     ``report.differences`` when a statistic with a reference lies outside it)."""
-    from emgdz.experiments.report import _md
-
     df, where = _table(res)
     if df is None or not len(df):
         return []
@@ -98,7 +95,7 @@ def calibration_section(res: dict, report) -> list[str]:
            f"{len(checked) - len(outside)}/{len(checked)} statistics with a reference lie "
            f"inside it ({n_assumed} of the references are assumptions); "
            f"{len(df) - len(checked)} have none.", "",
-           _md(show), "", "Sources:", ""]
+           md_table(show), "", "Sources:", ""]
     out += [f"- *{BASIS_LABEL.get(b, b)}*: {str(s).removeprefix('ASSUMED: ')}"
             for b, s in sources.itertuples(index=False)]
     out.append("")
@@ -115,6 +112,6 @@ def calibration_section(res: dict, report) -> list[str]:
     return out
 
 
-register_section(calibration_section, name="calibration")
+SECTION = Section("calibration", calibration_section)
 
 __all__ = ["calibration_section"]

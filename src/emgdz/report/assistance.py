@@ -1,0 +1,244 @@
+"""The report of experiment 2 (EMG assistance in closed loop): the conditions' averages and
+per-subject tables, the paper's claims on smoothness and activation, and the guarantee
+checked online. Every number is computed from the tables."""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+
+from emgdz.bound import P_B_STAR
+from emgdz.experiments import paper
+from emgdz.report.markdown import (
+    JOINT_LABEL,
+    JOINTS,
+    TOLERANCE,
+    Claim,
+    Report,
+    Section,
+    cond_label,
+    fig_ref,
+    fmt_num,
+    fmt_pct,
+    md_table,
+    within_tolerance,
+    yes_no,
+)
+
+
+def _pct(x: float) -> str:
+    return f"{100 * x:.1f} %"
+
+
+def _frac(k: int, n: int) -> str:
+    return f"{k}/{n}"
+
+
+_ASSIST_COLS = {"isj": "ISJ (m²/s⁵)", "ldlj": "LDLJ", "activation": "activation (1 = TR peak)",
+                "cocontraction": "co-contraction c", "tau_h_abs_shoulder":
+                "mean abs. τ_h, shoulder (N·m)", "tau_h_abs_elbow":
+                "mean abs. τ_h, elbow (N·m)", "p_ma_shoulder": "P(M_a) shoulder",
+                "p_ma_elbow": "P(M_a) elbow", "pci_shoulder": "PCI shoulder (N·m)",
+                "pci_elbow": "PCI elbow (N·m)", "track_err_deg_shoulder":
+                "tracking RMS shoulder (deg)", "track_err_deg_elbow": "tracking RMS elbow (deg)"}
+_COND_ORDER = ("tr", "da", "dza", "sca0.15", "sca0.2")
+#: Decimals per column of the experiment-2 tables (2 unless listed).
+_DIGITS = {"isj": 0, "activation": 3, "cocontraction": 3}
+
+
+def _assistance_section(res: dict, rep: Report) -> list[str]:
+    df = res["assistance_flat"]
+    o = res["orderings"]
+    conds = [c for c in _COND_ORDER if c in set(df.condition)]
+    cols = [c for c in _ASSIST_COLS if c in df.columns]
+    agg = df.groupby("condition")[cols].mean().reindex(conds)
+    th = np.array(list(res["thresholds"].values()), dtype=float)
+    th_mean = {j: float(th[:, i].mean()) for i, j in enumerate(JOINTS)}
+    for j in JOINTS:
+        ref = paper.T_DZ_MEAN[j]
+        rep.claims.append(Claim(f"Mean threshold T_dz, {JOINT_LABEL[j]} (experiment 2)",
+                                fmt_num(ref, 2, "N·m"), fmt_num(th_mean[j], 2, "N·m"),
+                                yes_no(within_tolerance(th_mean[j], ref)), "within tolerance"))
+    table = agg.copy()
+    for col in cols:
+        table[col] = table[col].map(lambda v, c=col: fmt_num(v, _DIGITS.get(c, 2)))
+    table = table.reset_index().rename(columns=_ASSIST_COLS)
+    table["condition"] = table.condition.map(cond_label)
+    out = ["## Experiment 2: EMG assistance in closed loop (simulated human)", "",
+           f"{df.subject.nunique()} simulated subject(s) × {df.task.nunique()} task(s) × "
+           f"{len(conds)} condition(s); 4HNN trained on 3 random-tracking trials in viscous "
+           "mode; each condition a block (blocks in a random order per subject) that starts "
+           "from the same familiarised state with one unrecorded familiarisation trial under "
+           "its own controller, then PTT, LTT, RR, PP with what the human learns (internal "
+           "model of the robot, co-activation) carried over; the same noise seeds across "
+           "conditions. The human model is the validated, frozen one (`emgdz evaluate "
+           "validate`). "
+           "Activation: each muscle's mean envelope over its maximum under TR in the same "
+           "subject and task, averaged over the 8 muscles (so 1 is TR's peak, and a "
+           "condition can exceed it).", "",
+           f"Mean thresholds T_dz: shoulder {th_mean['shoulder_elv']:.2f} N·m (paper "
+           f"{paper.T_DZ_MEAN['shoulder_elv']}), elbow {th_mean['elbow_flexion']:.2f} N·m "
+           f"(paper {paper.T_DZ_MEAN['elbow_flexion']}).", "",
+           "Averages over subjects and tasks (P(M_a) and PCI online, τ_r against τ_h):", "",
+           md_table(table), ""]
+    per = df.pivot_table(index="subject", columns="condition", values=["isj", "activation"],
+                         aggfunc="mean")
+    per = per.reindex(columns=[(v, c) for v in ("isj", "activation") for c in conds])
+    per.columns = [f"{'ISJ (m²/s⁵)' if v == 'isj' else 'activation'}, {cond_label(c)}"
+                   for v, c in per.columns]
+    per = per.loc[sorted(per.index, key=lambda s: (len(s), s))]
+    pct = {}
+    if {"dza", "tr", "da"} <= set(conds):
+        a_s = df.pivot_table(index="subject", columns="condition", values="activation",
+                             aggfunc="mean").reindex(per.index)
+        pct = {"activation DZA vs TR": 100 * (a_s["dza"] / a_s["tr"] - 1),
+               "activation DZA vs DA": 100 * (a_s["dza"] / a_s["da"] - 1)}
+    per = per.apply(lambda col: col.map(lambda v: fmt_num(
+        v, 0 if col.name.startswith("ISJ") else 3)))
+    for name, v in pct.items():
+        per[name] = v.map(fmt_pct)
+    per = per.reset_index()
+    out += ["Per subject (averaged over tasks):", "", md_table(per), "",
+            fig_ref("assistance", "ISJ and mean normalised activation per subject and task; "
+                 "AVE: average over subjects; dashed: TR's peak activation")]
+    if "dza_vs_tr_activation_pct" in o:
+        out += _assist_claims(o, agg, rep)
+    return out
+
+
+def _assist_claims(o: dict, agg: pd.DataFrame, rep: Report) -> list[str]:
+    a_tr, a_da = o["dza_vs_tr_activation_pct"], o["dza_vs_da_activation_pct"]
+    isj = {c: o[c]["isj"] for c in o if isinstance(o[c], dict)}
+    act = {c: o[c]["activation"] for c in o if isinstance(o[c], dict)}
+    ratio = isj["dza"] / isj["tr"]
+    da_top = isj["da"] >= max(isj["tr"], isj["dza"])
+    rep.claims += [
+        Claim("DZA smoothness (ISJ) comparable to TR", "comparable",
+              f"DZA / TR = {ratio:.2f}", yes_no(abs(ratio - 1) <= TOLERANCE), "within tolerance"),
+        Claim("DA the least smooth of DZA, DA, TR", "yes",
+              f"ISJ DA {isj['da']:.0f}, TR {isj['tr']:.0f}, DZA {isj['dza']:.0f} m²/s⁵",
+              yes_no(da_top), "DA has the highest mean ISJ"),
+        Claim("Muscle activation, DZA vs TR", fmt_pct(paper.ACTIVATION_DZA_VS_TR), fmt_pct(a_tr),
+              yes_no(a_tr < 0), "same sign (DZA lower)"),
+        Claim("Muscle activation, DZA vs DA", fmt_pct(paper.ACTIVATION_DZA_VS_DA), fmt_pct(a_da),
+              yes_no(a_da < 0), "same sign (DZA lower)")]
+    # the paper's two percentages imply TR/DA = (1 + DZA vs DA) / (1 + DZA vs TR)
+    paper_da_vs_tr = 100 * ((1 + paper.ACTIVATION_DZA_VS_TR / 100)
+                            / (1 + paper.ACTIVATION_DZA_VS_DA / 100) - 1)
+    ours_da_vs_tr = 100 * (act["da"] / act["tr"] - 1)
+    rep.claims.append(Claim("Activation, DA vs TR (implied by the two above)",
+                            fmt_pct(paper_da_vs_tr), fmt_pct(ours_da_vs_tr),
+                            yes_no(np.sign(ours_da_vs_tr) == np.sign(paper_da_vs_tr)),
+                            "same sign"))
+    c = {k: float(agg.loc[k, "cocontraction"]) for k in ("tr", "da", "dza")}
+    t = {k: float(agg.loc[k, "tau_h_abs_shoulder"]) for k in ("tr", "da", "dza")}
+    if np.sign(ours_da_vs_tr) != np.sign(paper_da_vs_tr) or a_tr > 0:
+        rep.differences.append(
+            "Muscle activation is reversed against the paper: "
+            + (f"DA is {fmt_pct(ours_da_vs_tr)} vs TR here where the paper's numbers imply "
+               f"{fmt_pct(paper_da_vs_tr)}, " if np.sign(ours_da_vs_tr) != np.sign(paper_da_vs_tr)
+               else "")
+            + f"and DZA is {fmt_pct(a_tr)} vs TR (paper {fmt_pct(paper.ACTIVATION_DZA_VS_TR)}). "
+            f"The assistance does lower the simulated human's own shoulder torque (mean "
+            f"absolute τ_h TR {t['tr']:.2f}, DZA {t['dza']:.2f}, DA {t['da']:.2f} N·m), but "
+            "the human model learns co-activation from its tracking errors (the V-shaped "
+            "rule of Franklin et al. 2008, per muscle, validated on Franklin 2003, Burdet "
+            f"2001 and Gribble 2003; mean c: TR {c['tr']:.3f}, DZA {c['dza']:.3f}, DA "
+            f"{c['da']:.3f}), "
+            "and in the activation average that co-activation outweighs the lower agonist "
+            "drive, most of all under DA, whose reversed and excessive torques disturb the "
+            "movement. Its parameters were frozen on the validation, before this experiment "
+            "ran; `emgdz evaluate robustness` shows how often each ordering holds across "
+            "plausible human models.")
+    sca = [s for s in ("sca0.15", "sca0.2") if s in isj]
+    beat = [s for s in sca if act[s] < act["dza"] and isj[s] < isj["dza"]]
+    if beat:
+        rep.differences.append(
+            "In closed loop " + " and ".join(cond_label(s) for s in beat) + " beat DZA on both "
+            "smoothness and activation here (" + "; ".join(
+                f"{cond_label(s)}: ISJ {isj[s]:.0f} vs {isj['dza']:.0f} m²/s⁵, activation "
+                f"{act[s]:.3f} vs {act['dza']:.3f}" for s in beat)
+            + "). The paper runs SCA only offline; our SCA passes a small fraction of every "
+            "estimate, which disturbs our simulated human's movement (and so its learnt "
+            "co-activation) less than the larger, intermittent torque of the dead-zone.")
+    return ["**Orderings in this run**: ISJ " + " < ".join(
+                cond_label(s) for s in o["isj_order"].split(" < "))
+            + "; activation " + " < ".join(
+                cond_label(s) for s in o["activation_order"].split(" < "))
+            + ".", ""]
+
+
+def online_section(res: dict) -> list[str]:
+    """The offline bound against the online error, per condition (experiment 2)."""
+    df = res.get("assistance_flat")
+    if df is None or "online_l_test_shoulder" not in df:
+        return []
+    conds = [c for c in ("dza", "da", "tr", "sca0.15", "sca0.2") if c in set(df.condition)]
+    rows = []
+    for c in conds:
+        d = df[df.condition == c]
+        for j in ("shoulder", "elbow"):
+            rows.append({
+                "condition": c.upper(), "joint": j, "trials": len(d),
+                "L_B* (N·m)": d[f"l_b_star_{j}"].mean(),
+                "online L_test (N·m)": d[f"online_l_test_{j}"].mean(),
+                "online L_test ≤ L_B*": _frac(int(d[f"online_bound_holds_{j}"].sum()), len(d)),
+                "P(M_a)": d[f"p_ma_{j}"].mean(),
+                "P(M_a) ≥ 0.89": _frac(int((d[f"p_ma_{j}"] >= P_B_STAR).sum()), len(d)),
+                "P(R_a)": d[f"p_ra_{j}"].mean(), "P(E_a)": d[f"p_ea_{j}"].mean(),
+                "τ_r = 0": _pct(d[f"frac_zero_{j}"].mean()),
+                "mean |τ_r| (N·m)": d[f"mean_abs_tau_r_{j}"].mean(),
+                "|τ_r|/|τ_h| matched": d[f"matched_ratio_{j}"].mean(),
+                "PCI (N·m)": d[f"pci_{j}"].mean()})
+    t = pd.DataFrame(rows)
+    n_all = int(len(df))
+    held = int(df.online_bound_holds_shoulder.sum() + df.online_bound_holds_elbow.sum())
+    diff = float(np.nanmax(df.online_vs_offline_max_diff)) if len(df) else float("nan")
+    comp = []
+    other = res.get("assistance_other")
+    if other is not None and len(other):
+        crow = []
+        for label, d0 in (("causal", df), (str(other.envelope.iloc[0]), other)):
+            for c in ("dza", "da", "tr"):
+                d = d0[d0.condition == c]
+                for j in ("shoulder", "elbow"):
+                    if len(d):
+                        crow.append({
+                            "model trained on": label, "condition": c.upper(), "joint": j,
+                            "L_B* (N·m)": d[f"l_b_star_{j}"].mean(),
+                            "online L_test (N·m)": d[f"online_l_test_{j}"].mean(),
+                            "online L_test ≤ L_B*": _frac(
+                                int(d[f"online_bound_holds_{j}"].sum()), len(d)),
+                            "P(M_a) ≥ 0.89": _frac(int((d[f"p_ma_{j}"] >= P_B_STAR).sum()),
+                                                   len(d)),
+                            "τ_r = 0": _pct(d[f"frac_zero_{j}"].mean())})
+        comp = ["The same loop with a model trained on zero-phase envelopes (the paper's "
+                "offline features; the pipeline still computes causal ones, so its L_B* "
+                "was computed on a signal that never runs):", "",
+                md_table(pd.DataFrame(crow)), ""]
+    return ["## The guarantee online (closed loop)", "",
+            "The real-time pipeline records its estimate τ̂_h at every 100-Hz sample of "
+            "each closed-loop trial; it equals the offline causal prediction of the same "
+            f"model on the recorded trial to {diff:.1e} N·m (largest difference). The "
+            "online L_test is measured against the simulated human's muscle torque τ_h; "
+            "P(M_a), P(R_a), P(E_a) and the assistance are of the applied τ_r at 1 kHz. "
+            "The estimate is the same model in every condition; its online error differs "
+            "because the human moves and contracts differently under each controller.", "",
+            md_table(t), "",
+            f"**Online error under the offline bound**: {held}/{2 * n_all} trial × joint "
+            "cases over all conditions.", "",
+            "![Offline bound vs online error](figures/online_vs_offline.png)", "",
+            "*Online L_test per closed-loop trial against the model's offline L_B*; the "
+            "diagonal is the bound* ([PDF](figures/online_vs_offline.pdf))", "", *comp]
+
+
+def section(res: dict, rep: Report) -> list[str]:
+    """Experiment 2's section and the guarantee online (``[]`` without its tables)."""
+    if "assistance" not in res:
+        return []
+    return _assistance_section(res, rep) + online_section(res)
+
+
+SECTION = Section("assistance", section)
+
+__all__ = ["SECTION", "online_section", "section"]

@@ -1,0 +1,488 @@
+"""The report of experiment 1 (the general performance guarantee): the headline (safety
+*and* assistance), the per-model tables and the paper's claims, normality, unseen tasks,
+SCA offline, causal vs zero-phase features and the premises of Theorem 1 tested in our
+data. Every number is computed from the tables; the paper's values come from
+:mod:`emgdz.experiments.paper`."""
+
+from __future__ import annotations
+
+import pandas as pd
+
+from emgdz.bound import P_B_STAR
+from emgdz.experiments import paper
+from emgdz.plots.style import MODEL_LABEL, MODEL_ORDER
+from emgdz.report.markdown import (
+    JOINT_LABEL,
+    JOINTS,
+    Claim,
+    Report,
+    Section,
+    fig_ref,
+    fmt_count,
+    fmt_duration,
+    fmt_num,
+    md_table,
+    within_tolerance,
+    yes_no,
+)
+
+JOINT_NAME = {"shoulder_elv": "shoulder", "elbow_flexion": "elbow"}
+MODEL_NAME = {"mvlr": "MVLR", "nlmap": "NLMap", "4hnn": "4HNN", "lstm": "LSTM",
+              "cnn_lstm": "CNN-LSTM"}
+
+
+def _pct(x: float) -> str:
+    return f"{100 * x:.1f} %"
+
+
+def _frac(k: int, n: int) -> str:
+    return f"{k}/{n}"
+
+
+def headline(res: dict) -> list[str]:
+    """The report's opening sentences: the guarantee beside the assistance it leaves, and
+    which premises of Theorem 1 fail."""
+    out = ["**In short** (the guarantee beside the assistance it leaves):", ""]
+    need = {"guarantee_holds", "bound_holds", "frac_zero_dza", "mean_abs_tau_r_dza", "pci_dza",
+            "p_ma_dza"}
+    if "guarantee" in res and need <= set(res["guarantee"].columns):
+        test = res["guarantee"][res["guarantee"].split == "test"]
+        n = len(test)
+        n_ok = int(test.guarantee_holds.sum())
+        env = res.get("envelope", "zero-phase")
+        parts = []
+        for joint in ("shoulder_elv", "elbow_flexion"):
+            d = test[test.joint == joint]
+            if len(d):
+                parts.append(f"the {JOINT_NAME[joint]} receives assistance (τ_r ≠ 0) on "
+                             f"{_pct(1 - d.frac_zero_dza.mean())} of samples (mean |τ_r| "
+                             f"{d.mean_abs_tau_r_dza.mean():.2f} N·m, PCI "
+                             f"{d.pci_dza.mean():.2f} N·m)")
+        out.append(f"- Offline ({env} features): P(M_a) ≥ {P_B_STAR:.2f} in "
+                   f"{_frac(n_ok, n)} subject × model × joint cases (minimum "
+                   f"{test.p_ma_dza.min():.3f}); L_test ≤ L_B* in "
+                   f"{_frac(int(test.bound_holds.sum()), n)}; " + "; ".join(parts) + ".")
+        if "diag_zero_mean" in test:
+            fails = premise_failures(test)
+            out.append("- Theorem 1's premises in these errors: " + "; ".join(
+                f"{name}: holds in {_frac(k, n)}" for name, k in fails.items()) + ".")
+    if "assistance_flat" in res:
+        df = res["assistance_flat"]
+        d = df[df.condition == "dza"]
+        if len(d) and "online_bound_holds_shoulder" in d:
+            n = len(d)
+            held = {j: int(d[f"online_bound_holds_{j}"].sum()) for j in ("shoulder", "elbow")}
+            pma = {j: int((d[f"p_ma_{j}"] >= P_B_STAR).sum()) for j in ("shoulder", "elbow")}
+            out.append(
+                f"- Online (closed loop, DZA, {n} subject × task trials): P(M_a) ≥ "
+                f"{P_B_STAR:.2f} in {pma['shoulder']}/{n} (shoulder) and {pma['elbow']}/{n} "
+                f"(elbow); the online error stayed under the offline bound in "
+                f"{held['shoulder']}/{n} and {held['elbow']}/{n}; assistance on "
+                f"{_pct(1 - d.frac_zero_shoulder.mean())} (shoulder) and "
+                f"{_pct(1 - d.frac_zero_elbow.mean())} (elbow) of samples.")
+    if len(out) == 2:
+        return []
+    return out + [""]
+
+
+def premise_failures(test: pd.DataFrame) -> dict:
+    """How many cases support each premise (diag_* verdicts of the rows; a Gaussian verdict
+    of None -- too few thinned samples to test -- supports nothing)."""
+    return {"zero-mean": int((test.diag_zero_mean == True).sum()),  # noqa: E712
+            "Gaussian": int((test.diag_gaussian == True).sum()),  # noqa: E712
+            "independent samples": int((test.diag_independent == True).sum())}  # noqa: E712
+
+
+def envelope_section(res: dict) -> list[str]:
+    """Causal vs zero-phase features, side by side, on the same subjects and trials."""
+    df = res.get("guarantee_all")
+    if df is None or df.envelope.nunique() < 2:
+        return []
+    rows = []
+    for split in ("test", "unseen"):
+        d0 = df[df.split == "test"] if split == "test" else df[df.split != "test"]
+        if not len(d0):
+            continue
+        for env in ("causal", "zero-phase"):
+            for joint in ("shoulder_elv", "elbow_flexion"):
+                d = d0[(d0.envelope == env) & (d0.joint == joint)]
+                if not len(d):
+                    continue
+                rows.append({
+                    "split": "held-out random tracking" if split == "test" else "unseen tasks",
+                    "features": env, "joint": JOINT_NAME[joint],
+                    "L_test ≤ L_B*": _frac(int(d.bound_holds.sum()), len(d)),
+                    "P(M_a) ≥ 0.89": _frac(int(d.guarantee_holds.sum()), len(d)),
+                    "mean L_B* (N·m)": d.l_b_star.mean(), "mean L_test (N·m)": d.l_test.mean(),
+                    "min P(M_a)": d.p_ma_dza.min(),
+                    "τ_r = 0": _pct(d.frac_zero_dza.mean()),
+                    "PCI (N·m)": d.pci_dza.mean(), "delay (s)": d.delay_s.median()})
+    t = pd.DataFrame(rows)
+    out = ["## Causal vs zero-phase features", "",
+           "The paper trains and tests on zero-phase envelopes, which an online controller "
+           "cannot compute; the closed loop runs causal ones. Both kinds on the same trials "
+           "(delay: zero-phase uses the lab's 0.1 s; causal uses the best-fitting lag the "
+           "80-ms EMG packets allow):", "", md_table(t), ""]
+    out += ["![Safety beside assistance](figures/assistance_given.png)", "",
+            "*P(M_a) with the dead-zone beside the fraction of samples assisted and the mean "
+            "|τ_r|, per model and joint (primary envelope kind)* "
+            "([PDF](figures/assistance_given.pdf))", ""]
+    te = df[df.split == "test"]
+    c, z = te[te.envelope == "causal"], te[te.envelope == "zero-phase"]
+    if len(c) and len(z):
+        out += [f"Causality costs {100 * (c.l_test.mean() / z.l_test.mean() - 1):+.0f} % in "
+                f"L_test and {100 * (c.l_b_star.mean() / z.l_b_star.mean() - 1):+.0f} % in "
+                "L_B* on held-out random tracking.", ""]
+    return out
+
+
+def premises_section(res: dict) -> list[str]:
+    """Theorem 1's premises (zero mean, Gaussian) and Proposition 1's (i.i.d.) tested in
+    the test errors of every fitted head."""
+    test = res["guarantee"][res["guarantee"].split == "test"]
+    if "diag_n_eff" not in test:
+        return []
+    g = test.groupby(["model", "joint"], sort=False).agg(
+        n=("subject", "size"), mean=("diag_mean", "mean"),
+        zero_mean=("diag_zero_mean", "sum"), skew=("diag_skewness", "mean"),
+        kurt=("diag_excess_kurtosis", "mean"),
+        gaussian=("diag_gaussian", lambda v: int((v == True).sum())),  # noqa: E712
+        tested=("diag_gaussian", lambda v: int(v.notna().sum())),
+        lag1=("diag_acf_lag1", "median"), zero_s=("diag_acf_first_zero_s", "median"),
+        n_eff=("diag_n_eff", "median"), n_test=("n_test", "median"),
+        independent=("diag_independent", "sum"), lb=("l_b_star", "mean"),
+        lb_eff=("l_b_star_n_eff", "mean")).reset_index()
+    t = pd.DataFrame({
+        "model": g.model.map(MODEL_NAME), "joint": g.joint.map(JOINT_NAME),
+        "mean error (N·m)": g["mean"],
+        "CI ∋ 0": [_frac(int(a), int(b)) for a, b in zip(g.zero_mean, g.n, strict=True)],
+        "skew": g["skew"], "excess kurtosis": g["kurt"],
+        "Gaussian (thinned DP test)": [_frac(int(a), int(b))
+                                       for a, b in zip(g.gaussian, g.tested, strict=True)],
+        "lag-1 ACF": g.lag1, "ACF first zero (s)": g.zero_s,
+        "n_eff / n": [f"{a:.0f}/{b:.0f}" for a, b in zip(g.n_eff, g.n_test, strict=True)],
+        "L_B* (N·m)": g.lb, "L_B* with n_eff (train, N·m)": g.lb_eff})
+    n = len(test)
+    f = premise_failures(test)
+    ratio = float((test.l_b_star_n_eff / test.l_b_star).median())
+    out = ["## Are Theorem 1's premises true here?", "",
+           "Theorem 1 assumes zero-mean Gaussian errors; Proposition 1 (Eq. LB) assumes "
+           "i.i.d. samples. Tested per subject × model × joint on the test errors: the mean "
+           "with a 95 % interval that accounts for autocorrelation, D'Agostino-Pearson on "
+           "the series thinned to about one sample per integrated autocorrelation time, and "
+           "the effective sample size by Geyer's initial monotone sequence estimator. "
+           "`figures/error_diagnostics` shows the ACF, a QQ plot and the histogram with the "
+           "fitted Gaussian.", "", md_table(t), "",
+           f"**Which premises hold**: zero-mean in {_frac(f['zero-mean'], n)} cases, "
+           f"Gaussian in {_frac(f['Gaussian'], n)} (tested in "
+           f"{int(test.diag_gaussian.notna().sum())}; too few independent samples for the "
+           f"others), independent samples in "
+           f"{_frac(f['independent samples'], n)} (median lag-1 autocorrelation "
+           f"{test.diag_acf_lag1.median():.3f}; median n_eff "
+           f"{test.diag_n_eff.median():.0f} of {test.n_test.median():.0f} samples). With "
+           f"the training set's n_eff in place of n, L_B* would be {ratio:.1f}× larger "
+           "(median). Where P(M_a) ≥ 0.89 holds anyway, it holds because the errors are "
+           "smaller than the bound, not because the theorem's premises are met.", "",
+           "![Error diagnostics](figures/error_diagnostics.png)", "",
+           "*Error diagnostics: ACF per subject, QQ plot of the thinned errors, histogram "
+           "with the fitted Gaussian (4HNN)* ([PDF](figures/error_diagnostics.pdf))", ""]
+    unseen = res["guarantee"][res["guarantee"].split != "test"]
+    if len(unseen):
+        u = unseen.groupby("split").agg(n=("subject", "size"), mean=("diag_mean", "mean"),
+                                        zero_mean=("diag_zero_mean", "sum"),
+                                        holds=("guarantee_holds", "sum"))
+        out += ["On unseen tasks the errors are biased: " + "; ".join(
+            f"{t.upper()} mean error {r['mean']:+.2f} N·m, interval ∋ 0 in "
+            f"{_frac(int(r.zero_mean), int(r.n))}" for t, r in u.iterrows()) + ". A "
+                "positive mean where τ_h is mostly positive (lifting against gravity) is an "
+                "underestimate, and the matched event counts underestimates as matched: "
+                "P(M_a) can hold on these tasks while the zero-mean premise fails.", ""]
+    rule = sorted(set(test.R_rule)) if "R_rule" in test else ["max-abs-y"]
+    out += [f"R of Eq. (LB): `{', '.join(rule)}` (the paper gives no value; `max-abs-y` is "
+            "max |y| of the training set; `--R norm-ball` bounds |a^T h − y| over the "
+            "training ranges of ‖h‖ and |y|; see `emgdz.bound.retrain`).", ""]
+    return out
+
+
+# --- experiment 1 ---------------------------------------------------------------------------
+def _guarantee_section(res: dict, rep: Report) -> list[str]:
+    df = res["guarantee"]
+    test = df[df.split == "test"]
+    models = [m for m in MODEL_ORDER if m in set(test.model)]
+    n_bound = int((test.l_test > test.l_b_star).sum())
+    n_pma = int((test.p_ma_dza < P_B_STAR).sum())
+    pmin = float(test.p_ma_dza.min())
+    res["violations_total"] = {"l_test_gt_l_b": n_bound, "p_ma_lt_bound": n_pma,
+                               "cases": len(test), "min_p_ma_dza": pmin}
+    if models:
+        rep.claims += [
+            Claim("L_test ≤ L_B* for every model, subject and joint (Prop. 1)", "all",
+                  f"{fmt_count(len(test) - n_bound, len(test))}", yes_no(n_bound == 0),
+                  "no violation"),
+            Claim("P(M_a) ≥ P_B* = 0.89 with T_dz = 2 L_B*, always (Thm. 1)", "always",
+                  f"{fmt_count(len(test) - n_pma, len(test))}", yes_no(n_pma == 0),
+                  "no violation"),
+            Claim("Minimum observed P(M_a) with the dead-zone", f"{paper.P_MA_MIN:.2f}",
+                  f"{pmin:.3f}", yes_no(pmin >= paper.P_MA_MIN), "ours ≥ paper")]
+    gains = {m: float((test[test.model == m].p_ma_dza - test[test.model == m].p_ma_da)
+                      .mean()) for m in models}
+    if models:
+        rep.claims.append(Claim(
+            "Mean P(M_a) gain of the dead-zone over none, per model",
+            " / ".join(f"{paper.P_MA_GAIN[m]:.2f}" for m in models),
+            " / ".join(f"{gains[m]:.2f}" for m in models),
+            yes_no(all(within_tolerance(gains[m], paper.P_MA_GAIN[m]) for m in models)),
+            "each within tolerance (" + " / ".join(MODEL_LABEL[m] for m in models) + ")"))
+        off = [f"{MODEL_LABEL[m]} {gains[m]:.2f} vs {paper.P_MA_GAIN[m]:.2f}" for m in models
+               if not within_tolerance(gains[m], paper.P_MA_GAIN[m])]
+        if off:
+            da = float(test.p_ma_da.mean())
+            rep.differences.append(
+                f"P(M_a) gain of the dead-zone (ours vs paper): {'; '.join(off)}. The gain "
+                f"is 1 − P(M_a) without the dead-zone once the dead-zone reaches ≈1; ours "
+                f"starts from P(M_a) = {da:.2f} without it, which depends on the error level "
+                "and torque distribution of our simulated subjects, not on the method.")
+    pci = {(m, j): float(test[(test.model == m) & (test.joint == j)].pci_dza.mean())
+           for m in models for j in JOINTS}
+    rep.claims += _pci_claims(models, pci)
+    _pci_difference(res, models, pci, rep)
+    rep.claims += _training_claims(test, models)
+    out = ["## Experiment 1: the general performance guarantee", "",
+           f"{test.subject.nunique()} subject(s) × {len(models)} model(s) × 2 joints; per "
+           "subject the first 3 random-tracking trials train (stage 1, then the bounded "
+           "heads), the others test. T_dz = 2 L_B* per subject, model and joint (Remark 1).",
+           "", md_table(_model_table(test, models)), "",
+           f"**Violations**: L_test > L_B* in {fmt_count(n_bound, len(test))} subject × model "
+           f"× joint cases; P(M_a) < P_B* = {P_B_STAR:.4f} in {fmt_count(n_pma, len(test))}. "
+           f"Minimum P(M_a) with the dead-zone: {pmin:.3f} (paper {paper.P_MA_MIN}).", "",
+           md_table(_gain_table(test, models)), "",
+           fig_ref("guarantee_a", "L_test (circles) and L_B* (triangles) per subject, linked, "
+                "per model and joint"),
+           fig_ref("guarantee_b", "P(M_a) without (DA) and with (DZA) the dead-zone per "
+                "subject; dashed: P_B* = 0.89 of Theorem 1"),
+           fig_ref("error_distributions", "Estimation-error distributions per subject (steps) "
+                "with the Gaussian of the same mean and SD (dashed)"),
+           fig_ref("pci_per_model", "Average PCI with the dead-zone: mean ± SD over subjects, "
+                "each subject a dot, the paper's value a black bar"),
+           fig_ref("assistance_types", "τ_r against τ_h under DA, SCA and DZA for one subject "
+                "(shaded: matched)")]
+    out += _normality(test, models)
+    out += _detail(test)
+    out += _unseen(df, rep)
+    out += _sca(test, models, rep)
+    return out
+
+
+def _model_table(test: pd.DataFrame, models) -> pd.DataFrame:
+    rows = []
+    for m in models:
+        for j in JOINTS:
+            d = test[(test.model == m) & (test.joint == j)]
+            rows.append({
+                "model": MODEL_LABEL[m], "joint": JOINT_LABEL[j],
+                "L_B* (N·m)": fmt_num(d.l_b_star.mean()), "L_test (N·m)": fmt_num(d.l_test.mean()),
+                "L_test > L_B*": fmt_count((d.l_test > d.l_b_star).sum(), len(d)),
+                "P(M_a), DA": fmt_num(d.p_ma_da.mean()), "P(M_a), DZA": fmt_num(d.p_ma_dza.mean()),
+                "min P(M_a), DZA": fmt_num(d.p_ma_dza.min()),
+                "P(M_a) < 0.89": fmt_count((d.p_ma_dza < P_B_STAR).sum(), len(d)),
+                "PCI, DZA (N·m)": fmt_num(d.pci_dza.mean()),
+                "PCI, paper (N·m)": fmt_num(paper.PCI.get((m, j))),
+                "k* (median)": str(int(round(float(d.k_star.median())))),
+                "training (s)": fmt_num(d.train_seconds.mean(), 1)})
+    return pd.DataFrame(rows)
+
+
+def _gain_table(test: pd.DataFrame, models) -> pd.DataFrame:
+    """The paper gives the P(M_a) gain per model (both joints together): so do we."""
+    rows = []
+    for m in models:
+        d = test[test.model == m]
+        rows.append({"model": MODEL_LABEL[m], "P(M_a), DA": fmt_num(d.p_ma_da.mean()),
+                     "P(M_a), DZA": fmt_num(d.p_ma_dza.mean()),
+                     "gain, ours (both joints)": fmt_num((d.p_ma_dza - d.p_ma_da).mean()),
+                     "gain, paper": fmt_num(paper.P_MA_GAIN.get(m))})
+    return pd.DataFrame(rows)
+
+
+def _pci_claims(models, pci) -> list[Claim]:
+    out = []
+    simple = [m for m in ("mvlr", "nlmap") if m in models]
+    deep = [m for m in ("4hnn", "lstm", "cnn_lstm") if m in models]
+    if simple and deep:
+        ok = {j: min(pci[(m, j)] for m in deep) > max(pci[(m, j)] for m in simple)
+              for j in JOINTS}
+        out.append(Claim(
+            "PCI rises from MVLR and NLMap to the deep models", "yes",
+            "; ".join(f"{JOINT_LABEL[j]}: {'yes' if ok[j] else 'no'}" for j in JOINTS),
+            yes_no(all(ok.values())), "every deep model above both simple ones, per joint"))
+    for (m, j), ref in paper.PCI.items():
+        if m in models and m != "cnn_lstm":            # LSTM and CNN-LSTM share one pair
+            ours = pci[(m, j)]
+            if m == "lstm" and "cnn_lstm" in models:
+                ours = 0.5 * (pci[("lstm", j)] + pci[("cnn_lstm", j)])
+            name = "LSTM / CNN-LSTM" if m == "lstm" else MODEL_LABEL[m]
+            out.append(Claim(f"Average PCI with DZA, {name}, {JOINT_LABEL[j]}",
+                             fmt_num(ref, 1, "N·m"), fmt_num(ours, 2, "N·m"),
+                             yes_no(within_tolerance(ours, ref)), "within tolerance"))
+    return out
+
+
+def _pci_difference(res, models, pci, rep: Report) -> None:
+    pairs = [(m, j) for (m, j) in paper.PCI if m in models and not within_tolerance(pci[(m, j)],
+                                                                           paper.PCI[(m, j)])]
+    if not pairs:
+        return
+    test = res["guarantee"][res["guarantee"].split == "test"]
+    tau = {j: float(test[test.joint == j].tau_abs_mean.mean()) for j in JOINTS}
+    lbs = {j: float(test[test.joint == j].l_b_star.mean()) for j in JOINTS}
+    zero = [f"{MODEL_LABEL[m]} {JOINT_LABEL[j]}" for (m, j) in pairs if pci[(m, j)] < 0.01]
+    listing = "; ".join(f"{MODEL_LABEL[m]} {JOINT_LABEL[j]} {pci[(m, j)]:.2f} vs "
+                        f"{paper.PCI[(m, j)]}" for m, j in pairs)
+    rep.differences.append(
+        f"Average PCI with the dead-zone is lower than the paper's ({listing}; N·m). PCI "
+        "counts only what exceeds T_dz = 2 L_B*: our mean |τ_h| on the test trials is "
+        + ", ".join(f"{tau[j]:.1f} N·m ({JOINT_LABEL[j]})" for j in JOINTS)
+        + " against a mean T_dz of " + ", ".join(f"{2 * lbs[j]:.1f} N·m" for j in JOINTS)
+        + ", so the estimate rarely leaves the dead-zone"
+        + (f" (PCI ≈ 0 for {', '.join(zero)}: τ_r = 0 on almost every sample)" if zero
+           else "")
+        + ". The paper reports neither its torque scale nor its thresholds in experiment 1.")
+
+
+def _training_claims(test, models) -> list[Claim]:
+    out = []
+    secs = {m: float(test[test.model == m].train_seconds.mean()) for m in models}
+    for m, (op, lim) in paper.TRAINING_SECONDS.items():
+        if m in secs:
+            ok = secs[m] < lim if op == "<" else secs[m] > lim
+            out.append(Claim(f"Training time, {MODEL_LABEL[m]}",
+                             f"{'under' if op == '<' else 'over'} {fmt_duration(lim)}",
+                             fmt_duration(secs[m]), "n/a" if op == ">" else yes_no(ok),
+                             "different hardware and data size: not comparable" if op == ">"
+                             else "ours under the paper's limit"))
+    return out
+
+
+def _normality(test, models) -> list[str]:
+    rows = []
+    for m in models:
+        d = test[test.model == m]
+        rows.append({"model": MODEL_LABEL[m], "mean (N·m)": fmt_num(d.err_mean.mean()),
+                     "SD (N·m)": fmt_num(d.err_std.mean()),
+                     "skewness": fmt_num(d.err_skewness.mean()),
+                     "excess kurtosis": fmt_num(d.err_kurtosis.mean()),
+                     "normality rejected (p < 0.05)": fmt_count(
+                         (d.err_normaltest_p < 0.05).sum(), len(d))})
+    return ["### Is the error Gaussian? (the premise of Theorem 1)", "",
+            "τ_h − τ̂_h on the test trials, averaged over subjects and joints; the "
+            "D'Agostino-Pearson test per subject, model and joint:", "",
+            md_table(pd.DataFrame(rows)), "",
+            "With tens of thousands of samples the test rejects even small departures; "
+            "the histograms above show how far the distributions are from the Gaussian.", ""]
+
+
+def _detail(test) -> list[str]:
+    d = test.assign(_s=test.subject.map(lambda v: (len(v), v)),
+                    _m=test.model.map(MODEL_ORDER.index), _j=test.joint.map(JOINTS.index))
+    d = d.sort_values(["_s", "_m", "_j"])
+    rows = pd.DataFrame({
+        "subject": d.subject, "model": d.model.map(MODEL_LABEL),
+        "joint": d.joint.map(JOINT_LABEL), "L_B* (N·m)": d.l_b_star.map(fmt_num),
+        "L_test (N·m)": d.l_test.map(fmt_num), "T_dz (N·m)": d.t_dz.map(fmt_num),
+        "k*": d.k_star.map(lambda v: str(int(v))), "P(M_a), DA": d.p_ma_da.map(fmt_num),
+        "P(M_a), DZA": d.p_ma_dza.map(fmt_num), "PCI, DA (N·m)": d.pci_da.map(fmt_num),
+        "PCI, DZA (N·m)": d.pci_dza.map(fmt_num)})
+    return ["<details><summary>Per subject, model and joint</summary>", "", md_table(rows), "",
+            "</details>", ""]
+
+
+def _unseen(df, rep: Report) -> list[str]:
+    unseen = df[df.split != "test"]
+    if not len(unseen):
+        return []
+    rows = []
+    for (task, m, j), d in unseen.groupby(["split", "model", "joint"], sort=False):
+        rows.append({"task": task.upper(), "model": MODEL_LABEL[m], "joint": JOINT_LABEL[j],
+                     "L_B* (N·m)": fmt_num(d.l_b_star.mean()),
+                     "L_test (N·m)": fmt_num(d.l_test.mean()),
+                     "L_test > L_B*": fmt_count((d.l_test > d.l_b_star).sum(), len(d)),
+                     "P(M_a), DA": fmt_num(d.p_ma_da.mean()),
+                     "P(M_a), DZA": fmt_num(d.p_ma_dza.mean()),
+                     "P(M_a) < 0.89": fmt_count((d.p_ma_dza < P_B_STAR).sum(), len(d))})
+    rank = {**{t: i for i, t in enumerate(("PTT", "LTT", "RR", "PP"))},
+            **{MODEL_LABEL[m]: i for i, m in enumerate(MODEL_ORDER)}, "shoulder": 0,
+            "elbow": 1}
+    tab = pd.DataFrame(rows).sort_values(["task", "model", "joint"],
+                                         key=lambda col: col.map(rank))
+    nb = int((unseen.l_test > unseen.l_b_star).sum())
+    npm = int((unseen.p_ma_dza < P_B_STAR).sum())
+    if nb:
+        by_task = unseen.assign(v=unseen.l_test > unseen.l_b_star).groupby("split").v.sum()
+        worst = ", ".join(f"{t.upper()} {fmt_count(v, (unseen.split == t).sum())}"
+                          for t, v in by_task.items() if v)
+        rep.differences.append(
+            f"On unseen tasks (ours; the paper tests only held-out random tracking) L_test > "
+            f"L_B* in {fmt_count(nb, len(unseen))} cases ({worst}), while P(M_a) < 0.89 in "
+            f"{fmt_count(npm, len(unseen))}. Proposition 1 bounds the error over the "
+            "distribution the training samples came from (random tracking in viscous mode); "
+            "the test tasks are recorded in transparent mode with other postures, speeds "
+            "and loads, so the i.i.d. premise does not cover them; the dead-zone's margin "
+            "(T_dz = 2 L_B*) still kept P(M_a) above the bound.")
+    return ["## The guarantee on unseen tasks", "",
+            "Models trained on random tracking, tested on the four test tasks:", "",
+            md_table(tab), "",
+            f"**Violations on unseen tasks**: L_test > L_B* in {fmt_count(nb, len(unseen))}; "
+            f"P(M_a) < 0.89 in {fmt_count(npm, len(unseen))}.", "",
+            fig_ref("unseen_tasks", "L_test / L_B* and P(M_a) with the dead-zone on unseen "
+                 "tasks, a dot per subject")]
+
+
+def _sca(test, models, rep: Report) -> list[str]:
+    model = "4hnn" if "4hnn" in models else models[0]
+    d = test[test.model == model]
+    conds = ("sca0.15", "sca0.2", "dza")
+    rows, wins = [], {}
+    for j in JOINTS:
+        dj = d[d.joint == j]
+        row = {"joint": JOINT_LABEL[j]}
+        for metric, key, unit in (("P(M_a)", "p_ma", ""), ("PCI", "pci", " (N·m)")):
+            for c in conds:
+                row[f"{metric}{unit}, {c.upper().replace('SCA', 'SCA ')}"] = fmt_num(
+                    dj[f"{key}_{c}"].mean())
+        wins[j] = {k: dj[f"{k}_dza"].mean() > max(dj[f"{k}_sca0.15"].mean(),
+                                                   dj[f"{k}_sca0.2"].mean())
+                   for k in ("p_ma", "pci")}
+        rows.append(row)
+    rep.claims.append(Claim(
+        f"Offline, {paper.SCA_CLAIM} ({MODEL_LABEL[model]})", "yes",
+        "; ".join(f"{JOINT_LABEL[j]}: P(M_a) {yes_no(w['p_ma'])}, PCI {yes_no(w['pci'])}"
+                  for j, w in wins.items()),
+        yes_no(all(all(w.values()) for w in wins.values())), "both metrics, both joints"))
+    lost = [j for j, w in wins.items() if not w["pci"]]
+    if lost:
+        rep.differences.append(
+            "Offline SCA vs DZA: DZA has the higher P(M_a) "
+            + ("on both joints" if all(w["p_ma"] for w in wins.values()) else
+               "on " + ", ".join(JOINT_LABEL[j] for j, w in wins.items() if w["p_ma"]))
+            + ", but not the higher PCI on " + " and ".join(JOINT_LABEL[j] for j in lost)
+            + " (" + "; ".join(
+                f"{JOINT_LABEL[j]} DZA {d[d.joint == j].pci_dza.mean():.2f} vs SCA 0.2 "
+                f"{d[d.joint == j]['pci_sca0.2'].mean():.2f} N·m" for j in lost)
+            + "): with thresholds near our torque scale the dead-zone keeps τ_r = 0 on most "
+            "samples, while scaling passes a fraction of every estimate.")
+    return ["## SCA vs DZA (offline)", "", md_table(pd.DataFrame(rows)), "",
+            fig_ref("sca_vs_dza", "P(M_a) and average PCI per subject under SCA and DZA")]
+
+
+def section(res: dict, rep: Report) -> list[str]:
+    """Experiment 1's section: the guarantee, then causal vs zero-phase features and the
+    premises of Theorem 1 (``[]`` without experiment 1's tables)."""
+    if "guarantee" not in res:
+        return []
+    return _guarantee_section(res, rep) + envelope_section(res) + premises_section(res)
+
+
+SECTION = Section("guarantee", section, headline=headline)
+
+__all__ = ["SECTION", "envelope_section", "headline", "premise_failures", "premises_section",
+           "section"]

@@ -1,0 +1,48 @@
+"""The report section of the validation of the simulated human (``emgdz evaluate
+validate``); every number is computed from :func:`emgdz.experiments.validate.summarise`."""
+
+from __future__ import annotations
+
+from dataclasses import asdict
+
+import pandas as pd
+
+from emgdz.experiments.validate import frozen_human
+from emgdz.report.markdown import Section, fig_ref
+
+
+def validate_section(res: dict, rep) -> list[str]:
+    """The validation section: the simulated human against published experiments
+    (``[]`` without its tables)."""
+    if "validate_summary" not in res:
+        return []
+    s: pd.DataFrame = res["validate_summary"]
+    n = res["validate_rows"].subject.nunique()
+    out = ["## The simulated human against published experiments", "",
+           f"Before the paper's conditions run, the human model (frozen defaults of "
+           f"`HumanParams`) is run through three published protocols on {n} simulated "
+           f"subject(s). {int(s.reproduced.sum())} of {len(s)} effects are reproduced in "
+           "direction. The published papers' text gives the direction of each effect; "
+           "their magnitudes were not available to us, so our numbers stand beside the "
+           "published statements, not beside published numbers.", "",
+           "| effect | reference | published | ours (mean over subjects) | reproduced | "
+           "in subjects |", "|---|---|---|---|---|---|"]
+    for _, r in s.iterrows():
+        out.append(f"| {r.effect} ({r.measure}) | {r.reference} | {r.published} | "
+                   f"{r.ours} | {'yes' if r.reproduced else '**no**'} | "
+                   f"{r.get('subjects', '–')} |")
+    out += ["", fig_ref("validate", "Validation of the simulated human: proportional EMG "
+                     "assistance (Lenzi 2012), stable and unstable fields (Franklin 2003, "
+                     "Burdet 2001), accuracy demands (Gribble 2003)."), ""]
+    hp = asdict(frozen_human())
+    out += ["Frozen parameters (read by experiment 2 and the robustness study): "
+            + ", ".join(f"`{k}` = {v}" for k, v in hp.items()) + ".", ""]
+    if not s.reproduced.all():
+        rep.differences.append("Validation: not reproduced in direction: "
+                               + ", ".join(s.effect[~s.reproduced]) + ".")
+    return out
+
+
+SECTION = Section("validate", validate_section)
+
+__all__ = ["SECTION", "validate_section"]
