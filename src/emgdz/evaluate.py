@@ -364,10 +364,7 @@ def _pool(cfg: EvalConfig):
 def _experiment1(run: RunDir, data: Path, cfg: EvalConfig, kind: str, res: dict,
                  progress: bool) -> None:
     from emgdz.data.quesada import _subject_dirs
-    from emgdz.experiments import paper
-    from emgdz.experiments.guarantee import ERROR_BINS, run_guarantee, violations
-    from emgdz.experiments.sweep import Job, load_arrays
-    from emgdz.plots import paper as figs
+    from emgdz.experiments.guarantee import run_guarantee, violations
 
     sids = [p.name for p in _subject_dirs(data)][: cfg.subjects]
     models = list(cfg.models) if kind != "sca" else ["4hnn"]
@@ -409,6 +406,23 @@ def _experiment1(run: RunDir, data: Path, cfg: EvalConfig, kind: str, res: dict,
     res["violations"] = viol
     run.write_table(viol, "tables/guarantee_violations")
     test = df[df.split == "test"]
+    specs = _experiment1_figures(run, df, test, hists, cfg, kind, models, sids, primary)
+    run.figures(specs, executor=pool)
+    from emgdz.experiments.calibration import write_calibration_table
+
+    table = calibration[0].result() if calibration else _calibration(data, sids)
+    res["calibration"] = write_calibration_table(table, run)
+
+
+def _experiment1_figures(run: RunDir, df, test, hists: dict, cfg: EvalConfig, kind: str,
+                         models: list[str], sids: list[str], primary: str) -> list:
+    """Experiment 1's figures as (name, draw, args, kwargs), to be drawn together."""
+    from emgdz.experiments import paper
+    from emgdz.experiments.guarantee import ERROR_BINS, job_kind
+    from emgdz.experiments.sweep import Job, load_arrays
+    from emgdz.plots import guarantee_online as gfigs
+    from emgdz.plots import paper as figs
+
     specs = []                              # (name, draw, args, kwargs), drawn together
 
     def figure(name, draw, *args, **kwargs):
@@ -423,8 +437,6 @@ def _experiment1(run: RunDir, data: Path, cfg: EvalConfig, kind: str, res: dict,
         if (df.split != "test").any():
             figure("unseen_tasks", figs.unseen_tasks, df)
     figure("sca_vs_dza", figs.sca_vs_dza, test)
-    from emgdz.experiments.guarantee import job_kind
-    from emgdz.plots import guarantee_online as gfigs
 
     model = "4hnn" if "4hnn" in models else models[0]
     arrays = load_arrays(run.path, Job(job_kind(primary), sids[0], model, cfg.seed))
@@ -441,11 +453,7 @@ def _experiment1(run: RunDir, data: Path, cfg: EvalConfig, kind: str, res: dict,
                {"tau_h": arrays["tau_h"][:, 0], "tau_hat": arrays["tau_hat"][:, 0],
                 "t_dz": float(row.t_dz), "subject": sids[0], "model": model,
                 "joint": "shoulder_elv"})
-    run.figures(specs, executor=pool)
-    from emgdz.experiments.calibration import write_calibration_table
-
-    table = calibration[0].result() if calibration else _calibration(data, sids)
-    res["calibration"] = write_calibration_table(table, run)
+    return specs
 
 
 def _experiment2(run: RunDir, cfg: EvalConfig, res: dict, progress: bool) -> None:

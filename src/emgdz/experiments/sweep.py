@@ -369,18 +369,9 @@ def run_jobs(fn: Callable[[Job, dict], dict], jobs: Sequence[Job], root: str | P
         sweep's last tasks leave idle. It is not called when nothing is to run, or with
         the ``dask``, ``slurm`` or one-job executors.
     """
-    if isinstance(executor, str):
-        check_option("executor", executor, list(EXECUTORS))
-    elif not callable(getattr(executor, "submit", None)):
-        raise TypeError(f"executor must be one of {list(EXECUTORS)} or an object with a "
-                        f"submit(fn, *args) method, got {type(executor).__name__}")
+    _check_executor(executor)
     root = Path(root)
-    context = context or {}
-    extra = dict(job_context or {})
-    unknown = sorted(set(extra) - {job.key for job in jobs})
-    if unknown:
-        raise ValueError(f"job_context names job(s) {unknown} that are not in the sweep")
-    contexts = {job.key: {**context, **extra.get(job.key, {})} for job in jobs}
+    contexts = _job_contexts(jobs, context or {}, job_context)
     results: dict[str, dict] = {}
     todo = []
     hashes: dict = {}               # each input file hashed once per sweep
@@ -414,28 +405,57 @@ def run_jobs(fn: Callable[[Job, dict], dict], jobs: Sequence[Job], root: str | P
     tasks = _tasks(todo, shared, workers)
     load = shared.load if shared is not None else None
     if todo:
-        run = (fn, tasks, contexts, root, finished, keys, load)
-        if not isinstance(executor, str):
-            _run_futures(executor, *run, window=None, then=then)
-        elif executor == "dask":
-            _run_dask(*run, address)
-        elif executor in ("slurm", "submitit-local"):
-            opts = submitit or SubmititOptions()
-            ex = submitit_executor(executor, root, opts, n_jobs=n_jobs)
-            if executor == "slurm":     # one job array, n_jobs running at once
-                _run_futures(ex, *run, window=None, batch=True)
-            else:   # the local backend starts every submitted job at once: n_jobs in flight
-                _run_futures(ex, *run, window=max(1, n_jobs), then=then)
-        elif n_jobs <= 1:
-            for task in tasks:
-                finished(_run_task(fn, task, _of(contexts, task), str(root),
-                                   [keys[j.key] for j in task], load))
-        else:
-            with process_pool(n_jobs) as ex:
-                _run_futures(ex, *run, window=None, then=then)
+        _dispatch(executor, (fn, tasks, contexts, root, finished, keys, load), n_jobs=n_jobs,
+                  address=address, submitit=submitit, then=then)
     if bar:
         bar.close()
     return [results[j.key] for j in jobs]
+
+def _check_executor(executor) -> None:
+    """Refuse an executor that is neither a name of :data:`EXECUTORS` nor an object with
+    ``submit(fn, *args)``."""
+    if isinstance(executor, str):
+        check_option("executor", executor, list(EXECUTORS))
+    elif not callable(getattr(executor, "submit", None)):
+        raise TypeError(f"executor must be one of {list(EXECUTORS)} or an object with a "
+                        f"submit(fn, *args) method, got {type(executor).__name__}")
+
+
+def _job_contexts(jobs: Sequence[Job], context: dict,
+                  job_context: Mapping[str, dict] | None) -> dict[str, dict]:
+    """Each job's context: ``context`` with its own ``job_context`` entries merged over."""
+    extra = dict(job_context or {})
+    unknown = sorted(set(extra) - {job.key for job in jobs})
+    if unknown:
+        raise ValueError(f"job_context names job(s) {unknown} that are not in the sweep")
+    return {job.key: {**context, **extra.get(job.key, {})} for job in jobs}
+
+
+def _dispatch(executor, run: tuple, *, n_jobs: int, address: str | None,
+              submitit: SubmititOptions | None, then: Callable[[object], None] | None
+              ) -> None:
+    """Run the tasks of ``run`` = (fn, tasks, contexts, root, finished, keys, load) on
+    ``executor`` (:func:`run_jobs`)."""
+    fn, tasks, contexts, root, finished, keys, load = run
+    if not isinstance(executor, str):
+        _run_futures(executor, *run, window=None, then=then)
+    elif executor == "dask":
+        _run_dask(*run, address)
+    elif executor in ("slurm", "submitit-local"):
+        opts = submitit or SubmititOptions()
+        ex = submitit_executor(executor, root, opts, n_jobs=n_jobs)
+        if executor == "slurm":     # one job array, n_jobs running at once
+            _run_futures(ex, *run, window=None, batch=True)
+        else:   # the local backend starts every submitted job at once: n_jobs in flight
+            _run_futures(ex, *run, window=max(1, n_jobs), then=then)
+    elif n_jobs <= 1:
+        for task in tasks:
+            finished(_run_task(fn, task, _of(contexts, task), str(root),
+                               [keys[j.key] for j in task], load))
+    else:
+        with process_pool(n_jobs) as ex:
+            _run_futures(ex, *run, window=None, then=then)
+
 
 
 #: Modules a local process pool's workers use, imported once in the parent before the pool

@@ -230,9 +230,37 @@ def run_lsl(model, lsl_in: str, lsl_out: str | None = None, *, duration: float |
     from emgdz.live.runner import LiveRunner
 
     pylsl = _pylsl()
-    from pylsl.util import LostError
 
     check_option("kind", kind, ["auto", "raw", "envelope"])
+    inlet, info, kind, fs_in, order, mvc = _open_input(model, lsl_in, kind, mvc,
+                                                        resolve_timeout)
+    runner = LiveRunner(model, mvc=mvc, fs_in=fs_in, kind=kind, modulation=modulation,
+                        rate_tolerance=rate_tolerance)
+    out_name = lsl_out or f"{lsl_in}-emgdz"
+    labels = runner.channel_labels(model.joints)
+    out_info = _stream_info(out_name, "Torque", labels, model.fs, units="N·m",
+                            extra={"family": model.config.family,
+                                   "t_dz": list(map(float, model.t_dz)),
+                                   "delay_s": model.delay / model.fs, "input": lsl_in})
+    outlet = pylsl.StreamOutlet(out_info)
+    log.info("live: %s (%s, %g Hz, %d ch) -> %s; T_dz %s N·m", lsl_in, kind, fs_in,
+             len(order), out_name, np.round(model.t_dz, 3).tolist())
+    res = LiveResult()
+    inlet.open_stream(float(resolve_timeout))
+    _pump(inlet, outlet, runner, order, res, lsl_in, duration, idle_timeout)
+    res.stream_faults = dict(runner.monitor.counts)
+    res.watchdog_faults = int(runner.pipe.watchdog.faults)
+    time.sleep(0.2)
+    del outlet
+    try:
+        inlet.close_stream()
+    except Exception:  # noqa: BLE001 - a lost stream may refuse to close; nothing to free
+        pass
+    return res
+
+
+def _open_input(model, lsl_in: str, kind: str, mvc, resolve_timeout: float):
+    """Resolve and check the input stream: (inlet, info, kind, fs_in, channel order, mvc)."""
     inlet = resolve_inlet(lsl_in, resolve_timeout)
     info = inlet.info(float(resolve_timeout))
     if kind == "auto":
@@ -253,19 +281,16 @@ def run_lsl(model, lsl_in: str, lsl_out: str | None = None, *, duration: float |
         if mvc is None:
             raise ValueError(f"--lsl-in {lsl_in!r}: raw EMG needs an MVC per muscle; the "
                              "stream publishes none: pass --mvc")
-    runner = LiveRunner(model, mvc=mvc, fs_in=fs_in, kind=kind, modulation=modulation,
-                        rate_tolerance=rate_tolerance)
-    out_name = lsl_out or f"{lsl_in}-emgdz"
-    labels = runner.channel_labels(model.joints)
-    out_info = _stream_info(out_name, "Torque", labels, model.fs, units="N·m",
-                            extra={"family": model.config.family,
-                                   "t_dz": list(map(float, model.t_dz)),
-                                   "delay_s": model.delay / model.fs, "input": lsl_in})
-    outlet = pylsl.StreamOutlet(out_info)
-    log.info("live: %s (%s, %g Hz, %d ch) -> %s; T_dz %s N·m", lsl_in, kind, fs_in,
-             len(order), out_name, np.round(model.t_dz, 3).tolist())
-    res = LiveResult()
-    inlet.open_stream(float(resolve_timeout))
+    return inlet, info, kind, fs_in, order, mvc
+
+
+def _pump(inlet, outlet, runner, order, res: LiveResult, lsl_in: str,
+          duration: float | None, idle_timeout: float) -> None:
+    """Pull EMG chunks, feed the pipeline and push its rows until the stream ends, the
+    duration is reached or no sample arrives for ``idle_timeout`` s."""
+    pylsl = _pylsl()
+    from pylsl.util import LostError  # lazy: pylsl is the optional extra 'live'
+
     last_data = pylsl.local_clock()
     t_first = None
     while True:
@@ -295,15 +320,7 @@ def run_lsl(model, lsl_in: str, lsl_out: str | None = None, *, duration: float |
         if now - last_data > idle_timeout:
             log.info("live: no data from %s for %.1f s; stopping", lsl_in, idle_timeout)
             break
-    res.stream_faults = dict(runner.monitor.counts)
-    res.watchdog_faults = int(runner.pipe.watchdog.faults)
-    time.sleep(0.2)
-    del outlet
-    try:
-        inlet.close_stream()
-    except Exception:  # noqa: BLE001 - a lost stream may refuse to close; nothing to free
-        pass
-    return res
+
 
 
 __all__ = ["ENVELOPE_TYPE", "LiveResult", "publish_emg", "resolve_inlet", "run_lsl",

@@ -95,14 +95,7 @@ def robustness_section(res: dict, rep) -> list[str]:
     if int(summary.n_nonfinite.max()) > 0:
         out += [f"Draws with a non-finite outcome (counted as not holding): "
                 f"{int(summary.n_nonfinite.max())}.", ""]
-    q = []
-    for key, (label, ref) in OUTCOMES.items():
-        y = draws[key].to_numpy(float)
-        y = y[np.isfinite(y)]
-        q.append({"outcome": label, "paper": "–" if ref is None else f"{ref:g}",
-                  "median": f"{np.median(y):.3g}" if y.size else "–",
-                  "range (min–max)": f"{y.min():.3g} – {y.max():.3g}" if y.size else "–",
-                  "strongest drivers (Spearman)": _drivers_text(drv, key)})
+    q = _outcomes_table(draws, drv)
     out += ["**Outcomes and what drives them** (η² is the binned first-order index; a "
             f"parameter without influence gives about {drv.eta2_null.median():.2f} by "
             "chance here):", "", md_table(pd.DataFrame(q)), "",
@@ -111,6 +104,35 @@ def robustness_section(res: dict, rep) -> list[str]:
                  "ordering's boundary)"),
             fig_ref("robustness_drivers", "Spearman rank correlation of each parameter with "
                  "each outcome (* Benjamini-Hochberg adjusted p < 0.05)")]
+    _ordering_claims(summary, drv, n, rep)
+    a = summary.set_index("ordering").loc["all"]
+    out += [f"**All three orderings together** hold in {_frac(a)}.", ""]
+    out += _assistance_note(draws)
+    cost = r.get("cost")
+    if cost:
+        out += [f"**Cost**: {cost['n_jobs']} jobs (one per draw and subject); one job took "
+                f"{cost['job_seconds']:.1f} s wall and {cost['job_cpu_seconds']:.1f} s CPU on "
+                "average when it was computed (a rerun with the same settings reuses "
+                "finished jobs).", ""]
+    return out
+
+
+def _outcomes_table(draws: pd.DataFrame, drv: pd.DataFrame) -> list[dict]:
+    """Per outcome: the paper's value, the median and range over the draws, the drivers."""
+    q = []
+    for key, (label, ref) in OUTCOMES.items():
+        y = draws[key].to_numpy(float)
+        y = y[np.isfinite(y)]
+        q.append({"outcome": label, "paper": "–" if ref is None else f"{ref:g}",
+                  "median": f"{np.median(y):.3g}" if y.size else "–",
+                  "range (min–max)": f"{y.min():.3g} – {y.max():.3g}" if y.size else "–",
+                  "strongest drivers (Spearman)": _drivers_text(drv, key)})
+    return q
+
+
+def _ordering_claims(summary: pd.DataFrame, drv: pd.DataFrame, n: int, rep) -> None:
+    """One claim per ordering of the paper, and a difference for each that does not hold
+    in most draws."""
     crit = "holds in most human models: 95 % CI of the fraction of draws above 1/2"
     for row in summary.itertuples():
         if row.ordering not in _PAPER:
@@ -133,16 +155,6 @@ def robustness_section(res: dict, rep) -> list[str]:
                    else "")
                 + ". A single human model's verdict on this ordering is a property of its "
                 "assumed parameters.")
-    a = summary.set_index("ordering").loc["all"]
-    out += [f"**All three orderings together** hold in {_frac(a)}.", ""]
-    out += _assistance_note(draws)
-    cost = r.get("cost")
-    if cost:
-        out += [f"**Cost**: {cost['n_jobs']} jobs (one per draw and subject); one job took "
-                f"{cost['job_seconds']:.1f} s wall and {cost['job_cpu_seconds']:.1f} s CPU on "
-                "average when it was computed (a rerun with the same settings reuses "
-                "finished jobs).", ""]
-    return out
 
 
 SECTION = Section("robustness", robustness_section)
