@@ -16,6 +16,12 @@ from emgdz._core.extras import MissingExtraError
 
 STATE: dict[str, Any] = {"verbosity": 0, "json": False}
 
+# The --format help: emgdz.data.formats.format_help() spelled out, because importing the
+# registry imports the readers (numpy, pandas, scipy: ~2 s) and every command's help would
+# wait for it. The values themselves are checked against the registry by emgdz.data.load;
+# tests/data/test_format_registry.py fails when this line and the registry differ.
+FORMAT_HELP = "auto, quesada, bids, edf, c3d, opensim or mat."
+
 
 class CollapsingHandler(logging.StreamHandler):
     """A stream handler that prints a message repeated back to back once, then one line

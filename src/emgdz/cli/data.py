@@ -7,9 +7,7 @@ from pathlib import Path
 
 import typer
 
-from emgdz.cli.common import echo_json, handle_errors
-
-_FORMAT_HELP = "auto, quesada, bids, edf, c3d, opensim or mat."
+from emgdz.cli.common import FORMAT_HELP, echo_json, handle_errors
 
 app = typer.Typer(help="Inspect and convert datasets (public layout, BIDS, EDF, C3D, OpenSim, "
                        ".mat).",
@@ -22,7 +20,7 @@ def check(
     root: Path = typer.Argument(..., help="Dataset folder (or one recording file)."),
     protocol: str = typer.Option("MJ", help="Protocol folder(s), comma-separated, or 'all' "
                                             "(public layout)."),
-    fmt: str = typer.Option("auto", "--format", help=_FORMAT_HELP),
+    fmt: str = typer.Option("auto", "--format", help=FORMAT_HELP),
     mapping: Path = typer.Option(None, "--mapping", help="Mapping file (YAML): channels, "
                                                           "units, rates, file names."),
     json_out: bool = typer.Option(False, "--json", help="One JSON document on stdout."),
@@ -58,7 +56,7 @@ def convert(
     src: Path = typer.Argument(..., help="Dataset folder (or one recording file)."),
     out: Path = typer.Argument(..., help="Output folder (must not exist or be empty)."),
     to: str = typer.Option(..., "--to", help="quesada (the public layout) or bids."),
-    fmt: str = typer.Option("auto", "--format", help="Format of SRC: " + _FORMAT_HELP),
+    fmt: str = typer.Option("auto", "--format", help="Format of SRC: " + FORMAT_HELP),
     mapping: Path = typer.Option(None, "--mapping", help="Mapping file (YAML)."),
     protocol: str = typer.Option("all", help="Protocol folder(s) of a public-layout SRC."),
 ):

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import typer
 
-from emgdz.cli.common import echo_json, handle_errors, progress_enabled
+from emgdz.cli.common import FORMAT_HELP, echo_json, handle_errors, progress_enabled
 from emgdz.cli.config import ConfigFile, Sets
 
 
@@ -20,8 +20,7 @@ def train(
                                      help="The first N random-tracking trials train; the "
                                           "others test."),
     protocol: str = typer.Option("MJ", "--protocol", help="Protocol folder of the trials."),
-    fmt: str = typer.Option("auto", "--format",
-                            help="auto, quesada, bids, edf, c3d, opensim or mat."),
+    fmt: str = typer.Option("auto", "--format", help=FORMAT_HELP),
     mapping: Path = typer.Option(None, "--mapping", help="Mapping file (YAML) for --data."),
     seed: int = typer.Option(0, "--seed", min=0, help="Random seed (recorded in env.json)."),
     threads: int = typer.Option(1, "--threads", min=0, max=256, metavar="N",
@@ -131,8 +130,7 @@ def predict(
     data: Path = typer.Option(..., "--data", help="Dataset folder or file (see --format)."),
     subject: str = typer.Option(None, "--subject", help="Subject (default: the run's)."),
     protocol: str = typer.Option("MJ", "--protocol", help="Protocol folder(s), or 'all'."),
-    fmt: str = typer.Option("auto", "--format",
-                            help="auto, quesada, bids, edf, c3d, opensim or mat."),
+    fmt: str = typer.Option("auto", "--format", help=FORMAT_HELP),
     mapping: Path = typer.Option(None, "--mapping", help="Mapping file (YAML) for --data."),
     out: Path = typer.Option(..., "--out", help="CSV file to write (outside the dataset)."),
 ):

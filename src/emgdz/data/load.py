@@ -1,11 +1,13 @@
 """``emgdz.data.load``: one entry point for every supported recording format.
 
-Formats: ``quesada`` (the public layout, :func:`emgdz.data.load_quesada`), ``bids``
-(BIDS-EMG + BIDS-Motion), ``edf`` (EDF/EDF+/BDF), ``c3d``, ``opensim`` (``.sto``/``.mot``)
+Formats (one :class:`~emgdz.data.formats.base.Format` each, listed in
+:data:`emgdz.data.formats.REGISTRY`): ``quesada`` (the public layout,
+:func:`emgdz.data.load_quesada`), ``bids`` (BIDS-EMG + BIDS-Motion), ``edf``
+(EDF/EDF+/BDF), ``c3d``, ``opensim`` (``.sto``/``.mot``)
 and ``mat`` (MATLAB v5/v7 and v7.3). ``format="auto"`` decides from the path: a folder
 with ``dataset_description.json`` is BIDS, one with ``S1/``-style subject folders is the
 public layout, otherwise the extension of the EMG files (``files.emg`` in the mapping, or
-the only recording extension present) picks the reader.
+the only recording extension present) picks the reader (:func:`detect_format`).
 
 Files of a trial are grouped by the mapping's templates (``files.emg``, ``files.angle``,
 ``files.torque``, ``files.mvc``): ``{subject}`` and ``{trial}`` match one path component
@@ -18,77 +20,123 @@ from __future__ import annotations
 
 import logging
 import re
-from collections.abc import Callable, Sequence
+import shutil
+import tempfile
+from collections.abc import Sequence
 from pathlib import Path
 
 from emgdz._core.errors import EMGFileError
+from emgdz._core.validation import check_option
+from emgdz.data import formats
+from emgdz.data.formats.base import Format, LoadRequest, truncated
 from emgdz.data.mapping import Mapping, load_mapping
 from emgdz.data.schema import Dataset, Subject
-from emgdz.data.signals import Signals, assemble_trial, mvc_from_files, mvc_from_mapping
+from emgdz.data.signals import (
+    Signals,
+    assemble_trial,
+    emg_kind,
+    find_channels,
+    mvc_from_files,
+    mvc_from_mapping,
+)
 
 log = logging.getLogger("emgdz")
 
-FORMATS = ("auto", "quesada", "bids", "edf", "c3d", "opensim", "mat")
-_EXT = {".edf": "edf", ".bdf": "edf", ".c3d": "c3d", ".sto": "opensim", ".mot": "opensim",
-        ".mat": "mat"}
-_DEFAULT_EXT = {"edf": ".edf", "c3d": ".c3d", "opensim": ".sto", "mat": ".mat"}
-
-
-def _reader(fmt: str) -> Callable[[Path], list[Signals]]:
-    if fmt == "edf":
-        from emgdz.data.formats.edf import read_edf
-        return read_edf
-    if fmt == "c3d":
-        from emgdz.data.formats.c3d import read_c3d
-        return read_c3d
-    if fmt == "opensim":
-        from emgdz.data.formats.opensim import read_opensim
-        return read_opensim
-    if fmt == "mat":
-        from emgdz.data.formats.matlab import read_mat
-        return read_mat
-    raise ValueError(f"format {fmt!r} has no single-file reader")
+FORMATS = ("auto", *formats.names())
+"""The names ``load(format=...)`` accepts (``auto`` and every registered format)."""
 
 
 def read_signals(path: Path) -> list[Signals]:
-    """Read one recording file by its extension."""
-    fmt = _EXT.get(path.suffix.lower())
+    """Read one recording file with the reader of the format its extension belongs to.
+
+    Parameters
+    ----------
+    path : Path
+        A recording file (``.edf``, ``.c3d``, ``.sto``...).
+
+    Returns
+    -------
+    list of Signals
+        Its channel groups.
+
+    Raises
+    ------
+    EMGFileError
+        The extension belongs to no registered format, or the file cannot be read.
+    """
+    by_ext = formats.by_extension()
+    fmt = by_ext.get(path.suffix.lower())
     if fmt is None:
         raise EMGFileError(path, f"unknown recording extension {path.suffix!r}; known: "
-                           f"{sorted(_EXT)}")
-    return _reader(fmt)(path)
+                           f"{sorted(by_ext)}")
+    return fmt.reader()(path)
 
 
 def detect_format(path: str | Path, mapping: Mapping | None = None) -> str:
-    """The format ``load(path, format="auto")`` would use."""
+    """The format ``load(path, format="auto")`` would use.
+
+    A file goes by its extension. A folder is, in this order: the format whose ``marker``
+    file it holds, the first whose ``detect`` accepts it, the format of the mapping's
+    ``files.emg`` extension, the one format of the recording files below it (companion
+    formats such as OpenSim tables count only alone), or, with no recording files at all,
+    the format whose ``member_file`` is found below it.
+
+    Parameters
+    ----------
+    path : str or Path
+        A recording file or a dataset folder.
+    mapping : Mapping, optional
+        The mapping the dataset will be read with.
+
+    Returns
+    -------
+    str
+        A registered format name.
+
+    Raises
+    ------
+    EMGFileError
+        ``path`` does not exist, or its format cannot be told.
+    """
     path = Path(path)
+    by_ext = formats.by_extension()
     if path.is_file():
-        fmt = _EXT.get(path.suffix.lower())
+        fmt = by_ext.get(path.suffix.lower())
         if fmt is None:
             raise EMGFileError(path, f"cannot tell the format of {path.name!r}; pass --format")
-        return fmt
+        return fmt.name
     if not path.is_dir():
         raise EMGFileError(path, "does not exist")
-    if (path / "dataset_description.json").is_file():
-        return "bids"
-    if any(p.is_dir() and re.fullmatch(r"S\d+", p.name) and
-           any(c.is_dir() and c.name != "MVC" for c in p.iterdir()) for p in path.iterdir()):
-        if not (mapping and mapping.files.emg):
-            return "quesada"
+    layout = _detect_layout(path, mapping)
+    if layout is not None:
+        return layout
     if mapping and mapping.files.emg:
-        fmt = _EXT.get(Path(mapping.files.emg).suffix.lower())
+        fmt = by_ext.get(Path(mapping.files.emg).suffix.lower())
         if fmt:
-            return fmt
-    exts = {p.suffix.lower() for p in path.rglob("*") if p.suffix.lower() in _EXT}
-    fmts = {_EXT[e] for e in exts}
-    if len(fmts) > 1:
-        fmts.discard("opensim")  # OpenSim tables accompany EMG files of another format
-    if len(fmts) == 1:
-        return fmts.pop()
-    if not exts and next(path.rglob("emgFilt.csv"), None) is not None:
-        return "quesada"          # a part of a public-layout dataset: its reader says which
+            return fmt.name
+    exts = {p.suffix.lower() for p in path.rglob("*") if p.suffix.lower() in by_ext}
+    names = {by_ext[e].name for e in exts}
+    if len(names) > 1:  # OpenSim tables accompany EMG files of another format
+        names -= {f.name for f in formats.REGISTRY if f.companion}
+    if len(names) == 1:
+        return names.pop()
+    if not exts:  # a part of a dataset in a folder layout: its reader says which
+        for f in formats.REGISTRY:
+            if f.member_file and next(path.rglob(f.member_file), None) is not None:
+                return f.name
     raise EMGFileError(path, f"cannot tell the format (recording files: {sorted(exts) or 'none'})"
                        f"; pass --format or files.emg in the mapping")
+
+
+def _detect_layout(path: Path, mapping: Mapping | None) -> str | None:
+    """The format a folder's marker file or layout test names, or None."""
+    for f in formats.REGISTRY:
+        if f.marker and (path / f.marker).is_file():
+            return f.name
+    for f in formats.REGISTRY:
+        if f.detect is not None and f.detect(path, mapping):
+            return f.name
+    return None
 
 
 def template_regex(template: str) -> re.Pattern:
@@ -140,7 +188,8 @@ def load(path: str | Path, format: str = "auto", mapping: Mapping | str | Path |
         A dataset folder, or one recording file (one trial; with ``files.emg`` in the
         mapping, the other templates are resolved from the folder it matches from).
     format : str
-        One of ``auto``, ``quesada``, ``bids``, ``edf``, ``c3d``, ``opensim``, ``mat``.
+        ``auto`` or a registered format name (:data:`emgdz.data.formats.REGISTRY`:
+        ``quesada``, ``bids``, ``edf``, ``c3d``, ``opensim``, ``mat``).
     mapping : Mapping or path to a YAML file, optional
         Channel, unit, rate and file-naming mapping (:mod:`emgdz.data.mapping`); the
         default maps channels named like the paper's muscles and OpenSim-named columns.
@@ -151,44 +200,37 @@ def load(path: str | Path, format: str = "auto", mapping: Mapping | str | Path |
     n_samples : int, optional
         Truncate each trial to its first ``n_samples`` samples.
 
+    Returns
+    -------
+    Dataset
+        The subjects and their trials (angles in rad, torques in N·m, EMG envelopes).
+
     Raises
     ------
+    ValueError
+        ``format`` is not ``auto`` or a registered name.
     EMGFileError
         Any bad file (named), a channel the mapping names that the file lacks, units or
         rates that contradict the mapping, streams whose time ranges do not match.
     MissingExtraError
         An optional reader is not installed (``pip install 'emgdz[io]'``).
     """
-    from emgdz._core.validation import check_option
-
-    check_option("format", format, FORMATS)
+    check_option("format", format, ("auto", *formats.names()))
     mp = load_mapping(mapping) if not isinstance(mapping, Mapping) else mapping
     path = Path(path)
     if not path.exists():
         raise EMGFileError(path, "does not exist")
-    fmt = detect_format(path, mp) if format == "auto" else format
-    log.debug("reading %s as %s (mapping: %s)", path, fmt, mp.source)
-    if fmt == "quesada":
-        from emgdz.data.quesada import load_quesada
-
-        kw = {}
-        if mapping is not None:
-            kw = {"muscles": mp.muscles, "joints": mp.joint_names}
-        return load_quesada(path, protocol=protocol, subjects=subjects, n_samples=n_samples,
-                            **kw)
-    if fmt == "bids":
-        from emgdz.data.formats.bids import load_bids
-
-        ds = load_bids(path, mp, subjects=subjects)
-    else:
-        ds = _load_files(path, fmt, mp, subjects)
-    if n_samples is not None:
-        for s in ds:
-            s.trials[:] = [t.truncate(int(n_samples)) for t in s.trials]
-    return ds
+    fmt = formats.get_format(detect_format(path, mp) if format == "auto" else format)
+    log.debug("reading %s as %s (mapping: %s)", path, fmt.name, mp.source)
+    if fmt.load is not None:
+        return fmt.load(path, LoadRequest(mp, mapping is not None, subjects, protocol,
+                                          n_samples))
+    return truncated(_load_files(path, fmt, mp, subjects), n_samples)
 
 
-def _load_files(path: Path, fmt: str, mp: Mapping, subjects) -> Dataset:
+def _entries(path: Path, fmt: Format, mp: Mapping, subjects: Sequence[str] | None
+             ) -> tuple[Path, dict[str, list[tuple[str, Path]]]]:
+    """The dataset root and each kept subject's (trial name, EMG file) pairs."""
     if path.is_file():
         root = path.parent
         entries = [(mp.trials.subject, path.stem, path)]
@@ -204,7 +246,7 @@ def _load_files(path: Path, fmt: str, mp: Mapping, subjects) -> Dataset:
                     break
     else:
         root = path
-        template = mp.files.emg or f"{{subject}}/{{trial}}{_DEFAULT_EXT[fmt]}"
+        template = mp.files.emg or f"{{subject}}/{{trial}}{fmt.default_ext}"
         entries = _discover(root, template)
         if not entries:
             raise EMGFileError(root, f"no EMG files match the template {template!r}")
@@ -217,7 +259,14 @@ def _load_files(path: Path, fmt: str, mp: Mapping, subjects) -> Dataset:
             raise EMGFileError(root, f"subject(s) {sorted(missing)} not found (found "
                                f"{sorted(by_sub)})")
         by_sub = {s: v for s, v in by_sub.items() if s in set(subjects)}
-    reader = _reader(fmt)
+    return root, by_sub
+
+
+def _load_files(path: Path, fmt: Format, mp: Mapping, subjects: Sequence[str] | None
+                ) -> Dataset:
+    """Read a file-by-file format: trials found by the mapping's templates."""
+    root, by_sub = _entries(path, fmt, mp, subjects)
+    reader = fmt.reader()
     cache: dict[Path, list[Signals]] = {}
 
     def groups(p: Path, own: bool) -> list[Signals]:
@@ -238,18 +287,8 @@ def _load_files(path: Path, fmt: str, mp: Mapping, subjects) -> Dataset:
         for trial, p in sorted(by_sub[sid], key=lambda e: _natural(e[0])):
             src = {"emg": (p, groups(p, True))}
             for stream in ("angle", "torque"):
-                tmpl = getattr(mp.files, stream)
-                if tmpl is None:
-                    src[stream] = src["emg"]
-                    continue
-                q = root / _fill(tmpl, sid, trial)
-                hits = sorted(root.glob(_fill(tmpl, sid, trial))) if "*" in tmpl else [q]
-                if len(hits) != 1 or not hits[0].is_file():
-                    raise EMGFileError(q, f"{stream} file of trial {sid}/{trial} (template "
-                                       f"{tmpl!r}) is missing" if not hits or not
-                                       hits[0].is_file() else f"{stream} template {tmpl!r} "
-                                       f"matches {len(hits)} files for trial {sid}/{trial}")
-                src[stream] = (hits[0], groups(hits[0], False))
+                q = _stream_file(root, mp, stream, sid, trial)
+                src[stream] = src["emg"] if q is None else (q, groups(q, False))
             t_mvc = mvc
             if mp.mvc_values() is not None:
                 t_mvc = mvc_from_mapping(src["emg"][1], p, mp)
@@ -261,10 +300,24 @@ def _load_files(path: Path, fmt: str, mp: Mapping, subjects) -> Dataset:
     return Dataset(out, root=str(root))
 
 
+def _stream_file(root: Path, mp: Mapping, stream: str, sid: str, trial: str) -> Path | None:
+    """The file the mapping's ``files.<stream>`` template names for a trial (None: no
+    template, the stream comes from the EMG file)."""
+    tmpl = getattr(mp.files, stream)
+    if tmpl is None:
+        return None
+    q = root / _fill(tmpl, sid, trial)
+    hits = sorted(root.glob(_fill(tmpl, sid, trial))) if "*" in tmpl else [q]
+    if len(hits) != 1 or not hits[0].is_file():
+        raise EMGFileError(q, f"{stream} file of trial {sid}/{trial} (template "
+                           f"{tmpl!r}) is missing" if not hits or not
+                           hits[0].is_file() else f"{stream} template {tmpl!r} "
+                           f"matches {len(hits)} files for trial {sid}/{trial}")
+    return hits[0]
+
+
 def _need_mvc(mvc, emg_src: tuple[Path, list[Signals]], mp: Mapping):
     """The MVC for raw EMG, or an error saying how to give one."""
-    from emgdz.data.signals import emg_kind, find_channels
-
     if mvc is not None or mp.emg.mvc == "none":
         return mvc
     path, groups = emg_src
@@ -279,27 +332,44 @@ def _need_mvc(mvc, emg_src: tuple[Path, list[Signals]], mp: Mapping):
 
 def convert(src: str | Path, to: str, out: str | Path, *, format: str = "auto",
             mapping: Mapping | str | Path | None = None, protocol: str = "all") -> Path:
-    """Read ``src`` (any format) and write it as ``quesada`` (the public layout) or ``bids``.
+    """Read ``src`` (any format) and write it with the writer of format ``to``.
 
-    Refuses a non-empty ``out`` folder, so that nothing is mixed with older files.
+    Refuses a non-empty ``out`` folder, so that nothing is mixed with older files; the
+    folder appears only once it is complete.
+
+    Parameters
+    ----------
+    src : str or Path
+        A dataset folder or recording file, as for :func:`load`.
+    to : str
+        A registered format with a writer: ``quesada`` (the public layout) or ``bids``.
+    out : str or Path
+        The output folder (absent or empty).
+    format, mapping, protocol
+        How ``src`` is read (see :func:`load`).
+
+    Returns
+    -------
+    Path
+        ``out``.
+
+    Raises
+    ------
+    ValueError
+        ``to`` names no format with a writer.
+    EMGFileError
+        ``out`` is not empty, or ``src`` cannot be read.
     """
-    from emgdz._core.validation import check_option
-
-    check_option("to", to, ("quesada", "bids"))
+    check_option("to", to, formats.writers())
+    write = formats.get_format(to).writer()
     out = Path(out)
     if out.exists() and any(out.iterdir()):
         raise EMGFileError(out, "output folder exists and is not empty")
     ds = load(src, format=format, mapping=mapping, protocol=protocol)
-    import shutil
-    import tempfile
-
-    from emgdz.data.formats.bids import write_bids
-    from emgdz.data.quesada import write_quesada
-
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
     try:
-        (write_quesada if to == "quesada" else write_bids)(ds, tmp / "d")
+        write(ds, tmp / "d")
         if out.exists():
             out.rmdir()
         (tmp / "d").rename(out)  # nothing half-written: the folder appears complete

@@ -33,6 +33,7 @@ import numpy as np
 import pandas as pd
 
 from emgdz._core.errors import EMGFileError, require
+from emgdz.data.formats.base import Format, LoadRequest, truncated
 from emgdz.data.mapping import Mapping
 from emgdz.data.schema import Dataset, Subject
 from emgdz.data.signals import Signals, assemble_trial, mvc_from_files, mvc_from_mapping
@@ -302,3 +303,13 @@ def write_bids(dataset: Dataset, root: str | Path) -> Path:
         log.info("wrote subject %s to BIDS %s (%s EMG)", s.id, root,
                  "raw" if use_raw else "envelope")
     return root
+
+
+def _load(path: Path, request: LoadRequest) -> Dataset:
+    """:func:`load_bids` with the request's options, trials cut to ``request.n_samples``."""
+    return truncated(load_bids(path, request.mapping, subjects=request.subjects),
+                     request.n_samples)
+
+
+FORMAT = Format(name="bids", description="BIDS-EMG + BIDS-Motion", extra="io", load=_load,
+                write=write_bids, marker="dataset_description.json")

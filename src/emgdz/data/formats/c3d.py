@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from emgdz._core.errors import EMGFileError, require
+from emgdz.data.formats.base import Format
 from emgdz.data.signals import Signals
 
 
@@ -76,3 +77,7 @@ def read_c3d(path: str | Path) -> list[Signals]:
     if not out:
         raise EMGFileError(path, "has neither analog channels nor points")
     return out
+
+
+FORMAT = Format(name="c3d", description="C3D", extensions=(".c3d",), default_ext=".c3d",
+                extra="io", read=read_c3d)

@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from emgdz._core.errors import EMGFileError, require
+from emgdz.data.formats.base import Format
 from emgdz.data.signals import Signals
 
 
@@ -44,3 +45,7 @@ def read_edf(path: str | Path) -> list[Signals]:
     if not out:
         raise EMGFileError(path, "has no signals")
     return out
+
+
+FORMAT = Format(name="edf", description="EDF/EDF+/BDF", extensions=(".edf", ".bdf"),
+                default_ext=".edf", extra="io", read=read_edf)

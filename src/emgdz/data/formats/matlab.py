@@ -25,6 +25,7 @@ from typing import Any
 import numpy as np
 
 from emgdz._core.errors import EMGFileError, require
+from emgdz.data.formats.base import Format
 from emgdz.data.signals import Signals
 
 _TIME_KEYS = ("time", "t")
@@ -153,3 +154,8 @@ def read_mat(path: str | Path) -> list[Signals]:
     if not out:
         raise EMGFileError(path, "has no numeric arrays or signal structs")
     return out
+
+
+# extra=None: v4-v7 files need only scipy; v7.3 (HDF5) files ask for h5py (the io extra)
+FORMAT = Format(name="mat", description="MATLAB v5/v7 and v7.3", extensions=(".mat",),
+                default_ext=".mat", read=read_mat)

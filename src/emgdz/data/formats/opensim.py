@@ -16,6 +16,7 @@ import numpy as np
 import pandas as pd
 
 from emgdz._core.errors import EMGFileError
+from emgdz.data.formats.base import Format
 from emgdz.data.signals import Signals
 
 
@@ -100,3 +101,8 @@ def write_opensim(path: str | Path, time: np.ndarray, columns: dict[str, np.ndar
             f"inDegrees={'yes' if in_degrees else 'no'}", "endheader", "\t".join(labels)]
     body = "\n".join("\t".join(f"{v:.10g}" for v in row) for row in data)
     return atomic_write_text(path, "\n".join(head) + "\n" + body + "\n")
+
+
+FORMAT = Format(name="opensim", description="OpenSim .sto/.mot",
+                extensions=(".sto", ".mot"), default_ext=".sto", read=read_opensim,
+                companion=True)
