@@ -327,6 +327,11 @@ def read_numeric_csv(path: Path, required: Sequence[str] = (),
         Try the float fast path first (module docstring); False reads with the strict path
         only (the reference the fast path is tested against). Both give the same arrays
         and the same errors.
+
+    Returns
+    -------
+    dict of str to ndarray
+        Canonical column name to its float64 values, shape (n_rows,).
     """
     path = Path(path)
     limits = limits or ReadLimits()
@@ -357,6 +362,15 @@ def read_numeric_csv(path: Path, required: Sequence[str] = (),
     if not n_rows:
         raise EMGFileError(path, "has a header but no data rows")
     out = {c: np.concatenate(v) for c, v in parts.items()}
+    _check_values(path, out, columns, kind, lo, hi)
+    if "TIME" in out:
+        _check_time(path, out["TIME"])
+    return out
+
+
+def _check_values(path: Path, out: dict[str, np.ndarray], columns: dict[str, str],
+                  kind: str | None, lo: float, hi: float) -> None:
+    """Refuse NaN/inf cells, then values outside ``[lo, hi]`` (not TIME), column by column."""
     for canon, vals in out.items():
         col = columns[canon]
         nonfinite = ~np.isfinite(vals)
@@ -372,16 +386,18 @@ def read_numeric_csv(path: Path, required: Sequence[str] = (),
                                    f"outside the plausible range [{lo:g}, {hi:g}] of "
                                    f"{KINDS[kind]} ({int(out_of.sum())} value(s) outside; "
                                    f"widen ReadLimits.{kind} if the data are right)")
-    if "TIME" in out:
-        d = np.diff(out["TIME"])
-        if (d == 0).any():
-            i = int(np.flatnonzero(d == 0)[0])
-            raise EMGFileError(path, f"duplicated TIME {out['TIME'][i]} at lines {i + 2}-{i + 3}")
-        if (d < 0).any():
-            i = int(np.flatnonzero(d < 0)[0])
-            raise EMGFileError(path, f"TIME is not sorted (line {i + 3}: {out['TIME'][i + 1]} "
-                               f"after {out['TIME'][i]})")
-    return out
+
+
+def _check_time(path: Path, time: np.ndarray) -> None:
+    """Refuse a duplicated or decreasing TIME (line numbers count the header as line 1)."""
+    d = np.diff(time)
+    if (d == 0).any():
+        i = int(np.flatnonzero(d == 0)[0])
+        raise EMGFileError(path, f"duplicated TIME {time[i]} at lines {i + 2}-{i + 3}")
+    if (d < 0).any():
+        i = int(np.flatnonzero(d < 0)[0])
+        raise EMGFileError(path, f"TIME is not sorted (line {i + 3}: {time[i + 1]} "
+                           f"after {time[i]})")
 
 
 def write_csv(path: Path, columns: dict[str, np.ndarray], fmt: str = "%.10g") -> None:

@@ -140,7 +140,19 @@ def _detect_layout(path: Path, mapping: Mapping | None) -> str | None:
 
 
 def template_regex(template: str) -> re.Pattern:
-    """A template (``{subject}/{trial}_emg.edf``, ``*``) as a regex with named groups."""
+    """A template (``{subject}/{trial}_emg.edf``, ``*``) as a regex with named groups.
+
+    Parameters
+    ----------
+    template : str
+        A ``files.*`` template of the mapping (``/``-separated, relative to the root).
+
+    Returns
+    -------
+    re.Pattern
+        Matches a POSIX relative path; groups ``subject`` and ``trial`` where the
+        template has them (a repeated placeholder must match the same text).
+    """
     out, i = [], 0
     seen = set()
     for m in re.finditer(r"\{(subject|trial)\}|\*", template):

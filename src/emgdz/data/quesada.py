@@ -174,6 +174,12 @@ def load_quesada(root: str | Path, *, muscles: Sequence[str] = PAPER_MUSCLES,
     limits : ReadLimits, optional
         Plausibility ranges per channel kind and the file-size limit.
 
+    Returns
+    -------
+    Dataset
+        The subjects in natural order (``S2`` before ``S10``), their trials and MVC
+        recordings.
+
     Raises
     ------
     EMGFileError
@@ -404,6 +410,20 @@ def write_quesada(dataset: Dataset, root: str | Path, *, raw: bool = True) -> Pa
 
     Trials of task ``random_tracking`` go to ``MJ/``; other tasks to an upper-cased
     protocol folder (``ptt`` -> ``PTT/``). Raw EMG is written when present and ``raw``.
+
+    Parameters
+    ----------
+    dataset : Dataset
+        The subjects to write.
+    root : str or Path
+        The output folder (created).
+    raw : bool
+        Write ``emgRaw.csv`` for trials that have raw EMG.
+
+    Returns
+    -------
+    Path
+        ``root``.
     """
     root = Path(root)
     root.mkdir(parents=True, exist_ok=True)

@@ -153,7 +153,30 @@ def _with_speeds(mapping: Mapping, labels) -> Mapping:
 
 
 def load_bids(root: str | Path, mapping: Mapping, *, subjects=None) -> Dataset:
-    """Read a BIDS dataset's EMG recordings and motion files into a :class:`Dataset`."""
+    """Read a BIDS dataset's EMG recordings and motion files into a :class:`Dataset`.
+
+    Parameters
+    ----------
+    root : str or Path
+        The dataset folder (holding ``dataset_description.json``).
+    mapping : Mapping
+        Channel and joint names, units and MVC handling.
+    subjects : sequence of str, optional
+        Subject labels to keep (without ``sub-``).
+
+    Returns
+    -------
+    Dataset
+        One subject per ``sub-*`` folder, its MVC recordings from task ``mvc``.
+
+    Raises
+    ------
+    EMGFileError
+        Not a BIDS dataset, no EMG recordings, a missing or ambiguous motion file, raw EMG
+        without an MVC, or any unreadable file.
+    MissingExtraError
+        ``mne-bids`` is not installed (the ``io`` extra).
+    """
     mne_bids = require("mne_bids", "io", "reading BIDS datasets")
     root = Path(root)
     if not (root / "dataset_description.json").is_file():
@@ -279,7 +302,26 @@ def _write_motion(root: Path, sid: str, task: str, run: int, tr) -> None:
 
 
 def write_bids(dataset: Dataset, root: str | Path) -> Path:
-    """Write a :class:`Dataset` as BIDS (EMG via mne-bids, kinematics as BIDS-Motion)."""
+    """Write a :class:`Dataset` as BIDS (EMG via mne-bids, kinematics as BIDS-Motion).
+
+    Parameters
+    ----------
+    dataset : Dataset
+        The subjects to write (raw EMG when every trial has it and MVC recordings exist,
+        else the envelopes).
+    root : str or Path
+        The output folder.
+
+    Returns
+    -------
+    Path
+        ``root``.
+
+    Raises
+    ------
+    MissingExtraError
+        ``mne``/``mne-bids`` are not installed (the ``io`` extra).
+    """
     root = Path(root)
     for s in dataset:
         sid = _label(s.id)
@@ -288,7 +330,8 @@ def write_bids(dataset: Dataset, root: str | Path) -> Path:
         for tr in s.trials:
             task = _label(tr.task)
             runs[task] = runs.get(task, 0) + 1
-            extra = {"TaskName": tr.task, "TrialName": tr.name, "Condition": tr.condition}
+            extra: dict[str, str | bool] = {"TaskName": tr.task, "TrialName": tr.name,
+                                            "Condition": tr.condition}
             if use_raw:
                 raw = _raw_array(tr.emg_raw, tr.fs_raw, tr.muscles, s.anthropometrics)
             else:

@@ -35,7 +35,26 @@ def _first(v, default=None):
 
 
 def read_c3d(path: str | Path) -> list[Signals]:
-    """Read a C3D file into an analog group and a point group (when present)."""
+    """Read a C3D file into an analog group and a point group (when present).
+
+    Parameters
+    ----------
+    path : str or Path
+        A ``.c3d`` file.
+
+    Returns
+    -------
+    list of Signals
+        ``group="analog"`` (one column per analog channel, at the analog rate) and
+        ``group="points"`` (``LABEL.x/.y/.z`` per point, at the point rate), where present.
+
+    Raises
+    ------
+    EMGFileError
+        Missing or unreadable file, or one with neither analogs nor points.
+    MissingExtraError
+        ``ezc3d`` is not installed (the ``io`` extra).
+    """
     ezc3d = require("ezc3d", "io", "reading C3D files")
     path = Path(path)
     if not path.is_file():

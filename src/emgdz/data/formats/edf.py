@@ -18,7 +18,26 @@ from emgdz.data.signals import Signals
 
 
 def read_edf(path: str | Path) -> list[Signals]:
-    """Read an EDF/BDF file into one :class:`Signals` group per sampling rate."""
+    """Read an EDF/BDF file into one :class:`Signals` group per sampling rate.
+
+    Parameters
+    ----------
+    path : str or Path
+        An ``.edf`` or ``.bdf`` file (EDF+/BDF+ continuous).
+
+    Returns
+    -------
+    list of Signals
+        One group per sampling rate, columns in the file's signal order, each in its
+        declared physical dimension.
+
+    Raises
+    ------
+    EMGFileError
+        Missing, unreadable, discontinuous or signal-less file.
+    MissingExtraError
+        ``edfio`` is not installed (the ``io`` extra).
+    """
     edfio = require("edfio", "io", "reading EDF/BDF files")
     path = Path(path)
     if not path.is_file():

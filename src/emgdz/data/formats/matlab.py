@@ -67,7 +67,25 @@ def _load_v73(path: Path) -> dict:
 
 
 def load_mat(path: str | Path) -> dict:
-    """The variables of a .mat file as nested dicts, arrays, strings and lists."""
+    """The variables of a .mat file as nested dicts, arrays, strings and lists.
+
+    Parameters
+    ----------
+    path : str or Path
+        A MATLAB v4/v5/v7 or v7.3 (HDF5) file.
+
+    Returns
+    -------
+    dict
+        Variable name to its value (structs as dicts, cell arrays as lists).
+
+    Raises
+    ------
+    EMGFileError
+        Missing or unreadable file.
+    MissingExtraError
+        A v7.3 file and ``h5py`` is not installed (the ``io`` extra).
+    """
     path = Path(path)
     if not path.is_file():
         raise EMGFileError(path, "file does not exist")
@@ -147,7 +165,23 @@ def _walk(d: dict, prefix: str, path: Path, out: list[Signals]) -> None:
 
 
 def read_mat(path: str | Path) -> list[Signals]:
-    """Read a .mat file (any version) into :class:`Signals` groups."""
+    """Read a .mat file (any version) into :class:`Signals` groups.
+
+    Parameters
+    ----------
+    path : str or Path
+        A ``.mat`` file (see the module docstring for the layouts understood).
+
+    Returns
+    -------
+    list of Signals
+        One group per signal struct or bare numeric array.
+
+    Raises
+    ------
+    EMGFileError
+        Unreadable file, malformed struct fields, or no numeric data.
+    """
     path = Path(path)
     out: list[Signals] = []
     _walk(load_mat(path), "", path, out)

@@ -21,7 +21,27 @@ from emgdz.data.signals import Signals
 
 
 def read_header(lines: list[str], path: Path) -> tuple[dict[str, str], int]:
-    """The header's ``key=value`` pairs (keys lower-cased) and the index of the label line."""
+    """The header's ``key=value`` pairs (keys lower-cased) and the index of the label line.
+
+    Parameters
+    ----------
+    lines : list of str
+        The file's lines.
+    path : Path
+        The file (named in errors).
+
+    Returns
+    -------
+    header : dict of str to str
+        ``key=value`` pairs before ``endheader``, keys lower-cased.
+    label_line : int
+        Index in ``lines`` of the column-label line.
+
+    Raises
+    ------
+    EMGFileError
+        No ``endheader`` line, or no labels after it.
+    """
     header: dict[str, str] = {}
     for i, ln in enumerate(lines):
         s = ln.strip()
@@ -44,6 +64,22 @@ def read_opensim(path: str | Path) -> list[Signals]:
     Angle and speed columns get unit ``deg`` / ``deg/s`` when ``inDegrees=yes``, else
     ``rad`` / ``rad/s``; other columns carry no declared unit (torques default to N·m when
     assembled).
+
+    Parameters
+    ----------
+    path : str or Path
+        A ``.sto`` or ``.mot`` file.
+
+    Returns
+    -------
+    list of Signals
+        One group, timed by the ``time`` column.
+
+    Raises
+    ------
+    EMGFileError
+        Unreadable text, a bad header, non-numeric or ragged rows, counts that contradict
+        ``nRows``/``nColumns``.
     """
     path = Path(path)
     try:
@@ -76,7 +112,7 @@ def read_opensim(path: str | Path) -> list[Signals]:
     if deg not in ("", "yes", "no"):
         raise EMGFileError(path, f"header inDegrees={header['indegrees']!r} must be yes or no")
     data = df.to_numpy()
-    units = []
+    units: list[str | None] = []
     for lab in labels[1:]:
         low = lab.lower()
         if not deg or low.endswith(("_moment", "_force")) or "_tx" in low or "_ty" in low \
@@ -92,7 +128,26 @@ def read_opensim(path: str | Path) -> list[Signals]:
 
 def write_opensim(path: str | Path, time: np.ndarray, columns: dict[str, np.ndarray], *,
                   name: str = "emgdz", in_degrees: bool = False) -> Path:
-    """Write an OpenSim table (version 1 header, tab-separated) atomically."""
+    """Write an OpenSim table (version 1 header, tab-separated) atomically.
+
+    Parameters
+    ----------
+    path : str or Path
+        The file to write.
+    time : ndarray, shape (n,)
+        Time stamps, s.
+    columns : dict of str to ndarray, shape (n,)
+        Column label to values (in the units ``in_degrees`` declares for angles).
+    name : str
+        The name line of the header.
+    in_degrees : bool
+        The header's ``inDegrees``.
+
+    Returns
+    -------
+    Path
+        ``path``.
+    """
     from emgdz._core.io import atomic_write_text
 
     labels = ["time", *columns]

@@ -10,7 +10,7 @@ from pathlib import Path
 from emgdz.data.formats.base import Format, LoadRequest
 from emgdz.data.mapping import Mapping
 from emgdz.data.quesada import load_quesada, write_quesada
-from emgdz.data.schema import Dataset
+from emgdz.data.schema import PAPER_JOINTS, PAPER_MUSCLES, Dataset
 
 
 def looks_public(path: Path, mapping: Mapping | None) -> bool:
@@ -38,9 +38,11 @@ def _load(path: Path, request: LoadRequest) -> Dataset:
     """:func:`load_quesada` with the request's options (the mapping's muscles and joints
     when the caller gave a mapping)."""
     mp = request.mapping
-    kw = {"muscles": mp.muscles, "joints": mp.joint_names} if request.mapping_given else {}
-    return load_quesada(path, protocol=request.protocol, subjects=request.subjects,
-                        n_samples=request.n_samples, **kw)
+    given = request.mapping_given
+    return load_quesada(path, muscles=mp.muscles if given else PAPER_MUSCLES,
+                        joints=mp.joint_names if given else PAPER_JOINTS,
+                        protocol=request.protocol, subjects=request.subjects,
+                        n_samples=request.n_samples)
 
 
 FORMAT = Format(
