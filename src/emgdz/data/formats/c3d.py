@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from emgdz._core.errors import EMGFileError, require
+from emgdz.data.formats.base import Format
 from emgdz.data.signals import Signals
 
 
@@ -34,7 +35,26 @@ def _first(v, default=None):
 
 
 def read_c3d(path: str | Path) -> list[Signals]:
-    """Read a C3D file into an analog group and a point group (when present)."""
+    """Read a C3D file into an analog group and a point group (when present).
+
+    Parameters
+    ----------
+    path : str or Path
+        A ``.c3d`` file.
+
+    Returns
+    -------
+    list of Signals
+        ``group="analog"`` (one column per analog channel, at the analog rate) and
+        ``group="points"`` (``LABEL.x/.y/.z`` per point, at the point rate), where present.
+
+    Raises
+    ------
+    EMGFileError
+        Missing or unreadable file, or one with neither analogs nor points.
+    MissingExtraError
+        ``ezc3d`` is not installed (the ``io`` extra).
+    """
     ezc3d = require("ezc3d", "io", "reading C3D files")
     path = Path(path)
     if not path.is_file():
@@ -76,3 +96,7 @@ def read_c3d(path: str | Path) -> list[Signals]:
     if not out:
         raise EMGFileError(path, "has neither analog channels nor points")
     return out
+
+
+FORMAT = Format(name="c3d", description="C3D", extensions=(".c3d",), default_ext=".c3d",
+                extra="io", read=read_c3d)

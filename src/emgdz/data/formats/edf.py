@@ -13,11 +13,31 @@ from pathlib import Path
 import numpy as np
 
 from emgdz._core.errors import EMGFileError, require
+from emgdz.data.formats.base import Format
 from emgdz.data.signals import Signals
 
 
 def read_edf(path: str | Path) -> list[Signals]:
-    """Read an EDF/BDF file into one :class:`Signals` group per sampling rate."""
+    """Read an EDF/BDF file into one :class:`Signals` group per sampling rate.
+
+    Parameters
+    ----------
+    path : str or Path
+        An ``.edf`` or ``.bdf`` file (EDF+/BDF+ continuous).
+
+    Returns
+    -------
+    list of Signals
+        One group per sampling rate, columns in the file's signal order, each in its
+        declared physical dimension.
+
+    Raises
+    ------
+    EMGFileError
+        Missing, unreadable, discontinuous or signal-less file.
+    MissingExtraError
+        ``edfio`` is not installed (the ``io`` extra).
+    """
     edfio = require("edfio", "io", "reading EDF/BDF files")
     path = Path(path)
     if not path.is_file():
@@ -44,3 +64,7 @@ def read_edf(path: str | Path) -> list[Signals]:
     if not out:
         raise EMGFileError(path, "has no signals")
     return out
+
+
+FORMAT = Format(name="edf", description="EDF/EDF+/BDF", extensions=(".edf", ".bdf"),
+                default_ext=".edf", extra="io", read=read_edf)

@@ -25,6 +25,7 @@ from typing import Any
 import numpy as np
 
 from emgdz._core.errors import EMGFileError, require
+from emgdz.data.formats.base import Format
 from emgdz.data.signals import Signals
 
 _TIME_KEYS = ("time", "t")
@@ -66,7 +67,25 @@ def _load_v73(path: Path) -> dict:
 
 
 def load_mat(path: str | Path) -> dict:
-    """The variables of a .mat file as nested dicts, arrays, strings and lists."""
+    """The variables of a .mat file as nested dicts, arrays, strings and lists.
+
+    Parameters
+    ----------
+    path : str or Path
+        A MATLAB v4/v5/v7 or v7.3 (HDF5) file.
+
+    Returns
+    -------
+    dict
+        Variable name to its value (structs as dicts, cell arrays as lists).
+
+    Raises
+    ------
+    EMGFileError
+        Missing or unreadable file.
+    MissingExtraError
+        A v7.3 file and ``h5py`` is not installed (the ``io`` extra).
+    """
     path = Path(path)
     if not path.is_file():
         raise EMGFileError(path, "file does not exist")
@@ -146,10 +165,31 @@ def _walk(d: dict, prefix: str, path: Path, out: list[Signals]) -> None:
 
 
 def read_mat(path: str | Path) -> list[Signals]:
-    """Read a .mat file (any version) into :class:`Signals` groups."""
+    """Read a .mat file (any version) into :class:`Signals` groups.
+
+    Parameters
+    ----------
+    path : str or Path
+        A ``.mat`` file (see the module docstring for the layouts understood).
+
+    Returns
+    -------
+    list of Signals
+        One group per signal struct or bare numeric array.
+
+    Raises
+    ------
+    EMGFileError
+        Unreadable file, malformed struct fields, or no numeric data.
+    """
     path = Path(path)
     out: list[Signals] = []
     _walk(load_mat(path), "", path, out)
     if not out:
         raise EMGFileError(path, "has no numeric arrays or signal structs")
     return out
+
+
+# extra=None: v4-v7 files need only scipy; v7.3 (HDF5) files ask for h5py (the io extra)
+FORMAT = Format(name="mat", description="MATLAB v5/v7 and v7.3", extensions=(".mat",),
+                default_ext=".mat", read=read_mat)
