@@ -9,6 +9,7 @@ import typer
 
 from emgdz.cli.common import echo_json, handle_errors, progress_enabled
 from emgdz.cli.config import ConfigFile, Sets
+from emgdz.models.families import FAMILIES
 
 app = typer.Typer(help="Reproduce the paper: `emgdz evaluate` runs everything; the "
                        "subcommands run one experiment.", invoke_without_command=True)
@@ -35,7 +36,7 @@ TimeMin = Annotated[int, typer.Option("--time", min=1, help="Minutes per job (--
 MemGb = Annotated[float, typer.Option("--mem", min=0.1, help="GB of memory per job "
                                       "(--executor slurm).")]
 Json = Annotated[bool, typer.Option("--json", help="Print the summary as one JSON document.")]
-ALL = "mvlr,nlmap,4hnn,lstm,cnn_lstm"
+ALL = ",".join(FAMILIES)
 
 
 def _run(kind, out, seed, quick, data, subjects, models, executor, jobs, address, json_out,

@@ -8,14 +8,14 @@ import typer
 
 from emgdz.cli.common import echo_json, handle_errors, progress_enabled
 from emgdz.cli.config import ConfigFile, Sets
+from emgdz.models.families import names_text
 
 
 @handle_errors
 def train(
     data: Path = typer.Option(..., "--data", help="Dataset folder or file (see --format)."),
     subject: str = typer.Option(..., "--subject", help="Subject id, e.g. S1."),
-    model: str = typer.Option("4hnn", "--model",
-                              help="mvlr, nlmap, 4hnn, lstm or cnn_lstm."),
+    model: str = typer.Option("4hnn", "--model", help=f"{names_text()}."),
     train_trials: int = typer.Option(3, "--train-trials", min=1,
                                      help="The first N random-tracking trials train; the "
                                           "others test."),

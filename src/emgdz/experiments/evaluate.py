@@ -28,6 +28,7 @@ from emgdz import __version__
 from emgdz._core.io import atomic_write_text, check_output, remove_stale
 from emgdz._core.validation import check_option
 from emgdz._core.workers import cores
+from emgdz.models.config import MODEL_NAMES
 from emgdz.runs import RunDir
 
 log = logging.getLogger("emgdz")
@@ -45,7 +46,7 @@ class EvalConfig:
     subjects: int | None = None           # experiment 1 subjects (None: all / 17)
     trials: int = 10
     duration: float | None = None         # s per random-tracking trial (None: 30 / 15)
-    models: tuple[str, ...] = ("mvlr", "nlmap", "4hnn", "lstm", "cnn_lstm")
+    models: tuple[str, ...] = MODEL_NAMES
     assist_subjects: int | None = None    # experiment 2 subjects (None: 5 / 2)
     assist_tasks: tuple[str, ...] = ("ptt", "ltt", "rr", "pp")
     #: experiment 1's envelope kinds; the first is the primary one (figures, headline)

@@ -445,7 +445,7 @@ def run_jobs(fn: Callable[[Job, dict], dict], jobs: Sequence[Job], root: str | P
 #: :meth:`emgdz.runs.RunDir.figures`). ``torch._dynamo`` (1.3 s) is not among them: stage 1
 #: does not use ``torch.optim``, whose first optimiser imports it
 #: (:mod:`emgdz.models.adam`).
-PRELOAD = ("torch", "emgdz.data", "emgdz.models", "emgdz.bound.diagnostics",
+PRELOAD = ("torch", "emgdz.data", "emgdz.models.train", "emgdz.bound.diagnostics",
            "emgdz.experiments.offline", "matplotlib.pyplot", "emgdz.plots.paper",
            "emgdz.plots.guarantee_online")
 

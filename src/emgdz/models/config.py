@@ -6,6 +6,7 @@ from dataclasses import dataclass, replace
 
 from emgdz._core.validation import lookup
 from emgdz._core.yamlcfg import load_yaml, packaged
+from emgdz.models.families import FAMILIES, aliases, canonical
 
 
 @dataclass(frozen=True)
@@ -117,16 +118,32 @@ class ModelConfig:
 
     @property
     def sequence(self) -> bool:
-        return self.family in ("lstm", "cnn_lstm")
+        """Whether the family reads a window of envelopes (:attr:`Family.sequence
+        <emgdz.models.families.Family.sequence>`; False for an unknown family)."""
+        fam = FAMILIES.get(self.family)
+        return fam is not None and fam.sequence
 
 
-MODEL_NAMES = ("mvlr", "nlmap", "4hnn", "lstm", "cnn_lstm")
-_ALIASES = {"cnn-lstm": "cnn_lstm", "cnnlstm": "cnn_lstm", "hnn": "4hnn", "4-hnn": "4hnn"}
+#: The family names in the paper's order (:data:`emgdz.models.families.FAMILIES`).
+MODEL_NAMES = tuple(FAMILIES)
+_ALIASES = aliases()
 
 
 def model_config(name: str, **overrides) -> ModelConfig:
-    """The packaged config of a model family (``configs/models/<name>.yaml``) with overrides."""
-    key = _ALIASES.get(name.lower(), name.lower())
-    lookup({n: n for n in MODEL_NAMES}, key, "model")
+    """The packaged config of a model family (``configs/models/<name>.yaml``) with overrides.
+
+    Parameters
+    ----------
+    name : str
+        A family name or alias (case-insensitive).
+    **overrides
+        Fields of :class:`ModelConfig` to replace.
+
+    Returns
+    -------
+    ModelConfig
+    """
+    key = canonical(name)
+    lookup(FAMILIES, key, "model")
     cfg = load_yaml(ModelConfig, packaged(f"models/{key}.yaml"))
     return replace(cfg, **overrides) if overrides else cfg

@@ -17,8 +17,12 @@ n_muscles).
 
 from __future__ import annotations
 
+import sys
+
 import torch
 from torch import nn
+
+from emgdz.models.families import FAMILIES
 
 
 def _with_one(h: torch.Tensor) -> torch.Tensor:
@@ -111,5 +115,7 @@ class TorqueModel(nn.Module):
         return self.head(self.features(x))
 
 
-FEATURES = {"mvlr": MVLRFeatures, "nlmap": NLMapFeatures, "4hnn": FNNFeatures,
-            "lstm": LSTMFeatures, "cnn_lstm": CNNLSTMFeatures}
+#: Family name -> feature-extractor class (:attr:`Family.features
+#: <emgdz.models.families.Family.features>` names a class of this module).
+FEATURES: dict[str, type[nn.Module]] = {
+    name: getattr(sys.modules[__name__], fam.features) for name, fam in FAMILIES.items()}

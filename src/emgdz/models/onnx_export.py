@@ -14,10 +14,11 @@ The exported graph is the whole per-sample computation after the envelope stage:
   threshold T_dz = 2 L_B* (Remark 1) as graph constants: ``sign(τ̂) max(|τ̂| - T_dz, 0)``.
 
 The features run in float32 (as the torch model does; NLMap's shape in float64, see
-``NLMapFloat64``), the linear head and the dead-zone in float64 (as
-:meth:`TrainedModel.predict_emg` does). The metadata (``metadata_props``,
-string key/values; JSON where structured) carries everything a controller must match:
-muscle order, rate, delay, window, the envelope chain and MVC convention, L_B*, T_dz.
+:meth:`Family.deployed_features <emgdz.models.families.Family.deployed_features>`), the
+linear head and the dead-zone in float64 (as :meth:`TrainedModel.predict_emg` does). The
+metadata (``metadata_props``, string key/values; JSON where structured) carries everything
+a controller must match: muscle order, rate, delay, window, the envelope chain and MVC
+convention, L_B*, T_dz.
 
 Exporter: torch's TorchScript-based ``torch.onnx.export(..., dynamo=False)``, which needs
 only the ``onnx`` package (the ``export`` extra), not onnxscript.
@@ -25,7 +26,6 @@ only the ``onnx`` package (the ``export`` extra), not onnxscript.
 
 from __future__ import annotations
 
-import copy
 import io
 import json
 import logging
@@ -36,6 +36,8 @@ from pathlib import Path
 import numpy as np
 
 from emgdz._core.extras import require
+from emgdz._core.validation import lookup
+from emgdz.models.families import FAMILIES
 
 log = logging.getLogger("emgdz")
 
@@ -50,28 +52,11 @@ def _deployed_module(model, t_dz):
     import torch
     from torch import nn
 
-    class NLMapFloat64(nn.Module):
-        """NLMap's shape ``expm1(A x) / expm1(A)`` without ``expm1`` (no ONNX operator):
-        ``exp(A x) - 1`` in float64, whose cancellation error (~1e-16) stays far below the
-        float32 ``expm1`` of the torch model for any A in [-5, -1e-3]."""
-
-        def __init__(self, shape):
-            super().__init__()
-            self.register_buffer("A", torch.clamp(shape.detach().to(torch.float64),
-                                                  -5.0, -1e-3))
-
-        def forward(self, x):
-            x = x.to(torch.float64)
-            a = (torch.exp(self.A * x) - 1.0) / (torch.exp(self.A) - 1.0)
-            return torch.cat([a, torch.ones_like(a[:, :1])], dim=1)
-
     class Deployed(nn.Module):
         def __init__(self):
             super().__init__()
-            if model.config.family == "nlmap":
-                self.features = NLMapFloat64(model.net.features.shape)
-            else:
-                self.features = copy.deepcopy(model.net.features).eval()
+            fam = lookup(FAMILIES, model.config.family, "model")
+            self.features = fam.deployed_features(model.net.features)
             self.register_buffer("x_mean", torch.from_numpy(
                 model.x_mean.astype(np.float32)))
             self.register_buffer("x_std", torch.from_numpy(model.x_std.astype(np.float32)))

@@ -16,9 +16,11 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from emgdz._core.validation import lookup
 from emgdz.bound import BoundedLinearHead
 from emgdz.models.adam import Adam
 from emgdz.models.config import ModelConfig, model_config
+from emgdz.models.families import FAMILIES
 from emgdz.models.nets import FEATURES, TorqueModel
 from emgdz.models.windows import lag_samples, make_inputs, stack_trials
 
@@ -279,8 +281,21 @@ def _trial_summary(residuals) -> dict:
 
 
 def build_net(cfg: ModelConfig, n_in: int, n_joints: int) -> TorqueModel:
-    from emgdz._core.validation import lookup
+    """The network of a family: its feature extractor h and a zero linear head.
 
+    Parameters
+    ----------
+    cfg : ModelConfig
+        The family (``cfg.family``) and its width (``cfg.hidden``).
+    n_in : int
+        Number of muscles.
+    n_joints : int
+        Number of joints (heads).
+
+    Returns
+    -------
+    TorqueModel
+    """
     feat = lookup(FEATURES, cfg.family, "model")(n_in, hidden=cfg.hidden)
     return TorqueModel(feat, n_joints)
 
@@ -389,7 +404,8 @@ def fit_arrays(X: np.ndarray, Y: np.ndarray, *, model: ModelConfig, muscles: Seq
         flat = X.reshape(-1, X.shape[-1])
         x_mean = flat.mean(axis=0)
         x_std = flat.std(axis=0) + 1e-6
-        if cfg.family in ("mvlr", "nlmap"):
+        fam = lookup(FAMILIES, cfg.family, "model")
+        if not fam.standardise:
             # keep envelopes in MVC units (NLMap's shape acts on [0, 1] activations)
             x_mean, x_std = np.zeros_like(x_mean), np.ones_like(x_std)
         gen = torch.Generator().manual_seed(int(random_state))
@@ -398,7 +414,7 @@ def fit_arrays(X: np.ndarray, Y: np.ndarray, *, model: ModelConfig, muscles: Seq
         y_scale = Y.std(axis=0) + 1e-9
         Xn = ((X - x_mean) / x_std).astype(np.float32)
         Yn = (Y / y_scale).astype(np.float32)
-        if _has_trainable_features(net):
+        if fam.stage1:
             epochs = _stage1(net, Xn, Yn, n_val, cfg, gen, progress)
         else:
             # h has no parameters (MVLR: h(x) = [x, 1]): stage 1 could only fit the head,
@@ -415,11 +431,6 @@ def fit_arrays(X: np.ndarray, Y: np.ndarray, *, model: ModelConfig, muscles: Seq
         return model
     finally:
         torch.set_num_threads(old_threads)
-
-
-def _has_trainable_features(net) -> bool:
-    """Whether the feature extractor h has parameters for stage 1 to train."""
-    return any(p.requires_grad for p in net.features.parameters())
 
 
 def _bounded_head(H: np.ndarray, y: np.ndarray, cfg: ModelConfig, counts, fs: float,

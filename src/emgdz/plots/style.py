@@ -14,6 +14,8 @@ from pathlib import Path
 
 import numpy as np
 
+from emgdz.models.families import FAMILIES
+
 #: Widths of an IEEE two-column page (in): one column, and the full text width.
 COLUMN_WIDTH = 3.5
 PAGE_WIDTH = 7.16
@@ -42,9 +44,9 @@ SERIES_COLOR = {"l_test": OKABE_ITO["blue"], "l_b_star": OKABE_ITO["vermillion"]
                 "shoulder_elv": OKABE_ITO["blue"], "elbow_flexion": OKABE_ITO["orange"],
                 "paper": OKABE_ITO["black"], "matched": OKABE_ITO["bluish_green"]}
 
-MODEL_ORDER = ("mvlr", "nlmap", "4hnn", "lstm", "cnn_lstm")
-MODEL_LABEL = {"mvlr": "MVLR", "nlmap": "NLMap", "4hnn": "4HNN", "lstm": "LSTM",
-               "cnn_lstm": "CNN-LSTM"}
+#: Model families in the paper's order, and their labels (:mod:`emgdz.models.families`).
+MODEL_ORDER = tuple(FAMILIES)
+MODEL_LABEL = {name: fam.label for name, fam in FAMILIES.items()}
 JOINTS = ("shoulder_elv", "elbow_flexion")
 #: Human names of the dataset's joint columns (facts §1).
 JOINT_TITLE = {"shoulder_elv": "Shoulder elevation", "elbow_flexion": "Elbow flexion"}
