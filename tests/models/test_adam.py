@@ -2,6 +2,7 @@
 
 import subprocess
 import sys
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -10,6 +11,7 @@ import torch
 import emgdz.models.train as train
 from emgdz.models import model_config, train_model
 from emgdz.models.adam import Adam
+from emgdz.models.families import FAMILIES
 from emgdz.models.nets import FEATURES, TorqueModel
 from tests.models.test_models import synthetic_trials
 
@@ -84,7 +86,7 @@ def test_mvlr_skips_stage1_without_changing_the_bounded_heads(monkeypatch):
     cfg = model_config("mvlr", max_epochs=6, patience=2)
     skipped = train_model(trials[:2], model=cfg, random_state=0)
     assert skipped.info["epochs"] == 0
-    monkeypatch.setattr(train, "_has_trainable_features", lambda net: True)
+    monkeypatch.setitem(FAMILIES, "mvlr", replace(FAMILIES["mvlr"], stage1=True))
     trained = train_model(trials[:2], model=cfg, random_state=0)
     assert trained.info["epochs"] > 0
     assert not torch.equal(trained.net.head.weight, skipped.net.head.weight)

@@ -18,10 +18,11 @@ import torch
 
 from emgdz._core.validation import lookup
 from emgdz.bound import BoundedLinearHead
+from emgdz.models import nets
 from emgdz.models.adam import Adam
 from emgdz.models.config import ModelConfig, model_config
 from emgdz.models.families import FAMILIES
-from emgdz.models.nets import FEATURES, TorqueModel
+from emgdz.models.nets import TorqueModel
 from emgdz.models.windows import lag_samples, make_inputs, stack_trials
 
 log = logging.getLogger("emgdz")
@@ -281,7 +282,8 @@ def _trial_summary(residuals) -> dict:
 
 
 def build_net(cfg: ModelConfig, n_in: int, n_joints: int) -> TorqueModel:
-    """The network of a family: its feature extractor h and a zero linear head.
+    """The network of a family: its feature extractor h (the class of :mod:`emgdz.models.nets`
+    its :class:`~emgdz.models.families.Family` names) and a zero linear head.
 
     Parameters
     ----------
@@ -296,7 +298,8 @@ def build_net(cfg: ModelConfig, n_in: int, n_joints: int) -> TorqueModel:
     -------
     TorqueModel
     """
-    feat = lookup(FEATURES, cfg.family, "model")(n_in, hidden=cfg.hidden)
+    features = getattr(nets, lookup(FAMILIES, cfg.family, "model").features)
+    feat = features(n_in, hidden=cfg.hidden)
     return TorqueModel(feat, n_joints)
 
 
