@@ -30,6 +30,7 @@ from emgdz._core.validation import lookup
 from emgdz.models.numpy_ops import conv1d, lstm_last
 
 if TYPE_CHECKING:
+    import torch
     from torch import nn
 
 Weights = dict[str, Any]
@@ -139,7 +140,7 @@ class _NLMap(Family):
         return np.expm1(A * x) / np.expm1(A)
 
     def deployed_features(self, features: nn.Module) -> nn.Module:
-        return _nlmap_float64(features.shape)
+        return _nlmap_float64(features.get_parameter("shape"))
 
 
 class _FNN(Family):
@@ -191,14 +192,14 @@ class _CNNLSTM(_LSTM):
         return seq
 
 
-def _nlmap_float64(shape: nn.Parameter) -> nn.Module:
+def _nlmap_float64(shape: torch.Tensor) -> nn.Module:
     """NLMap's shape ``expm1(A x) / expm1(A)`` without ``expm1`` (no ONNX operator):
     ``exp(A x) - 1`` in float64, whose cancellation error (~1e-16) stays far below the
     float32 ``expm1`` of the torch model for any A in [-5, -1e-3].
 
     Parameters
     ----------
-    shape : torch.nn.Parameter of shape (n_muscles,)
+    shape : torch.Tensor of shape (n_muscles,)
         The trained shape A (clamped to [-5, -1e-3] as in training).
 
     Returns
