@@ -54,7 +54,7 @@ def test_an_unknown_name_lists_the_valid_ones_with_a_close_match():
 
 def test_consumers_derive_from_the_registry():
     from emgdz.cli.evaluate import ALL
-    from emgdz.experiments.evaluate import EvalConfig
+    from emgdz.evaluate import EvalConfig
     from emgdz.plots import style
 
     assert list(MODEL_NAMES) == list(style.MODEL_ORDER) == PAPER_ORDER

@@ -27,8 +27,6 @@ from emgdz.report.markdown import (
 )
 
 JOINT_NAME = {"shoulder_elv": "shoulder", "elbow_flexion": "elbow"}
-MODEL_NAME = {"mvlr": "MVLR", "nlmap": "NLMap", "4hnn": "4HNN", "lstm": "LSTM",
-              "cnn_lstm": "CNN-LSTM"}
 
 
 def _pct(x: float) -> str:
@@ -153,7 +151,7 @@ def premises_section(res: dict) -> list[str]:
         independent=("diag_independent", "sum"), lb=("l_b_star", "mean"),
         lb_eff=("l_b_star_n_eff", "mean")).reset_index()
     t = pd.DataFrame({
-        "model": g.model.map(MODEL_NAME), "joint": g.joint.map(JOINT_NAME),
+        "model": g.model.map(MODEL_LABEL), "joint": g.joint.map(JOINT_NAME),
         "mean error (N·m)": g["mean"],
         "CI ∋ 0": [_frac(int(a), int(b)) for a, b in zip(g.zero_mean, g.n, strict=True)],
         "skew": g["skew"], "excess kurtosis": g["kurt"],
