@@ -16,6 +16,8 @@ $(STAMP): pyproject.toml constraints.txt
 
 lint: venv
 	$(BIN)/ruff check .
+	$(BIN)/lint-imports --no-cache
+	$(BIN)/mypy
 
 test: venv lint
 	$(BIN)/python -m pytest -q -p no:cacheprovider

@@ -252,7 +252,7 @@ def expected_tensors(cfg, n_muscles: int, n_joints: int) -> tuple[dict, int]:
     of features m, from a network built on torch's ``meta`` device (no memory)."""
     import torch
 
-    from emgdz.models.train import build_net
+    from emgdz.models.nets import build_net
 
     with torch.device("meta"):
         net = build_net(cfg, n_muscles, n_joints)

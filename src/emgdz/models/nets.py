@@ -18,11 +18,16 @@ n_muscles).
 from __future__ import annotations
 
 import sys
+from typing import TYPE_CHECKING
 
 import torch
 from torch import nn
 
+from emgdz._core.validation import lookup
 from emgdz.models.families import FAMILIES
+
+if TYPE_CHECKING:
+    from emgdz.models.config import ModelConfig
 
 
 def _with_one(h: torch.Tensor) -> torch.Tensor:
@@ -119,3 +124,25 @@ class TorqueModel(nn.Module):
 #: <emgdz.models.families.Family.features>` names a class of this module).
 FEATURES: dict[str, type[nn.Module]] = {
     name: getattr(sys.modules[__name__], fam.features) for name, fam in FAMILIES.items()}
+
+
+def build_net(cfg: ModelConfig, n_in: int, n_joints: int) -> TorqueModel:
+    """The network of a family: its feature extractor h (the class of :mod:`emgdz.models.nets`
+    its :class:`~emgdz.models.families.Family` names) and a zero linear head.
+
+    Parameters
+    ----------
+    cfg : ModelConfig
+        The family (``cfg.family``) and its width (``cfg.hidden``).
+    n_in : int
+        Number of muscles.
+    n_joints : int
+        Number of joints (heads).
+
+    Returns
+    -------
+    TorqueModel
+    """
+    features = getattr(sys.modules[__name__], lookup(FAMILIES, cfg.family, "model").features)
+    feat = features(n_in, hidden=cfg.hidden)
+    return TorqueModel(feat, n_joints)

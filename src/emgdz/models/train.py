@@ -18,11 +18,10 @@ import torch
 
 from emgdz._core.validation import lookup
 from emgdz.bound import BoundedLinearHead
-from emgdz.models import nets
 from emgdz.models.adam import Adam
 from emgdz.models.config import ModelConfig, model_config
 from emgdz.models.families import FAMILIES
-from emgdz.models.nets import TorqueModel
+from emgdz.models.nets import TorqueModel, build_net
 from emgdz.models.windows import lag_samples, make_inputs, stack_trials
 
 log = logging.getLogger("emgdz")
@@ -279,28 +278,6 @@ def _trial_summary(residuals) -> dict:
     return {"train_trial_sizes": [int(r.size) for r in residuals],
             "train_trial_mae": [float(np.abs(r).mean()) for r in residuals],
             "train_trial_loss_ess": loss_ess_per_trial(residuals) if ok else None}
-
-
-def build_net(cfg: ModelConfig, n_in: int, n_joints: int) -> TorqueModel:
-    """The network of a family: its feature extractor h (the class of :mod:`emgdz.models.nets`
-    its :class:`~emgdz.models.families.Family` names) and a zero linear head.
-
-    Parameters
-    ----------
-    cfg : ModelConfig
-        The family (``cfg.family``) and its width (``cfg.hidden``).
-    n_in : int
-        Number of muscles.
-    n_joints : int
-        Number of joints (heads).
-
-    Returns
-    -------
-    TorqueModel
-    """
-    features = getattr(nets, lookup(FAMILIES, cfg.family, "model").features)
-    feat = features(n_in, hidden=cfg.hidden)
-    return TorqueModel(feat, n_joints)
 
 
 def train_model(trials: Sequence, *, model: str | ModelConfig = "4hnn",
