@@ -126,3 +126,17 @@ def test_a_shared_svd_gives_the_same_head():
         assert (own.k_star_, own.l_b_star_) == (shared.k_star_, shared.l_b_star_)
     with pytest.raises(ValueError, match="thin SVD"):
         BoundedLinearHead().fit(H[:200], y[:200], svd=svd)
+
+
+def test_unfitted_head_raises_an_error_catchable_by_name():
+    """The error is a module-level class (catchable by name), still a RuntimeError, and
+    scikit-learn's NotFittedError when scikit-learn is installed."""
+    from emgdz.bound.retrain import BoundedLinearHead, HeadNotFittedError
+
+    with pytest.raises(HeadNotFittedError, match="not fitted"):
+        BoundedLinearHead().predict(np.zeros((2, 3)))
+    with pytest.raises(RuntimeError):
+        BoundedLinearHead().predict(np.zeros((2, 3)))
+    sk = pytest.importorskip("sklearn.exceptions")
+    with pytest.raises(sk.NotFittedError):
+        BoundedLinearHead().predict(np.zeros((2, 3)))

@@ -42,6 +42,7 @@ gradient descent to round-off (tests: 1e-10 against the plain loop).
 
 from __future__ import annotations
 
+import functools
 import logging
 import math
 from dataclasses import dataclass
@@ -311,18 +312,30 @@ def _warn_column_y() -> None:
                   category, stacklevel=3)
 
 
-def _not_fitted(msg: str) -> Exception:
-    """A RuntimeError (as before) that is also sklearn's NotFittedError (a ValueError and
-    AttributeError) when scikit-learn is installed."""
+class HeadNotFittedError(RuntimeError, ValueError, AttributeError):
+    """A :class:`BoundedLinearHead` used before :meth:`~BoundedLinearHead.fit`.
+
+    A RuntimeError (as before), and a ValueError and AttributeError like scikit-learn's
+    ``NotFittedError``; with scikit-learn installed the instance raised is also that class
+    (:func:`_not_fitted`).
+    """
+
+
+@functools.cache
+def _sklearn_not_fitted() -> type[HeadNotFittedError]:
+    """:class:`HeadNotFittedError` that is also scikit-learn's ``NotFittedError`` (made
+    once; scikit-learn is an optional extra whose import costs over a second)."""
     try:
-        from sklearn.exceptions import NotFittedError
+        from sklearn.exceptions import NotFittedError  # lazy: optional extra 'sklearn'
     except ImportError:  # pragma: no cover - without scikit-learn
-        return RuntimeError(msg)
+        return HeadNotFittedError
+    return type("HeadNotFittedError", (HeadNotFittedError, NotFittedError),
+                {"__module__": __name__, "__doc__": HeadNotFittedError.__doc__})
 
-    class HeadNotFittedError(NotFittedError, RuntimeError):
-        pass
 
-    return HeadNotFittedError(msg)
+def _not_fitted(msg: str) -> Exception:
+    """The error of a head used before fit (:class:`HeadNotFittedError`)."""
+    return _sklearn_not_fitted()(msg)
 
 
 class _Spectral:
