@@ -3,7 +3,7 @@ that composes them."""
 
 from __future__ import annotations
 
-from dataclasses import replace
+from dataclasses import fields, replace
 
 import numpy as np
 import pytest
@@ -112,6 +112,54 @@ def test_biceps_drive_moves_only_the_biceps():
 def test_params_validated(bad):
     with pytest.raises(ValueError, match="HumanParams"):
         replace(HumanParams(), **bad)
+
+
+def distinct_human() -> HumanParams:
+    """A valid HumanParams whose every scalar (and tuple element) differs from every other:
+    each default scaled by its own factor 1 + k/1000."""
+    h, k, over = HumanParams(), 0, {}
+    for f in fields(HumanParams):
+        v = getattr(h, f.name)
+        if isinstance(v, tuple):
+            over[f.name] = tuple(x * (1 + (k + i + 1) / 1000) for i, x in enumerate(v))
+            k += len(v)
+        else:
+            k += 1
+            over[f.name] = v * (1 + k / 1000)
+    out = replace(h, **over)
+    flat = [x for f in fields(out) for x in np.ravel(getattr(out, f.name))]
+    assert len(set(flat)) == len(flat)
+    return out
+
+
+def test_tick_slots_agree_with_the_fields_and_the_packed_array():
+    """Each HP_<NAME> index is its name's position in HP_SLOTS (no other HP_ constant), the
+    packed array holds at the slot of a field that field's value and at a derived slot its
+    formula, and no two slots hold the same value (a kernel reading a wrong slot differs)."""
+    import math
+
+    consts = {k: v for k, v in vars(hm).items() if k.startswith("HP_") and k != "HP_SLOTS"}
+    assert consts == {f"HP_{name.upper()}": i for i, name in enumerate(hm.HP_SLOTS)}
+    assert hm.N_HP == len(hm.HP_SLOTS) == len(set(hm.HP_SLOTS))
+    h, dt = distinct_human(), 1e-3
+    hp = hm.pack_tick_params(hm.tick_scalars(h, dt, 10))
+    assert hp.shape == (hm.N_HP,) and len(set(hp.tolist())) == hm.N_HP
+    names = {f.name for f in fields(HumanParams)}
+    for name in hm.HP_SLOTS:
+        if name in names:
+            assert hp[getattr(hm, f"HP_{name.upper()}")] == getattr(h, name), name
+    a_noise, a_bic = math.exp(-dt / h.noise_tau), math.exp(-10 * dt / h.bic_tau)
+    derived = {hm.HP_A_NOISE: a_noise, hm.HP_B_NOISE: math.sqrt(1 - a_noise ** 2),
+               hm.HP_MU: dt / h.adapt_tau, hm.HP_EFF_LO: h.eff_bounds[0],
+               hm.HP_EFF_HI: h.eff_bounds[1], hm.HP_BIN_DT: 10 * dt, hm.HP_A_BIC: a_bic,
+               hm.HP_B_BIC: math.sqrt(1 - a_bic ** 2)}
+    assert set(derived) == {i for i, n in enumerate(hm.HP_SLOTS) if n not in names}
+    for i, v in derived.items():
+        assert hp[i] == v, hm.HP_SLOTS[i]
+
+
+def test_per_subject_fields_are_fields():
+    assert set(hm.PER_SUBJECT) <= {f.name for f in fields(HumanParams)}
 
 
 def test_state_validated():

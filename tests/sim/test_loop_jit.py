@@ -77,6 +77,20 @@ def test_viscous_random_tracking(monkeypatch, sim):
 
 
 @needs_jit
+def test_every_human_scalar_reaches_its_slot(monkeypatch):
+    """With every human parameter distinct, the compiled loop (reading ``hp`` by its named
+    slots) equals the Python one (reading the fields): a slot read as another differs."""
+    from tests.sim.test_human import distinct_human
+
+    s = SimulatedSubject(sample_subject("S1", np.random.default_rng(3)),
+                         settings=SimSettings(tasks=TaskSettings(duration=2.0),
+                                              human=distinct_human()))
+    ref, fast = _both(monkeypatch, s, lambda s: s.run("ptt", "transparent",
+                                                      np.random.default_rng(6)))
+    _assert_same(ref, fast)
+
+
+@needs_jit
 @pytest.mark.parametrize("task", ["ptt", "pp"])
 def test_transparent(monkeypatch, sim, task):
     """Interaction control with τ_r = 0 (PI + gravity compensation + limiter); ``pp``

@@ -160,6 +160,64 @@ class HumanParams:
         return self.emd_min + float(u) * (self.emd_max - self.emd_min)
 
 
+#: HumanParams fields each simulated subject draws for itself (its
+#: :class:`~emgdz.sim.subject.SubjectSpec`, :meth:`~emgdz.sim.subject.SimulatedSubject`):
+#: an override of them would silently do nothing, so :func:`from_overrides` refuses it.
+PER_SUBJECT = ("c_base", "noise_gain", "emd", "model_error")
+
+#: Slots of ``hp``, the flat array of the scalars the compiled tick
+#: (:func:`emgdz.sim.loop._ticks`) reads: :func:`tick_scalars` gives their values by name
+#: (a slot named as a HumanParams field holds that field; the others are derived from
+#: fields and the tick length), :func:`pack_tick_params` packs them in this order, and the
+#: tick reads them through the ``HP_<NAME>`` indices below (checked against this order at
+#: import). A new scalar the tick reads: a name here, its index, and (when derived) its
+#: value in :func:`tick_scalars`.
+HP_SLOTS = ("a_noise", "b_noise", "noise_const", "noise_gain", "mu", "eff_lo", "eff_hi",
+            "cc_alpha", "cc_beta", "cc_gamma", "cc_rate", "cc_leak", "bin_dt", "c_min",
+            "c_max", "a_bic", "b_bic", "bic_noise", "imp_zeta")
+(HP_A_NOISE, HP_B_NOISE, HP_NOISE_CONST, HP_NOISE_GAIN, HP_MU, HP_EFF_LO, HP_EFF_HI,
+ HP_CC_ALPHA, HP_CC_BETA, HP_CC_GAMMA, HP_CC_RATE, HP_CC_LEAK, HP_BIN_DT, HP_C_MIN,
+ HP_C_MAX, HP_A_BIC, HP_B_BIC, HP_BIC_NOISE, HP_IMP_ZETA) = range(len(HP_SLOTS))
+N_HP = len(HP_SLOTS)
+if any(globals().get(f"HP_{name.upper()}") != i for i, name in enumerate(HP_SLOTS)):
+    raise ImportError("emgdz.sim.human: the HP_<NAME> indices disagree with HP_SLOTS")
+
+
+def tick_scalars(human: HumanParams, dt: float, bin_ticks: int) -> dict[str, float]:
+    """The scalars of :data:`HP_SLOTS` for one trial.
+
+    Parameters
+    ----------
+    human : HumanParams
+    dt : float
+        Tick length (s).
+    bin_ticks : int
+        Ticks per co-activation update (the 10-ms bin of (H3)).
+
+    Returns
+    -------
+    dict
+        Slot name -> value: the motor-noise filter ``a_noise``, ``b_noise`` (per tick),
+        the NLMS step ``mu`` of (H2), the efference-weight bounds ``eff_lo``, ``eff_hi``,
+        the bin length ``bin_dt`` (s), the biceps drive's filter ``a_bic``, ``b_bic`` (per
+        bin), and the fields of the same name, as they are (not converted).
+    """
+    a_noise = math.exp(-dt / human.noise_tau)
+    a_bic = math.exp(-bin_ticks * dt / human.bic_tau)
+    derived = {"a_noise": a_noise, "b_noise": math.sqrt(1 - a_noise ** 2),
+               "mu": dt / human.adapt_tau, "eff_lo": human.eff_bounds[0],
+               "eff_hi": human.eff_bounds[1], "bin_dt": bin_ticks * dt, "a_bic": a_bic,
+               "b_bic": math.sqrt(1 - a_bic ** 2)}
+    return {name: derived[name] if name in derived else getattr(human, name)
+            for name in HP_SLOTS}
+
+
+def pack_tick_params(scalars: dict[str, float]) -> np.ndarray:
+    """The ``hp`` array of the compiled tick: ``scalars`` (from :func:`tick_scalars`) in
+    the order of :data:`HP_SLOTS`, as an ndarray of shape (N_HP,)."""
+    return np.array([scalars[name] for name in HP_SLOTS], dtype=float)
+
+
 @dataclass
 class HumanState:
     """What the subject has learnt, carried over across the trials of one condition.
@@ -331,6 +389,7 @@ def muscle_geometry(muscles, q_mid=(0.8, 1.0)) -> tuple[np.ndarray, np.ndarray]:
     return rhat, wj
 
 
-__all__ = ["BICEPS", "HumanParams", "HumanState", "N_ADAPT", "N_MUSCLES", "adapt_internal_model",
-           "biceps_drive", "command", "feedback", "features", "impedance", "motor_noise",
-           "muscle_geometry", "saturate", "stiffness", "vrule"]
+__all__ = ["BICEPS", "HP_SLOTS", "N_ADAPT", "N_HP", "N_MUSCLES", "PER_SUBJECT", "HumanParams",
+           "HumanState", "adapt_internal_model", "biceps_drive", "command", "feedback",
+           "features", "impedance", "motor_noise", "muscle_geometry", "pack_tick_params",
+           "saturate", "stiffness", "tick_scalars", "vrule"]

@@ -244,21 +244,44 @@ def _robot_tick(kind, rp, rs, k, qr, tr_in, q1, q2, d1, d2, ti1, ti2):
     return g1, g2, 0.0, 0.0
 
 
+#: Layout of ``lp``, the compiled tick's scalars that are not the human's
+#: (:data:`emgdz.sim.human.HP_SLOTS`): the task's accuracy tolerance (rad), the sensor
+#: filter's coefficient, the tick length (s), the capacity table's first angle and step.
+_LP_TOL, _LP_A_SENS, _LP_DT, _LP_X0, _LP_DX, _N_LP = range(6)
+
+
 @njit
-def _ticks(k0, k1, n, n_emd, n_fb, hp, th_int, th_int_load, kfb, bfb, imp_k0, imp_k1, s_eff,
-           inertia, rhat, wj, hold, qr, vr, ar, load, xi, xb, xs1, xs2, tabs, p_off, p_on,
-           rkind, rp, rs, tr_in, w, c, c_eff, nz, nb, lo, hi, kst, bst, e_acc, xs,
-           Q, DQ, DDQ, CMD, TH, IMP, TM, TR, TI, TIM, C, KS, sat):
-    """Loop ticks k0..k1-1 of :func:`run_closed_loop`, in the reference loop's order, on its
-    preallocated histories (Q .. sat) and carried state (w .. xs: q1, q2, dq1, dq2, the
-    sensor's τ_i1, τ_i2, load flag); ``hp`` holds the scalar parameters in the order
-    built there."""
-    a_noise, b_noise, n_const, n_gain, mu, e_lo, e_hi = hp[0], hp[1], hp[2], hp[3], hp[4], \
-        hp[5], hp[6]
-    tol, al, be, ga, rate, leak, bdt, c_min, c_max = hp[7], hp[8], hp[9], hp[10], hp[11], \
-        hp[12], hp[13], hp[14], hp[15]
-    a_bic, b_bic, bic_sd, zeta, a_sens, dt, x0, dx = hp[16], hp[17], hp[18], hp[19], \
-        hp[20], hp[21], hp[22], hp[23]
+def _ticks(k0, k1, dims, hp, lp, harr, inputs, plants, robot, carried, hist):
+    """Loop ticks k0..k1-1 of :func:`run_closed_loop`, in the reference loop's order.
+
+    The arguments are grouped as :meth:`_Trial.compiled_args` builds them (plain tuples:
+    numba unpacks them at compile time, and the dispatcher types exact tuples fast):
+    ``dims`` (n, n_emd, n_fb); ``hp`` the human scalars read by their ``hm.HP_*`` slots,
+    ``lp`` the loop's own by their ``_LP_*`` slots; ``harr`` the human's arrays; ``inputs``
+    the reference, load, noise draws and capacity table; ``plants`` the flat plant
+    parameters without and with the load; ``robot`` (:class:`CompiledRobot` kind, params,
+    state, τ_r of the block); ``carried`` the state carried across ticks and blocks (w ..
+    xs: q1, q2, dq1, dq2, the sensor's τ_i1, τ_i2, load flag); ``hist`` the preallocated
+    histories. One long kernel on purpose: it mirrors the Python reference loop of
+    :meth:`_Trial.run_python` statement by statement (same operations, same order), which
+    a split into compiled helpers would make harder to check line against line.
+    """
+    n, n_emd, n_fb = dims
+    th_int, th_int_load, kfb, bfb, imp_k0, imp_k1, s_eff, inertia, rhat, wj, hold = harr
+    qr, vr, ar, load, xi, xb, xs1, xs2, tabs = inputs
+    p_off, p_on = plants
+    rkind, rp, rs, tr_in = robot
+    w, c, c_eff, nz, nb, lo, hi, kst, bst, e_acc, xs = carried
+    Q, DQ, DDQ, CMD, TH, IMP, TM, TR, TI, TIM, C, KS, sat = hist
+    a_noise, b_noise = hp[hm.HP_A_NOISE], hp[hm.HP_B_NOISE]
+    n_const, n_gain = hp[hm.HP_NOISE_CONST], hp[hm.HP_NOISE_GAIN]
+    mu, e_lo, e_hi = hp[hm.HP_MU], hp[hm.HP_EFF_LO], hp[hm.HP_EFF_HI]
+    al, be, ga = hp[hm.HP_CC_ALPHA], hp[hm.HP_CC_BETA], hp[hm.HP_CC_GAMMA]
+    rate, leak, bdt = hp[hm.HP_CC_RATE], hp[hm.HP_CC_LEAK], hp[hm.HP_BIN_DT]
+    c_min, c_max = hp[hm.HP_C_MIN], hp[hm.HP_C_MAX]
+    a_bic, b_bic, bic_sd = hp[hm.HP_A_BIC], hp[hm.HP_B_BIC], hp[hm.HP_BIC_NOISE]
+    zeta = hp[hm.HP_IMP_ZETA]
+    tol, a_sens, dt, x0, dx = lp[_LP_TOL], lp[_LP_A_SENS], lp[_LP_DT], lp[_LP_X0], lp[_LP_DX]
     phi = np.zeros((2, N_ADAPT - 1))
     phi_d = np.zeros((2, N_ADAPT - 1))
     d, fb, u, e, de = np.zeros(2), np.zeros(2), np.zeros(2), np.zeros(2), np.zeros(2)
@@ -375,173 +398,245 @@ def _closed_loop(plant: Plant, internal: TwoLinkParams, internal_load: TwoLinkPa
                  rng: np.random.Generator, state: HumanState | None = None,
                  motor_noise: bool = True, _prepare: bool = False):
     """The body of :func:`run_closed_loop`; with ``_prepare``, a compiled trial is set up
-    and returned unstarted (:class:`_Prepared`, for :func:`run_closed_loop_lockstep`)."""
-    dt = 1.0 / ref.fs
-    n = ref.n
-    n_emd = int(round(human.emd / dt))
-    n_fb = int(round(human.fb_delay / dt))
-    st = (HumanState.initial(human.c_base) if state is None else state).validate()
-    w, c = st.w, st.c
-    qr, vr, ar = (np.ascontiguousarray(x, dtype=float) for x in (ref.q, ref.dq, ref.ddq))
-    load = ref.load.tolist()
-    xi = rng.standard_normal((n, 4))
-    xb = rng.standard_normal((n // BIN + 1, 2))
-    if not motor_noise:
-        xi[:, :2] = 0.0
-    xs1, xs2 = (sensor.noise * xi[:, 2]).tolist(), (sensor.noise * xi[:, 3]).tolist()
-    x0, dx, lo1, hi1, lo2, hi2 = _capacity_table(muscles)
-    rhat, wj = hm.muscle_geometry(muscles)
-    # effective inertias (human + exo) at a mid posture, for the gains K = I w^2
-    M = (plant.human + plant.exo).mass_matrix(np.array([[0.8, 1.0]]))[0]
-    inertia = np.array([M[0, 0] - M[0, 1] ** 2 / M[1, 1], M[1, 1]])
-    kfb = inertia * human.fb_omega ** 2
-    bfb = 2 * human.fb_zeta * inertia * human.fb_omega
-    k0 = human.imp_scale * np.asarray(human.imp_k0, float)
-    k1 = human.imp_scale * np.asarray(human.imp_k1, float)
-    s_eff = np.asarray(human.eff_scale, float)
-    e_lo, e_hi = human.eff_bounds
-    tol = float(getattr(ref, "tolerance", None) or human.err_tol)
-    mu = dt / human.adapt_tau
-    a_noise = math.exp(-dt / human.noise_tau)
-    b_noise = math.sqrt(1 - a_noise ** 2)
-    a_bic = math.exp(-BIN * dt / human.bic_tau)
-    b_bic = math.sqrt(1 - a_bic ** 2)
-    a_sens = math.exp(-2 * math.pi * sensor.cutoff * dt)
-    th_int = internal.as_tuple()
-    th_int_load = (internal + internal_load).as_tuple()
-    dyn = Plant._dyn
-    # histories
-    Q, DQ, DDQ = np.zeros((n, 2)), np.zeros((n, 2)), np.zeros((n, 2))
-    CMD, TH, IMP = np.zeros((n, 2)), np.zeros((n, 2)), np.zeros((n, 2))
-    TM, TR, TI, TIM = np.zeros((n, 2)), np.zeros((n, 2)), np.zeros((n, 2)), np.zeros((n, 2))
-    C, KS = np.zeros((n, N_MUSCLES)), np.zeros((n, 2))
-    sat = np.zeros(n, dtype=bool)
-    # per-tick work arrays
-    phi, phi_d = np.zeros((2, N_ADAPT - 1)), np.zeros((2, N_ADAPT - 1))
-    d, fb, u, e, de = (np.zeros(2) for _ in range(5))
-    nz, nb, lo, hi = np.zeros(2), np.zeros(2), np.zeros(2), np.zeros(2)
-    kst, bst, imp, a_now, a_kd, ti_kd = (np.zeros(2) for _ in range(6))
-    e_acc = np.zeros(2)
-    c_eff = np.zeros(N_MUSCLES)
-    zero2 = np.zeros(2)
-    tick = robot.tick
-    step = plant.step
-    robot.bind(LoopState(n, dt, Q, CMD, C, ref))
-    q1, q2, d1, d2 = qr[0, 0], qr[0, 1], 0.0, 0.0
-    # before t = 0 the subject holds the start posture: its command is the static torque
-    _, _, _, g01, g02 = dyn(th_int_load if load[0] > 0 else th_int, q1, q2, 0.0, 0.0)
-    hm.features(phi, zero2, zero2, q1, q2)
-    hm.command(a_now, np.array([g01, g02]), zero2, w, phi, s_eff)
-    hold = a_now.copy()
-    hm.biceps_drive(c_eff, c, nb, xb[0], a_bic, 0.0, human.bic_noise, human.c_max)
-    hm.stiffness(kst, bst, c_eff, wj, k0, k1, human.imp_zeta, inertia, human.c_max)
-    tim1 = tim2 = 0.0
-    load_on = load[0] > 0
-    plant.set_load(load_on)
+    and returned unstarted (:class:`_Prepared`, for :func:`run_closed_loop_lockstep`).
 
-    def result():
+    Returns
+    -------
+    LoopResult, or a :class:`_Prepared` with ``_prepare`` when the robot runs compiled.
+    """
+    t = _Trial(plant, internal, internal_load, ref, muscles, human, sensor, rng, state,
+               motor_noise)
+    robot.bind(LoopState(t.n, t.dt, t.Q, t.CMD, t.C, ref))
+    t.hold_start_posture()
+    plant.set_load(t.load[0] > 0)
+    cr = compiled_robot(robot)
+    if cr is None:                      # the reference loop
+        t.run_python(robot)
+        return t.result()
+    # the same ticks, compiled (numba)
+    xs = np.array([t.qr[0, 0], t.qr[0, 1], 0.0, 0.0, 0.0, 0.0, 1.0 if t.load[0] > 0 else 0.0])
+    tr_in = np.zeros((t.n, 2))
+    job = _Prepared(t.n, t.compiled_args(cr, tr_in, xs), cr, xs, tr_in, plant, t.result)
+    if _prepare:
+        return job
+    for a in job.starts():
+        job.run_block(a)
+    return job.finish()
+
+
+class _Trial:
+    """One closed-loop trial as both paths run it: its parameters, inputs (reference,
+    noise draws), histories and the state carried across ticks, set up in the reference
+    loop's order (the random draws first: motor and sensor noise (n, 4), then the biceps
+    drive (n // BIN + 1, 2)). The Python loop reads them as Python floats and lists (for
+    its speed); :meth:`compiled_args` packs them for :func:`_ticks`.
+
+    Parameters
+    ----------
+    plant, internal, internal_load, ref, muscles, human, sensor, rng, state, motor_noise
+        As in :func:`run_closed_loop`.
+    """
+
+    def __init__(self, plant: Plant, internal: TwoLinkParams, internal_load: TwoLinkParams,
+                 ref: TaskReference, muscles, human: HumanParams, sensor: SensorParams,
+                 rng: np.random.Generator, state: HumanState | None, motor_noise: bool):
+        self.plant, self.ref, self.human = plant, ref, human
+        self.dt = dt = 1.0 / ref.fs
+        self.n = n = ref.n
+        self.n_emd = int(round(human.emd / dt))
+        self.n_fb = int(round(human.fb_delay / dt))
+        st = (HumanState.initial(human.c_base) if state is None else state).validate()
+        self.w, self.c = st.w, st.c
+        self.qr, self.vr, self.ar = (np.ascontiguousarray(x, dtype=float)
+                                     for x in (ref.q, ref.dq, ref.ddq))
+        self.load = ref.load.tolist()
+        self.xi = rng.standard_normal((n, 4))
+        self.xb = rng.standard_normal((n // BIN + 1, 2))
+        if not motor_noise:
+            self.xi[:, :2] = 0.0
+        self.xs1 = (sensor.noise * self.xi[:, 2]).tolist()
+        self.xs2 = (sensor.noise * self.xi[:, 3]).tolist()
+        self.cap = _capacity_table(muscles)          # x0, dx, lo1, hi1, lo2, hi2
+        self.rhat, self.wj = hm.muscle_geometry(muscles)
+        self._gains(plant, human)
+        self.ts = hm.tick_scalars(human, dt, BIN)    # the human's scalars, by slot name
+        self.tol = float(getattr(ref, "tolerance", None) or human.err_tol)
+        self.a_sens = math.exp(-2 * math.pi * sensor.cutoff * dt)
+        self.th_int = internal.as_tuple()
+        self.th_int_load = (internal + internal_load).as_tuple()
+        self._allocate(n)
+
+    def _gains(self, plant: Plant, human: HumanParams) -> None:
+        """Feedback gains K = I w², B = 2 ζ I w on the effective inertias (human + exo)
+        at a mid posture, the impedance's k0, k1 (N·m/rad) and the efference scale."""
+        M = (plant.human + plant.exo).mass_matrix(np.array([[0.8, 1.0]]))[0]
+        self.inertia = inertia = np.array([M[0, 0] - M[0, 1] ** 2 / M[1, 1], M[1, 1]])
+        self.kfb = inertia * human.fb_omega ** 2
+        self.bfb = 2 * human.fb_zeta * inertia * human.fb_omega
+        self.k0 = human.imp_scale * np.asarray(human.imp_k0, float)
+        self.k1 = human.imp_scale * np.asarray(human.imp_k1, float)
+        self.s_eff = np.asarray(human.eff_scale, float)
+
+    def _allocate(self, n: int) -> None:
+        """The histories (n, 2), (n, 10) and (n,), and the state carried across ticks."""
+        z2 = [np.zeros((n, 2)) for _ in range(11)]
+        (self.Q, self.DQ, self.DDQ, self.CMD, self.TH, self.IMP, self.TM, self.TR, self.TI,
+         self.TIM, self.KS) = z2
+        self.C = np.zeros((n, N_MUSCLES))
+        self.sat = np.zeros(n, dtype=bool)
+        self.nz, self.nb, self.lo, self.hi = (np.zeros(2) for _ in range(4))
+        self.kst, self.bst, self.e_acc = (np.zeros(2) for _ in range(3))
+        self.c_eff = np.zeros(N_MUSCLES)
+
+    def hold_start_posture(self) -> None:
+        """Before t = 0 the subject holds the start posture: its command ``hold`` (2,) is
+        the static torque; the biceps' drive, co-activation and stiffness start there."""
+        h, ts = self.human, self.ts
+        q1, q2 = self.qr[0, 0], self.qr[0, 1]
+        th = self.th_int_load if self.load[0] > 0 else self.th_int
+        _, _, _, g01, g02 = Plant._dyn(th, q1, q2, 0.0, 0.0)
+        zero2, phi, hold = np.zeros(2), np.zeros((2, N_ADAPT - 1)), np.zeros(2)
+        hm.features(phi, zero2, zero2, q1, q2)
+        hm.command(hold, np.array([g01, g02]), zero2, self.w, phi, self.s_eff)
+        self.hold = hold
+        hm.biceps_drive(self.c_eff, self.c, self.nb, self.xb[0], ts["a_bic"], 0.0,
+                        h.bic_noise, h.c_max)
+        hm.stiffness(self.kst, self.bst, self.c_eff, self.wj, self.k0, self.k1, h.imp_zeta,
+                     self.inertia, h.c_max)
+
+    def result(self) -> LoopResult:
+        """The histories as a :class:`LoopResult` (with what the subject has learnt)."""
         return LoopResult(
-            fs=ref.fs, q=Q, dq=DQ, ddq=DDQ, tau_h=TH, tau_cmd=CMD, tau_imp=IMP, c=C, tau_m=TM,
-            tau_r=TR, tau_i=TI, tau_i_meas=TIM, load=np.asarray(load), ref=ref, saturated=sat,
-            stiffness=KS, state=HumanState(w, c),
+            fs=self.ref.fs, q=self.Q, dq=self.DQ, ddq=self.DDQ, tau_h=self.TH,
+            tau_cmd=self.CMD, tau_imp=self.IMP, c=self.C, tau_m=self.TM, tau_r=self.TR,
+            tau_i=self.TI, tau_i_meas=self.TIM, load=np.asarray(self.load), ref=self.ref,
+            saturated=self.sat, stiffness=self.KS, state=HumanState(self.w, self.c),
         )
 
-    cr = compiled_robot(robot)
-    if cr is not None:  # the same ticks, compiled (numba); the loop below is the reference
-        hp = np.array([a_noise, b_noise, human.noise_const, human.noise_gain, mu, e_lo, e_hi,
-                       tol, human.cc_alpha, human.cc_beta, human.cc_gamma, human.cc_rate,
-                       human.cc_leak, BIN * dt, human.c_min, human.c_max, a_bic, b_bic,
-                       human.bic_noise, human.imp_zeta, a_sens, dt, x0, dx], dtype=float)
-        tabs = np.array([lo1, hi1, lo2, hi2], dtype=float)
-        xs = np.array([q1, q2, d1, d2, tim1, tim2, 1.0 if load_on else 0.0])
-        human_arrays = (np.asarray(th_int, float), np.asarray(th_int_load, float), kfb, bfb,
-                        k0, k1, s_eff, inertia, rhat, wj, hold)
-        carried = (w, c, c_eff, nz, nb, lo, hi, kst, bst, e_acc, xs)
-        hist = (Q, DQ, DDQ, CMD, TH, IMP, TM, TR, TI, TIM, C, KS, sat)
-        inputs = (qr, vr, ar, np.asarray(load, dtype=float), xi, xb,
-                  np.asarray(xs1, dtype=float), np.asarray(xs2, dtype=float), tabs)
-        plants = (plant.flat_params(False), plant.flat_params(True))
-        tr_in = np.zeros((n, 2))
-        args = (n, n_emd, n_fb, hp, *human_arrays, *inputs, *plants, cr.kind, cr.params,
-                cr.state, tr_in, *carried, *hist)
-        job = _Prepared(n, args, cr, xs, tr_in, plant, result)
-        if _prepare:
-            return job
-        for a in job.starts():
-            job.run_block(a)
-        return job.finish()
+    def compiled_args(self, cr: CompiledRobot, tr_in: np.ndarray, xs: np.ndarray) -> tuple:
+        """The arguments of :func:`_ticks` after (k0, k1), grouped as it documents.
 
-    for k in range(n):
-        # --- human: neural command (H1), applied n_emd later ----------------------------
-        kk = k + n_emd if k + n_emd < n else n - 1
-        m11, m12, m22, n1, n2 = dyn(th_int_load if load[kk] > 0 else th_int, qr[kk, 0],
-                                    qr[kk, 1], vr[kk, 0], vr[kk, 1])
-        d[0] = m11 * ar[kk, 0] + m12 * ar[kk, 1] + n1
-        d[1] = m12 * ar[kk, 0] + m22 * ar[kk, 1] + n2
-        hm.features(phi, vr[kk], ar[kk], qr[kk, 0], qr[kk, 1])
-        kd = k - n_fb
-        if kd >= 0:
-            e[0], e[1] = qr[kd, 0] - Q[kd, 0], qr[kd, 1] - Q[kd, 1]
-            de[0], de[1] = vr[kd, 0] - DQ[kd, 0], vr[kd, 1] - DQ[kd, 1]
-            hm.feedback(fb, e, de, kfb, bfb)
-        else:
-            e[0] = e[1] = fb[0] = fb[1] = 0.0
-        hm.command(u, d, fb, w, phi, s_eff)
-        hm.motor_noise(u, nz, xi[k], a_noise, b_noise, human.noise_const, human.noise_gain)
-        if k % BIN == 0:  # muscle capacity at the current posture, refreshed every 10 ms
-            lo[0], hi[0] = _interp(lo1, x0, dx, q1), _interp(hi1, x0, dx, q1)
-            lo[1], hi[1] = _interp(lo2, x0, dx, q2), _interp(hi2, x0, dx, q2)
-        sat[k] = hm.saturate(u, lo, hi)
-        CMD[k, 0], CMD[k, 1] = u[0], u[1]
-        C[k] = c_eff
-        # --- human: torque applied now (command of emd ago + impedance (H4)) ------------
-        if k >= n_emd:
-            a_now[0], a_now[1] = CMD[k - n_emd, 0], CMD[k - n_emd, 1]
-        else:
-            a_now[0], a_now[1] = hold[0], hold[1]
-        e_acc[0] += e[0]
-        e_acc[1] += e[1]
-        de[0], de[1] = vr[k, 0] - d1, vr[k, 1] - d2
-        e[0], e[1] = qr[k, 0] - q1, qr[k, 1] - q2
-        hm.impedance(imp, kst, bst, e, de)
-        th1, th2 = a_now[0] + imp[0], a_now[1] + imp[1]
-        KS[k, 0], KS[k, 1] = kst[0], kst[1]
-        # --- robot ---------------------------------------------------------------------
-        tm1, tm2, tr1, tr2 = tick(k, q1, q2, d1, d2, tim1, tim2)
-        # --- load and plant --------------------------------------------------------------
-        if (load[k] > 0) != load_on:
-            load_on = load[k] > 0
-            plant.set_load(load_on)
-        nq1, nq2, nd1, nd2, first = step(q1, q2, d1, d2, th1, th2, tm1, tm2, dt)
-        Q[k, 0], Q[k, 1], DQ[k, 0], DQ[k, 1] = q1, q2, d1, d2
-        DDQ[k, 0], DDQ[k, 1], TI[k, 0], TI[k, 1] = first[0], first[1], first[2], first[3]
-        TH[k, 0], TH[k, 1], IMP[k, 0], IMP[k, 1] = th1, th2, imp[0], imp[1]
-        TM[k, 0], TM[k, 1], TR[k, 0], TR[k, 1] = tm1, tm2, tr1, tr2
-        # --- sensor ----------------------------------------------------------------------
-        tim1 = a_sens * tim1 + (1 - a_sens) * (first[2] + xs1[k])
-        tim2 = a_sens * tim2 + (1 - a_sens) * (first[3] + xs2[k])
-        TIM[k, 0], TIM[k, 1] = tim1, tim2
-        # --- human: learning on delayed sensation (H2), co-activation per bin (H3) ------
-        if kd >= 0:
-            hm.features(phi_d, vr[kd], ar[kd], qr[kd, 0], qr[kd, 1])
-            if kd >= n_emd:
-                a_kd[0], a_kd[1] = CMD[kd - n_emd, 0], CMD[kd - n_emd, 1]
+        Parameters
+        ----------
+        cr : CompiledRobot
+        tr_in : ndarray of shape (n, 2)
+            τ_r per tick, filled block by block by the robot's source.
+        xs : ndarray of shape (7,)
+            The carried q1, q2, dq1, dq2, τ_i1, τ_i2 and load flag (updated in place).
+        """
+        x0, dx, lo1, hi1, lo2, hi2 = self.cap
+        lp = np.zeros(_N_LP)
+        lp[_LP_TOL], lp[_LP_A_SENS], lp[_LP_DT], lp[_LP_X0], lp[_LP_DX] = (
+            self.tol, self.a_sens, self.dt, x0, dx)
+        harr = (np.asarray(self.th_int, float), np.asarray(self.th_int_load, float), self.kfb,
+                self.bfb, self.k0, self.k1, self.s_eff, self.inertia, self.rhat, self.wj,
+                self.hold)
+        inputs = (self.qr, self.vr, self.ar, np.asarray(self.load, dtype=float), self.xi,
+                  self.xb, np.asarray(self.xs1, dtype=float), np.asarray(self.xs2, dtype=float),
+                  np.array([lo1, hi1, lo2, hi2], dtype=float))
+        plants = (self.plant.flat_params(False), self.plant.flat_params(True))
+        carried = (self.w, self.c, self.c_eff, self.nz, self.nb, self.lo, self.hi, self.kst,
+                   self.bst, self.e_acc, xs)
+        hist = (self.Q, self.DQ, self.DDQ, self.CMD, self.TH, self.IMP, self.TM, self.TR,
+                self.TI, self.TIM, self.C, self.KS, self.sat)
+        return ((self.n, self.n_emd, self.n_fb), hm.pack_tick_params(self.ts), lp, harr,
+                inputs, plants, (cr.kind, cr.params, cr.state, tr_in), carried, hist)
+
+    def run_python(self, robot: Robot) -> None:
+        """The reference loop: every tick with ``robot.tick``, in place on the histories.
+        One long loop on purpose: it is the statement-by-statement twin of the compiled
+        kernel :func:`_ticks` (same operations, same order), read against it line by line.
+        """
+        human, ts, plant, n, dt, n_emd, n_fb = (self.human, self.ts, self.plant, self.n,
+                                                 self.dt, self.n_emd, self.n_fb)
+        w, c, c_eff, nz, nb, lo, hi = self.w, self.c, self.c_eff, self.nz, self.nb, self.lo, self.hi
+        kst, bst, e_acc, hold, kfb, bfb, s_eff = (self.kst, self.bst, self.e_acc, self.hold,
+                                                  self.kfb, self.bfb, self.s_eff)
+        k0, k1, inertia, rhat, wj = self.k0, self.k1, self.inertia, self.rhat, self.wj
+        qr, vr, ar, load, xi, xb, xs1, xs2 = (self.qr, self.vr, self.ar, self.load, self.xi,
+                                              self.xb, self.xs1, self.xs2)
+        x0, dx, lo1, hi1, lo2, hi2 = self.cap
+        th_int, th_int_load, tol, a_sens = self.th_int, self.th_int_load, self.tol, self.a_sens
+        a_noise, b_noise, a_bic, b_bic = ts["a_noise"], ts["b_noise"], ts["a_bic"], ts["b_bic"]
+        mu, e_lo, e_hi = ts["mu"], ts["eff_lo"], ts["eff_hi"]
+        Q, DQ, DDQ, CMD, TH, IMP = self.Q, self.DQ, self.DDQ, self.CMD, self.TH, self.IMP
+        TM, TR, TI, TIM, C, KS, sat = self.TM, self.TR, self.TI, self.TIM, self.C, self.KS, self.sat
+        phi, phi_d = np.zeros((2, N_ADAPT - 1)), np.zeros((2, N_ADAPT - 1))
+        d, fb, u, e, de = (np.zeros(2) for _ in range(5))
+        imp, a_now, a_kd, ti_kd = (np.zeros(2) for _ in range(4))
+        tick, step, dyn = robot.tick, plant.step, Plant._dyn
+        q1, q2, d1, d2 = qr[0, 0], qr[0, 1], 0.0, 0.0
+        tim1 = tim2 = 0.0
+        load_on = load[0] > 0
+        for k in range(n):
+            # --- human: neural command (H1), applied n_emd later ----------------------------
+            kk = k + n_emd if k + n_emd < n else n - 1
+            m11, m12, m22, n1, n2 = dyn(th_int_load if load[kk] > 0 else th_int, qr[kk, 0],
+                                        qr[kk, 1], vr[kk, 0], vr[kk, 1])
+            d[0] = m11 * ar[kk, 0] + m12 * ar[kk, 1] + n1
+            d[1] = m12 * ar[kk, 0] + m22 * ar[kk, 1] + n2
+            hm.features(phi, vr[kk], ar[kk], qr[kk, 0], qr[kk, 1])
+            kd = k - n_fb
+            if kd >= 0:
+                e[0], e[1] = qr[kd, 0] - Q[kd, 0], qr[kd, 1] - Q[kd, 1]
+                de[0], de[1] = vr[kd, 0] - DQ[kd, 0], vr[kd, 1] - DQ[kd, 1]
+                hm.feedback(fb, e, de, kfb, bfb)
             else:
-                a_kd[0], a_kd[1] = hold[0], hold[1]
-            ti_kd[0], ti_kd[1] = TI[kd, 0], TI[kd, 1]
-            hm.adapt_internal_model(w, phi_d, a_kd, ti_kd, s_eff, mu, e_lo, e_hi)
-        if k % BIN == BIN - 1:
-            e_acc[0] /= BIN
-            e_acc[1] /= BIN
-            hm.vrule(c, e_acc, rhat, tol, human.cc_alpha, human.cc_beta, human.cc_gamma,
-                     human.cc_rate, human.cc_leak, BIN * dt, human.c_min, human.c_max)
-            e_acc[0] = e_acc[1] = 0.0
-            hm.biceps_drive(c_eff, c, nb, xb[k // BIN + 1], a_bic, b_bic, human.bic_noise,
-                            human.c_max)
-            hm.stiffness(kst, bst, c_eff, wj, k0, k1, human.imp_zeta, inertia, human.c_max)
-        q1, q2, d1, d2 = nq1, nq2, nd1, nd2
-
-    return result()
+                e[0] = e[1] = fb[0] = fb[1] = 0.0
+            hm.command(u, d, fb, w, phi, s_eff)
+            hm.motor_noise(u, nz, xi[k], a_noise, b_noise, human.noise_const, human.noise_gain)
+            if k % BIN == 0:  # muscle capacity at the current posture, refreshed every 10 ms
+                lo[0], hi[0] = _interp(lo1, x0, dx, q1), _interp(hi1, x0, dx, q1)
+                lo[1], hi[1] = _interp(lo2, x0, dx, q2), _interp(hi2, x0, dx, q2)
+            sat[k] = hm.saturate(u, lo, hi)
+            CMD[k, 0], CMD[k, 1] = u[0], u[1]
+            C[k] = c_eff
+            # --- human: torque applied now (command of emd ago + impedance (H4)) ------------
+            if k >= n_emd:
+                a_now[0], a_now[1] = CMD[k - n_emd, 0], CMD[k - n_emd, 1]
+            else:
+                a_now[0], a_now[1] = hold[0], hold[1]
+            e_acc[0] += e[0]
+            e_acc[1] += e[1]
+            de[0], de[1] = vr[k, 0] - d1, vr[k, 1] - d2
+            e[0], e[1] = qr[k, 0] - q1, qr[k, 1] - q2
+            hm.impedance(imp, kst, bst, e, de)
+            th1, th2 = a_now[0] + imp[0], a_now[1] + imp[1]
+            KS[k, 0], KS[k, 1] = kst[0], kst[1]
+            # --- robot ---------------------------------------------------------------------
+            tm1, tm2, tr1, tr2 = tick(k, q1, q2, d1, d2, tim1, tim2)
+            # --- load and plant --------------------------------------------------------------
+            if (load[k] > 0) != load_on:
+                load_on = load[k] > 0
+                plant.set_load(load_on)
+            nq1, nq2, nd1, nd2, first = step(q1, q2, d1, d2, th1, th2, tm1, tm2, dt)
+            Q[k, 0], Q[k, 1], DQ[k, 0], DQ[k, 1] = q1, q2, d1, d2
+            DDQ[k, 0], DDQ[k, 1], TI[k, 0], TI[k, 1] = first[0], first[1], first[2], first[3]
+            TH[k, 0], TH[k, 1], IMP[k, 0], IMP[k, 1] = th1, th2, imp[0], imp[1]
+            TM[k, 0], TM[k, 1], TR[k, 0], TR[k, 1] = tm1, tm2, tr1, tr2
+            # --- sensor ----------------------------------------------------------------------
+            tim1 = a_sens * tim1 + (1 - a_sens) * (first[2] + xs1[k])
+            tim2 = a_sens * tim2 + (1 - a_sens) * (first[3] + xs2[k])
+            TIM[k, 0], TIM[k, 1] = tim1, tim2
+            # --- human: learning on delayed sensation (H2), co-activation per bin (H3) ------
+            if kd >= 0:
+                hm.features(phi_d, vr[kd], ar[kd], qr[kd, 0], qr[kd, 1])
+                if kd >= n_emd:
+                    a_kd[0], a_kd[1] = CMD[kd - n_emd, 0], CMD[kd - n_emd, 1]
+                else:
+                    a_kd[0], a_kd[1] = hold[0], hold[1]
+                ti_kd[0], ti_kd[1] = TI[kd, 0], TI[kd, 1]
+                hm.adapt_internal_model(w, phi_d, a_kd, ti_kd, s_eff, mu, e_lo, e_hi)
+            if k % BIN == BIN - 1:
+                e_acc[0] /= BIN
+                e_acc[1] /= BIN
+                hm.vrule(c, e_acc, rhat, tol, human.cc_alpha, human.cc_beta, human.cc_gamma,
+                         human.cc_rate, human.cc_leak, BIN * dt, human.c_min, human.c_max)
+                e_acc[0] = e_acc[1] = 0.0
+                hm.biceps_drive(c_eff, c, nb, xb[k // BIN + 1], a_bic, b_bic, human.bic_noise,
+                                human.c_max)
+                hm.stiffness(kst, bst, c_eff, wj, k0, k1, human.imp_zeta, inertia, human.c_max)
+            q1, q2, d1, d2 = nq1, nq2, nd1, nd2
 
 
 class _Prepared:
