@@ -81,7 +81,7 @@ def _run(kind, out, seed, quick, data, subjects, models, executor, jobs, address
         if diff:
             model_over[fam] = diff
     cfg = replace(sections["evaluate"], model_overrides=model_over,
-                  human=changed(sections["human"], defaults["human"]))
+                  human=sections["human"])
     path = evaluate(kind, cfg, out, progress=progress_enabled(json_out))
     if json_out:
         import json

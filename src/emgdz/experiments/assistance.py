@@ -27,6 +27,7 @@ import numpy as np
 import pandas as pd
 
 from emgdz.experiments.sweep import Job, run_jobs
+from emgdz.sim.human import HumanParams, from_overrides, overrides_of
 
 log = logging.getLogger("emgdz")
 
@@ -238,13 +239,14 @@ def run_assistance(out: str | Path, *, n_subjects: int = 5, seed: int = 0,
                    cohort_seed: int = 0, duration: float = 30.0, tasks=TASK_ORDER,
                    conditions=CONDITIONS, executor: str = "process", n_jobs: int = 2,
                    address: str | None = None, progress: bool = False,
-                   model: str = "4hnn", human: dict | None = None,
+                   model: str = "4hnn", human: HumanParams | dict | None = None,
                    envelope: str = "causal", threshold: dict | None = None, submitit=None,
                    model_overrides: dict | None = None, also=()
                    ) -> tuple[pd.DataFrame, dict]:
-    """Run experiment 2 as a resumable sweep (one job per subject). ``human`` overrides
-    fields of :class:`~emgdz.sim.human.HumanParams` for every subject and condition alike
-    (for sensitivity studies; the default is the documented model). ``envelope``: the
+    """Run experiment 2 as a resumable sweep (one job per subject). ``human``: the
+    :class:`~emgdz.sim.human.HumanParams` of every subject and condition alike, or a mapping
+    of the fields that differ from the documented model (for sensitivity studies; the
+    default is the documented model). ``envelope``: the
     features the model is trained on (the pipeline always computes causal ones; a
     zero-phase model shows what the paper's offline bound says about the online error).
     ``threshold`` (``{"rule", "level", "beta", "n_calibration"}``) enables condition
@@ -259,12 +261,14 @@ def run_assistance(out: str | Path, *, n_subjects: int = 5, seed: int = 0,
     """
     from emgdz._core.validation import check_option
     from emgdz.data.schema import ENVELOPE_KINDS
-    from emgdz.experiments.validate import check_human_overrides
-
-    check_human_overrides(human)
+    if isinstance(human, HumanParams):            # the context's form: fields that differ
+        over = overrides_of(human)
+    else:
+        from_overrides(human)
+        over = dict(human or {})
     variants = [(envelope, tuple(conditions))] + [(e, tuple(c)) for e, c in also]
     common = {"cohort_seed": cohort_seed, "duration": duration, "tasks": list(tasks),
-              "human": dict(human or {})}
+              "human": over}
     if threshold:
         common["threshold"] = dict(threshold)
     if model_overrides:

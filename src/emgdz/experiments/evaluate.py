@@ -29,6 +29,7 @@ from emgdz._core.io import atomic_write_text, check_output, remove_stale
 from emgdz._core.validation import check_option
 from emgdz._core.workers import cores
 from emgdz.runs import RunDir
+from emgdz.sim.human import HumanParams, from_overrides, overrides_of
 
 log = logging.getLogger("emgdz")
 
@@ -57,13 +58,14 @@ class EvalConfig:
     submitit: tuple[tuple[str, object], ...] = ()
     #: per family, fields of ModelConfig that differ from configs/models/<family>.yaml
     model_overrides: dict = field(default_factory=dict)
-    #: fields of sim.human.HumanParams that differ from the documented model (experiment 2)
-    human: dict = field(default_factory=dict)
+    #: the simulated human of experiment 2: a HumanParams (the CLI's ``human`` section), or
+    #: a mapping of fields that differ from the documented model ({}: none)
+    human: HumanParams | dict = field(default_factory=dict)
 
     def resolved(self) -> EvalConfig:
-        from emgdz.experiments.validate import check_human_overrides
-
-        check_human_overrides(self.human)                 # before any output exists
+        h = self.human
+        human = h if isinstance(h, HumanParams) else from_overrides(h)
+        overrides_of(human)                               # before any output exists
         q = self.quick
         return EvalConfig(
             quick=q, seed=self.seed, data=self.data,
@@ -73,7 +75,7 @@ class EvalConfig:
             assist_tasks=tuple(self.assist_tasks), envelopes=tuple(self.envelopes),
             executor=self.executor, jobs=self.jobs, address=self.address,
             submitit=tuple(self.submitit), model_overrides=dict(self.model_overrides),
-            human=dict(self.human))
+            human=human)
 
     def submitit_options(self):
         from emgdz.experiments.sweep import SubmititOptions
@@ -81,7 +83,9 @@ class EvalConfig:
         return SubmititOptions(**dict(self.submitit))
 
     def key(self, kind: str) -> str:
-        d = asdict(self.resolved())
+        r = self.resolved()
+        d = asdict(r)                                     # the overrides, as keys held them
+        d["human"] = dict(self.human) if isinstance(self.human, dict) else overrides_of(r.human)
         for k in ("executor", "jobs", "address", "submitit"):
             d.pop(k)
         for k in ("model_overrides", "human"):           # keys of runs without overrides

@@ -41,6 +41,7 @@ import numpy as np
 import pandas as pd
 
 from emgdz.experiments.sweep import Job, run_jobs
+from emgdz.sim.human import PER_SUBJECT, from_overrides
 
 log = logging.getLogger("emgdz")
 
@@ -77,31 +78,12 @@ def frozen_human():
     return HumanParams()
 
 
-#: HumanParams fields each simulated subject draws for itself (its spec): an override of
-#: them would silently do nothing, so it is refused.
-PER_SUBJECT = ("c_base", "noise_gain", "emd", "model_error")
-
-
 def check_human_overrides(over: dict | None) -> dict:
-    """Validate overrides of :class:`~emgdz.sim.human.HumanParams` (``human.KEY``): known
-    fields, not drawn per subject, values the model accepts. Returns them unchanged."""
-    from dataclasses import fields, replace
-
-    from emgdz._core.validation import lookup
-
-    over = dict(over or {})
-    names = {f.name: f for f in fields(frozen_human())}
-    for key in over:
-        lookup(names, key, "human parameter")
-        if key in PER_SUBJECT:
-            raise ValueError(f"human.{key} is drawn per simulated subject (SubjectSpec); an "
-                             "override would not reach the subjects. Per-subject fields: "
-                             f"{', '.join(PER_SUBJECT)}")
-    try:
-        replace(frozen_human(), **over)
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f"human overrides {over}: {exc}") from None
-    return over
+    """Validate overrides of :class:`~emgdz.sim.human.HumanParams` (``human.KEY``) with
+    :func:`emgdz.sim.human.from_overrides` (known fields, not drawn per subject, values the
+    model accepts). Returns them unchanged."""
+    from_overrides(over)
+    return dict(over or {})
 
 
 def experiment_settings(context: dict):
@@ -113,8 +95,7 @@ def experiment_settings(context: dict):
     from emgdz.sim.subject import SimSettings
     from emgdz.sim.tasks import TaskSettings
 
-    over = check_human_overrides(context.get("human"))
-    human = replace(frozen_human(), **over)
+    human = from_overrides(context.get("human"))        # the job's one check of them
     tasks = replace(TaskSettings(duration=float(context.get("duration", 30.0))),
                     **context.get("task_settings", {}))
     return SimSettings(tasks=tasks, human=human)

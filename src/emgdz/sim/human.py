@@ -76,9 +76,13 @@ serve every control condition, the validation experiments
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from collections.abc import Mapping
+from dataclasses import asdict, dataclass, field, fields, replace
+from typing import Any
 
 import numpy as np
+
+from emgdz._core.validation import lookup
 
 #: Features of the internal model of the robot per joint: 7 reference-state features and
 #: the efference copy (the subject's own active torque, scaled).
@@ -161,9 +165,76 @@ class HumanParams:
 
 
 #: HumanParams fields each simulated subject draws for itself (its
-#: :class:`~emgdz.sim.subject.SubjectSpec`, :meth:`~emgdz.sim.subject.SimulatedSubject`):
+#: :class:`~emgdz.sim.subject.SubjectSpec`, read by
+#: :class:`~emgdz.sim.subject.SimulatedSubject`):
 #: an override of them would silently do nothing, so :func:`from_overrides` refuses it.
 PER_SUBJECT = ("c_base", "noise_gain", "emd", "model_error")
+
+
+def _per_subject_error(key: str) -> ValueError:
+    return ValueError(f"human.{key} is drawn per simulated subject (SubjectSpec); an "
+                      "override would not reach the subjects. Per-subject fields: "
+                      f"{', '.join(PER_SUBJECT)}")
+
+
+def from_overrides(over: Mapping[str, Any] | None) -> HumanParams:
+    """The documented :class:`HumanParams` with the overrides ``over`` (``human.KEY``): the
+    one check of an override mapping (known fields, not drawn per subject, values the model
+    accepts).
+
+    Parameters
+    ----------
+    over : mapping or None
+        Field name -> value.
+
+    Returns
+    -------
+    HumanParams
+
+    Raises
+    ------
+    ValueError
+        An unknown field (with the valid names and a close match), a field of
+        :data:`PER_SUBJECT`, or a value :class:`HumanParams` refuses.
+    """
+    over = dict(over or {})
+    base = HumanParams()
+    names = {f.name: f for f in fields(base)}
+    for key in over:
+        lookup(names, key, "human parameter")
+        if key in PER_SUBJECT:
+            raise _per_subject_error(key)
+    try:
+        return replace(base, **over)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"human overrides {over}: {exc}") from None
+
+
+def overrides_of(human: HumanParams) -> dict[str, Any]:
+    """The fields of ``human`` that differ from the documented :class:`HumanParams` (the
+    form a sweep context and a run key hold; :func:`from_overrides` reads it back).
+
+    Parameters
+    ----------
+    human : HumanParams
+
+    Returns
+    -------
+    dict
+        Field name -> value (tuples kept), in field order.
+
+    Raises
+    ------
+    ValueError
+        When a field of :data:`PER_SUBJECT` differs (it would not reach the subjects).
+    """
+    a, b = asdict(human), asdict(HumanParams())
+    over = {k: v for k, v in a.items() if b.get(k) != v}
+    for key in over:
+        if key in PER_SUBJECT:
+            raise _per_subject_error(key)
+    return over
+
 
 #: Slots of ``hp``, the flat array of the scalars the compiled tick
 #: (:func:`emgdz.sim.loop._ticks`) reads: :func:`tick_scalars` gives their values by name
@@ -391,5 +462,6 @@ def muscle_geometry(muscles, q_mid=(0.8, 1.0)) -> tuple[np.ndarray, np.ndarray]:
 
 __all__ = ["BICEPS", "HP_SLOTS", "N_ADAPT", "N_HP", "N_MUSCLES", "PER_SUBJECT", "HumanParams",
            "HumanState", "adapt_internal_model", "biceps_drive", "command", "feedback",
-           "features", "impedance", "motor_noise", "muscle_geometry", "pack_tick_params",
-           "saturate", "stiffness", "tick_scalars", "vrule"]
+           "features", "from_overrides", "impedance", "motor_noise", "muscle_geometry",
+           "overrides_of", "pack_tick_params", "saturate", "stiffness", "tick_scalars",
+           "vrule"]
