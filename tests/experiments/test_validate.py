@@ -142,3 +142,25 @@ def test_summary_counts_the_subjects_that_reproduce_each_effect():
     s = va.summarise(pd.concat([good, bad])).set_index("effect")
     assert s.loc["lenzi_activation", "subjects"] == "1/2"
     assert s.loc["gribble", "subjects"] == "2/2"
+
+
+def test_human_params_travel_as_the_dataclass():
+    """The CLI's HumanParams reaches the run as itself (no dict round trip), with the run
+    key of its overrides mapping; a per-subject field differing is refused with the
+    message of the mapping form; the sweep context's form reads back to the same model."""
+    from dataclasses import replace
+
+    from emgdz.experiments.evaluate import EvalConfig
+    from emgdz.sim.human import HumanParams, from_overrides, overrides_of
+
+    h = replace(HumanParams(), cc_rate=0.2, imp_k0=(9.0, 7.0))
+    cfg = EvalConfig(human=h).resolved()
+    assert cfg.human is h
+    assert EvalConfig(human=h).key("assistance") == EvalConfig(
+        human={"cc_rate": 0.2, "imp_k0": (9.0, 7.0)}).key("assistance")
+    assert EvalConfig(human=HumanParams()).key("x") == EvalConfig().key("x")
+    assert overrides_of(h) == {"cc_rate": 0.2, "imp_k0": (9.0, 7.0)}
+    assert from_overrides(overrides_of(h)) == h
+    assert va.experiment_settings({"human": overrides_of(h)}).human == h
+    with pytest.raises(ValueError, match="human.c_base is drawn per simulated subject"):
+        EvalConfig(human=replace(HumanParams(), c_base=0.1)).resolved()

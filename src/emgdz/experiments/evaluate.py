@@ -83,9 +83,9 @@ class EvalConfig:
         return SubmititOptions(**dict(self.submitit))
 
     def key(self, kind: str) -> str:
-        r = self.resolved()
-        d = asdict(r)                                     # the overrides, as keys held them
-        d["human"] = dict(self.human) if isinstance(self.human, dict) else overrides_of(r.human)
+        d = asdict(self.resolved())                       # the overrides, as keys held them
+        h = self.human
+        d["human"] = dict(h) if isinstance(h, dict) else overrides_of(h)
         for k in ("executor", "jobs", "address", "submitit"):
             d.pop(k)
         for k in ("model_overrides", "human"):           # keys of runs without overrides
