@@ -31,6 +31,7 @@ from emgdz._core.validation import check_option, lookup
 from emgdz._core.workers import cores
 from emgdz.models.config import MODEL_NAMES
 from emgdz.runs import RunDir
+from emgdz.sim.human import HumanParams, from_overrides, overrides_of
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -166,13 +167,14 @@ class EvalConfig:
     submitit: tuple[tuple[str, object], ...] = ()
     #: per family, fields of ModelConfig that differ from configs/models/<family>.yaml
     model_overrides: dict = field(default_factory=dict)
-    #: fields of sim.human.HumanParams that differ from the documented model (experiment 2)
-    human: dict = field(default_factory=dict)
+    #: the simulated human of experiment 2: a HumanParams (the CLI's ``human`` section), or
+    #: a mapping of fields that differ from the documented model ({}: none)
+    human: HumanParams | dict = field(default_factory=dict)
 
     def resolved(self) -> EvalConfig:
-        from emgdz.experiments.validate import check_human_overrides
-
-        check_human_overrides(self.human)                 # before any output exists
+        h = self.human
+        human = h if isinstance(h, HumanParams) else from_overrides(h)
+        overrides_of(human)                               # before any output exists
         q = self.quick
         return EvalConfig(
             quick=q, seed=self.seed, data=self.data,
@@ -182,7 +184,7 @@ class EvalConfig:
             assist_tasks=tuple(self.assist_tasks), envelopes=tuple(self.envelopes),
             executor=self.executor, jobs=self.jobs, address=self.address,
             submitit=tuple(self.submitit), model_overrides=dict(self.model_overrides),
-            human=dict(self.human))
+            human=human)
 
     def submitit_options(self):
         from emgdz.experiments.sweep import SubmititOptions
@@ -190,7 +192,9 @@ class EvalConfig:
         return SubmititOptions(**dict(self.submitit))
 
     def key(self, kind: str) -> str:
-        d = asdict(self.resolved())
+        d = asdict(self.resolved())                       # the overrides, as keys held them
+        h = self.human
+        d["human"] = dict(h) if isinstance(h, dict) else overrides_of(h)
         for k in ("executor", "jobs", "address", "submitit"):
             d.pop(k)
         for k in ("model_overrides", "human"):           # keys of runs without overrides
