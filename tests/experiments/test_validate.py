@@ -151,6 +151,7 @@ def test_human_params_travel_as_the_dataclass():
     from dataclasses import replace
 
     from emgdz.experiments.evaluate import EvalConfig
+
     from emgdz.sim.human import HumanParams, from_overrides, overrides_of
 
     h = replace(HumanParams(), cc_rate=0.2, imp_k0=(9.0, 7.0))
