@@ -150,8 +150,7 @@ def test_human_params_travel_as_the_dataclass():
     message of the mapping form; the sweep context's form reads back to the same model."""
     from dataclasses import replace
 
-    from emgdz.experiments.evaluate import EvalConfig
-
+    from emgdz.evaluate import EvalConfig
     from emgdz.sim.human import HumanParams, from_overrides, overrides_of
 
     h = replace(HumanParams(), cc_rate=0.2, imp_k0=(9.0, 7.0))

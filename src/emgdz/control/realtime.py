@@ -480,6 +480,9 @@ class AssistPipeline:
         wd.last_valid = (float(sf[_FF_LV0]), float(sf[_FF_LV1]))
 
 
+# One long kernel on purpose: numba compiles it to one loop over the block's ticks, with the
+# pipeline state in local variables (split into functions, each call would read and write
+# the flat state arrays again); every step maps to a method of AssistPipeline or Watchdog.
 def _tick_block(k0, k1, si, sf, rel_i, rel_state, rel_v, out):
     """:meth:`AssistPipeline.tick` for k = k0..k1-1 (with the :class:`Watchdog` methods it
     calls inlined) on flat state: ``si`` (int64) and ``sf`` (float64) in the ``_FI_*`` /

@@ -187,10 +187,8 @@ def _trial_stats(sim, res, rng) -> dict:
 
 def validate_job(job: Job, context: dict) -> dict:
     """The three validation protocols for one simulated subject."""
-    import torch
+    import torch  # lazy: torch only in the worker that trains the Lenzi model
 
-    from emgdz.control import Scaled
-    from emgdz.models import model_config, train_model
     from emgdz.sim.cohort import cohort_specs
     from emgdz.sim.subject import SimulatedSubject
     from emgdz.sim.tasks import make_task
@@ -204,16 +202,25 @@ def validate_job(job: Job, context: dict) -> dict:
     s_fam, s_lenzi, s_franklin, s_gribble = ss.spawn(4)
     proto = {"n_null": N_NULL, "n_learn": N_LEARN, "gains": LENZI_GAINS,
              "tolerances": GRIBBLE_TOLERANCES, **context.get("protocol", {})}
-    rows = []
     # familiarisation: two null-field RR trials (the state every protocol starts from)
     for sd in s_fam.spawn(2):
         sim.run("rr", "field", np.random.default_rng(sd), session="fam", robot=FieldRobot)
     fam = sim.states["fam"].copy()
     rr_ref = make_task("rr", sim.geometry, np.random.default_rng(0), settings.tasks)
 
-    # --- Franklin 2003 / Burdet 2001 ------------------------------------------------------
+    rows = _franklin(sim, fam, rr_ref, proto, s_franklin)
+    rows += _gribble(sim, fam, rr_ref, proto, s_gribble)
+    rows += _lenzi(sim, settings, proto, s_lenzi, job.seed)
+    for r in rows:
+        r["subject"] = job.subject
+    return {"rows": rows}
+
+
+def _franklin(sim, fam, rr_ref, proto: dict, ss) -> list[dict]:
+    """Franklin 2003 / Burdet 2001: null-field trials, then each force field learnt."""
+    rows = []
     n_null = int(proto["n_null"])
-    seeds = s_franklin.spawn(n_null + int(proto["n_learn"]))
+    seeds = ss.spawn(n_null + int(proto["n_learn"]))
     for kind, gain in FIELDS.items():
         sim.states[kind] = fam.copy()
         for t, sd in enumerate(seeds):
@@ -224,8 +231,13 @@ def validate_job(job: Job, context: dict) -> dict:
             rows.append({"protocol": "franklin", "field": kind, "trial": t - n_null + 1,
                          "phase": "nf" if t < n_null else "field",
                          **_trial_stats(sim, res, rng)})
-    # --- Gribble 2003 -----------------------------------------------------------------------
-    seeds = s_gribble.spawn(2)
+    return rows
+
+
+def _gribble(sim, fam, rr_ref, proto: dict, ss) -> list[dict]:
+    """Gribble 2003: reaching at each accuracy tolerance."""
+    rows = []
+    seeds = ss.spawn(2)
     for tol in proto["tolerances"]:
         key = f"tol{tol}"
         sim.states[key] = fam.copy()
@@ -236,14 +248,24 @@ def validate_job(job: Job, context: dict) -> dict:
             if t == len(seeds) - 1:
                 rows.append({"protocol": "gribble", "tolerance": float(tol),
                              **_trial_stats(sim, res, rng)})
-    # --- Lenzi 2012 -------------------------------------------------------------------------
-    s_train, s_tr, s_gain = s_lenzi.spawn(3)
+    return rows
+
+
+def _lenzi(sim, settings, proto: dict, ss, seed: int) -> list[dict]:
+    """Lenzi 2012: proportional EMG assistance at each gain, from the subject's own drive
+    (an ideal estimator) and from a trained MVLR."""
+    from emgdz.control import Scaled
+    from emgdz.models import model_config, train_model
+    from emgdz.sim.tasks import make_task
+
+    rows = []
+    s_train, s_tr, s_gain = ss.spawn(3)
     trials = []
     for k, sd in enumerate(s_train.spawn(3)):
         rng = np.random.default_rng(sd)
         res = sim.run("random_tracking", "viscous", rng, session="viscous")
         trials.append(sim.to_trial(res, f"T{k}", rng, condition="viscous").trial)
-    model = train_model(trials, model=model_config("mvlr"), random_state=job.seed)
+    model = train_model(trials, model=model_config("mvlr"), random_state=seed)
     sim.run("ptt", "transparent", np.random.default_rng(s_tr), session="tr")
     tr_state = sim.states["tr"].copy()
     g_seeds = s_gain.spawn(4)
@@ -269,9 +291,7 @@ def validate_job(job: Job, context: dict) -> dict:
                 if t == 1:
                     rows.append({"protocol": "lenzi", "gain": float(g),
                                  "estimator": estimator, **_trial_stats(sim, res, rng_emg)})
-    for r in rows:
-        r["subject"] = job.subject
-    return {"rows": rows}
+    return rows
 
 
 def run_validate(out: str | Path, *, n_subjects: int = 3, seed: int = 0, cohort_seed: int = 0,

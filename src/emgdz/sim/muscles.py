@@ -149,6 +149,20 @@ class MuscleModel:
         tau = np.atleast_2d(np.asarray(tau, dtype=float))
         A = self.torque_matrix(q)
         n = tau.shape[0]
+        c = self._cocontraction(cocontraction, n)
+        if not np.isfinite(tau).all():
+            raise ValueError("tau must be finite")
+        if _jit.ENABLED:                 # the same algorithm per sample, compiled
+            a = np.empty((n, A.shape[2]))
+            fnorm = np.empty(n)
+            _share_kernel(np.ascontiguousarray(tau), np.ascontiguousarray(A),
+                          np.ascontiguousarray(c), a, fnorm, int(max_iter), float(tol))
+        else:
+            a, fnorm = _newton_share(tau, A, c, max_iter, tol)
+        return a, self._report_infeasible(fnorm, n)
+
+    def _cocontraction(self, cocontraction, n: int) -> np.ndarray:
+        """The co-contraction level per sample and muscle, shape (n, n_muscles), checked."""
         c = np.asarray(cocontraction, dtype=float)
         if c.ndim == 2:
             if c.shape != (n, len(self.names)):
@@ -159,60 +173,7 @@ class MuscleModel:
             c = np.broadcast_to(c, (n,))[:, None].repeat(len(self.names), axis=1)
         if np.any((c < 0) | (c >= 1)) or not np.isfinite(c).all():
             raise ValueError("cocontraction must be in [0, 1)")
-        if not np.isfinite(tau).all():
-            raise ValueError("tau must be finite")
-        lam = np.zeros((n, 2))
-
-        def evaluate(rows, lam_rows):
-            """z, a, the residual F = grad Phi and the dual objective Phi (convex)."""
-            z = c[rows] + np.einsum("nij,ni->nj", A[rows], lam_rows)
-            a = np.clip(z, 0.0, 1.0)
-            psi = np.where(z < 0, 0.0, np.where(z > 1, z - 0.5, 0.5 * z * z)).sum(axis=1)
-            F = np.einsum("nij,nj->ni", A[rows], a) - tau[rows]
-            return z, a, F, psi - (lam_rows * tau[rows]).sum(axis=1)
-
-        if _jit.ENABLED:                 # the same algorithm per sample, compiled
-            a = np.empty((n, A.shape[2]))
-            fnorm = np.empty(n)
-            _share_kernel(np.ascontiguousarray(tau), np.ascontiguousarray(A),
-                          np.ascontiguousarray(c), a, fnorm, int(max_iter), float(tol))
-            return a, self._report_infeasible(fnorm, n)
-        rows = np.arange(n)
-        scale = np.einsum("nij,nij->n", A, A)
-        z, a, F, phi = evaluate(rows, lam)
-        fnorm = np.abs(F).max(axis=1)
-        for _ in range(max_iter):
-            act = rows[fnorm > tol]
-            if act.size == 0:
-                break
-            free = (z[act] >= 0) & (z[act] <= 1)
-            Af = A[act] * free[:, None, :]
-            J = np.einsum("nij,nkj->nik", Af, Af)
-            # Levenberg-style regularisation scaled by the full A A^T: where every muscle
-            # acting in some direction is saturated, the step falls back to a gradient step
-            J[:, [0, 1], [0, 1]] += 1e-6 * scale[act, None]
-            d = np.linalg.solve(J, F[act][..., None])[..., 0]
-            slope = (F[act] * d).sum(axis=1)
-            t = np.ones(act.size)
-            pending = np.ones(act.size, dtype=bool)
-            for _ in range(30):  # Armijo backtracking on the convex dual objective
-                sub = act[pending]
-                cand = lam[sub] - t[pending, None] * d[pending]
-                zc, ac, Fc, pc = evaluate(sub, cand)
-                ok = pc <= phi[sub] - 1e-4 * t[pending] * slope[pending] + 1e-14 * np.abs(
-                    phi[sub])
-                acc = sub[ok]
-                lam[acc], z[acc], a[acc] = cand[ok], zc[ok], ac[ok]
-                F[acc], phi[acc] = Fc[ok], pc[ok]
-                idx = np.flatnonzero(pending)
-                pending[idx[ok]] = False
-                if not pending.any():
-                    break
-                t[pending] *= 0.5
-            fnorm[act] = np.abs(F[act]).max(axis=1)
-            if pending.all():
-                break  # no descent anywhere: the remaining samples are infeasible
-        return a, self._report_infeasible(fnorm, n)
+        return c
 
     @staticmethod
     def _report_infeasible(fnorm: np.ndarray, n: int) -> np.ndarray:
@@ -255,6 +216,61 @@ class MuscleModel:
             prev = prev + gain * (u[k] - prev)
             out[k] = prev
         return out
+
+
+
+def _newton_share(tau: np.ndarray, A: np.ndarray, c: np.ndarray, max_iter: int,
+                  tol: float) -> tuple[np.ndarray, np.ndarray]:
+    """:meth:`MuscleModel.load_share`'s Newton iteration on the dual, vectorised over samples
+    (numpy; the compiled path is :func:`_share_kernel`). Returns the activations (n, m)
+    and the final residual max-norm per sample (N·m)."""
+    n = tau.shape[0]
+    lam = np.zeros((n, 2))
+
+    def evaluate(rows, lam_rows):
+        """z, a, the residual F = grad Phi and the dual objective Phi (convex)."""
+        z = c[rows] + np.einsum("nij,ni->nj", A[rows], lam_rows)
+        a = np.clip(z, 0.0, 1.0)
+        psi = np.where(z < 0, 0.0, np.where(z > 1, z - 0.5, 0.5 * z * z)).sum(axis=1)
+        F = np.einsum("nij,nj->ni", A[rows], a) - tau[rows]
+        return z, a, F, psi - (lam_rows * tau[rows]).sum(axis=1)
+
+    rows = np.arange(n)
+    scale = np.einsum("nij,nij->n", A, A)
+    z, a, F, phi = evaluate(rows, lam)
+    fnorm = np.abs(F).max(axis=1)
+    for _ in range(max_iter):
+        act = rows[fnorm > tol]
+        if act.size == 0:
+            break
+        free = (z[act] >= 0) & (z[act] <= 1)
+        Af = A[act] * free[:, None, :]
+        J = np.einsum("nij,nkj->nik", Af, Af)
+        # Levenberg-style regularisation scaled by the full A A^T: where every muscle
+        # acting in some direction is saturated, the step falls back to a gradient step
+        J[:, [0, 1], [0, 1]] += 1e-6 * scale[act, None]
+        d = np.linalg.solve(J, F[act][..., None])[..., 0]
+        slope = (F[act] * d).sum(axis=1)
+        t = np.ones(act.size)
+        pending = np.ones(act.size, dtype=bool)
+        for _ in range(30):  # Armijo backtracking on the convex dual objective
+            sub = act[pending]
+            cand = lam[sub] - t[pending, None] * d[pending]
+            zc, ac, Fc, pc = evaluate(sub, cand)
+            ok = pc <= phi[sub] - 1e-4 * t[pending] * slope[pending] + 1e-14 * np.abs(
+                phi[sub])
+            acc = sub[ok]
+            lam[acc], z[acc], a[acc] = cand[ok], zc[ok], ac[ok]
+            F[acc], phi[acc] = Fc[ok], pc[ok]
+            idx = np.flatnonzero(pending)
+            pending[idx[ok]] = False
+            if not pending.any():
+                break
+            t[pending] *= 0.5
+        fnorm[act] = np.abs(F[act]).max(axis=1)
+        if pending.all():
+            break  # no descent anywhere: the remaining samples are infeasible
+    return a, fnorm
 
 
 def _dual(tau, A, c, lam0, lam1, z, a, F):
