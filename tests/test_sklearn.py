@@ -26,7 +26,7 @@ from sklearn.utils.estimator_checks import parametrize_with_checks  # noqa: E402
 from emgdz.bound import BoundedLinearHead  # noqa: E402
 from emgdz.models import model_config, train_model  # noqa: E402
 from emgdz.sklearn import EMGTorqueRegressor, make_xy  # noqa: E402
-from tests.models.test_models import FAST, synthetic_trials  # noqa: E402
+from tests.models.test_train import FAST, synthetic_trials  # noqa: E402
 
 LSTM_FAST = EMGTorqueRegressor("lstm", window=1, hidden=8, max_epochs=2, patience=2)
 

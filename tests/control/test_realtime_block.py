@@ -20,7 +20,7 @@ from emgdz.control import realtime as rt
 from emgdz.control.realtime import AssistPipeline
 from emgdz.control.safety import Watchdog
 from emgdz.models import model_config, train_model
-from tests.models.test_models import synthetic_trials
+from tests.models.test_train import synthetic_trials
 
 needs_jit = pytest.mark.skipif(not _jit.ENABLED, reason="numba not installed or EMGDZ_JIT=0")
 

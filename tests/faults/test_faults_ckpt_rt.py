@@ -378,7 +378,7 @@ def test_load_arrays_refuses_a_tampered_file(sweep_base, tmp_path):
 @pytest.fixture(scope="module")
 def rt_models():
     from emgdz.models import model_config, train_model
-    from tests.models.test_models import synthetic_trials
+    from tests.models.test_train import synthetic_trials
 
     trials = synthetic_trials()[:2]
     return {"4hnn": train_model(trials, model=model_config("4hnn", max_epochs=5)),

@@ -8,7 +8,7 @@ from emgdz.control import DeadZone
 from emgdz.emg import envelope
 from emgdz.live import LiveRunner, StreamMonitor
 from emgdz.models import model_config, train_model
-from tests.models.test_models import synthetic_trials
+from tests.models.test_train import synthetic_trials
 
 FS = 2000.0
 

@@ -13,7 +13,7 @@ from emgdz.models import model_config, train_model
 from emgdz.models.adam import Adam
 from emgdz.models.families import FAMILIES
 from emgdz.models.nets import FEATURES, TorqueModel
-from tests.models.test_models import synthetic_trials
+from tests.models.test_train import synthetic_trials
 
 
 def _train(family, make_opt, *, steps=40, weight_decay=0.0, drop_grad_every=0):

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from emgdz.models import model_config, train_model
-from tests.models.test_models import FAST, synthetic_trials
+from tests.models.test_train import FAST, synthetic_trials
 
 
 @pytest.mark.parametrize("name", ["4hnn", "mvlr"])

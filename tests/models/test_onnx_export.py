@@ -10,7 +10,7 @@ from typer.testing import CliRunner
 from emgdz.control import DeadZone
 from emgdz.models import MODEL_NAMES, model_config, train_model
 from emgdz.models.windows import make_inputs
-from tests.models.test_models import FAST, synthetic_trials
+from tests.models.test_train import FAST, synthetic_trials
 
 pytest.importorskip("onnxruntime")
 pytest.importorskip("onnx")

@@ -12,7 +12,7 @@ A well-formed numeric file (ASCII, no quotes, every line with the header's numbe
 fields, no blank line inside, every kept cell a finite float) is parsed by pandas' C float
 parser, in blocks (:func:`_fast_columns`, about 8× faster); anything else, and any file the
 fast pass is unsure of, goes through the strict path, so what is accepted, the values
-read and every error message are the strict path's (``tests/data/test_csv_fast.py``).
+read and every error message are the strict path's (``tests/data/test_csvio.py``).
 """
 
 from __future__ import annotations

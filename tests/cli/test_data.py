@@ -4,7 +4,7 @@ import pytest
 from typer.testing import CliRunner
 
 from emgdz.cli.app import app
-from tests.test_data import corrupt
+from tests.data.test_quesada import corrupt
 
 runner = CliRunner()
 

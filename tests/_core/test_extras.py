@@ -35,7 +35,7 @@ def test_cli_missing_extra_is_one_line(args, module, extra, monkeypatch, tmp_pat
     monkeypatch.setattr(ex, "importlib", types.SimpleNamespace(import_module=fake))
     if args[0] == "export":
         from emgdz.models import model_config, train_model
-        from tests.models.test_models import synthetic_trials
+        from tests.models.test_train import synthetic_trials
 
         train_model(synthetic_trials()[:2], model=model_config("mvlr", max_epochs=2)).save(
             tmp_path / "run")

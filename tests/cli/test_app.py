@@ -14,7 +14,7 @@ from emgdz.cli.app import app
 from emgdz.cli.common import CollapsingHandler
 
 runner = CliRunner()
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def _plain(text: str) -> str:

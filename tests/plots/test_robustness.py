@@ -11,7 +11,7 @@ import pytest  # noqa: E402
 
 from emgdz.experiments import robustness as rb  # noqa: E402
 from emgdz.plots.robustness import driver_heatmap, outcome_distributions  # noqa: E402
-from tests.plots.test_figures import _check_style  # noqa: E402
+from tests.plots.test_paper import _check_style  # noqa: E402
 
 
 @pytest.fixture(scope="module")
