@@ -3,21 +3,18 @@
 from __future__ import annotations
 
 import logging
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
 from emgdz._core.io import atomic_write_text, check_output, require_complete
+from emgdz.bound.thresholds import DEFAULT_CALIBRATION_TRIALS, ThresholdSpec
 from emgdz.data import load_quesada
 from emgdz.runs import RunDir
 
 log = logging.getLogger("emgdz")
-
-
-#: Calibration trials a rule that needs them takes by default (``trial-pac`` at its default
-#: beta = 0.2 needs 4).
-DEFAULT_CALIBRATION_TRIALS = 4
 
 
 def split_trials(trials, n_train: int, calibration=None, *, extra=()) -> tuple[list, list,
@@ -68,6 +65,52 @@ def split_trials(trials, n_train: int, calibration=None, *, extra=()) -> tuple[l
     return train, cal, test
 
 
+@dataclass(frozen=True)
+class TrainOptions:
+    """How a subject is trained and where its run folder goes (all but the data, the
+    subject and the threshold rule).
+
+    Attributes
+    ----------
+    model : str
+        Model family (``configs/models/MODEL.yaml``).
+    n_train : int
+        The first ``n_train`` trials train; the others calibrate or test.
+    protocol : str
+        Protocol folder of the trials (``MJ`` -> ``random_tracking`` outside the public
+        layout).
+    seed : int
+        Random seed.
+    threads : int or None
+        torch intra-op threads of the training (None keeps torch's setting).
+    out : str or Path
+        Root of run directories.
+    progress : bool
+        Show training progress.
+    envelope : str
+        Features: ``causal`` (what runs online) or ``zero-phase``.
+    R : str, float or None
+        Eq. (LB)'s loss bound rule or value (None: the model config's).
+    fmt, mapping :
+        Passed to :func:`emgdz.data.load`.
+    model_overrides : dict or None
+        Fields of the model's :class:`~emgdz.models.config.ModelConfig`.
+    """
+
+    model: str = "4hnn"
+    n_train: int = 3
+    protocol: str = "MJ"
+    seed: int = 0
+    threads: int | None = 1
+    out: str | Path = "runs"
+    progress: bool = False
+    envelope: str = "causal"
+    R: str | float | None = None
+    fmt: str = "auto"
+    mapping: str | Path | None = None
+    model_overrides: dict | None = None
+
+
 def train_run(data, subject: str, *, model: str = "4hnn", n_train: int = 3,
               protocol: str = "MJ", seed: int = 0, threads: int | None = 1,
               out="runs", progress: bool = False, envelope: str = "causal",
@@ -77,6 +120,10 @@ def train_run(data, subject: str, *, model: str = "4hnn", n_train: int = 3,
               model_overrides: dict | None = None) -> tuple[Path, dict]:
     """Train ``model`` on the first ``n_train`` trials of ``subject``; evaluate on the rest;
     write a run directory. Returns (run path, metrics summary).
+
+    The keyword form of :func:`train_subject`: ``threshold``/``level``/``beta``/
+    ``calibration_trials`` make its :class:`~emgdz.bound.ThresholdSpec` (validated there,
+    with the CLI's messages), the others its :class:`TrainOptions`.
 
     ``envelope`` picks the features (causal by default: what the real-time pipeline
     computes); ``R`` the rule for Eq. (LB)'s loss bound (default: the model config's).
@@ -90,90 +137,125 @@ def train_run(data, subject: str, *, model: str = "4hnn", n_train: int = 3,
     count of the training (default 1, measured faster than torch's default for these small
     models; None keeps torch's setting); ``model_overrides`` are fields of the model's
     :class:`~emgdz.models.config.ModelConfig`."""
-    from emgdz.bound import P_B_STAR
-    from emgdz.bound.thresholds import check_certifiable, threshold_rule
-    from emgdz.experiments.offline import diagnostic_fields, joint_rows
-    from emgdz.models import model_config, train_model
-    from emgdz.plots.bound import plot_lb_trace
+    spec = ThresholdSpec(threshold, level, beta, calibration_trials, cli=True)
+    options = TrainOptions(model=model, n_train=n_train, protocol=protocol, seed=seed,
+                           threads=threads, out=out, progress=progress, envelope=envelope,
+                           R=R, fmt=fmt, mapping=mapping, model_overrides=model_overrides)
+    return train_subject(data, subject, spec, options)
 
-    rule = threshold_rule(threshold)
-    import math
 
-    if level is not None and not (math.isfinite(level) and 0 < level < 1):
-        raise ValueError(f"--level ({level}) must be in (0, 1)")
-    if beta is not None:
-        if "trial-pac" not in rule.name:
-            raise ValueError(f"--beta applies to the trial-pac rules only, not to {rule.name!r}")
-        if not (math.isfinite(beta) and 0 < beta < 1):
-            raise ValueError(f"--beta ({beta}) must be in (0, 1)")
-    check_output(out, expect="dir", inputs=[data])
-    # causal envelopes come from emgCausal.csv or from emgRaw.csv + the MVC recordings
-    need_raw = envelope == "causal"
-    trials = _subject_trials(data, subject, protocol, fmt, mapping, need_raw)
-    if len(trials) <= n_train:
-        raise ValueError(f"subject {subject} has {len(trials)} trial(s); --train-trials "
-                         f"{n_train} leaves none to test (need at least {n_train + 1})")
-    if calibration_trials is None and rule.needs_calibration:
-        calibration_trials = DEFAULT_CALIBRATION_TRIALS
-    extra = []
-    if calibration_trials is not None and not isinstance(calibration_trials, int):
-        protos = sorted({n.split("/")[0].upper() for n in calibration_trials if "/" in n})
-        if protos:
-            extra = load_quesada(data, subjects=[subject], protocol=protos, raw=need_raw,
-                                 mvc=need_raw).subject(subject).trials
-    train, cal, test = split_trials(trials, n_train, calibration_trials, extra=extra)
-    if rule.needs_calibration:
-        per = float(np.mean([t.tau.shape[0] for t in cal])) if cal else None
-        check_certifiable(rule.name, P_B_STAR if level is None else level,
-                          n_trials=len(cal), beta=beta, samples_per_trial=per)
-    elif level is not None:
-        check_certifiable(rule.name, level, n_trials=0)
-    over = dict(model_overrides or {})
-    if R is not None:
-        over["R"] = R
+def train_subject(data, subject: str, spec: ThresholdSpec,
+                  options: TrainOptions = TrainOptions()) -> tuple[Path, dict]:
+    """Train on the first ``options.n_train`` trials of ``subject``, set the dead-zone
+    threshold ``spec`` gives (calibrated on its held-out trials), evaluate on the rest and
+    write a run directory.
+
+    Parameters
+    ----------
+    data : str or Path
+        Dataset folder or file.
+    subject : str
+        Subject id.
+    spec : ThresholdSpec
+        The dead-zone rule, its level and beta, and the calibration trials asked for (see
+        :func:`split_trials`; :attr:`~emgdz.bound.ThresholdSpec.calibration_request`).
+    options : TrainOptions
+        The model, the split, the features and the output root.
+
+    Returns
+    -------
+    (Path, dict)
+        The run folder and the metrics summary (``metrics.json``).
+    """
+    from emgdz.models import model_config
+
+    check_output(options.out, expect="dir", inputs=[data])
+    train, cal, test = _subject_split(data, subject, spec, options)
+    over = dict(options.model_overrides or {})
+    if options.R is not None:
+        over["R"] = options.R
     for t in train:                  # before the run folder exists: nothing half-written
-        t.envelopes(envelope)
-    cfg = model_config(model, **over)
-    config = {"envelope": envelope, "data": str(data), "format": fmt,
-              "mapping": None if mapping is None else str(mapping), "subject": subject,
-              "protocol": protocol,
+        t.envelopes(options.envelope)
+    cfg = model_config(options.model, **over)
+    config = {"envelope": options.envelope, "data": str(data), "format": options.fmt,
+              "mapping": None if options.mapping is None else str(options.mapping),
+              "subject": subject, "protocol": options.protocol,
               "train_trials": [t.name for t in train],
               "calibration_trials": [_tid(t) for t in cal],
-              "test_trials": [t.name for t in test], "seed": seed,
-              "threads": threads, "model": cfg,
-              "threshold": {"rule": rule.name, "level": level, "beta": beta}}
-    run = RunDir.create(out, "train", config=config, seed=seed, command="train",
-                        subject=subject, model=cfg.family)
+              "test_trials": [t.name for t in test], "seed": options.seed,
+              "threads": options.threads, "model": cfg, "threshold": spec.to_config()}
+    run = RunDir.create(options.out, "train", config=config, seed=options.seed,
+                        command="train", subject=subject, model=cfg.family)
     try:
-        tm = train_model(train, model=cfg, random_state=seed, n_threads=threads,
-                         progress=progress, envelope=envelope)
-        if rule.name != "paper" or level is not None:
-            tm.set_threshold(rule.name, level, calibration_trials=cal, beta=beta)
-        tm.save(run.path)
-        log.info("trained %s on %s in %.1f s (%d epochs): L_B* = %s N·m", cfg.family,
-                 ",".join(config["train_trials"]), tm.info["train_seconds"],
-                 tm.info["epochs"], [round(float(v), 3) for v in tm.l_b_star])
-        rows, _ = joint_rows(tm, test, split="test")
-        for row, b in zip(rows, tm.bounds, strict=True):
-            row.update(diagnostic_fields(b.diagnostics, prefix="train_diag_"))
-        summary = {"subject": subject, "model": cfg.family, "joints": rows,
-                   "envelope": envelope, "delay": tm.info["delay"],
-                   "train_seconds": tm.info["train_seconds"], "epochs": tm.info["epochs"],
-                   "threshold": tm.threshold_info.to_dict()}
-        run.write_json("metrics.json", summary)
-        for j, b in zip(tm.joints, tm.bounds, strict=True):
-            atomic_write_text(run.file(f"lb_trace_{j}.csv"), b.trace.to_frame()
-                              .to_csv(index=False))
-        fig = plot_lb_trace(tm)
-        run.save_figure(fig, "lb_trace")
-        import matplotlib.pyplot as plt
-
-        plt.close(fig)
+        summary = _train_into(run, subject, cfg, (train, cal, test), spec, options)
         log.info("run written to %s", run.path)
         run.finish()                                # the done marker, last
     finally:
         run.close()
     return run.path, summary
+
+
+def _subject_split(data, subject: str, spec: ThresholdSpec, options: TrainOptions
+                   ) -> tuple[list, list, list]:
+    """(train, calibration, test) trials of ``subject``, the calibration ones able to
+    certify ``spec``'s level (one-line ``ValueError`` otherwise)."""
+    # causal envelopes come from emgCausal.csv or from emgRaw.csv + the MVC recordings
+    need_raw = options.envelope == "causal"
+    n_train = options.n_train
+    trials = _subject_trials(data, subject, options.protocol, options.fmt, options.mapping,
+                             need_raw)
+    if len(trials) <= n_train:
+        raise ValueError(f"subject {subject} has {len(trials)} trial(s); --train-trials "
+                         f"{n_train} leaves none to test (need at least {n_train + 1})")
+    calibration = spec.calibration_request
+    extra = []
+    if calibration is not None and not isinstance(calibration, int):
+        protos = sorted({n.split("/")[0].upper() for n in calibration if "/" in n})
+        if protos:
+            extra = load_quesada(data, subjects=[subject], protocol=protos, raw=need_raw,
+                                 mvc=need_raw).subject(subject).trials
+    train, cal, test = split_trials(trials, n_train, calibration, extra=extra)
+    if spec.rule.needs_calibration:
+        per = float(np.mean([t.tau.shape[0] for t in cal])) if cal else None
+        spec.check_certifiable(len(cal), samples_per_trial=per)
+    return train, cal, test
+
+
+def _train_into(run: RunDir, subject: str, cfg, split: tuple[list, list, list], spec: ThresholdSpec,
+                options: TrainOptions) -> dict:
+    """Train ``cfg`` on the training trials, set ``spec``'s threshold, test, and write the
+    model, ``metrics.json``, the L_B traces and their figure into ``run``; returns the
+    metrics summary."""
+    from emgdz.experiments.offline import diagnostic_fields, joint_rows
+    from emgdz.models import train_model
+    from emgdz.plots.bound import plot_lb_trace
+
+    train, cal, test = split
+    tm = train_model(train, model=cfg, random_state=options.seed, n_threads=options.threads,
+                     progress=options.progress, envelope=options.envelope)
+    if not spec.is_default:
+        tm.set_threshold(spec, calibration_trials=cal)
+    tm.save(run.path)
+    log.info("trained %s on %s in %.1f s (%d epochs): L_B* = %s N·m", cfg.family,
+             ",".join(t.name for t in train), tm.info["train_seconds"],
+             tm.info["epochs"], [round(float(v), 3) for v in tm.l_b_star])
+    rows, _ = joint_rows(tm, test, split="test")
+    for row, b in zip(rows, tm.bounds, strict=True):
+        row.update(diagnostic_fields(b.diagnostics, prefix="train_diag_"))
+    summary = {"subject": subject, "model": cfg.family, "joints": rows,
+               "envelope": options.envelope, "delay": tm.info["delay"],
+               "train_seconds": tm.info["train_seconds"], "epochs": tm.info["epochs"],
+               "threshold": tm.threshold_info.to_dict()}
+    run.write_json("metrics.json", summary)
+    for j, b in zip(tm.joints, tm.bounds, strict=True):
+        atomic_write_text(run.file(f"lb_trace_{j}.csv"), b.trace.to_frame()
+                          .to_csv(index=False))
+    fig = plot_lb_trace(tm)
+    run.save_figure(fig, "lb_trace")
+    import matplotlib.pyplot as plt  # lazy: matplotlib only once a figure is drawn
+
+    plt.close(fig)
+    return summary
 
 
 def _subject_trials(data, subject: str, protocol: str, fmt: str, mapping,
@@ -256,4 +338,5 @@ def _tid(t) -> str:
     return _trial_id(t)
 
 
-__all__ = ["DEFAULT_CALIBRATION_TRIALS", "predict_run", "split_trials", "train_run"]
+__all__ = ["DEFAULT_CALIBRATION_TRIALS", "TrainOptions", "predict_run", "split_trials",
+           "train_run", "train_subject"]

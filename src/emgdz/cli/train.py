@@ -60,14 +60,33 @@ def train(
     Model settings come from configs/models/MODEL.yaml; --config / --set change them (see
     `emgdz config show train`); the effective values are written to the run's config.yaml.
     """
+    from emgdz.bound.thresholds import ThresholdSpec  # lazy: `emgdz --help` stays fast
+    from emgdz.workflows import TrainOptions, train_subject
+
+    R, overrides = _model_settings(model, envelope, r_rule, config, sets)
+    spec = ThresholdSpec(threshold, level, beta, _calibration(calibration_trials), cli=True)
+    options = TrainOptions(model=model, n_train=train_trials, protocol=protocol, seed=seed,
+                           threads=threads or None, out=out,
+                           progress=progress_enabled(json_out), envelope=envelope, R=R,
+                           fmt=fmt, mapping=mapping, model_overrides=overrides)
+    run, summary = train_subject(data, subject, spec, options)
+    if json_out:
+        echo_json({"run": str(run), **summary})
+        return
+    _echo_summary(run, summary)
+
+
+def _model_settings(model: str, envelope: str, r_rule: str | None, config, sets
+                    ) -> tuple[str | float | None, dict]:
+    """``--envelope``, ``--R`` and the model config checked: (R, the model config fields
+    changed from ``configs/models/MODEL.yaml``)."""
     from emgdz._core.validation import check_option
     from emgdz.bound.retrain import R_RULES
     from emgdz.cli.config import changed, default_sections, resolve
     from emgdz.data.schema import ENVELOPE_KINDS
-    from emgdz.workflows import train_run
 
     check_option("--envelope", envelope, list(ENVELOPE_KINDS))
-    R = r_rule
+    R: str | float | None = r_rule
     if r_rule is not None and r_rule not in R_RULES:
         try:
             R = float(r_rule)
@@ -77,17 +96,12 @@ def train(
     cfg = resolve("train", config, sets, model)["model"]
     if cfg.family != default_sections("train", model)["model"].family:
         raise ValueError("model.family cannot be overridden: use --model")
-    overrides = changed(cfg, default_sections("train", model)["model"])
-    cal = _calibration(calibration_trials)
-    run, summary = train_run(data, subject, model=model, n_train=train_trials,
-                             protocol=protocol, fmt=fmt, mapping=mapping, seed=seed,
-                             threads=threads or None, out=out,
-                             progress=progress_enabled(json_out), envelope=envelope, R=R,
-                             threshold=threshold, level=level, beta=beta,
-                             calibration_trials=cal, model_overrides=overrides)
-    if json_out:
-        echo_json({"run": str(run), **summary})
-        return
+    return R, changed(cfg, default_sections("train", model)["model"])
+
+
+def _echo_summary(run, summary: dict) -> None:
+    """The human-readable summary of a train run: the threshold, then per joint the bound,
+    the dead-zone's effect and the premises of Theorem 1 that fail."""
     typer.echo(f"run: {run}  ({summary['envelope']} envelopes, delay "
                f"{summary['delay']['delay_s']:.2f} s)")
     th = summary["threshold"]

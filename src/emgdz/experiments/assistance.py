@@ -26,6 +26,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from emgdz.bound.thresholds import DEFAULT_CALIBRATION_TRIALS, Threshold, ThresholdSpec
 from emgdz.experiments.sweep import Job, run_jobs
 
 log = logging.getLogger("emgdz")
@@ -64,6 +65,7 @@ def assistance_job(job: Job, context: dict) -> dict:
     specs = cohort_specs(idx + 1, context.get("cohort_seed", 0))
     # the frozen human of the validation (+ overrides of sensitivity/robustness studies)
     settings = experiment_settings(context)
+    th_spec = _threshold_spec(context.get("threshold"))    # checked before any training
     sim = SimulatedSubject(specs[idx], settings=settings)
     tasks = list(context.get("tasks", TASK_ORDER))
     conds = list(context.get("conditions", CONDITIONS))
@@ -79,7 +81,7 @@ def assistance_job(job: Job, context: dict) -> dict:
     overrides = context.get("model_overrides", {}).get(job.model, {})
     model = train_model(trials, model=model_config(job.model, **overrides),
                         random_state=job.seed, envelope=envelope)
-    alt = _alternative_threshold(sim, model, context.get("threshold"), job)
+    alt = _alternative_threshold(sim, model, th_spec, job)
     # familiarisation in transparent mode
     from emgdz.sim.tasks import make_task
 
@@ -141,29 +143,42 @@ def assistance_job(job: Job, context: dict) -> dict:
     return out
 
 
-def _alternative_threshold(sim, model, spec: dict | None, job: Job):
+def _threshold_spec(setting: dict | None) -> ThresholdSpec | None:
+    """The ``threshold`` setting of experiment 2 as a spec (None: no condition ``dzc``).
+
+    Parameters
+    ----------
+    setting : dict or None
+        ``{"rule", "level", "beta", "n_calibration"}`` (``level``, ``beta`` optional;
+        ``n_calibration`` defaults to :data:`~emgdz.bound.thresholds.DEFAULT_CALIBRATION_TRIALS`).
+
+    Returns
+    -------
+    ThresholdSpec or None
+    """
+    if not setting:
+        return None
+    return ThresholdSpec(setting["rule"], setting.get("level"), setting.get("beta"),
+                         calibration_trials=int(setting.get("n_calibration",
+                                                            DEFAULT_CALIBRATION_TRIALS)))
+
+
+def _alternative_threshold(sim, model, spec: ThresholdSpec | None, job: Job
+                           ) -> Threshold | None:
     """Condition ``dzc``: the dead-zone with another rule of :data:`emgdz.bound.THRESHOLDS`
-    (``spec = {"rule", "level", "beta", "n_calibration"}``), calibrated on extra
+    (``spec``, from :func:`_threshold_spec`), calibrated on ``spec.calibration_trials`` extra
     random-tracking trials recorded in session 1 (viscous mode, like the training ones)
     from their own seed stream, so every other condition is unchanged."""
-    if not spec:
+    if spec is None:
         return None
-    from emgdz.bound.thresholds import choose_threshold, threshold_rule
-
-    rule = threshold_rule(spec["rule"])
     cal = []
-    if rule.needs_calibration:
+    if spec.rule.needs_calibration:
         ss = np.random.SeedSequence([int(job.seed), int(job.subject[1:]) - 1, 7919])
-        for k, seed in enumerate(ss.spawn(int(spec.get("n_calibration", 4)))):
+        for k, seed in enumerate(ss.spawn(int(spec.calibration_request or 0))):
             rng = np.random.default_rng(seed)
             res = sim.run("random_tracking", "viscous", rng, session="calibration")
             cal.append(sim.to_trial(res, f"C{k}", rng, condition="viscous").trial)
-    pairs = [model.predict(t, pad=False) for t in cal]
-    return choose_threshold(rule.name, spec.get("level"), model.bounds,
-                            calibration_errors=[t.tau[f:] - p for t, (p, f)
-                                                in zip(cal, pairs, strict=True)] or None,
-                            calibration_tau_hat=[p for p, _ in pairs] or None,
-                            calibration_names=[t.name for t in cal], beta=spec.get("beta"))
+    return model.calibrated_threshold(spec, cal)
 
 
 def _dzc(alt):

@@ -116,7 +116,7 @@ def _closing(s: pd.DataFrame, differ: list[str]) -> list[str]:
             parts.append(f"{r} {int(x.failures)}/{int(x.cases)}, PCI {x.mean_pci:.2f}{ref} "
                          "N·m")
         lines.append(f"- {g}: " + "; ".join(parts) + ".")
-    for rule in ("trial-pac", "trial-pac-matched"):
+    for rule in [r for r, e in THRESHOLDS.items() if e.uses_beta]:
         if ("seen", rule) not in d.index:
             continue
         x = d.loc[("seen", rule)]
@@ -142,9 +142,10 @@ def kept_promise(row) -> bool:
     """Whether a summary row kept its rule's own promise: trial-pac, at most a fraction beta
     of test trials below the level; conformal (a marginal promise), mean P(M_a) >= level;
     the Gaussian rules (promised for every case), no case below the level."""
-    if row.rule.startswith("trial-pac"):
+    rule = THRESHOLDS.get(row.rule)
+    if rule is not None and rule.uses_beta:
         return bool(row.frac_trials_below <= row.beta)
-    if row.rule.startswith("conformal"):
+    if rule is not None and rule.needs_calibration:
         return bool(row.mean_p_ma >= row.level)
     return bool(row.failures == 0)
 

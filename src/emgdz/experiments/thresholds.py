@@ -21,16 +21,16 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from emgdz.bound import P_B_STAR
+from emgdz.bound import P_B_STAR, THRESHOLDS, choose_threshold
 from emgdz.experiments.sweep import Job, Shared, run_jobs
 
 log = logging.getLogger("emgdz")
 
 #: Promised levels compared; the paper's P_B* = 0.8895 stands for "0.89" (T_dz = 2 L_B*).
 LEVELS = (0.80, P_B_STAR, 0.95, 0.99)
-#: Rules compared (keys of :data:`emgdz.bound.THRESHOLDS`).
-RULES = ("paper", "dependent", "dependent-trials", "conformal", "trial-pac",
-         "conformal-matched", "trial-pac-matched")
+#: Rules compared: every rule of :data:`emgdz.bound.THRESHOLDS`, in its order (the studies
+#: read the registry when they run; this is its list at import).
+RULES = tuple(THRESHOLDS)
 #: Held-out calibration trials (after the 3 training ones); trial-pac at beta = 0.2 needs 4.
 N_CALIBRATION = 4
 #: Closed loop (experiment 2 machinery): the paper's DZA against DZC, the dead-zone with
@@ -78,7 +78,6 @@ def thresholds_job(job: Job, context: dict, shared=None) -> dict:
     ``shared``: the subject as :func:`thresholds_data` read it (None: read it here)."""
     import torch
 
-    from emgdz.bound.thresholds import choose_threshold
     from emgdz.experiments.guarantee import read_subject
     from emgdz.models import model_config, train_model
 
@@ -110,7 +109,7 @@ def thresholds_job(job: Job, context: dict, shared=None) -> dict:
         data[split] = ([p for p, _ in pairs], [tr.tau[f:] for tr, (_, f) in
                                                zip(trials, pairs, strict=True)])
     rows = []
-    for rule in context.get("rules", RULES):
+    for rule in context.get("rules", list(THRESHOLDS)):
         for level in context.get("levels", LEVELS):
             lvl = None if level == P_B_STAR else float(level)
             th = choose_threshold(rule, lvl, model.bounds, calibration_errors=cal_err,
@@ -139,7 +138,7 @@ def run_thresholds(data: str | Path, out: str | Path, *, models, subjects=None, 
     sids = subjects or [p.name for p in _subject_dirs(data)]
     jobs = [Job("thresholds", s, m, seed) for s in sids for m in models]
     ctx = {"data": str(data), "n_train": 3, "n_calibration": N_CALIBRATION, "threads": 1,
-           "rules": list(RULES), "levels": list(LEVELS),
+           "rules": list(THRESHOLDS), "levels": list(LEVELS),
            "model_overrides": model_overrides or {}}
     from emgdz.experiments.guarantee import by_subject, guarantee_inputs
 

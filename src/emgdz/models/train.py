@@ -17,6 +17,7 @@ import numpy as np
 import torch
 
 from emgdz.bound import BoundedLinearHead
+from emgdz.bound.thresholds import Threshold, ThresholdSpec, loss_ess_per_trial
 from emgdz.models.adam import Adam
 from emgdz.models.config import ModelConfig, model_config
 from emgdz.models.nets import FEATURES, TorqueModel
@@ -100,24 +101,29 @@ class TrainedModel:
         return 2.0 * self.l_b_star
 
     @property
-    def threshold_info(self):
+    def threshold_info(self) -> Threshold:
         """The threshold record (rule, level, promise, assumptions, T_dz per joint)."""
-        from emgdz.bound.thresholds import choose_threshold
-
         if self.threshold is not None:
             return self.threshold
-        return choose_threshold("paper", None, self.bounds)
+        return ThresholdSpec().choose(self.bounds)
 
-    def set_threshold(self, rule: str = "paper", level: float | None = None, *,
-                      calibration_trials=(), beta: float | None = None):
-        """Choose T_dz by ``rule`` (:data:`emgdz.bound.THRESHOLDS`) at ``level``; rules
-        that need it calibrate on ``calibration_trials`` (held out from training). Only the
-        threshold changes. ``rule="paper"`` with ``level=None`` restores the default.
-        Returns the :class:`~emgdz.bound.Threshold`."""
-        from emgdz.bound.thresholds import choose_threshold, threshold_rule
+    def calibrated_threshold(self, spec: ThresholdSpec, calibration_trials=()) -> Threshold:
+        """The threshold ``spec`` gives this model, calibrated (rules that need it) on
+        ``calibration_trials``; the model is left as it is.
 
-        r = threshold_rule(rule)
-        trials = list(calibration_trials) if r.needs_calibration else []
+        Parameters
+        ----------
+        spec : ThresholdSpec
+            The rule, level and beta (validated where the spec was built).
+        calibration_trials : sequence of Trial
+            Held-out trials (none of them a training trial; ignored by rules that do not
+            calibrate).
+
+        Returns
+        -------
+        Threshold
+        """
+        trials = list(calibration_trials) if spec.rule.needs_calibration else []
         train_names = set(self.info.get("train_trials", ()))
         used = sorted(t.name for t in trials
                       if t.task == "random_tracking" and t.name in train_names)
@@ -127,10 +133,38 @@ class TrainedModel:
         pairs = [self.predict(t, pad=False) for t in trials]
         hats = [p for p, _ in pairs]
         errs = [t.tau[f:] - p for t, (p, f) in zip(trials, pairs, strict=True)]
-        th = choose_threshold(r.name, level, self.bounds, calibration_errors=errs or None,
-                              calibration_tau_hat=hats or None,
-                              calibration_names=[_trial_id(t) for t in trials], beta=beta)
-        self.threshold = None if (r.name == "paper" and level is None) else th
+        return spec.choose(self.bounds, calibration_errors=errs or None,
+                           calibration_tau_hat=hats or None,
+                           calibration_names=[_trial_id(t) for t in trials])
+
+    def set_threshold(self, rule: str | ThresholdSpec = "paper", level: float | None = None,
+                      *, calibration_trials=(), beta: float | None = None) -> Threshold:
+        """Choose T_dz by ``rule`` (:data:`emgdz.bound.THRESHOLDS`) at ``level``; rules
+        that need it calibrate on ``calibration_trials`` (held out from training). Only the
+        threshold changes. ``rule="paper"`` with ``level=None`` restores the default.
+
+        Parameters
+        ----------
+        rule : str or ThresholdSpec
+            A rule name (with ``level`` and ``beta``, as :class:`~emgdz.bound.ThresholdSpec`)
+            or a spec (then ``level`` and ``beta`` stay None).
+        level, beta : float, optional
+            The promised level and the trial-level miss probability.
+        calibration_trials : sequence of Trial
+            Held-out trials for the rules that calibrate.
+
+        Returns
+        -------
+        Threshold
+        """
+        if isinstance(rule, ThresholdSpec):
+            if level is not None or beta is not None:
+                raise TypeError("set_threshold: give level and beta in the ThresholdSpec")
+            spec = rule
+        else:
+            spec = ThresholdSpec(rule, level, beta)
+        th = self.calibrated_threshold(spec, calibration_trials)
+        self.threshold = None if spec.is_default else th
         log.info("threshold rule %s at level %.4g: T_dz = %s N·m", th.rule, th.level,
                  np.round(th.t_dz, 3).tolist())
         return th
@@ -250,8 +284,6 @@ class TrainedModel:
         th = meta.get("threshold")
         if th and not (th.get("rule") == "paper" and th.get("t_dz") == [
                 float(v) for v in 2.0 * model.l_b_star]):
-            from emgdz.bound.thresholds import Threshold
-
             model.threshold = Threshold.from_dict(th)
             if len(model.threshold.t_dz) != len(model.joints):
                 raise CheckpointError(Path(folder) / "model.json", "threshold.t_dz",
@@ -270,8 +302,6 @@ def _trial_id(trial) -> str:
 
 def _trial_summary(residuals) -> dict:
     """Per-trial sizes, MAE and loss effective sizes of training residuals v_i(k*)."""
-    from emgdz.bound.thresholds import loss_ess_per_trial
-
     ok = all(r.size >= 4 for r in residuals)
     return {"train_trial_sizes": [int(r.size) for r in residuals],
             "train_trial_mae": [float(np.abs(r).mean()) for r in residuals],

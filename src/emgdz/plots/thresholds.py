@@ -4,17 +4,18 @@
 
 from __future__ import annotations
 
+from emgdz.bound.thresholds import THRESHOLDS
 from emgdz.plots import style
 from emgdz.plots.style import OKABE_ITO as _C
 
-RULE_ORDER = ("paper", "dependent", "dependent-trials", "conformal", "trial-pac",
-              "conformal-matched", "trial-pac-matched")
 #: colour-blind-safe colour (Okabe-Ito) and marker per rule; the matched-score variants
 #: share their base rule's colour with another marker
 RULE_STYLE = {"paper": (_C["black"], "o"), "dependent": (_C["reddish_purple"], "s"),
               "dependent-trials": (_C["orange"], "v"), "conformal": (_C["blue"], "^"),
               "trial-pac": (_C["bluish_green"], "D"), "conformal-matched": (_C["blue"], "<"),
               "trial-pac-matched": (_C["bluish_green"], ">")}
+#: a rule without its own style (one added to the registry since)
+OTHER_STYLE = (_C["vermillion"], "x")
 
 
 def _axes(ax, n):
@@ -36,9 +37,9 @@ def coverage_vs_level(summary, ax=None):
         d = summary[summary.group == g]
         lo = float(d.level.min()) - 0.03
         a.plot([lo, 1], [lo, 1], color="0.6", lw=1, ls=":", label="promise")
-        for rule in [r for r in RULE_ORDER if r in set(d.rule)]:
+        for rule in [r for r in THRESHOLDS if r in set(d.rule)]:
             s = d[d.rule == rule].sort_values("level")
-            c, m = RULE_STYLE[rule]
+            c, m = RULE_STYLE.get(rule, OTHER_STYLE)
             a.plot(s.level, s.mean_p_ma, color=c, marker=m, ms=4, label=rule)
             a.plot(s.level, s.q10_p_ma, color=c, ls="--", lw=0.8)
         a.set_xlabel("promised level 1 − α (–)")
@@ -58,9 +59,9 @@ def pci_vs_level(summary, ax=None):
     fig, ax = _axes(ax, len(groups))
     for a, g in zip(ax, groups, strict=False):
         d = summary[summary.group == g]
-        for rule in [r for r in RULE_ORDER if r in set(d.rule)]:
+        for rule in [r for r in THRESHOLDS if r in set(d.rule)]:
             s = d[d.rule == rule].sort_values("level")
-            c, m = RULE_STYLE[rule]
+            c, m = RULE_STYLE.get(rule, OTHER_STYLE)
             a.plot(s.level, s.mean_pci, color=c, marker=m, ms=4, label=rule)
         a.axhline(0, color="k", lw=0.5)
         a.set_xlabel("promised level 1 − α (–)")
