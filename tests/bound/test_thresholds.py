@@ -18,7 +18,10 @@ from emgdz.bound.dependent import (
     l_b_trials,
 )
 from emgdz.bound.thresholds import (
+    DEFAULT_BETA,
     Threshold,
+    ThresholdRule,
+    ThresholdSpec,
     calibration_trials_needed,
     check_certifiable,
     loss_ess_per_trial,
@@ -134,3 +137,153 @@ def test_refusals_name_what_is_needed():
         check_certifiable("conformal", 0.999, n_trials=3, samples_per_trial=300)
     assert calibration_trials_needed("trial-pac", 0.99, beta=0.05) == 19
     assert calibration_trials_needed("dependent", 0.99) == 0
+
+
+# --- the rules as classes, the spec, and the registry as the single source ------------------
+class _HalfPaperRule(ThresholdRule):
+    """A rule registered by a test only: T_dz = L_B* (needs no calibration)."""
+
+    name = "test-half"
+    promise = "none (a test rule)"
+    assumptions = ("a test",)
+    reference = "tests/bound/test_thresholds.py"
+
+    def compute(self, level, bound, errors, beta):
+        return bound.l_b_star, {"l_b": bound.l_b_star, "level": level}
+
+
+class _MaxTrialRule(ThresholdRule):
+    """A calibrating, trial-level, matched rule registered by a test only: the largest
+    score of the calibration trials, needing ``1 / beta`` trials."""
+
+    name = "test-max"
+    promise = "a test promise"
+    assumptions = ("a test",)
+    reference = "tests/bound/test_thresholds.py"
+    needs_calibration = True
+    uses_beta = True
+    matched = True
+
+    def trials_needed(self, level, beta=None, samples_per_trial=None):
+        return round(1 / beta)
+
+    def compute(self, level, bound, errors, beta):
+        return max(float(np.abs(e).max()) for e in errors), {"beta": beta}
+
+
+def test_a_rule_registered_in_a_test_is_selectable_with_no_other_edit(monkeypatch):
+    rng = np.random.default_rng(4)
+    bounds = _bounds(rng)
+    monkeypatch.setitem(THRESHOLDS, "test-half", _HalfPaperRule())
+    monkeypatch.setitem(THRESHOLDS, "test-max", _MaxTrialRule())
+    th = choose_threshold("test-half", 0.9, bounds)
+    assert th.rule == "test-half" and th.t_dz == [b.l_b_star for b in bounds]
+    assert th.promise == "none (a test rule)" and th.assumptions == ["a test"]
+    assert th.beta is None and th.details[0] == {"l_b": 3.0, "level": 0.9}
+    spec = ThresholdSpec("TEST-HALF")                     # resolved like every name
+    assert spec.rule is THRESHOLDS["test-half"] and not spec.is_default
+    assert spec.choose(bounds).t_dz == th.t_dz and spec.trials_needed() == 0
+    # calibrating, trial-level and matched: the spec asks the rule, never its name
+    cal = [rng.standard_normal((200, 2)) for _ in range(5)]
+    hats = [rng.normal(scale=4.0, size=(200, 2)) for _ in range(5)]
+    with pytest.raises(ValueError, match=r"test-max cannot certify level 0.9 and beta 0.2 "
+                                         r"with 1 calibration trial\(s\): it needs at least 5"):
+        choose_threshold("test-max", 0.9, bounds, calibration_errors=cal[:1],
+                         calibration_tau_hat=hats[:1])
+    with pytest.raises(ValueError, match="test-max needs the calibration estimates"):
+        choose_threshold("test-max", 0.9, bounds, calibration_errors=cal)
+    m = choose_threshold("test-max", 0.9, bounds, calibration_errors=cal,
+                         calibration_tau_hat=hats, calibration_names=list("abcde"))
+    scores = [matched_scores(h, h + e) for h, e in zip(hats, cal, strict=True)]
+    assert m.t_dz == [max(float(np.abs(s[:, j]).max()) for s in scores) for j in (0, 1)]
+    assert m.beta == DEFAULT_BETA                         # the spec's default beta
+    assert m.details[0] == {"beta": DEFAULT_BETA} and m.calibration_trials == list("abcde")
+    assert calibration_trials_needed("test-max", 0.9, beta=0.25) == 4
+    # the CLI's refusal of a beta the rule does not use asks the rule too
+    assert ThresholdSpec("test-max", beta=0.3, cli=True).beta == 0.3
+    with pytest.raises(ValueError, match="--beta applies to the trial-pac rules only, not to "
+                                         "'test-half'"):
+        ThresholdSpec("test-half", beta=0.3, cli=True)
+    with pytest.raises(ValueError, match="valid names are .*'test-half', 'test-max'"):
+        ThresholdSpec("test-nope")
+
+
+def test_consumers_read_the_registry(monkeypatch):
+    import matplotlib.pyplot as plt
+    import pandas as pd
+
+    from emgdz.experiments import report_thresholds, thresholds
+    from emgdz.plots.thresholds import coverage_vs_level
+
+    assert thresholds.RULES == tuple(THRESHOLDS)
+    monkeypatch.setitem(THRESHOLDS, "test-max", _MaxTrialRule())
+    row = SimpleNamespace(rule="test-max", frac_trials_below=0.3, beta=0.2, mean_p_ma=0.99,
+                          level=0.9, failures=0)
+    assert not report_thresholds.kept_promise(row)        # judged as a trial-level promise
+    assert report_thresholds.kept_promise(SimpleNamespace(**{**vars(row), "beta": 0.4}))
+    s = pd.DataFrame({"group": "seen", "rule": ["paper", "paper", "test-max", "test-max"],
+                      "level": [0.8, 0.9] * 2, "mean_p_ma": [0.8, 0.9, 0.85, 0.95],
+                      "q10_p_ma": [0.7, 0.8, 0.8, 0.9]})
+    fig = coverage_vs_level(s)
+    labels = {t.get_text() for leg in fig.legends for t in leg.get_texts()}
+    plt.close(fig)
+    assert {"paper", "test-max"} <= labels
+
+
+def test_the_rules_say_what_they_are():
+    """The attributes consumers ask instead of parsing names."""
+    calibrate = {n for n, r in THRESHOLDS.items() if r.needs_calibration}
+    assert calibrate == {"conformal", "trial-pac", "conformal-matched", "trial-pac-matched"}
+    assert {n for n, r in THRESHOLDS.items() if r.uses_beta} == {"trial-pac",
+                                                                  "trial-pac-matched"}
+    assert {n for n, r in THRESHOLDS.items() if r.matched} == {"conformal-matched",
+                                                                "trial-pac-matched"}
+    for name, rule in THRESHOLDS.items():
+        assert isinstance(rule, ThresholdRule) and rule.name == name
+        assert rule.promise and rule.assumptions and rule.reference
+    assert list(THRESHOLDS) == ["paper", "dependent", "dependent-trials", "conformal",
+                                "trial-pac", "conformal-matched", "trial-pac-matched"]
+
+
+def test_the_spec_is_validated_once_with_the_messages_of_its_caller():
+    spec = ThresholdSpec("Trial-PAC", 0.9, calibration_trials=["T3", "T4"])
+    assert spec.rule is THRESHOLDS["trial-pac"] and spec.calibration_trials == ("T3", "T4")
+    assert spec.resolved_beta == DEFAULT_BETA and spec.beta is None
+    assert spec.to_config() == {"rule": "trial-pac", "level": 0.9, "beta": None}
+    assert ThresholdSpec().is_default and ThresholdSpec().resolved_level == P_B_STAR
+    assert not ThresholdSpec("paper", 0.95).is_default
+    assert ThresholdSpec("conformal").calibration_request == 4
+    assert ThresholdSpec("conformal", calibration_trials=0).calibration_request == 0
+    assert ThresholdSpec("dependent").calibration_request is None
+    assert ThresholdSpec("conformal", 0.9) == ThresholdSpec("conformal", 0.9)
+    with pytest.raises(AttributeError):
+        spec.level = 0.5                                   # frozen
+    for lvl in (0.0, 1.0, 1.5, float("nan"), float("inf")):
+        with pytest.raises(ValueError, match=r"^level \(.*\) must be in \(0, 1\)$"):
+            ThresholdSpec("paper", lvl)
+        with pytest.raises(ValueError, match=r"^--level \(.*\) must be in \(0, 1\)$"):
+            ThresholdSpec("paper", lvl, cli=True)
+    with pytest.raises(ValueError, match=r"^beta \(1.2\) must be in \(0, 1\)$"):
+        ThresholdSpec("trial-pac", 0.9, 1.2)
+    with pytest.raises(ValueError, match=r"^--beta \(0.0\) must be in \(0, 1\)$"):
+        ThresholdSpec("trial-pac", 0.9, 0.0, cli=True)
+    # the library ignores a beta the rule does not use; the CLI refuses it
+    assert choose_threshold("paper", None, _bounds(np.random.default_rng(5)),
+                            beta=0.1).beta is None
+    with pytest.raises(ValueError, match="^--beta applies to the trial-pac rules only, not "
+                                         "to 'conformal'$"):
+        ThresholdSpec("conformal", 0.9, 0.1, cli=True)
+    with pytest.raises(ValueError, match="unknown threshold rule 'bogus'"):
+        ThresholdSpec("bogus", 0.9, cli=True)
+
+
+def test_the_cli_help_names_every_rule():
+    """``emgdz train --help`` lists the rules in a literal (importing the registry there
+    would slow every CLI call): this keeps the list and the registry equal."""
+    import inspect
+
+    from emgdz.cli.train import train
+
+    text = inspect.signature(train).parameters["threshold"].default.help
+    named = [w.strip(" .,") for w in text.split(":", 1)[1].replace(" or ", ", ").split(",")]
+    assert [w.split(" (")[0] for w in named] == list(THRESHOLDS)

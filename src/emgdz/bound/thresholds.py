@@ -441,7 +441,8 @@ class ThresholdSpec:
         """
         if not self.rule.needs_calibration:
             return 0
-        return self.rule.trials_needed(self.resolved_level, self.beta, samples_per_trial)
+        return self.rule.trials_needed(self.resolved_level, self.resolved_beta,
+                                       samples_per_trial)
 
     def check_certifiable(self, n_trials: int, samples_per_trial: float | None = None
                           ) -> None:
@@ -457,8 +458,7 @@ class ThresholdSpec:
         """
         need = self.trials_needed(samples_per_trial)
         if n_trials < need:
-            extra = f" and beta {DEFAULT_BETA if self.beta is None else self.beta:g}" \
-                if self.rule.uses_beta else ""
+            extra = f" and beta {self.resolved_beta:g}" if self.rule.uses_beta else ""
             raise ValueError(f"--threshold {self.rule.name} cannot certify level "
                              f"{self.resolved_level:g}{extra} with {n_trials} calibration "
                              f"trial(s): it needs at least {need} (--calibration-trials)")
