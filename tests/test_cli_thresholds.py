@@ -141,3 +141,35 @@ def test_public_layout_reader_data(tmp_path):
     th = metrics["threshold"]
     assert th["rule"] == "conformal" and th["calibration_trials"] == ["T3", "T4"]
     assert np.all(np.array(th["t_dz"]) > 0)
+
+
+def test_a_rule_registered_in_a_test_runs_end_to_end(sim8, tmp_path, monkeypatch):
+    """A new rule class in THRESHOLDS, nothing else edited: `emgdz train --threshold` takes
+    it, model.json and metrics.json record it, the checkpoint reader accepts it."""
+    from emgdz.bound.thresholds import THRESHOLDS, ConformalRule, ThresholdSpec
+    from emgdz.data import load_quesada
+    from emgdz.models import TrainedModel
+
+    class _Copy(ConformalRule):
+        name = "test-conformal-copy"
+        reference = "tests/test_cli_thresholds.py"
+
+    monkeypatch.setitem(THRESHOLDS, _Copy.name, _Copy())
+    a, ma, ja = _run(_train(sim8, tmp_path / "a", "--threshold", _Copy.name, "--level", "0.9"))
+    b, mb, _ = _run(_train(sim8, tmp_path / "b", "--threshold", "conformal", "--level", "0.9"))
+    assert ma["threshold"]["rule"] == ja["threshold"]["rule"] == _Copy.name
+    assert ma["threshold"]["t_dz"] == mb["threshold"]["t_dz"]
+    assert ma["threshold"]["calibration_trials"] == ["T3", "T4", "T5", "T6"]
+    tm = TrainedModel.load(a)
+    assert tm.threshold.rule == _Copy.name and tm.t_dz.tolist() == ma["threshold"]["t_dz"]
+    # the calibration is one method: it leaves the model as it is; set_threshold uses it
+    cal = load_quesada(sim8, subjects=["S1"]).subject("S1").trials[3:7]
+    spec = ThresholdSpec("conformal", 0.95)
+    th = tm.calibrated_threshold(spec, cal)
+    assert tm.threshold.rule == _Copy.name and th.rule == "conformal"
+    assert tm.set_threshold(spec, calibration_trials=cal) == th and tm.threshold == th
+    with pytest.raises(TypeError, match="in the ThresholdSpec"):
+        tm.set_threshold(spec, 0.9)
+    with pytest.raises(ValueError, match="also trained the model"):
+        tm.calibrated_threshold(spec, load_quesada(sim8, subjects=["S1"]).subject("S1")
+                                .trials[2:6])
