@@ -55,7 +55,6 @@ def assistance_job(job: Job, context: dict) -> dict:
     import torch
 
     from emgdz.experiments.validate import experiment_settings
-    from emgdz.metrics import isj, ldlj, matched_probability, pci
     from emgdz.models import model_config, train_model
     from emgdz.sim.cohort import cohort_specs
     from emgdz.sim.subject import SimulatedSubject
@@ -111,26 +110,10 @@ def assistance_job(job: Job, context: dict) -> dict:
                              np.random.default_rng(s_loop), np.random.default_rng(s_emg),
                              session=key, ref=refs[task])
         tr = sim.to_trial(res, "T0", np.random.default_rng(s_post), condition=cond).trial
-        i0, i1 = res.ref.crop
-        sl = slice(i0, i1)
         wrist = sim.geometry.wrist(tr.q)
-        p_ma = matched_probability(res.tau_r[sl], res.tau_h[sl])
-        pc = pci(res.tau_r[sl], res.tau_h[sl], mean=True)
-        err = np.degrees(np.sqrt(((res.q[sl] - res.ref.q[sl]) ** 2).mean(axis=0)))
-        row = {"subject": job.subject, "task": task, "condition": cond, "order": rank,
-               "envelope": envelope,
-               "isj": isj(wrist, tr.fs), "ldlj": ldlj(wrist, tr.fs),
-               "emg_mean": tr.emg.mean(axis=0).tolist(), "emg_max": tr.emg.max(axis=0).tolist(),
-               "cocontraction": float(res.c[sl].mean()),
-               "stiffness": res.stiffness[sl].mean(axis=0).tolist(),
-               "tau_h_abs_mean": np.abs(res.tau_h[sl]).mean(axis=0).tolist(),
-               "watchdog_faults": int(res.pipeline.watchdog.faults)}
-        for j, name in enumerate(("shoulder", "elbow")):
-            row[f"p_ma_{name}"] = float(p_ma[j])
-            row[f"pci_{name}"] = float(pc[j])
-            row[f"track_err_deg_{name}"] = float(err[j])
-        row.update(online_guarantee(res, model, tr))
-        rows.append(row)
+        rows.append({"subject": job.subject, "task": task, "condition": cond, "order": rank,
+                     "envelope": envelope, **_trial_metrics(res, tr, wrist, model)})
+        i0, i1 = res.ref.crop
         dec = slice(i0, i1, 10)
         sk = f"{task}-{cond}"
         series[f"{sk}/wrist"] = wrist
@@ -141,6 +124,31 @@ def assistance_job(job: Job, context: dict) -> dict:
     if alt is not None:
         out["threshold_alt"] = alt.to_dict()
     return out
+
+
+def _trial_metrics(res, tr, wrist: np.ndarray, model) -> dict:
+    """The metrics of one closed-loop trial over its cropped span: smoothness of the wrist
+    path (m), muscle activity, co-contraction, stiffness, online P(M_a), PCI and tracking
+    error per joint, and the Theorem-1 bound of the threshold used."""
+    from emgdz.metrics import isj, ldlj, matched_probability, pci
+
+    i0, i1 = res.ref.crop
+    sl = slice(i0, i1)
+    p_ma = matched_probability(res.tau_r[sl], res.tau_h[sl])
+    pc = pci(res.tau_r[sl], res.tau_h[sl], mean=True)
+    err = np.degrees(np.sqrt(((res.q[sl] - res.ref.q[sl]) ** 2).mean(axis=0)))
+    row = {"isj": isj(wrist, tr.fs), "ldlj": ldlj(wrist, tr.fs),
+           "emg_mean": tr.emg.mean(axis=0).tolist(), "emg_max": tr.emg.max(axis=0).tolist(),
+           "cocontraction": float(res.c[sl].mean()),
+           "stiffness": res.stiffness[sl].mean(axis=0).tolist(),
+           "tau_h_abs_mean": np.abs(res.tau_h[sl]).mean(axis=0).tolist(),
+           "watchdog_faults": int(res.pipeline.watchdog.faults)}
+    for j, name in enumerate(("shoulder", "elbow")):
+        row[f"p_ma_{name}"] = float(p_ma[j])
+        row[f"pci_{name}"] = float(pc[j])
+        row[f"track_err_deg_{name}"] = float(err[j])
+    row.update(online_guarantee(res, model, tr))
+    return row
 
 
 def _threshold_spec(setting: dict | None) -> ThresholdSpec | None:
