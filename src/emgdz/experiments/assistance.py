@@ -181,8 +181,12 @@ def _alternative_threshold(sim, model, spec: ThresholdSpec | None, job: Job
         return None
     cal = []
     if spec.rule.needs_calibration:
+        n_cal = spec.calibration_request
+        if not isinstance(n_cal, int):
+            raise ValueError(f"condition 'dzc' calibrates on a number of simulated trials, "
+                             f"not {n_cal!r}")
         ss = np.random.SeedSequence([int(job.seed), int(job.subject[1:]) - 1, 7919])
-        for k, seed in enumerate(ss.spawn(int(spec.calibration_request or 0))):
+        for k, seed in enumerate(ss.spawn(n_cal)):
             rng = np.random.default_rng(seed)
             res = sim.run("random_tracking", "viscous", rng, session="calibration")
             cal.append(sim.to_trial(res, f"C{k}", rng, condition="viscous").trial)

@@ -81,7 +81,7 @@ class TrainedModel:
         self._numpy = None
         #: The chosen dead-zone thresholds (:class:`emgdz.bound.Threshold`); ``None`` is
         #: the paper's rule, T_dz = 2 L_B* (Remark 1).
-        self.threshold = None
+        self.threshold: Threshold | None = None
 
     # --- inference -----------------------------------------------------------------------
     @property
