@@ -26,6 +26,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from emgdz.bound.thresholds import DEFAULT_CALIBRATION_TRIALS, Threshold, ThresholdSpec
 from emgdz.experiments.sweep import Job, run_jobs
 from emgdz.sim.human import HumanParams, from_overrides, overrides_of
 
@@ -55,7 +56,6 @@ def assistance_job(job: Job, context: dict) -> dict:
     import torch
 
     from emgdz.experiments.validate import experiment_settings
-    from emgdz.metrics import isj, ldlj, matched_probability, pci
     from emgdz.models import model_config, train_model
     from emgdz.sim.cohort import cohort_specs
     from emgdz.sim.subject import SimulatedSubject
@@ -65,6 +65,7 @@ def assistance_job(job: Job, context: dict) -> dict:
     specs = cohort_specs(idx + 1, context.get("cohort_seed", 0))
     # the frozen human of the validation (+ overrides of sensitivity/robustness studies)
     settings = experiment_settings(context)
+    th_spec = _threshold_spec(context.get("threshold"))    # checked before any training
     sim = SimulatedSubject(specs[idx], settings=settings)
     tasks = list(context.get("tasks", TASK_ORDER))
     conds = list(context.get("conditions", CONDITIONS))
@@ -80,7 +81,7 @@ def assistance_job(job: Job, context: dict) -> dict:
     overrides = context.get("model_overrides", {}).get(job.model, {})
     model = train_model(trials, model=model_config(job.model, **overrides),
                         random_state=job.seed, envelope=envelope)
-    alt = _alternative_threshold(sim, model, context.get("threshold"), job)
+    alt = _alternative_threshold(sim, model, th_spec, job)
     # familiarisation in transparent mode
     from emgdz.sim.tasks import make_task
 
@@ -110,26 +111,10 @@ def assistance_job(job: Job, context: dict) -> dict:
                              np.random.default_rng(s_loop), np.random.default_rng(s_emg),
                              session=key, ref=refs[task])
         tr = sim.to_trial(res, "T0", np.random.default_rng(s_post), condition=cond).trial
-        i0, i1 = res.ref.crop
-        sl = slice(i0, i1)
         wrist = sim.geometry.wrist(tr.q)
-        p_ma = matched_probability(res.tau_r[sl], res.tau_h[sl])
-        pc = pci(res.tau_r[sl], res.tau_h[sl], mean=True)
-        err = np.degrees(np.sqrt(((res.q[sl] - res.ref.q[sl]) ** 2).mean(axis=0)))
-        row = {"subject": job.subject, "task": task, "condition": cond, "order": rank,
-               "envelope": envelope,
-               "isj": isj(wrist, tr.fs), "ldlj": ldlj(wrist, tr.fs),
-               "emg_mean": tr.emg.mean(axis=0).tolist(), "emg_max": tr.emg.max(axis=0).tolist(),
-               "cocontraction": float(res.c[sl].mean()),
-               "stiffness": res.stiffness[sl].mean(axis=0).tolist(),
-               "tau_h_abs_mean": np.abs(res.tau_h[sl]).mean(axis=0).tolist(),
-               "watchdog_faults": int(res.pipeline.watchdog.faults)}
-        for j, name in enumerate(("shoulder", "elbow")):
-            row[f"p_ma_{name}"] = float(p_ma[j])
-            row[f"pci_{name}"] = float(pc[j])
-            row[f"track_err_deg_{name}"] = float(err[j])
-        row.update(online_guarantee(res, model, tr))
-        rows.append(row)
+        rows.append({"subject": job.subject, "task": task, "condition": cond, "order": rank,
+                     "envelope": envelope, **_trial_metrics(res, tr, wrist, model)})
+        i0, i1 = res.ref.crop
         dec = slice(i0, i1, 10)
         sk = f"{task}-{cond}"
         series[f"{sk}/wrist"] = wrist
@@ -142,29 +127,71 @@ def assistance_job(job: Job, context: dict) -> dict:
     return out
 
 
-def _alternative_threshold(sim, model, spec: dict | None, job: Job):
+def _trial_metrics(res, tr, wrist: np.ndarray, model) -> dict:
+    """The metrics of one closed-loop trial over its cropped span: smoothness of the wrist
+    path (m), muscle activity, co-contraction, stiffness, online P(M_a), PCI and tracking
+    error per joint, and the Theorem-1 bound of the threshold used."""
+    from emgdz.metrics import isj, ldlj, matched_probability, pci
+
+    i0, i1 = res.ref.crop
+    sl = slice(i0, i1)
+    p_ma = matched_probability(res.tau_r[sl], res.tau_h[sl])
+    pc = pci(res.tau_r[sl], res.tau_h[sl], mean=True)
+    err = np.degrees(np.sqrt(((res.q[sl] - res.ref.q[sl]) ** 2).mean(axis=0)))
+    row = {"isj": isj(wrist, tr.fs), "ldlj": ldlj(wrist, tr.fs),
+           "emg_mean": tr.emg.mean(axis=0).tolist(), "emg_max": tr.emg.max(axis=0).tolist(),
+           "cocontraction": float(res.c[sl].mean()),
+           "stiffness": res.stiffness[sl].mean(axis=0).tolist(),
+           "tau_h_abs_mean": np.abs(res.tau_h[sl]).mean(axis=0).tolist(),
+           "watchdog_faults": int(res.pipeline.watchdog.faults)}
+    for j, name in enumerate(("shoulder", "elbow")):
+        row[f"p_ma_{name}"] = float(p_ma[j])
+        row[f"pci_{name}"] = float(pc[j])
+        row[f"track_err_deg_{name}"] = float(err[j])
+    row.update(online_guarantee(res, model, tr))
+    return row
+
+
+def _threshold_spec(setting: dict | None) -> ThresholdSpec | None:
+    """The ``threshold`` setting of experiment 2 as a spec (None: no condition ``dzc``).
+
+    Parameters
+    ----------
+    setting : dict or None
+        ``{"rule", "level", "beta", "n_calibration"}`` (``level``, ``beta`` optional;
+        ``n_calibration`` defaults to :data:`~emgdz.bound.thresholds.DEFAULT_CALIBRATION_TRIALS`).
+
+    Returns
+    -------
+    ThresholdSpec or None
+    """
+    if not setting:
+        return None
+    return ThresholdSpec(setting["rule"], setting.get("level"), setting.get("beta"),
+                         calibration_trials=int(setting.get("n_calibration",
+                                                            DEFAULT_CALIBRATION_TRIALS)))
+
+
+def _alternative_threshold(sim, model, spec: ThresholdSpec | None, job: Job
+                           ) -> Threshold | None:
     """Condition ``dzc``: the dead-zone with another rule of :data:`emgdz.bound.THRESHOLDS`
-    (``spec = {"rule", "level", "beta", "n_calibration"}``), calibrated on extra
+    (``spec``, from :func:`_threshold_spec`), calibrated on ``spec.calibration_trials`` extra
     random-tracking trials recorded in session 1 (viscous mode, like the training ones)
     from their own seed stream, so every other condition is unchanged."""
-    if not spec:
+    if spec is None:
         return None
-    from emgdz.bound.thresholds import choose_threshold, threshold_rule
-
-    rule = threshold_rule(spec["rule"])
     cal = []
-    if rule.needs_calibration:
+    if spec.rule.needs_calibration:
+        n_cal = spec.calibration_request
+        if not isinstance(n_cal, int):
+            raise ValueError(f"condition 'dzc' calibrates on a number of simulated trials, "
+                             f"not {n_cal!r}")
         ss = np.random.SeedSequence([int(job.seed), int(job.subject[1:]) - 1, 7919])
-        for k, seed in enumerate(ss.spawn(int(spec.get("n_calibration", 4)))):
+        for k, seed in enumerate(ss.spawn(n_cal)):
             rng = np.random.default_rng(seed)
             res = sim.run("random_tracking", "viscous", rng, session="calibration")
             cal.append(sim.to_trial(res, f"C{k}", rng, condition="viscous").trial)
-    pairs = [model.predict(t, pad=False) for t in cal]
-    return choose_threshold(rule.name, spec.get("level"), model.bounds,
-                            calibration_errors=[t.tau[f:] - p for t, (p, f)
-                                                in zip(cal, pairs, strict=True)] or None,
-                            calibration_tau_hat=[p for p, _ in pairs] or None,
-                            calibration_names=[t.name for t in cal], beta=spec.get("beta"))
+    return model.calibrated_threshold(spec, cal)
 
 
 def _dzc(alt):
