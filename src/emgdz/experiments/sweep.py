@@ -20,8 +20,8 @@ all of these hold (else it logs a warning naming the reason and recomputes the j
 Reading once: with ``shared=Shared(group, load)``, jobs of one group (e.g. the models of a
 subject) run together in one task: the worker calls ``load(jobs, context)`` once and each
 job as ``fn(job, context, shared=value)``. Keys, folders and results are those of the jobs
-run one by one (``tests/experiments/test_sweep_shared.py``), so a sweep resumes across the two. Groups
-are split, largest first, until every worker has as many tasks as the others. On
+run one by one (``tests/experiments/test_sweep_shared.py``), so a sweep resumes across the
+two. Groups are split, largest first, until every worker has as many tasks as the others. On
 ``slurm`` every job stays its own array job (the time limit is per job) and reads alone.
 
 Executors:
