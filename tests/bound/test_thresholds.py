@@ -212,8 +212,9 @@ def test_consumers_read_the_registry(monkeypatch):
     import matplotlib.pyplot as plt
     import pandas as pd
 
-    from emgdz.experiments import report_thresholds, thresholds
+    from emgdz.experiments import thresholds
     from emgdz.plots.thresholds import coverage_vs_level
+    from emgdz.report import thresholds as report_thresholds
 
     assert thresholds.RULES == tuple(THRESHOLDS)
     monkeypatch.setitem(THRESHOLDS, "test-max", _MaxTrialRule())

@@ -39,6 +39,12 @@ from pathlib import Path
 from typing import Any
 
 from emgdz._core.errors import EMGFileError
+from emgdz.bound import P_B_STAR
+from emgdz.bound.retrain import R_RULES
+from emgdz.bound.thresholds import THRESHOLDS
+from emgdz.data.schema import ENVELOPE_KINDS
+from emgdz.models.config import MODEL_NAMES, ModelConfig
+from emgdz.models.windows import lag_samples
 
 FORMAT = "emgdz-model/2"
 OLD_FORMATS = {"emgdz-model/1": "it has no SHA-256 of its weights; retrain the model with "
@@ -119,18 +125,50 @@ class _Checker:
         return list(v)
 
 
-def validate_meta(meta: Any, path: Path):
+def validate_meta(meta: Any, path: Path) -> ModelConfig:
     """Validate a ``model.json`` document; return the :class:`ModelConfig` it describes.
 
-    Raises :class:`CheckpointError` naming the first bad field. Allocates nothing sized by
-    the document.
-    """
-    from emgdz.models.config import MODEL_NAMES, ModelConfig
-    from emgdz.models.windows import lag_samples
+    Parameters
+    ----------
+    meta : object
+        The parsed ``model.json``.
+    path : Path
+        Its file, named in the errors.
 
+    Returns
+    -------
+    ModelConfig
+
+    Raises
+    ------
+    CheckpointError
+        Naming the first bad field (the fields are checked in document order: format,
+        weights, config, envelope, layout, normalisation, bounds and threshold, info).
+        Allocates nothing sized by the document.
+    """
     c = _Checker(path)
     if not isinstance(meta, dict):
         raise c.fail("(document)", "must be a JSON object")
+    _check_format(c, meta)
+    cfg_d = _check_config(c, meta)
+    env = c.get(meta, "envelope")
+    if env not in ENVELOPE_KINDS:
+        raise c.fail("envelope", f"{env!r} must be one of {list(ENVELOPE_KINDS)}")
+    cfg = ModelConfig(**{k: int(v) if k in ("hidden", "max_epochs", "patience",
+                                            "batch_size", "max_steps") else v
+                         for k, v in cfg_d.items()})
+    muscles, joints = _check_layout(c, meta, cfg, float(cfg_d["delay"]),
+                                    float(cfg_d["window"]))
+    _check_normalisation(c, meta, muscles)
+    _check_bounds(c, meta, cfg, joints)
+    info = meta.get("info", {})
+    if not isinstance(info, dict):
+        raise c.fail("info", "must be an object")
+    return cfg
+
+
+def _check_format(c: _Checker, meta: dict) -> None:
+    """``format`` (this emgdz's) and ``weights_sha256`` (64 lowercase hex digits)."""
     fmt = c.get(meta, "format")
     if fmt in OLD_FORMATS:
         raise c.fail("format", f"{fmt!r} is no longer supported: {OLD_FORMATS[fmt]}")
@@ -141,6 +179,10 @@ def validate_meta(meta: Any, path: Path):
     if not (isinstance(sha, str) and len(sha) == 64
             and all(ch in "0123456789abcdef" for ch in sha)):
         raise c.fail("weights_sha256", "must be 64 lowercase hex digits")
+
+
+def _check_config(c: _Checker, meta: dict) -> dict:
+    """``config``: exactly the keys of :class:`ModelConfig`, each in its range."""
     cfg_d = c.get(meta, "config")
     if not isinstance(cfg_d, dict):
         raise c.fail("config", "must be an object")
@@ -155,8 +197,8 @@ def validate_meta(meta: Any, path: Path):
     if fam not in MODEL_NAMES:
         raise c.fail("config.family", f"unknown family {fam!r}; valid: {list(MODEL_NAMES)}")
     c.number("config.hidden", cfg_d["hidden"], 1, MAX_HIDDEN, integer=True)
-    delay = c.number("config.delay", cfg_d["delay"], 0.0, MAX_DELAY_S)
-    window = c.number("config.window", cfg_d["window"], 0.0, MAX_WINDOW_S, lo_open=True)
+    c.number("config.delay", cfg_d["delay"], 0.0, MAX_DELAY_S)
+    c.number("config.window", cfg_d["window"], 0.0, MAX_WINDOW_S, lo_open=True)
     for k in ("max_epochs", "patience", "batch_size", "max_steps"):
         c.number(f"config.{k}", cfg_d[k], 0 if k == "patience" else 1, 1e9, integer=True)
     c.number("config.lr", cfg_d["lr"], 0.0, 10.0, lo_open=True)
@@ -168,18 +210,14 @@ def validate_meta(meta: Any, path: Path):
         c.number("config.causal_delay", cfg_d["causal_delay"], 0.0, MAX_DELAY_S)
     c.number("config.min_delay", cfg_d["min_delay"], 0.0, MAX_DELAY_S)
     c.number("config.max_lead", cfg_d["max_lead"], 0.0, MAX_WINDOW_S)
-    from emgdz.bound.retrain import R_RULES
-
     if cfg_d["R"] not in R_RULES:
         c.number("config.R", cfg_d["R"], 0.0, 1e12)
-    from emgdz.data.schema import ENVELOPE_KINDS
+    return cfg_d
 
-    env = c.get(meta, "envelope")
-    if env not in ENVELOPE_KINDS:
-        raise c.fail("envelope", f"{env!r} must be one of {list(ENVELOPE_KINDS)}")
-    cfg = ModelConfig(**{k: int(v) if k in ("hidden", "max_epochs", "patience",
-                                            "batch_size", "max_steps") else v
-                         for k, v in cfg_d.items()})
+
+def _check_layout(c: _Checker, meta: dict, cfg: ModelConfig, delay: float,
+                  window: float) -> tuple[list[str], list[str]]:
+    """``muscles``, ``joints``, ``fs`` and the delay and window in samples."""
     muscles = c.names("muscles", c.get(meta, "muscles"), MAX_MUSCLES)
     joints = c.names("joints", c.get(meta, "joints"), MAX_JOINTS)
     fs = c.number("fs", c.get(meta, "fs"), 0.0, MAX_FS, lo_open=True)
@@ -192,6 +230,11 @@ def validate_meta(meta: Any, path: Path):
     if w_s != w_expect or w_s < 1:
         raise c.fail("window_samples", f"{w_s} does not match config.window {window} s at "
                                        f"fs {fs} Hz ({w_expect} samples)")
+    return muscles, joints
+
+
+def _check_normalisation(c: _Checker, meta: dict, muscles: list[str]) -> None:
+    """``normalisation``: a mean and a positive SD per muscle; ``n_features``."""
     norm = c.get(meta, "normalisation")
     for key in ("mean", "std"):
         v = c.get(norm, key, "normalisation.")
@@ -205,14 +248,17 @@ def validate_meta(meta: Any, path: Path):
                 c.number(f"normalisation.mean[{i}] ({muscles[i]})", x, -1e6, 1e6)
     c.number("n_features", c.get(meta, "n_features"), 1, MAX_HIDDEN + MAX_MUSCLES + 1,
              integer=True)
+
+
+def _check_bounds(c: _Checker, meta: dict, cfg: ModelConfig, joints: list[str]) -> None:
+    """``bounds`` (one per joint) and ``threshold``, and that each joint's T_dz is its
+    rule's (exactly 2 L_B* under the paper's rule at its level)."""
     bounds = c.get(meta, "bounds")
     if not isinstance(bounds, list) or len(bounds) != len(joints):
         raise c.fail("bounds", f"must be a list of {len(joints)} entries (one per joint)")
     th = c.get(meta, "threshold")
     if not isinstance(th, dict):
         raise c.fail("threshold", "must be an object")
-    from emgdz.bound.thresholds import THRESHOLDS
-
     if th.get("rule") not in THRESHOLDS:
         raise c.fail("threshold.rule", f"{th.get('rule')!r} must be one of "
                                        f"{sorted(THRESHOLDS)}")
@@ -233,18 +279,12 @@ def validate_meta(meta: Any, path: Path):
         c.number(p + "n", c.get(b, "n", p), 1, 1e12, integer=True)
         c.number(p + "train_mae", c.get(b, "train_mae", p), 0.0, 1e6)
         tdz = c.number(p + "t_dz", c.get(b, "t_dz", p), 0.0, 2 * L_B_RANGE[1])
-        from emgdz.bound import P_B_STAR
-
         want, what = float(th_t[j]), f"threshold.t_dz[{j}] ({th['rule']} rule)"
         if th["rule"] == "paper" and abs(float(th["level"]) - P_B_STAR) < 1e-12:
             want, what = 2.0 * lb, "2 L_B* (the paper's rule)"
         if abs(tdz - want) > 1e-9 * max(1.0, want) or abs(float(th_t[j]) - tdz) > 1e-9 * max(
                 1.0, tdz):
             raise c.fail(p + "t_dz", f"{tdz} is not {what} = {want}")
-    info = meta.get("info", {})
-    if not isinstance(info, dict):
-        raise c.fail("info", "must be an object")
-    return cfg
 
 
 def expected_tensors(cfg, n_muscles: int, n_joints: int) -> tuple[dict, int]:
@@ -252,7 +292,7 @@ def expected_tensors(cfg, n_muscles: int, n_joints: int) -> tuple[dict, int]:
     of features m, from a network built on torch's ``meta`` device (no memory)."""
     import torch
 
-    from emgdz.models.nets import build_net
+    from emgdz.models.nets import build_net  # lazy: torch, only once the metadata is valid
 
     with torch.device("meta"):
         net = build_net(cfg, n_muscles, n_joints)
