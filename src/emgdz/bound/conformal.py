@@ -59,7 +59,28 @@ def _check_level(name: str, value) -> float:
 def conformal_rank(n: int, alpha: float) -> int:
     """The rank ``k = ceil((n + 1)(1 − alpha))`` (1-based) of the split-conformal quantile
     among ``n`` calibration scores. Raises ``ValueError`` when ``k > n`` (the level cannot
-    be certified with ``n`` scores)."""
+    be certified with ``n`` scores).
+
+    Parameters
+    ----------
+    n : int
+        Number of calibration scores.
+    alpha : float
+        Miscoverage in (0, 1) (the level is ``1 − alpha``).
+
+    Returns
+    -------
+    int
+        k in ``1..n``.
+
+    Raises
+    ------
+    TypeError
+        ``alpha`` is not a number.
+    ValueError
+        ``alpha`` is outside (0, 1), or ``k > n`` (fewer than :func:`samples_needed`
+        scores).
+    """
     alpha = _check_level("alpha", alpha)
     n = int(n)
     k = max(math.ceil((n + 1) * (1.0 - alpha) - _EPS), 1)
@@ -70,7 +91,25 @@ def conformal_rank(n: int, alpha: float) -> int:
 
 
 def samples_needed(alpha: float) -> int:
-    """The smallest n with ``ceil((n + 1)(1 − alpha)) <= n``, i.e. ``ceil(1/alpha − 1)``."""
+    """The smallest n with ``ceil((n + 1)(1 − alpha)) <= n``, i.e. ``ceil(1/alpha − 1)``.
+
+    Parameters
+    ----------
+    alpha : float
+        Miscoverage in (0, 1).
+
+    Returns
+    -------
+    int
+        The number of calibration scores (at least 1).
+
+    Raises
+    ------
+    TypeError
+        ``alpha`` is not a number.
+    ValueError
+        ``alpha`` is outside (0, 1).
+    """
     alpha = _check_level("alpha", alpha)
     n = max(math.ceil(1.0 / alpha - 1.0 - _EPS), 1)
     while math.ceil((n + 1) * (1.0 - alpha) - _EPS) > n:     # guard the float edge
@@ -80,7 +119,25 @@ def samples_needed(alpha: float) -> int:
 
 def trials_needed(beta: float) -> int:
     """Calibration trials the trial-level rule needs for miss probability ``beta``:
-    ``ceil(1/beta − 1)`` (e.g. 4 for beta = 0.2, 9 for 0.1, 19 for 0.05)."""
+    ``ceil(1/beta − 1)`` (e.g. 4 for beta = 0.2, 9 for 0.1, 19 for 0.05).
+
+    Parameters
+    ----------
+    beta : float
+        Trial-level miss probability in (0, 1).
+
+    Returns
+    -------
+    int
+        The number of calibration trials (:func:`samples_needed` of ``beta``).
+
+    Raises
+    ------
+    TypeError
+        ``beta`` is not a number.
+    ValueError
+        ``beta`` is outside (0, 1).
+    """
     return samples_needed(beta)
 
 

@@ -83,10 +83,21 @@ def integrated_autocorrelation_time(x) -> float:
 def effective_sample_size(series: Sequence) -> tuple[float, list[float]]:
     """``n_eff = sum_j n_j / tau_j`` over independent series (one per trial).
 
+    Parameters
+    ----------
+    series : sequence of arrays of shape (n_j,)
+        One stationary series per trial (n_j >= 4 each), e.g. the training losses
+        ``|v_i(k*)|`` (N·m); ``tau_j`` by :func:`integrated_autocorrelation_time`.
+
     Returns
     -------
     (float, list of float)
         n_eff and the per-series effective sizes.
+
+    Raises
+    ------
+    ValueError
+        ``series`` is empty, or a series has fewer than 4 samples or non-finite values.
     """
     per = [float(np.asarray(s).size) / integrated_autocorrelation_time(s) for s in series]
     if not per:
@@ -97,7 +108,33 @@ def effective_sample_size(series: Sequence) -> tuple[float, list[float]]:
 def l_b_ess(mae: float, norm_a: float, *, C: float, R: float, delta: float,
             n_eff: float) -> float:
     """Eq. (LB) with n replaced by the effective sample size ``n_eff`` (see the module
-    docstring: a plug-in blocking correction, the mixing term assumed negligible)."""
+    docstring: a plug-in blocking correction, the mixing term assumed negligible).
+
+    Parameters
+    ----------
+    mae : float
+        Mean absolute training error ``1/n sum_i |v_i(k*)|`` (N·m).
+    norm_a : float
+        ``||a(k*)||``, the norm of the head.
+    C : float
+        ``max_i ||h_i||`` over the training features.
+    R : float
+        Bound on the loss ``|f_h(h) − y|`` (N·m).
+    delta : float
+        Confidence: the bound holds with probability at least ``1 − delta``.
+    n_eff : float
+        Effective sample size (> 0), e.g. from :func:`effective_sample_size`.
+
+    Returns
+    -------
+    float
+        The bound (N·m).
+
+    Raises
+    ------
+    ValueError
+        ``n_eff`` is not positive.
+    """
     if not n_eff > 0:
         raise ValueError(f"n_eff ({n_eff}) must be positive")
     return float(l_b(mae, norm_a, C=C, R=R, n=n_eff, delta=delta))

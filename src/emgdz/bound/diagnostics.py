@@ -47,9 +47,25 @@ def acf(errors, *, segments: Sequence[int] | None = None, max_lag: int = 200) ->
     lengths); each trial contributes lag products within itself only, and every lag is
     normalised by the same total (the biased estimator, |ρ| <= 1).
 
+    Parameters
+    ----------
+    errors : array of shape (n,)
+        The series in time order (n >= 2, finite; trials concatenated), e.g. errors in N·m.
+    segments : sequence of int, optional
+        Trial lengths, positive and summing to n; default: one segment (the whole series).
+    max_lag : int
+        Largest lag (samples); lags beyond a trial's length contribute nothing.
+
     Returns
     -------
     rho : ndarray of shape (max_lag + 1,), rho[0] = 1
+        All zeros after lag 0 for a constant series.
+
+    Raises
+    ------
+    ValueError
+        Fewer than 2 samples, non-finite values, or ``segments`` not positive or not
+        summing to n.
     """
     e = np.asarray(errors, dtype=float).reshape(-1)
     if e.size < 2:
@@ -81,7 +97,18 @@ def geyer_tau(rho: np.ndarray) -> float:
     """Integrated autocorrelation time τ_int = n / n_eff from an ACF (Geyer's initial
     monotone sequence). ``rho`` must reach far enough for the pair sums to turn
     non-positive; if it does not, the sum over the lags given is a lower bound (warned
-    by ``truncated`` in :func:`effective_sample_size`)."""
+    by ``truncated`` in :func:`effective_sample_size`).
+
+    Parameters
+    ----------
+    rho : array of shape (L + 1,)
+        Autocorrelations at lags 0..L (``rho[0] = 1``), e.g. from :func:`acf`.
+
+    Returns
+    -------
+    float
+        τ_int (in samples), at least ``1 / (L + 1)``.
+    """
     rho = np.asarray(rho, dtype=float)
     m = (rho.size) // 2
     gam = rho[0: 2 * m: 2] + rho[1: 2 * m: 2]
@@ -94,7 +121,33 @@ def geyer_tau(rho: np.ndarray) -> float:
 def effective_sample_size(errors, *, segments: Sequence[int] | None = None,
                           max_lag: int | None = None) -> tuple[float, float, bool]:
     """(n_eff, τ_int, truncated): Geyer's estimator on the pooled ACF. ``max_lag``
-    defaults to min(n − 1, 2000)."""
+    defaults to min(n − 1, 2000).
+
+    Parameters
+    ----------
+    errors : array of shape (n,)
+        The series in time order (trials concatenated), e.g. errors τ_h − τ̂_h (N·m).
+    segments : sequence of int, optional
+        Trial lengths summing to n (lags never cross a trial); default: one segment.
+    max_lag : int, optional
+        Largest lag of the ACF (samples); default ``min(n_longest − 1, 2000)`` with
+        n_longest the longest segment.
+
+    Returns
+    -------
+    n_eff : float
+        Effective sample size ``n / τ_int``, at most n.
+    tau_int : float
+        Integrated autocorrelation time (samples, :func:`geyer_tau`).
+    truncated : bool
+        The ACF's pair sums never turned non-positive within ``max_lag``: τ_int is then a
+        lower bound (n_eff an upper one).
+
+    Raises
+    ------
+    ValueError
+        As :func:`acf`.
+    """
     e = np.asarray(errors, dtype=float).reshape(-1)
     segs = _segments(e, segments)
     L = max_lag or min(max(s.size for s in segs) - 1, 2000)
@@ -172,6 +225,17 @@ def premises(diag: dict) -> dict:
       (``None``: not tested, fewer than 20 thinned samples);
     * ``independent``: lag-1 autocorrelation inside the white-noise band ±1.96/sqrt(n)
       (i.e. the samples could be i.i.d.), equivalently n_eff close to n.
+
+    Parameters
+    ----------
+    diag : dict
+        The result of :func:`error_diagnostics` (reads ``mean_ci95``,
+        ``normaltest_p_thinned``, ``n``, ``acf_lag1`` and ``alpha``, default 0.05).
+
+    Returns
+    -------
+    dict
+        ``{"zero_mean": bool, "gaussian": bool or None, "independent": bool}``.
     """
     lo, hi = diag["mean_ci95"]
     p = diag["normaltest_p_thinned"]

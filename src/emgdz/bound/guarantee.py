@@ -69,6 +69,25 @@ def threshold_for(p: float, l_b_star: float, *, zero_mean: bool = True) -> float
     ``zero_mean=False`` the bound is increasing in ``t_dz`` on its domain ``t_dz >= L_B*``
     and is solved numerically; a ``p`` the bound already reaches at ``t_dz = L_B*``
     returns ``L_B*``, the smallest threshold the bound is valid for.
+
+    Parameters
+    ----------
+    p : float
+        The probability the bound must reach, in [0, 1).
+    l_b_star : float
+        Generalisation-error upper bound L_B* (N·m), > 0.
+    zero_mean : bool
+        ``True``: Theorem 1 (Eq. pb); ``False``: Appendix B (Eq. worst), errors of any mean.
+
+    Returns
+    -------
+    float
+        The threshold t_dz (N·m); ``threshold_for(P_B_STAR, L)`` is ``2 L`` (Remark 1).
+
+    Raises
+    ------
+    ValueError
+        ``p`` outside [0, 1), or ``l_b_star`` not positive and finite.
     """
     lb = float(_check_lb(l_b_star))
     if not 0.0 <= p < 1.0:

@@ -59,7 +59,29 @@ R_RULES = ("max-abs-y", "norm-ball", "train-max-residual")
 
 
 def l_b(mae, norm_a, *, C: float, R: float, n: int, delta: float):
-    """Eq. (LB): L_B = MAE + 2 C ||a|| / sqrt(n) + 3 R sqrt(log(2/delta) / (2n))."""
+    """Eq. (LB): L_B = MAE + 2 C ||a|| / sqrt(n) + 3 R sqrt(log(2/delta) / (2n)).
+
+    Parameters
+    ----------
+    mae : float or array
+        Mean absolute training error ``1/n sum_i |v_i|`` (N·m); an array gives one bound
+        per element (e.g. per GD step).
+    norm_a : float or array
+        ``||a||``, the norm of the head (broadcast with ``mae``).
+    C : float
+        ``max_i ||h_i||`` over the training features.
+    R : float
+        Bound on the loss ``|f_h(h) − y|`` (N·m).
+    n : int
+        Number of training samples (``> 0``; a float effective size is accepted).
+    delta : float
+        Confidence in (0, 1): the bound holds with probability at least ``1 − delta``.
+
+    Returns
+    -------
+    ndarray
+        L_B (N·m), of the broadcast shape of ``mae`` and ``norm_a`` (0-d for scalars).
+    """
     return (np.asarray(mae) + 2.0 * C / math.sqrt(n) * np.asarray(norm_a)
             + 3.0 * R * math.sqrt(math.log(2.0 / delta) / (2.0 * n)))
 
@@ -136,7 +158,32 @@ class BoundedLinearHead(RegressorMixin, BaseEstimator):
 
         ``svd``: the thin SVD ``np.linalg.svd(H, full_matrices=False)`` when the caller
         has it (the heads of several joints on the same features share one); the result
-        is then exactly that of computing it here."""
+        is then exactly that of computing it here.
+
+        Parameters
+        ----------
+        H : array of shape (n, m)
+            Features h_i (n >= 2 samples, m >= 1 features, finite, dense, real).
+        y : array of shape (n,)
+            Targets y_i, one joint's torque (N·m); a column of shape (n, 1) is raveled
+            with a warning.
+        svd : tuple (U, s, Vt), optional
+            The thin SVD of ``H``; default: computed here.
+
+        Returns
+        -------
+        BoundedLinearHead
+            ``self``, with the attributes of the class set.
+
+        Raises
+        ------
+        ValueError
+            Invalid hyper-parameters (``stop``, ``trace``, ``delta``, ``max_steps``, ``R``),
+            ``y`` missing or of the wrong shape, ``H`` not 2-D or not matching ``y``,
+            non-finite or complex data, ``svd`` of the wrong shapes, or an unstable ``lr``.
+        TypeError
+            ``H`` or ``y`` is a sparse matrix.
+        """
         H, y = self._validate(H, y)
         n, m = H.shape
         self.C_ = float(np.sqrt((H ** 2).sum(axis=1)).max())
@@ -183,7 +230,25 @@ class BoundedLinearHead(RegressorMixin, BaseEstimator):
         return self
 
     def predict(self, H) -> np.ndarray:
-        """τ̂ = H a(k*) of shape (n,) for features H of shape (n, m)."""
+        """τ̂ = H a(k*) of shape (n,) for features H of shape (n, m).
+
+        Parameters
+        ----------
+        H : array of shape (n, m)
+            Features, m as in ``fit`` (finite, dense, real).
+
+        Returns
+        -------
+        ndarray of shape (n,)
+            The estimates τ̂ (N·m).
+
+        Raises
+        ------
+        HeadNotFittedError
+            The head is not fitted.
+        ValueError
+            ``H`` is not 2-D, has another number of features, or non-finite values.
+        """
         self._check_fitted()
         H = _as_float("H", H)
         if H.ndim != 2:
@@ -199,7 +264,23 @@ class BoundedLinearHead(RegressorMixin, BaseEstimator):
         return H @ self.coef_
 
     def coef_at(self, k: int) -> np.ndarray:
-        """a(k) for any step k (closed form)."""
+        """a(k) for any step k (closed form).
+
+        Parameters
+        ----------
+        k : int
+            GD step (0 gives a(0) = 0; any k >= 0, also beyond ``max_steps``).
+
+        Returns
+        -------
+        ndarray of shape (m,)
+            The head's coefficients after k steps.
+
+        Raises
+        ------
+        HeadNotFittedError
+            The head is not fitted.
+        """
         self._check_fitted()
         return self._spectral.coef(int(k))
 

@@ -86,7 +86,18 @@ class Threshold:
 
     @classmethod
     def from_dict(cls, d: dict) -> Threshold:
-        """Inverse of :meth:`to_dict` (unknown keys are ignored)."""
+        """Inverse of :meth:`to_dict` (unknown keys are ignored).
+
+        Parameters
+        ----------
+        d : dict
+            A record as written by :meth:`to_dict`; ``rule``, ``level`` and ``t_dz`` are
+            required, the other fields default as on the class.
+
+        Returns
+        -------
+        Threshold
+        """
         return cls(**{k: d[k] for k in ("rule", "level", "t_dz", "beta", "promise",
                                          "assumptions", "calibration_trials", "details")
                       if k in d})
@@ -230,6 +241,24 @@ class PaperRule(ThresholdRule):
     reference = "paper Theorem 1, Remark 1 (T_dz = 2 L_B* at level P_B* = 0.8895)"
 
     def compute(self, level, bound, errors, beta):
+        """T_dz of one joint: ``2 L_B*`` at P_B*, else :func:`threshold_for` of L_B*.
+
+        Parameters
+        ----------
+        level : float or None
+            The promised level; ``None`` is the paper's P_B* (T_dz = 2 L_B* exactly).
+        bound : JointBound-like
+            The joint's stage-2 results (:class:`emgdz.models.JointBound`): reads ``l_b_star``.
+        errors : list of 1-D arrays, or None
+            Unused.
+        beta : float or None
+            Unused.
+
+        Returns
+        -------
+        (float, dict)
+            T_dz (N·m) and ``{"l_b": L_B*}``.
+        """
         return _gauss_t(level, bound.l_b_star), {"l_b": bound.l_b_star}
 
 
@@ -247,6 +276,30 @@ class DependentRule(ThresholdRule):
                  "Geyer 1992 Stat. Sci. 7:473")
 
     def compute(self, level, bound, errors, beta):
+        """T_dz of one joint from :func:`~emgdz.bound.dependent.l_b_ess` (Theorem 1).
+
+        Parameters
+        ----------
+        level : float or None
+            The promised level; ``None`` is the paper's P_B* (T_dz = 2 L_B* exactly).
+        bound : JointBound-like
+            The joint's stage-2 results (:class:`emgdz.models.JointBound`);
+            reads ``train_trial_loss_ess``, ``train_mae``, ``coef``, ``C``, ``R``, ``delta``, ``n``.
+        errors : list of 1-D arrays, or None
+            Unused.
+        beta : float or None
+            Unused.
+
+        Returns
+        -------
+        (float, dict)
+            T_dz (N·m) and ``{"l_b", "n_eff", "n"}``.
+
+        Raises
+        ------
+        ValueError
+            The model was trained without ``train_trial_loss_ess``.
+        """
         ess = _need(bound, "train_trial_loss_ess")
         n_eff = float(np.sum(ess))
         lb = l_b_ess(bound.train_mae, _norm(bound), C=bound.C, R=bound.R, delta=bound.delta,
@@ -264,6 +317,30 @@ class DependentTrialsRule(ThresholdRule):
     reference = "Maurer 2016 ALT (vector contraction); Mohri et al. 2018 Thm. 3.3"
 
     def compute(self, level, bound, errors, beta):
+        """T_dz of one joint from :func:`~emgdz.bound.dependent.l_b_trials` (Theorem 1).
+
+        Parameters
+        ----------
+        level : float or None
+            The promised level; ``None`` is the paper's P_B* (T_dz = 2 L_B* exactly).
+        bound : JointBound-like
+            The joint's stage-2 results (:class:`emgdz.models.JointBound`);
+            reads ``train_trial_mae``, ``train_trial_sizes``, ``coef``, ``C``, ``R``, ``delta``.
+        errors : list of 1-D arrays, or None
+            Unused.
+        beta : float or None
+            Unused.
+
+        Returns
+        -------
+        (float, dict)
+            T_dz (N·m) and ``{"l_b", "m"}`` (m training trials).
+
+        Raises
+        ------
+        ValueError
+            The model was trained without the per-trial training summaries.
+        """
         lb = l_b_trials(_need(bound, "train_trial_mae"), _need(bound, "train_trial_sizes"),
                         _norm(bound), C=bound.C, R=bound.R, delta=bound.delta)
         return _gauss_t(level, lb), {"l_b": lb, "m": len(bound.train_trial_mae)}
@@ -280,11 +357,51 @@ class ConformalRule(ThresholdRule):
     needs_calibration = True
 
     def trials_needed(self, level, beta=None, samples_per_trial=None):
+        """Trials holding :func:`~emgdz.bound.conformal.samples_needed` samples.
+
+        Parameters
+        ----------
+        level : float
+            The promised level in (0, 1).
+        beta : float, optional
+            Unused.
+        samples_per_trial : float, optional
+            Mean samples per calibration trial (default, and at least, 1).
+
+        Returns
+        -------
+        int
+            ``ceil(samples_needed(1 − level) / samples_per_trial)``.
+        """
         n = samples_needed(1.0 - level)
         per = max(float(samples_per_trial or 1.0), 1.0)
         return int(np.ceil(n / per))
 
     def compute(self, level, bound, errors, beta):
+        """T_dz of one joint: :func:`~emgdz.bound.conformal.conformal_threshold` of the
+        pooled calibration scores at ``alpha = 1 − level``.
+
+        Parameters
+        ----------
+        level : float or None
+            The promised level; ``None`` is the paper's P_B* = 0.8895.
+        bound : JointBound-like
+            The joint's stage-2 results (:class:`emgdz.models.JointBound`) (unused).
+        errors : list of 1-D arrays, or None
+            The joint's calibration scores per trial (N·m), pooled.
+        beta : float or None
+            Unused.
+
+        Returns
+        -------
+        (float, dict)
+            T_dz (N·m) and ``{"n_cal"}`` (calibration samples).
+
+        Raises
+        ------
+        ValueError
+            Too few calibration samples for the level.
+        """
         lvl = P_B_STAR if level is None else level
         return conformal_threshold(errors, 1.0 - lvl), {"n_cal": int(sum(e.size
                                                                          for e in errors))}
@@ -304,9 +421,48 @@ class TrialPacRule(ThresholdRule):
     uses_beta = True
 
     def trials_needed(self, level, beta=None, samples_per_trial=None):
+        """``ceil(1/beta − 1)`` trials (:func:`~emgdz.bound.conformal.trials_needed`).
+
+        Parameters
+        ----------
+        level : float
+            The promised level (unused: the count depends on beta only).
+        beta : float, optional
+            Trial-level miss probability; default :data:`DEFAULT_BETA`.
+        samples_per_trial : float, optional
+            Unused.
+
+        Returns
+        -------
+        int
+        """
         return _trials_for_beta(DEFAULT_BETA if beta is None else beta)
 
     def compute(self, level, bound, errors, beta):
+        """T_dz of one joint: :func:`~emgdz.bound.conformal.trial_pac_threshold` of the
+        calibration trials at ``alpha = 1 − level``.
+
+        Parameters
+        ----------
+        level : float or None
+            The promised level; ``None`` is the paper's P_B* = 0.8895.
+        bound : JointBound-like
+            The joint's stage-2 results (:class:`emgdz.models.JointBound`) (unused).
+        errors : list of 1-D arrays, or None
+            The joint's calibration scores per trial (N·m).
+        beta : float or None
+            Trial-level miss probability in (0, 1).
+
+        Returns
+        -------
+        (float, dict)
+            T_dz (N·m) and ``{"m_cal"}`` (calibration trials).
+
+        Raises
+        ------
+        ValueError
+            Fewer calibration trials than :meth:`trials_needed`.
+        """
         lvl = P_B_STAR if level is None else level
         return trial_pac_threshold(errors, 1.0 - lvl, beta), {"m_cal": len(errors)}
 
@@ -593,7 +749,18 @@ def choose_threshold(rule: str | ThresholdRule, level: float | None, bounds: Seq
 
 
 def loss_ess_per_trial(residuals: Sequence) -> list[float]:
-    """Effective sizes of per-trial training losses ``|v_i(k*)|`` (Geyer)."""
+    """Effective sizes of per-trial training losses ``|v_i(k*)|`` (Geyer).
+
+    Parameters
+    ----------
+    residuals : sequence of arrays of shape (n_j,)
+        Training residuals ``v_i(k*)`` (N·m) per training trial (n_j >= 4).
+
+    Returns
+    -------
+    list of float
+        ``n_j / tau_j`` per trial (:func:`~emgdz.bound.dependent.effective_sample_size`).
+    """
     return effective_sample_size([np.abs(np.asarray(r, float)) for r in residuals])[1]
 
 
