@@ -107,6 +107,24 @@ class ReadLimits:
             raise ValueError(f"ReadLimits.chunk_rows ({self.chunk_rows}) must be positive")
 
     def range(self, kind: str) -> tuple[float, float]:
+        """The plausible ``(low, high)`` of a channel kind.
+
+        Parameters
+        ----------
+        kind : str
+            A key of :data:`KINDS` (``"emg"``, ``"angle"``, ``"velocity"``, ``"torque"``,
+            ``"raw_emg"``).
+
+        Returns
+        -------
+        (float, float)
+            The inclusive range, in the kind's unit.
+
+        Raises
+        ------
+        ValueError
+            ``kind`` is not a key of :data:`KINDS`.
+        """
         if kind not in KINDS:
             raise ValueError(f"kind ({kind!r}) must be one of {sorted(KINDS)}")
         lo, hi = getattr(self, kind)
@@ -114,7 +132,20 @@ class ReadLimits:
 
 
 def check_size(path: Path, limits: ReadLimits) -> None:
-    """Refuse a file above ``limits.max_file_bytes`` (before anything is read)."""
+    """Refuse a file above ``limits.max_file_bytes`` (before anything is read).
+
+    Parameters
+    ----------
+    path : Path
+        The file (must exist).
+    limits : ReadLimits
+        The reader's limits (reads ``max_file_bytes``).
+
+    Raises
+    ------
+    EMGFileError
+        The file is larger than ``limits.max_file_bytes``.
+    """
     size = Path(path).stat().st_size
     if size > limits.max_file_bytes:
         raise EMGFileError(path, f"is {size / 2**20:.1f} MiB, above the reader's limit of "
@@ -401,7 +432,18 @@ def _check_time(path: Path, time: np.ndarray) -> None:
 
 
 def write_csv(path: Path, columns: dict[str, np.ndarray], fmt: str = "%.10g") -> None:
-    """Write columns as a CSV atomically (temp file + fsync + rename)."""
+    """Write columns as a CSV atomically (temp file + fsync + rename).
+
+    Parameters
+    ----------
+    path : Path
+        The file to write (replaced if it exists).
+    columns : dict of str to array of shape (n,)
+        Column name to values, in column order; every column has the same length n and is
+        written as float.
+    fmt : str
+        ``np.savetxt`` format of every value.
+    """
     from emgdz._core.io import atomic_write_bytes
 
     names = list(columns)

@@ -233,6 +233,19 @@ def _joints(source: str, d: dict) -> tuple[JointMap, ...]:
 def parse_mapping(data: dict | None, source: str = "<mapping>") -> Mapping:
     """Validate a mapping given as a dict (e.g. ``yaml.safe_load`` output).
 
+    Parameters
+    ----------
+    data : dict or None
+        The mapping's sections (``emg``, ``angle``, ``torque``, ``joints``, ``files``,
+        ``trials``, ``fs_out``, ``max_duration_mismatch_s``); ``None`` or ``{}`` gives the
+        default mapping.
+    source : str
+        Where the mapping came from (a file name), named in error messages.
+
+    Returns
+    -------
+    Mapping
+
     Raises
     ------
     EMGFileError
@@ -266,7 +279,22 @@ def parse_mapping(data: dict | None, source: str = "<mapping>") -> Mapping:
 
 
 def load_mapping(path: str | Path | None) -> Mapping:
-    """Read and validate a YAML mapping file (None: the default mapping)."""
+    """Read and validate a YAML mapping file (None: the default mapping).
+
+    Parameters
+    ----------
+    path : str or Path or Mapping or None
+        The YAML file; a :class:`Mapping` is returned as is, ``None`` gives the default.
+
+    Returns
+    -------
+    Mapping
+
+    Raises
+    ------
+    EMGFileError
+        The file does not exist, is not valid YAML, or fails :func:`parse_mapping`.
+    """
     if path is None:
         return Mapping()
     if isinstance(path, Mapping):

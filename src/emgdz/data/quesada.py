@@ -65,7 +65,25 @@ _KIND = {"emgFilt.csv": "emg", "humanPositions.csv": "angle",
 
 
 def check_name(what: str, name) -> str:
-    """Refuse a subject or protocol name that is not a plain folder name (no paths)."""
+    """Refuse a subject or protocol name that is not a plain folder name (no paths).
+
+    Parameters
+    ----------
+    what : str
+        What the name is (``"subject"``, ``"protocol"``), for the message.
+    name : str
+        The name: letters, digits, ``_`` and ``-``, starting with a letter or digit.
+
+    Returns
+    -------
+    str
+        ``name`` unchanged.
+
+    Raises
+    ------
+    ValueError
+        ``name`` is not a string or not a plain folder name.
+    """
     if not isinstance(name, str) or not _NAME.fullmatch(name):
         raise ValueError(f"{what} ({name!r}) must be a folder name (letters, digits, '_', "
                          "'-'), not a path")
@@ -398,7 +416,18 @@ def _load_trial(tdir: Path, sid: str, task: str, muscles, joints, n_samples, raw
 
 
 def protocol_folder(task: str) -> str:
-    """The protocol folder a task's trials are written to (``random_tracking`` -> ``MJ``)."""
+    """The protocol folder a task's trials are written to (``random_tracking`` -> ``MJ``).
+
+    Parameters
+    ----------
+    task : str
+        A task name (a value of :data:`PROTOCOL_TASKS`, or any other task).
+
+    Returns
+    -------
+    str
+        The folder whose task is ``task``; otherwise ``task`` upper-cased.
+    """
     for folder, name in PROTOCOL_TASKS.items():
         if name == task:
             return folder

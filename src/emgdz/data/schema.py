@@ -159,7 +159,23 @@ class Trial:
 
         ``"zero-phase"``: ``emg`` (offline, the lab's processing); ``"causal"``:
         ``emg_causal`` (what an online controller computes). A trial without causal
-        envelopes raises ``ValueError`` saying how to get them."""
+        envelopes raises ``ValueError`` saying how to get them.
+
+        Parameters
+        ----------
+        kind : {"zero-phase", "causal"}
+            Which envelopes: ``emg`` (offline, zero-phase) or ``emg_causal`` (online).
+
+        Returns
+        -------
+        ndarray of shape (n_samples, n_muscles)
+            Envelopes (MVC-normalised), columns in the order of ``muscles``.
+
+        Raises
+        ------
+        ValueError
+            ``kind`` is unknown, or ``"causal"`` on a trial without causal envelopes.
+        """
         if kind not in ENVELOPE_KINDS:
             raise ValueError(f"envelope kind ({kind!r}) must be one of {list(ENVELOPE_KINDS)}")
         if kind == "zero-phase":
@@ -175,7 +191,25 @@ class Trial:
 
     def select_muscles(self, muscles: Iterable[str], kind: str = "zero-phase") -> np.ndarray:
         """EMG envelope columns (of ``kind``, see :meth:`envelopes`) in the given order, of
-        shape (n_samples, len(muscles))."""
+        shape (n_samples, len(muscles)).
+
+        Parameters
+        ----------
+        muscles : iterable of str
+            Muscle names, each in :attr:`muscles`.
+        kind : {"zero-phase", "causal"}
+            Which envelopes: ``emg`` (offline, zero-phase) or ``emg_causal`` (online).
+
+        Returns
+        -------
+        ndarray of shape (n_samples, len(muscles))
+            Envelopes (MVC-normalised).
+
+        Raises
+        ------
+        ValueError
+            A muscle is not in the trial, or as :meth:`envelopes`.
+        """
         muscles = list(muscles)
         missing = [m for m in muscles if m not in self.muscles]
         if missing:
@@ -183,7 +217,19 @@ class Trial:
         return self.envelopes(kind)[:, [self.muscles.index(m) for m in muscles]]
 
     def truncate(self, n_samples: int) -> Trial:
-        """A copy keeping the first ``n_samples`` samples (raw EMG cut at the same time)."""
+        """A copy keeping the first ``n_samples`` samples (raw EMG cut at the same time).
+
+        Parameters
+        ----------
+        n_samples : int
+            Samples to keep; more than the trial has keeps them all.
+
+        Returns
+        -------
+        Trial
+            A new trial (arrays are slices of this one's); raw EMG keeps
+            ``round(n_samples fs_raw / fs)`` samples.
+        """
         n = min(int(n_samples), self.n_samples)
         raw = None
         if self.emg_raw is not None:
@@ -239,13 +285,43 @@ class Subject:
 
     def select(self, *, tasks: Iterable[str] | str | None = None,
                trials: Iterable[str] | str | None = None) -> list[Trial]:
-        """Trials filtered by task and/or trial name, in stored order."""
+        """Trials filtered by task and/or trial name, in stored order.
+
+        Parameters
+        ----------
+        tasks : str or iterable of str, optional
+            Keep trials of these tasks; default: every task.
+        trials : str or iterable of str, optional
+            Keep trials of these names; default: every trial.
+
+        Returns
+        -------
+        list of Trial
+        """
         tasks = _as_set(tasks)
         trials = _as_set(trials)
         return [t for t in self.trials
                 if (tasks is None or t.task in tasks) and (trials is None or t.name in trials)]
 
     def trial(self, name: str, task: str | None = None) -> Trial:
+        """The first trial named ``name`` (in ``task`` when given).
+
+        Parameters
+        ----------
+        name : str
+            Trial name.
+        task : str, optional
+            Task to look in; default: any task.
+
+        Returns
+        -------
+        Trial
+
+        Raises
+        ------
+        KeyError
+            No such trial (the message lists the trial names there are).
+        """
         found = self.select(trials=name, tasks=task)
         if not found:
             names = sorted({t.name for t in self.select(tasks=task)})
@@ -289,6 +365,22 @@ class Dataset:
         return [s.id for s in self.subjects]
 
     def subject(self, sid: str) -> Subject:
+        """The subject with id ``sid``.
+
+        Parameters
+        ----------
+        sid : str
+            Subject id (e.g. ``"S1"``).
+
+        Returns
+        -------
+        Subject
+
+        Raises
+        ------
+        KeyError
+            No such subject (the message lists the ids there are).
+        """
         for s in self.subjects:
             if s.id == sid:
                 return s
@@ -297,7 +389,28 @@ class Dataset:
     def select(self, *, subjects: Iterable[str] | str | None = None,
                tasks: Iterable[str] | str | None = None,
                trials: Iterable[str] | str | None = None) -> Dataset:
-        """A new Dataset restricted to the given subjects, tasks and trial names."""
+        """A new Dataset restricted to the given subjects, tasks and trial names.
+
+        Parameters
+        ----------
+        subjects : str or iterable of str, optional
+            Subject ids to keep; default: every subject.
+        tasks : str or iterable of str, optional
+            Tasks to keep; default: every task.
+        trials : str or iterable of str, optional
+            Trial names to keep; default: every trial.
+
+        Returns
+        -------
+        Dataset
+            New subjects holding the selected trials (a kept subject may have none), the
+            same ``root``.
+
+        Raises
+        ------
+        KeyError
+            A subject id is not in the dataset.
+        """
         wanted = _as_set(subjects)
         if wanted is not None:
             unknown = wanted - set(self.subject_ids)

@@ -41,7 +41,19 @@ RATE_TOLERANCE = 1e-3
 
 
 def norm_unit(u: str | None) -> str | None:
-    """Canonical spelling of a unit string (``"µV"`` -> ``"uv"``, ``"N·m"`` -> ``"n.m"``)."""
+    """Canonical spelling of a unit string (``"µV"`` -> ``"uv"``, ``"N·m"`` -> ``"n.m"``).
+
+    Parameters
+    ----------
+    u : str or None
+        A unit as written (case, ``µ``/``μ`` and the separators ``· * - ⋅`` and space are
+        normalised: lower case, ``u``, ``.``).
+
+    Returns
+    -------
+    str or None
+        The canonical spelling; None for None.
+    """
     if u is None:
         return None
     s = str(u).strip().lower().replace("µ", "u").replace("μ", "u")
@@ -54,6 +66,25 @@ def unit_scale(kind: str, unit: str | None, where: str) -> float | None:
     """Factor to SI (V, rad, N·m) for ``unit``; None when ``unit`` is None.
 
     ``kind`` is ``"emg"``, ``"angle"`` (or ``"velocity"``, per second) or ``"torque"``.
+
+    Parameters
+    ----------
+    kind : {"emg", "angle", "velocity", "torque"}
+        The channel kind; ``"velocity"`` takes an angle unit with an optional ``/s``.
+    unit : str or None
+        The unit as declared (any spelling :func:`norm_unit` accepts).
+    where : str
+        Where the unit was declared (file or ``"mapping"``), for the message.
+
+    Returns
+    -------
+    float or None
+        The factor that converts values in ``unit`` to V, rad (rad/s) or N·m.
+
+    Raises
+    ------
+    ValueError
+        ``unit`` is not a known unit of ``kind``.
     """
     u = norm_unit(unit)
     if u is None:
@@ -117,7 +148,34 @@ class Signals:
 
     def timestamps(self, declared: float | None, stream: str, source: str = "the mapping"
                    ) -> tuple[np.ndarray, float]:
-        """(time of shape (n,), rate in Hz), checking the declared rate against the file."""
+        """(time of shape (n,), rate in Hz), checking the declared rate against the file.
+
+        The rate comes from the file's timestamps (uniform to 1 %), else its ``fs``, else
+        ``declared``.
+
+        Parameters
+        ----------
+        declared : float or None
+            The mapping's sampling rate for this stream (Hz); None: not declared.
+        stream : str
+            The stream's name (``"emg"``, ``"angle"``, ...), for messages.
+        source : str
+            Where ``declared`` comes from, for messages.
+
+        Returns
+        -------
+        time : ndarray of shape (n,)
+            Timestamps (s).
+        fs : float
+            Sampling rate (Hz).
+
+        Raises
+        ------
+        EMGFileError
+            Fewer than 2 samples; timestamps not strictly increasing or not uniform; no
+            rate anywhere; or a file rate differing from ``declared`` by more than
+            :data:`RATE_TOLERANCE` (relative).
+        """
         n = self.data.shape[0]
         where = f"{stream} ({self.group})" if self.group else stream
         if n < 2:
@@ -156,6 +214,29 @@ def find_channels(groups: list[Signals], labels: list[str], stream: str,
 
     A label matches exactly, else case-insensitively; a label found in several groups, a
     missing label or labels spread over groups of different rates is an error.
+
+    Parameters
+    ----------
+    groups : list of Signals
+        The file's channel groups.
+    labels : list of str
+        Channel labels wanted.
+    stream : str
+        The stream's name, for messages.
+    path : Path
+        The file, for messages.
+
+    Returns
+    -------
+    group : Signals
+        The group holding every label.
+    columns : list of int
+        Their column indices in ``group.data``, in the order of ``labels``.
+
+    Raises
+    ------
+    EMGFileError
+        A label is missing or ambiguous, or the labels are in different groups.
     """
     idx: dict[str, tuple[int, int]] = {}
     for lab in labels:
@@ -245,7 +326,20 @@ def _finite(path: Path, stream: str, cols, data: np.ndarray) -> None:
 
 
 def emg_kind(mapping: Mapping, fs: float) -> str:
-    """``raw`` or ``envelope``: the mapping's, or by rate for ``auto``."""
+    """``raw`` or ``envelope``: the mapping's, or by rate for ``auto``.
+
+    Parameters
+    ----------
+    mapping : Mapping
+        Reads ``emg.kind`` (``"raw"``, ``"envelope"`` or ``"auto"``).
+    fs : float
+        The EMG stream's sampling rate (Hz); ``auto`` is ``raw`` above 200 Hz.
+
+    Returns
+    -------
+    str
+        ``"raw"`` or ``"envelope"``.
+    """
     kind = mapping.emg.kind
     if kind != "auto":
         return kind
@@ -292,7 +386,30 @@ def _emg_stream(groups: list[Signals], path: Path, mapping: Mapping,
 
 def mvc_from_files(recordings: list[list[Signals]], paths: list[Path], mapping: Mapping
                    ) -> tuple[np.ndarray, list[MVCRecording]]:
-    """Per-muscle MVC (V): the peak offline envelope over a subject's MVC recordings."""
+    """Per-muscle MVC (V): the peak offline envelope over a subject's MVC recordings.
+
+    Parameters
+    ----------
+    recordings : list of list of Signals
+        The channel groups of each MVC file.
+    paths : list of Path
+        The MVC files, one per entry of ``recordings`` (the recordings are named by stem).
+    mapping : Mapping
+        Reads the EMG channels, unit, rate, band and low-pass.
+
+    Returns
+    -------
+    mvc : ndarray of shape (n_muscles,)
+        The largest offline envelope peak per muscle over the recordings (V).
+    recordings : list of MVCRecording
+        The raw MVC EMG (V) per file.
+
+    Raises
+    ------
+    EMGFileError
+        A channel is missing, a rate or unit is inconsistent, values are non-finite, or
+        the envelope cannot be computed.
+    """
     from emgdz.emg import mvc_from_recordings
 
     labels = [lab for _, lab in mapping.emg.channels]
@@ -318,7 +435,27 @@ def _env_params(mapping: Mapping):
 
 
 def mvc_from_mapping(groups: list[Signals], path: Path, mapping: Mapping) -> np.ndarray:
-    """The mapping's MVC values (in emg.unit) scaled like the raw EMG (to V)."""
+    """The mapping's MVC values (in emg.unit) scaled like the raw EMG (to V).
+
+    Parameters
+    ----------
+    groups : list of Signals
+        The EMG file's channel groups (for the unit the file declares).
+    path : Path
+        The EMG file, for messages.
+    mapping : Mapping
+        Reads the EMG channels, ``emg.unit`` and the MVC values.
+
+    Returns
+    -------
+    ndarray of shape (n_muscles,)
+        MVC per muscle (V, or as given when the unit is an envelope unit or unknown).
+
+    Raises
+    ------
+    EMGFileError
+        A channel is missing, or the file's unit differs from the mapping's.
+    """
     labels = [lab for _, lab in mapping.emg.channels]
     grp, idx = find_channels(groups, labels, "emg", path)
     unit = norm_unit(mapping.emg.unit)

@@ -15,7 +15,27 @@ def _ranges(x: np.ndarray) -> dict[str, float]:
 
 
 def summarise(ds: Dataset) -> dict[str, Any]:
-    """Counts, durations, sampling rates and per-channel ranges of a dataset."""
+    """Counts, durations, sampling rates and per-channel ranges of a dataset.
+
+    Parameters
+    ----------
+    ds : Dataset
+        The dataset (at least one trial; joints and muscles as in its first trial).
+
+    Returns
+    -------
+    dict
+        ``root, n_subjects, n_trials, total_duration_s`` (s), ``fs`` and ``fs_raw`` (Hz; a
+        list when trials differ, ``fs_raw`` None without raw EMG), ``subjects`` (per
+        subject: ``id, n_trials, duration_s, tasks, has_mvc``) and ``torque`` (N·m),
+        ``angle`` (rad), ``emg`` (MVC-normalised): per joint or muscle
+        ``{min, p50, p99, max}``.
+
+    Raises
+    ------
+    ValueError
+        The dataset has no trials.
+    """
     trials = ds.trials()
     if not trials:
         raise ValueError("the dataset has no trials")
