@@ -33,7 +33,25 @@ def _pair(tau_r, tau_h, names: tuple[str, str] = ("tau_r", "tau_h")
 
 
 def assistance_events(tau_r, tau_h) -> np.ndarray:
-    """Event code per sample: 0 = M_a, 1 = R_a, 2 = E_a (same shape as the inputs)."""
+    """Event code per sample: 0 = M_a, 1 = R_a, 2 = E_a (same shape as the inputs).
+
+    Parameters
+    ----------
+    tau_r : array of shape (n,) or (n, n_joints)
+        Desired interaction torque τ_r (N·m).
+    tau_h : array of the same shape
+        Human torque τ_h (N·m).
+
+    Returns
+    -------
+    ndarray of int8, of the inputs' shape
+        :data:`MATCHED`, :data:`REVERSED` or :data:`EXCESSIVE` per sample.
+
+    Raises
+    ------
+    ValueError
+        The inputs differ in shape or are not finite.
+    """
     r, h = _pair(tau_r, tau_h)
     prod = r * h
     ev = np.full(r.shape, EXCESSIVE, dtype=np.int8)
@@ -47,22 +65,107 @@ def _prob(code, tau_r, tau_h, axis):
 
 
 def matched_probability(tau_r, tau_h, axis=0):
-    """P(M_a) (Eq. calculate Pma), per joint for inputs of shape (n, n_joints)."""
+    """P(M_a) (Eq. calculate Pma), per joint for inputs of shape (n, n_joints).
+
+    Parameters
+    ----------
+    tau_r : array of shape (n,) or (n, n_joints)
+        Desired interaction torque τ_r (N·m).
+    tau_h : array of the same shape
+        Human torque τ_h (N·m).
+    axis : int or None
+        Axis the probability is taken over (default 0: per joint; None: all samples).
+
+    Returns
+    -------
+    float or ndarray
+        The fraction of samples in M_a (matched), in [0, 1]; of shape (n_joints,)
+        for 2-D inputs with ``axis=0``.
+
+    Raises
+    ------
+    ValueError
+        The inputs differ in shape or are not finite.
+    """
     return _prob(MATCHED, tau_r, tau_h, axis)
 
 
 def reversed_probability(tau_r, tau_h, axis=0):
-    """P(R_a)."""
+    """P(R_a).
+
+    Parameters
+    ----------
+    tau_r : array of shape (n,) or (n, n_joints)
+        Desired interaction torque τ_r (N·m).
+    tau_h : array of the same shape
+        Human torque τ_h (N·m).
+    axis : int or None
+        Axis the probability is taken over (default 0: per joint; None: all samples).
+
+    Returns
+    -------
+    float or ndarray
+        The fraction of samples in R_a (reversed), in [0, 1]; of shape (n_joints,)
+        for 2-D inputs with ``axis=0``.
+
+    Raises
+    ------
+    ValueError
+        The inputs differ in shape or are not finite.
+    """
     return _prob(REVERSED, tau_r, tau_h, axis)
 
 
 def excessive_probability(tau_r, tau_h, axis=0):
-    """P(E_a)."""
+    """P(E_a).
+
+    Parameters
+    ----------
+    tau_r : array of shape (n,) or (n, n_joints)
+        Desired interaction torque τ_r (N·m).
+    tau_h : array of the same shape
+        Human torque τ_h (N·m).
+    axis : int or None
+        Axis the probability is taken over (default 0: per joint; None: all samples).
+
+    Returns
+    -------
+    float or ndarray
+        The fraction of samples in E_a (excessive), in [0, 1]; of shape (n_joints,)
+        for 2-D inputs with ``axis=0``.
+
+    Raises
+    ------
+    ValueError
+        The inputs differ in shape or are not finite.
+    """
     return _prob(EXCESSIVE, tau_r, tau_h, axis)
 
 
 def pci(tau_r, tau_h, *, mean: bool = False, axis=0):
-    """Positive contribution index, Eq. (PCI): per sample, or its mean with ``mean=True``."""
+    """Positive contribution index, Eq. (PCI): per sample, or its mean with ``mean=True``.
+
+    Parameters
+    ----------
+    tau_r : array of shape (n,) or (n, n_joints)
+        Desired interaction torque τ_r (N·m).
+    tau_h : array of the same shape
+        Human torque τ_h (N·m).
+    mean : bool
+        Return the mean over ``axis`` instead of the per-sample values.
+    axis : int or None
+        Axis of the mean (default 0: per joint; None: all samples).
+
+    Returns
+    -------
+    ndarray or float
+        PCI (N·m): per sample (the inputs' shape), or its mean.
+
+    Raises
+    ------
+    ValueError
+        The inputs differ in shape or are not finite.
+    """
     r, h = _pair(tau_r, tau_h)
     ev = assistance_events(r, h)
     out = np.where(ev == MATCHED, np.abs(r), np.where(ev == REVERSED, -np.abs(r),
@@ -82,6 +185,23 @@ def assistance_given(tau_r, tau_h) -> dict:
     * ``pci``: mean PCI (N·m, Eq. PCI).
 
     Values are floats (1-D input) or lists (one per joint).
+
+    Parameters
+    ----------
+    tau_r : array of shape (n,) or (n, n_joints)
+        Desired interaction torque τ_r (N·m).
+    tau_h : array of the same shape
+        Human torque τ_h (N·m).
+
+    Returns
+    -------
+    dict
+        ``{"frac_zero", "mean_abs_tau_r", "matched_ratio", "pci"}`` as above.
+
+    Raises
+    ------
+    ValueError
+        The inputs differ in shape or are not finite.
     """
     r, h = _pair(tau_r, tau_h)
     one = r.ndim == 1
@@ -99,14 +219,53 @@ def assistance_given(tau_r, tau_h) -> dict:
 
 
 def l_test(tau_hat, tau_h, axis=0):
-    """Test error: mean absolute error (N·m)."""
+    """Test error: mean absolute error (N·m).
+
+    Parameters
+    ----------
+    tau_hat : array of shape (n,) or (n, n_joints)
+        Estimated human torque τ̂_h (N·m).
+    tau_h : array of the same shape
+        Measured human torque τ_h (N·m).
+    axis : int or None
+        Axis of the mean (default 0: per joint; None: all samples).
+
+    Returns
+    -------
+    float or ndarray
+        L_test (N·m), of shape (n_joints,) for 2-D inputs with ``axis=0``.
+
+    Raises
+    ------
+    ValueError
+        The inputs differ in shape or are not finite.
+    """
     p, h = _pair(tau_hat, tau_h)
     return np.abs(h - p).mean(axis=axis)
 
 
 def error_summary(tau_hat, tau_h) -> dict:
     """Mean, std, skewness, excess kurtosis and a normality test (D'Agostino-Pearson) of
-    the estimation error τ_h − τ̂_h (1-D inputs)."""
+    the estimation error τ_h − τ̂_h (1-D inputs).
+
+    Parameters
+    ----------
+    tau_hat : array of shape (n,) or (n, n_joints)
+        Estimated human torque τ̂_h (N·m).
+    tau_h : array of the same shape
+        Measured human torque τ_h (N·m). (inputs of other shapes are flattened).
+
+    Returns
+    -------
+    dict
+        ``mean, std`` (N·m), ``skewness, kurtosis`` (excess), ``n``; with at least 20
+        samples also ``normaltest_stat, normaltest_p``.
+
+    Raises
+    ------
+    ValueError
+        The inputs differ in shape or are not finite.
+    """
     p, h = _pair(tau_hat, tau_h)
     e = (h - p).reshape(-1)
     out = {"mean": float(e.mean()), "std": float(e.std(ddof=1)),
@@ -130,7 +289,23 @@ def _smooth(p, fs: float, cutoff: float | None) -> np.ndarray:
 
 def isj(p, fs: float, *, cutoff: float | None = 6.0) -> float:
     """Integrated squared jerk ∫ ||d³p/dt³||² dt of a path p of shape (n, dims) (m²/s⁵),
-    after a zero-phase low-pass at ``cutoff`` Hz (the usual 6 Hz of motion capture)."""
+    after a zero-phase low-pass at ``cutoff`` Hz (the usual 6 Hz of motion capture).
+
+    Parameters
+    ----------
+    p : array of shape (n,) or (n, dims)
+        Path positions sampled at ``fs`` (e.g. m).
+    fs : float
+        Sampling rate (Hz).
+    cutoff : float or None
+        Cutoff (Hz) of the zero-phase 4th-order Butterworth low-pass applied first; None or
+        0: no filtering.
+
+    Returns
+    -------
+    float
+        The integral (unit of p squared per s⁵; m²/s⁵ for a path in m).
+    """
     j = _smooth(p, fs, cutoff)
     for _ in range(3):
         j = np.gradient(j, 1.0 / fs, axis=0)
@@ -139,7 +314,23 @@ def isj(p, fs: float, *, cutoff: float | None = 6.0) -> float:
 
 def ldlj(p, fs: float, *, cutoff: float | None = 6.0) -> float:
     """Log dimensionless jerk, −ln(D³ / v_peak² ∫ ||d³p/dt³||² dt) (Hogan & Sternad 2009);
-    higher (less negative) is smoother."""
+    higher (less negative) is smoother.
+
+    Parameters
+    ----------
+    p : array of shape (n,) or (n, dims)
+        Path positions sampled at ``fs`` (e.g. m).
+    fs : float
+        Sampling rate (Hz).
+    cutoff : float or None
+        Cutoff (Hz) of the zero-phase 4th-order Butterworth low-pass applied first; None or
+        0: no filtering.
+
+    Returns
+    -------
+    float
+        LDLJ (dimensionless), with D = n / fs (s); NaN for a path that never moves.
+    """
     p = _smooth(p, fs, cutoff)
     v = np.gradient(p, 1.0 / fs, axis=0)
     vpeak = float(np.sqrt((v ** 2).sum(axis=1)).max())

@@ -58,7 +58,29 @@ class EnvelopeParams:
     fs_out: float = 100.0
 
     def design(self, fs: float) -> tuple[np.ndarray, np.ndarray, int]:
-        """Validate against ``fs`` and return (band-pass sos, low-pass sos, decimation)."""
+        """Validate against ``fs`` and return (band-pass sos, low-pass sos, decimation).
+
+        Parameters
+        ----------
+        fs : float
+            Input sampling rate (Hz).
+
+        Returns
+        -------
+        sos_bp : ndarray of shape (n_sections, 6)
+            Butterworth band-pass (``band``, ``band_order``) at ``fs``.
+        sos_lp : ndarray of shape (n_sections, 6)
+            Butterworth envelope low-pass (``lowpass``, ``lowpass_order``) at ``fs``.
+        decimation : int
+            ``fs / fs_out``.
+
+        Raises
+        ------
+        ValueError
+            ``fs`` not positive; a corner frequency not positive or not below the Nyquist
+            frequency ``fs / 2``; ``band[0] >= band[1]``; an order not a positive integer;
+            or ``fs / fs_out`` not a positive integer.
+        """
         fs = check_positive("fs", fs)
         lo, hi = (float(b) for b in self.band)
         nyq = fs / 2.0
@@ -226,7 +248,18 @@ class EnvelopeStream:
 
     def settle_samples(self, tol: float = 0.05) -> int:
         """Output samples after a restart (:meth:`reset`) until the envelope low-pass' step
-        response stays within ``tol`` of its final value (0.05: 41 samples at 3 Hz)."""
+        response stays within ``tol`` of its final value (0.05: 41 samples at 3 Hz).
+
+        Parameters
+        ----------
+        tol : float
+            Relative tolerance on the unit step response (computed over 5 s of input).
+
+        Returns
+        -------
+        int
+            Output samples (at ``fs_out``), rounded up from input samples.
+        """
         n = int(self.fs * 5.0)
         y = signal.sosfilt(self._sos_lp, np.ones(n))
         off = np.flatnonzero(np.abs(y - 1.0) > float(tol))
@@ -237,7 +270,13 @@ class EnvelopeStream:
         """Set the index within the decimation period of the next input sample (output
         samples are the inputs at phase 0), keeping the filter state: a caller that
         restarts the stream on a timestamped packet, or bridges a short gap, keeps the
-        output samples on the ``fs_out`` grid of its clock."""
+        output samples on the ``fs_out`` grid of its clock.
+
+        Parameters
+        ----------
+        phase : int
+            Input-sample index within the decimation period (taken modulo ``fs / fs_out``).
+        """
         self._phase = int(phase) % self.decimation
 
     def process(self, chunk, *, validate: bool = True) -> np.ndarray:
@@ -245,7 +284,27 @@ class EnvelopeStream:
         of shape (j, n_channels) with j in {floor(k/dec), ceil(k/dec)}.
 
         ``validate=False`` skips the shape/finiteness checks, for a caller (the real-time
-        pipeline) that has checked the chunk already."""
+        pipeline) that has checked the chunk already.
+
+        Parameters
+        ----------
+        chunk : array of shape (k, n_channels)
+            The next k raw EMG samples at ``fs`` (unit of the input, V for MVC in V).
+        validate : bool
+            Check the chunk's shape and finiteness (off: the caller guarantees a finite
+            float array of shape (k, n_channels)).
+
+        Returns
+        -------
+        ndarray of shape (j, n_channels)
+            The envelope samples at ``fs_out`` that this chunk completes (MVC-normalised
+            when ``mvc`` was given).
+
+        Raises
+        ------
+        ValueError
+            With ``validate``: a chunk of the wrong shape or with non-finite values.
+        """
         if validate:
             x = as_2d_float("chunk", chunk, n_cols=self.n_channels)
             check_finite("chunk", x, self.channels)
