@@ -426,7 +426,29 @@ def check_tensors(path: Path, tensors: dict) -> None:
 
 
 def read_checkpoint(folder: str | Path) -> tuple[dict, Any, dict]:
-    """Validate and read a checkpoint folder; return (meta, ModelConfig, tensors)."""
+    """Validate and read a checkpoint folder; return (meta, ModelConfig, tensors).
+
+    Parameters
+    ----------
+    folder : str or Path
+        A run folder holding ``model.json`` and ``model.safetensors``.
+
+    Returns
+    -------
+    meta : dict
+        The validated ``model.json``.
+    config : ModelConfig
+        The model configuration it describes (:func:`validate_meta`).
+    tensors : dict of str to torch.Tensor
+        The weights, every one finite, of the shapes the architecture expects.
+
+    Raises
+    ------
+    CheckpointError
+        ``folder`` is not a folder; ``model.json`` is invalid; ``n_features``, a tensor's
+        name or shape, or the normalisation does not match; the weights file cannot be
+        read or has non-finite values or a non-positive ``input.std``.
+    """
     from safetensors import SafetensorError
     from safetensors.torch import load
 

@@ -39,7 +39,29 @@ def lag_r2(trials: Sequence, muscles: Sequence[str], kind: str, lags: Sequence[i
     copies), then one small least-squares solve (minimum norm, so a flat channel is
     handled as :func:`numpy.linalg.lstsq` on the full design would), and RSS = TSS −
     cᵀβ. Equal to the full-design ``lstsq`` to rounding (tested to 1e-9 in R²); about
-    10× faster on a cohort's trials, where that design has 10⁵-10⁶ rows per lag."""
+    10× faster on a cohort's trials, where that design has 10⁵-10⁶ rows per lag.
+
+    Parameters
+    ----------
+    trials : sequence of Trial
+        Training trials (reads their envelopes and ``tau``).
+    muscles : sequence of str
+        The model's muscles, in input order.
+    kind : {"zero-phase", "causal"}
+        Which envelopes (:meth:`emgdz.data.Trial.envelopes`).
+    lags : sequence of int
+        The lags d (samples at the trials' rate).
+
+    Returns
+    -------
+    ndarray of shape (len(lags),)
+        R² per lag.
+
+    Raises
+    ------
+    ValueError
+        No trial has 10 samples of common support for the lags.
+    """
     lags = [int(d) for d in lags]
     lo, hi = min(lags), max(lags)
     parts = []
@@ -76,7 +98,31 @@ def lag_r2(trials: Sequence, muscles: Sequence[str], kind: str, lags: Sequence[i
 def measure_lead(trials: Sequence, muscles: Sequence[str], kind: str, *, fs: float,
                  max_lead: float = 0.3) -> dict:
     """The lead (s) of the envelopes over the torque: argmax of :func:`lag_r2` over
-    shifts in [−max_lead, max_lead] (positive: the envelopes lead)."""
+    shifts in [−max_lead, max_lead] (positive: the envelopes lead).
+
+    Parameters
+    ----------
+    trials : sequence of Trial
+        Training trials (reads their envelopes and ``tau``).
+    muscles : sequence of str
+        The model's muscles, in input order.
+    kind : {"zero-phase", "causal"}
+        Which envelopes (:meth:`emgdz.data.Trial.envelopes`).
+    fs : float
+        The trials' sampling rate (Hz).
+    max_lead : float
+        Largest shift tried either way (s).
+
+    Returns
+    -------
+    dict
+        ``lead_s`` (s), ``lags`` (ndarray of int, samples) and ``r2`` (R² per lag).
+
+    Raises
+    ------
+    ValueError
+        As :func:`lag_r2`.
+    """
     m = int(round(max_lead * fs))
     lags = np.arange(-m, m + 1)
     r2 = lag_r2(trials, muscles, kind, lags)
@@ -90,7 +136,34 @@ def resolve_delay(cfg, kind: str, trials: Sequence, muscles: Sequence[str], fs: 
     measured: ``{"rule", "lead_s", "delay_s", "r2_at_delay"}``.
 
     ``zero-phase``: ``cfg.delay`` (the paper's 0.1 s). ``causal``: ``cfg.causal_delay`` when
-    it is a number, else (``"auto"``) the best lag >= ``cfg.min_delay``."""
+    it is a number, else (``"auto"``) the best lag >= ``cfg.min_delay``.
+
+    Parameters
+    ----------
+    cfg : ModelConfig
+        Reads ``delay``, ``causal_delay``, ``min_delay`` and ``max_lead`` (s).
+    kind : {"zero-phase", "causal"}
+        The envelopes the model runs on.
+    trials : sequence of Trial
+        Training trials (reads their envelopes and ``tau``).
+    muscles : sequence of str
+        The model's muscles, in input order.
+    fs : float
+        The trials' sampling rate (Hz).
+
+    Returns
+    -------
+    delay : float
+        The delay (s); for ``"auto"`` a multiple of ``1 / fs``, at most 0.5 s.
+    info : dict
+        What was measured (``r2_at_lead`` too for ``"auto"``).
+
+    Raises
+    ------
+    ValueError
+        ``causal_delay`` is neither ``"auto"`` nor a number >= 0, ``min_delay`` leaves no
+        lag to choose, or as :func:`lag_r2`.
+    """
     if kind == "zero-phase":
         return float(cfg.delay), {"rule": "config (zero-phase: the lab's electromechanical "
                                           "delay)", "delay_s": float(cfg.delay)}

@@ -42,6 +42,18 @@ class MVLRFeatures(nn.Module):
         self.n_features = n_in + 1
 
     def forward(self, x):
+        """h(x) = [x, 1].
+
+        Parameters
+        ----------
+        x : torch.Tensor of shape (batch, n_muscles)
+            Normalised envelopes (the training mean and std removed).
+
+        Returns
+        -------
+        torch.Tensor of shape (batch, n_muscles + 1)
+            The features, the last column the constant 1.
+        """
         return _with_one(x)
 
 
@@ -54,6 +66,18 @@ class NLMapFeatures(nn.Module):
         self.n_features = n_in + 1
 
     def forward(self, x):
+        """h(x) = [(exp(A_i x_i) − 1) / (exp(A_i) − 1), 1], A_i clamped to [−5, −1e-3].
+
+        Parameters
+        ----------
+        x : torch.Tensor of shape (batch, n_muscles)
+            Normalised envelopes (the training mean and std removed).
+
+        Returns
+        -------
+        torch.Tensor of shape (batch, n_muscles + 1)
+            The features, the last column the constant 1.
+        """
         A = torch.clamp(self.shape, -5.0, -1e-3)
         a = torch.expm1(A * x) / torch.expm1(A)
         return _with_one(a)
@@ -72,6 +96,18 @@ class FNNFeatures(nn.Module):
         self.n_features = hidden + 1
 
     def forward(self, x):
+        """h(x) = [tanh layers(x), 1].
+
+        Parameters
+        ----------
+        x : torch.Tensor of shape (batch, n_muscles)
+            Normalised envelopes (the training mean and std removed).
+
+        Returns
+        -------
+        torch.Tensor of shape (batch, hidden + 1)
+            The features, the last column the constant 1.
+        """
         return _with_one(self.net(x))
 
 
@@ -85,6 +121,18 @@ class LSTMFeatures(nn.Module):
         self.n_features = hidden + 1
 
     def forward(self, x):
+        """h(x) = [fc(LSTM(x) at the last step), 1].
+
+        Parameters
+        ----------
+        x : torch.Tensor of shape (batch, window, n_muscles)
+            Normalised envelope windows (the training mean and std removed).
+
+        Returns
+        -------
+        torch.Tensor of shape (batch, hidden + 1)
+            The features, the last column the constant 1.
+        """
         out, _ = self.lstm(x)
         return _with_one(self.fc(out[:, -1]))
 
@@ -102,6 +150,18 @@ class CNNLSTMFeatures(nn.Module):
         self.n_features = hidden + 1
 
     def forward(self, x):
+        """h(x) = [fc(LSTM(conv(x)) at the last step), 1].
+
+        Parameters
+        ----------
+        x : torch.Tensor of shape (batch, window, n_muscles)
+            Normalised envelope windows (the training mean and std removed).
+
+        Returns
+        -------
+        torch.Tensor of shape (batch, hidden + 1)
+            The features, the last column the constant 1.
+        """
         z = self.conv(x.transpose(1, 2)).transpose(1, 2)
         out, _ = self.lstm(z)
         return _with_one(self.fc(out[:, -1]))
@@ -117,6 +177,18 @@ class TorqueModel(nn.Module):
         nn.init.zeros_(self.head.weight)
 
     def forward(self, x):
+        """The linear head on the features, ``head(h(x))``.
+
+        Parameters
+        ----------
+        x : torch.Tensor of shape (batch, n_muscles) or (batch, window, n_muscles)
+            Normalised inputs of the feature extractor (its ``sequence`` decides which).
+
+        Returns
+        -------
+        torch.Tensor of shape (batch, n_joints)
+            Torque estimates (N·m, in the units of the training targets).
+        """
         return self.head(self.features(x))
 
 

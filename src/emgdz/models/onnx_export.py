@@ -74,7 +74,28 @@ def _deployed_module(model, t_dz):
 
 
 def onnx_metadata(model, t_dz=None) -> dict[str, str]:
-    """The ``metadata_props`` of an exported model (string values; JSON where structured)."""
+    """The ``metadata_props`` of an exported model (string values; JSON where structured).
+
+    Parameters
+    ----------
+    model : TrainedModel
+        The model exported.
+    t_dz : float or array of shape (n_joints,), optional
+        Dead-zone threshold (N·m, >= 0) written to the metadata; default the model's
+        ``t_dz``; a scalar applies to every joint.
+
+    Returns
+    -------
+    dict of str to str
+        Format, family, input name/shape/units, outputs, muscles, joints, rate, delay,
+        window, envelope chain, ``l_b_star``, ``t_dz``, ``k_star``, ``delta``, the
+        threshold rule and the normalisation.
+
+    Raises
+    ------
+    ValueError
+        ``t_dz`` has the wrong shape, or is negative or not finite.
+    """
     t_dz = _threshold(model, t_dz)
     from emgdz.emg.envelope import EnvelopeParams
 
@@ -219,7 +240,26 @@ class OnnxPredictor:
 
     def run(self, x) -> tuple[np.ndarray, np.ndarray]:
         """(τ̂_h, τ_r), each of shape (batch, n_joints) in N·m, for envelopes ``x`` of the
-        input shape in the metadata."""
+        input shape in the metadata.
+
+        Parameters
+        ----------
+        x : array of shape (batch, n_muscles) or (batch, window, n_muscles)
+            Raw (unnormalised) envelopes, MVC-normalised, in the metadata's muscle order;
+            cast to float32.
+
+        Returns
+        -------
+        tau_hat : ndarray of shape (batch, n_joints)
+            τ̂_h (N·m).
+        tau_r : ndarray of shape (batch, n_joints)
+            The dead-zone output τ_r (Eq. dz, N·m).
+
+        Raises
+        ------
+        ValueError
+            ``x`` does not have the input shape in the metadata.
+        """
         x = np.ascontiguousarray(x, dtype=np.float32)
         want = self.metadata["input_shape"][1:]
         if list(x.shape[1:]) != want:

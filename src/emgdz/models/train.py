@@ -173,7 +173,19 @@ class TrainedModel:
 
     def features(self, X: np.ndarray) -> np.ndarray:
         """Frozen features h(x) of shape (n, m) for raw model inputs X (normalised here
-        with the training mean and std)."""
+        with the training mean and std).
+
+        Parameters
+        ----------
+        X : array of shape (n, n_muscles) or (n, window, n_muscles)
+            Raw model inputs (:func:`~emgdz.models.windows.make_inputs`), MVC-normalised
+            envelopes; computed in float32, in batches of 8192.
+
+        Returns
+        -------
+        ndarray of shape (n, m)
+            The features (float64), the last column the constant 1.
+        """
         Xn = (np.asarray(X, dtype=np.float32) - self.x_mean.astype(np.float32)) / \
             self.x_std.astype(np.float32)
         out = []
@@ -185,17 +197,73 @@ class TrainedModel:
 
     def predict_emg(self, emg: np.ndarray, *, pad: bool = True) -> tuple[np.ndarray, int]:
         """τ̂_h of shape (n, n_joints) for envelopes of shape (n_samples, n_muscles) in the
-        model's channel order; returns (τ̂, first sample index)."""
+        model's channel order; returns (τ̂, first sample index).
+
+        Parameters
+        ----------
+        emg : array of shape (n_samples, n_muscles)
+            Envelopes (MVC-normalised) at the model's rate, columns in ``muscles`` order.
+        pad : bool
+            Edge-pad the start so every sample gets an estimate (``first = 0``); otherwise
+            estimates start where the model's history is complete.
+
+        Returns
+        -------
+        tau_hat : ndarray of shape (n, n_joints)
+            τ̂_h (N·m) of samples ``first .. n_samples − 1``.
+        first : int
+            Index of the first estimated sample.
+
+        Raises
+        ------
+        ValueError
+            Without ``pad``, a record shorter than the model's history.
+        """
         X, first = make_inputs(emg, delay=self.delay, window=self.window,
                                sequence=self.config.sequence, pad=pad)
         return self.features(X) @ self.coef, first
 
     def predict(self, trial, *, pad: bool = True) -> tuple[np.ndarray, int]:
-        """τ̂_h for a :class:`~emgdz.data.Trial`; checks channel names and sampling rate."""
+        """τ̂_h for a :class:`~emgdz.data.Trial`; checks channel names and sampling rate.
+
+        Parameters
+        ----------
+        trial : Trial
+            A trial with the model's muscles, joints and rate (its envelopes of the
+            model's ``envelope`` kind are used).
+        pad : bool
+            As :meth:`predict_emg`.
+
+        Returns
+        -------
+        tau_hat : ndarray of shape (n, n_joints)
+            τ̂_h (N·m).
+        first : int
+            Index of the first estimated sample of the trial.
+
+        Raises
+        ------
+        ValueError
+            The trial does not match the model (:meth:`check_compatible`), lacks the
+            envelope kind, or is too short (without ``pad``).
+        """
         self.check_compatible(trial)
         return self.predict_emg(trial.select_muscles(self.muscles, self.envelope), pad=pad)
 
     def check_compatible(self, trial) -> None:
+        """Refuse a trial whose muscles, sampling rate or joints are not the model's.
+
+        Parameters
+        ----------
+        trial : Trial
+            Must hold every model muscle (any order, extra ones allowed), the model's rate
+            ``fs`` (to 1e-9 Hz) and the same joints in the same order.
+
+        Raises
+        ------
+        ValueError
+            Naming every mismatch.
+        """
         problems = []
         if set(self.muscles) - set(trial.muscles):
             problems.append(f"muscles: expected {list(self.muscles)}, actual "
@@ -220,7 +288,18 @@ class TrainedModel:
     # --- persistence ---------------------------------------------------------------------
     def save(self, folder: str | Path) -> Path:
         """Write ``model.safetensors`` (weights + retrained heads) and ``model.json``
-        (schema ``emgdz-model/2``, :mod:`emgdz.models.checkpoint`), the weights first."""
+        (schema ``emgdz-model/2``, :mod:`emgdz.models.checkpoint`), the weights first.
+
+        Parameters
+        ----------
+        folder : str or Path
+            The run folder (created); both files are replaced atomically.
+
+        Returns
+        -------
+        Path
+            ``folder``.
+        """
         from safetensors.torch import save
 
         from emgdz._core.io import atomic_write_bytes, write_json
@@ -261,6 +340,21 @@ class TrainedModel:
         Everything is validated before any tensor is allocated
         (:func:`emgdz.models.checkpoint.read_checkpoint`); a bad checkpoint raises
         :class:`~emgdz.models.checkpoint.CheckpointError` naming the file and the field.
+
+        Parameters
+        ----------
+        folder : str or Path
+            A run folder holding ``model.json`` and ``model.safetensors``.
+
+        Returns
+        -------
+        TrainedModel
+            With the saved threshold rule (the paper's when it saved ``2 L_B*``).
+
+        Raises
+        ------
+        CheckpointError
+            The checkpoint is invalid (also a threshold with a wrong number of values).
         """
         from emgdz.models.checkpoint import CheckpointError, read_checkpoint
 
