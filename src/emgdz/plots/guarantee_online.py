@@ -97,7 +97,22 @@ def assistance_given(df, ax=None):
     """Safety beside assistance, offline (experiment-1 test rows of the primary envelope
     kind): per model and joint, P(M_a) with the dead-zone, the fraction of samples that
     receive assistance (τ_r ≠ 0) and the mean |τ_r|; a dot per subject, a bar for the
-    mean."""
+    mean.
+
+    Parameters
+    ----------
+    df : DataFrame
+        Reads ``model``, ``joint``, ``p_ma_dza`` (fraction), ``frac_zero_dza`` (fraction
+        of samples with τ_r = 0) and ``mean_abs_tau_r_dza`` (N·m).
+    ax : array of Axes, optional
+        Draw into these 2 x 3 existing Axes (row-major: joints by the three quantities)
+        instead of a new figure; fewer Axes raise ``ValueError``.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure (that of ``ax`` when given).
+    """
     from emgdz.plots.paper import MODEL_LABEL, _models
 
     fig, ax = style.figure(2, 3, height=4.6, ax=ax)
@@ -139,7 +154,22 @@ def online_vs_offline(df, ax=None):
     """Online L_test per closed-loop trial against the offline L_B* of its model.
 
     ``df``: experiment-2 rows with ``condition``, ``l_b_star_<joint>`` and
-    ``online_l_test_<joint>`` for joint in (shoulder, elbow)."""
+    ``online_l_test_<joint>`` for joint in (shoulder, elbow).
+
+    Parameters
+    ----------
+    df : DataFrame
+        Reads ``condition``, ``l_b_star_shoulder``, ``l_b_star_elbow``,
+        ``online_l_test_shoulder`` and ``online_l_test_elbow`` (N·m); one row per trial.
+    ax : array of Axes, optional
+        Draw into these 1 x 2 existing Axes (row-major: shoulder, elbow) instead of a new
+        figure; fewer Axes raise ``ValueError``.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure (that of ``ax`` when given).
+    """
     fig, ax = style.figure(1, 2, height=2.8, ax=ax)
     for a, j in zip(ax[0], ("shoulder", "elbow"), strict=True):
         lb, lt = df[f"l_b_star_{j}"].to_numpy(), df[f"online_l_test_{j}"].to_numpy()

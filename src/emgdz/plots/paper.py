@@ -61,7 +61,22 @@ def guarantee_a(df, ax=None):
     """L_test against L_B* (Proposition 1) per model and joint (Fig. guarantee A): for each
     subject a vertical segment from its L_test (circle) to its L_B* (triangle), so the
     margin L_B* − L_test of every subject can be read. ``df``: the ``test`` rows of
-    experiment 1."""
+    experiment 1.
+
+    Parameters
+    ----------
+    df : DataFrame
+        Reads ``model``, ``subject``, ``joint`` (``shoulder_elv``, ``elbow_flexion``),
+        ``l_test`` and ``l_b_star`` (N·m); one row per subject, model and joint.
+    ax : array of Axes, optional
+        Draw into these 1 x 2 existing Axes (row-major: one panel per joint) instead of a
+        new figure; fewer Axes raise ``ValueError``.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure (that of ``ax`` when given).
+    """
     fig, ax = style.figure(1, 2, height=2.5, ax=ax)
     models, subjects = _models(df), _subjects(df)
     off = _offsets(len(subjects))
@@ -91,7 +106,23 @@ def guarantee_b(df, paper_min: float | None = None, ax=None):
     """P(M_a) without (T_dz = 0, DA) and with the dead-zone (T_dz = 2 L_B*, DZA) per model
     and joint, a segment per subject, with P_B* = 0.89 of Theorem 1 (Fig. guarantee B).
     ``df``: the ``test`` rows of experiment 1; ``paper_min``: the paper's minimum P(M_a)
-    with the dead-zone (:data:`emgdz.experiments.paper.P_MA_MIN`), named in the titles."""
+    with the dead-zone (:data:`emgdz.experiments.paper.P_MA_MIN`), named in the titles.
+
+    Parameters
+    ----------
+    df : DataFrame
+        Reads ``model``, ``subject``, ``joint``, ``p_ma_da`` and ``p_ma_dza`` (fractions).
+    paper_min : float, optional
+        The paper's minimum P(M_a) with the dead-zone; default: not named.
+    ax : array of Axes, optional
+        Draw into these 1 x 2 existing Axes (row-major: one panel per joint) instead of a
+        new figure; fewer Axes raise ``ValueError``.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure (that of ``ax`` when given).
+    """
     fig, ax = style.figure(1, 2, height=2.5, ax=ax)
     models, subjects = _models(df), _subjects(df)
     off = _offsets(len(subjects), 0.5)
@@ -133,6 +164,21 @@ def error_distributions(results: Mapping, ax=None):
 
     ``results``: ``{"hists": {(subject, model): {joint: counts}}, "bins": edges (N·m),
     "rows": test rows of experiment 1 (err_mean, err_std, err_normaltest_p)}``.
+
+    Parameters
+    ----------
+    results : mapping
+        ``hists``: ``(subject, model)`` -> ``{joint: counts}`` (counts per bin of
+        ``bins``); ``bins``: the bin edges (N·m); ``rows``: a DataFrame whose ``subject``,
+        ``model``, ``joint``, ``err_mean`` and ``err_std`` (N·m) give each Gaussian.
+    ax : array of Axes, optional
+        Draw into these 2 x n_models existing Axes (row-major: joints by models) instead of
+        a new figure; fewer Axes raise ``ValueError``.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure (that of ``ax`` when given).
     """
     hists, bins, rows = results["hists"], np.asarray(results["bins"]), results["rows"]
     models = [m for m in MODEL_ORDER if any(k[1] == m for k in hists)]
@@ -205,7 +251,23 @@ def pci_per_model(df, paper: dict | None = None, ax=None):
     subjects (bar, value printed), its standard deviation (error bar), each subject (dots)
     and the paper's value (black bar) where it gives one. A mean of 0 means the dead-zone
     kept τ_r = 0 on (almost) every sample: the figure says so on the bar.
-    ``df``: the ``test`` rows of experiment 1; ``paper``: ``{(model, joint): PCI}``."""
+    ``df``: the ``test`` rows of experiment 1; ``paper``: ``{(model, joint): PCI}``.
+
+    Parameters
+    ----------
+    df : DataFrame
+        Reads ``model``, ``joint`` and ``pci_dza`` (N·m), one row per subject.
+    paper : dict, optional
+        The paper's PCI (N·m) per ``(model, joint)``; default: none drawn.
+    ax : array of Axes, optional
+        Draw into these 1 x 1 existing Axes (row-major) instead of a new figure; fewer Axes
+        raise ``ValueError``.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure (that of ``ax`` when given).
+    """
     fig, ax = style.figure(1, 1, width="column", height=2.4, ax=ax)
     a = ax[0, 0]
     models = _models(df)
@@ -256,6 +318,21 @@ def assistance_types(results: Mapping, ax=None):
 
     ``results``: ``{"tau_h", "tau_hat": arrays (n,) in N·m, "t_dz": N·m, "subject",
     "model", "joint", "s": SCA factor (default 0.2)}``.
+
+    Parameters
+    ----------
+    results : mapping
+        ``tau_h`` and ``tau_hat`` (arrays of shape (n,), N·m), ``t_dz`` (N·m), optional
+        ``s`` (SCA factor, default 0.2) and optional ``subject``, ``model``, ``joint``
+        (named in the title).
+    ax : array of Axes, optional
+        Draw into these 1 x 3 existing Axes (row-major: DA, SCA, DZA) instead of a new
+        figure; fewer Axes raise ``ValueError``.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure (that of ``ax`` when given).
     """
     from emgdz.control import DeadZone, Direct, Scaled
     from emgdz.metrics import excessive_probability, matched_probability, reversed_probability
@@ -312,7 +389,23 @@ def assistance_figure(df, ax=None):
     under each closed-loop condition, with the average over subjects (AVE) (Fig.
     assistance). Activation: each muscle's mean envelope divided by its maximum under TR
     for the same subject and task, averaged over the 8 muscles, so 1 is TR's peak.
-    ``df``: the rows of experiment 2."""
+    ``df``: the rows of experiment 2.
+
+    Parameters
+    ----------
+    df : DataFrame
+        Reads ``task`` (``ptt``, ``ltt``, ``rr``, ``pp``), ``condition`` (``tr``, ``da``,
+        ``dza``, ``sca0.15``, ``sca0.2``), ``subject``, ``isj`` (m²/s⁵) and ``activation``
+        (1 = TR's peak).
+    ax : array of Axes, optional
+        Draw into these 2 x n_tasks existing Axes (row-major: ISJ and activation by task)
+        instead of a new figure; fewer Axes raise ``ValueError``.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure (that of ``ax`` when given).
+    """
     tasks = [t for t in ("ptt", "ltt", "rr", "pp") if t in set(df.task)]
     conds = [c for c in ("tr", "da", "dza", "sca0.15", "sca0.2") if c in set(df.condition)]
     subjects = _subjects(df) + ["AVE"]
@@ -351,7 +444,22 @@ def sca_vs_dza(df, ax=None):
     """P(M_a) (row A) and average PCI (row B) per subject under SCA (s = 0.15, 0.2) and
     DZA (Fig. SCA vs DZA), for 4HNN (or the first model present), both joints; a DZA PCI
     of 0 (τ_r = 0 throughout) is written on the axis, not left blank.
-    ``df``: the ``test`` rows of experiment 1."""
+    ``df``: the ``test`` rows of experiment 1.
+
+    Parameters
+    ----------
+    df : DataFrame
+        Reads ``model``, ``joint``, ``subject`` and, for c in ``sca0.15``, ``sca0.2``,
+        ``dza``, ``p_ma_<c>`` (fraction) and ``pci_<c>`` (N·m).
+    ax : array of Axes, optional
+        Draw into these 2 x 2 existing Axes (row-major: P(M_a) and PCI by joint) instead of
+        a new figure; fewer Axes raise ``ValueError``.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure (that of ``ax`` when given).
+    """
     fig, ax = style.figure(2, 2, height=3.9, ax=ax, sharey="row")
     model = "4hnn" if "4hnn" in set(df.model) else _models(df)[0]
     conds = ("sca0.15", "sca0.2", "dza")
@@ -394,7 +502,22 @@ def unseen_tasks(df, ax=None):
     random tracking): L_test / L_B* (row A; ≤ 1 means Proposition 1's bound holds) and
     P(M_a) with T_dz = 2 L_B* (row B; the line is P_B* = 0.89) per test task, model and
     joint, a dot per subject. ``df``: every row of experiment 1 (splits other than
-    ``test`` are the test tasks)."""
+    ``test`` are the test tasks).
+
+    Parameters
+    ----------
+    df : DataFrame
+        Reads ``split`` (``ptt``, ``ltt``, ``rr``, ``pp`` are drawn), ``model``, ``joint``,
+        ``l_test``, ``l_b_star`` (N·m) and ``p_ma_dza`` (fraction).
+    ax : array of Axes, optional
+        Draw into these 2 x 2 existing Axes (row-major: ratio and P(M_a) by joint) instead
+        of a new figure; fewer Axes raise ``ValueError``.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure (that of ``ax`` when given).
+    """
     d = df[df.split != "test"]
     fig, ax = style.figure(2, 2, height=3.9, ax=ax, sharey="row")
     tasks = [t for t in ("ptt", "ltt", "rr", "pp") if t in set(d.split)]

@@ -71,7 +71,18 @@ def _rc() -> dict:
 
 def styled(fn):
     """Run a figure function under :data:`RC`, so every artist it makes (labels, ticks,
-    legends, text) takes the emgdz sizes."""
+    legends, text) takes the emgdz sizes.
+
+    Parameters
+    ----------
+    fn : callable
+        A figure function.
+
+    Returns
+    -------
+    callable
+        ``fn`` wrapped (same signature and result) in ``matplotlib.pyplot.rc_context``.
+    """
     import functools
 
     @functools.wraps(fn)
@@ -129,7 +140,15 @@ def _style_axes(a) -> None:
 
 
 def panel_labels(axes, start: str = "A") -> None:
-    """Bold panel letters (A, B, ...) at the top left of each Axes, outside the data."""
+    """Bold panel letters (A, B, ...) at the top left of each Axes, outside the data.
+
+    Parameters
+    ----------
+    axes : Axes or array of Axes
+        The panels, lettered in row-major order.
+    start : str
+        The first letter.
+    """
     for i, a in enumerate(np.asarray(axes, dtype=object).flat):
         a.text(-0.02, 1.02, chr(ord(start) + i), transform=a.transAxes, ha="right",
                va="bottom", fontsize=9, fontweight="bold")
@@ -137,7 +156,25 @@ def panel_labels(axes, start: str = "A") -> None:
 
 def legend_outside(fig, handles: Sequence | None = None, labels: Sequence | None = None,
                    *, loc: str = "outside upper center", ncol: int | None = None):
-    """One figure-level legend outside every Axes (default: above them)."""
+    """One figure-level legend outside every Axes (default: above them).
+
+    Parameters
+    ----------
+    fig : Figure
+        The figure.
+    handles, labels : sequence, optional
+        The entries; default: those of every Axes of ``fig``, each label once, labels
+        starting with ``_`` skipped.
+    loc : str
+        ``Figure.legend`` location (``"outside ..."`` places it outside the Axes).
+    ncol : int, optional
+        Columns; default one per entry, at most 5.
+
+    Returns
+    -------
+    Legend or None
+        None when there is nothing to show.
+    """
     if handles is None:
         handles, labels, seen = [], [], set()
         for a in fig.axes:
@@ -153,7 +190,18 @@ def legend_outside(fig, handles: Sequence | None = None, labels: Sequence | None
 
 
 def note(a, text: str, *, loc: str = "upper left") -> None:
-    """A short text inside an Axes corner (for values such as counts)."""
+    """A short text inside an Axes corner (for values such as counts).
+
+    Parameters
+    ----------
+    a : Axes
+        The panel.
+    text : str
+        The text (7 pt).
+    loc : str
+        The corner: ``"upper"`` or else lower, ``"left"`` or else right (e.g.
+        ``"lower right"``).
+    """
     x, ha = (0.02, "left") if "left" in loc else (0.98, "right")
     y, va = (0.98, "top") if "upper" in loc else (0.02, "bottom")
     a.text(x, y, text, transform=a.transAxes, ha=ha, va=va, fontsize=7)
@@ -178,7 +226,19 @@ def line_label(a, y: float, text: str) -> None:
 
 
 def render(fig, fmt: str) -> bytes:
-    """The figure as ``pdf`` (vector) or ``png`` (300 dpi) bytes."""
+    """The figure as ``pdf`` (vector) or ``png`` (300 dpi) bytes.
+
+    Parameters
+    ----------
+    fig : Figure
+        The figure (tight bounding box, 0.02 in padding).
+    fmt : str
+        ``"pdf"`` or ``"png"`` (any format ``Figure.savefig`` writes).
+
+    Returns
+    -------
+    bytes
+    """
     buf = io.BytesIO()
     fig.savefig(buf, format=fmt, dpi=PNG_DPI if fmt == "png" else "figure",
                 bbox_inches="tight", pad_inches=0.02)
@@ -186,7 +246,20 @@ def render(fig, fmt: str) -> bytes:
 
 
 def save(fig, stem: str | Path) -> list[Path]:
-    """Write ``<stem>.pdf`` (vector) and ``<stem>.png`` (300 dpi) atomically."""
+    """Write ``<stem>.pdf`` (vector) and ``<stem>.png`` (300 dpi) atomically.
+
+    Parameters
+    ----------
+    fig : Figure
+        The figure.
+    stem : str or Path
+        The path without suffix (its folder is created if missing).
+
+    Returns
+    -------
+    list of Path
+        The PDF and PNG files written.
+    """
     from emgdz._core.io import atomic_write_bytes
 
     stem = Path(stem)

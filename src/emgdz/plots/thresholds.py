@@ -30,7 +30,22 @@ def _groups(summary):
 @style.styled
 def coverage_vs_level(summary, ax=None):
     """Empirical P(M_a) against the promised level per rule: the mean over cases (line) and
-    the 10 % quantile (dashed); the diagonal is the promise. One panel per group."""
+    the 10 % quantile (dashed); the diagonal is the promise. One panel per group.
+
+    Parameters
+    ----------
+    summary : DataFrame
+        Reads ``group`` (``seen``, ``unseen``), ``rule``, ``level``, ``mean_p_ma`` and
+        ``q10_p_ma`` (fractions).
+    ax : array of Axes, optional
+        Draw into these 1 x n_groups existing Axes (row-major) instead of a new figure;
+        fewer Axes raise ``ValueError``.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure (that of ``ax`` when given).
+    """
     groups = _groups(summary)
     fig, ax = _axes(ax, len(groups))
     for a, g in zip(ax, groups, strict=False):
@@ -54,7 +69,22 @@ def coverage_vs_level(summary, ax=None):
 
 @style.styled
 def pci_vs_level(summary, ax=None):
-    """Mean PCI (N·m) against the promised level per rule; one panel per group."""
+    """Mean PCI (N·m) against the promised level per rule; one panel per group.
+
+    Parameters
+    ----------
+    summary : DataFrame
+        Reads ``group`` (``seen``, ``unseen``), ``rule``, ``level`` and ``mean_pci``
+        (N·m).
+    ax : array of Axes, optional
+        Draw into these 1 x n_groups existing Axes (row-major) instead of a new figure;
+        fewer Axes raise ``ValueError``.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure (that of ``ax`` when given).
+    """
     groups = _groups(summary)
     fig, ax = _axes(ax, len(groups))
     for a, g in zip(ax, groups, strict=False):

@@ -16,7 +16,23 @@ MUSCLE_GROUPS = (("Shoulder muscles", ("DELTAnt", "DELTMed", "DELTPost", "TRILon
 def plot_trial(trial, axes=None):
     """Four stacked panels sharing time: joint angles (deg), joint torques (N·m), and the
     EMG envelopes (fraction of MVC) split into shoulder and elbow muscles, each line
-    labelled at its right end. Returns the Figure."""
+    labelled at its right end. Returns the Figure.
+
+    Parameters
+    ----------
+    trial : Trial
+        Reads ``time`` (s), ``q`` (rad, drawn in deg), ``tau`` (N·m), ``emg``
+        (MVC-normalised), ``muscles``, ``joints``, ``subject``, ``task`` and ``name``.
+    axes : array of Axes, optional
+        Draw into these (2 + n_groups) x 1 existing Axes instead of a new figure, n_groups
+        the envelope panels (shoulder, elbow, other muscles, those present); fewer Axes
+        raise ``ValueError``.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure (that of ``axes`` when given).
+    """
     groups = [(title, [m for m in names if m in trial.muscles]) for title, names in
               MUSCLE_GROUPS]
     rest = [m for m in trial.muscles if all(m not in g for _, g in groups)]

@@ -19,7 +19,26 @@ BLUE, ORANGE, GREEN = OKABE_ITO["blue"], OKABE_ITO["vermillion"], OKABE_ITO["blu
 
 @style.styled
 def validation_figure(df, *, ax=None):
-    """The validation figure from the rows of :func:`emgdz.experiments.validate.run_validate`."""
+    """The validation figure from the rows of :func:`emgdz.experiments.validate.run_validate`.
+
+    Parameters
+    ----------
+    df : DataFrame
+        Reads ``protocol`` (``lenzi``, ``franklin``, ``gribble``); Lenzi rows: ``gain``,
+        ``activation``, ``err_shoulder``, ``err_elbow`` (RMS tracking error, deg) and
+        optional ``estimator`` (``proportional``, ``mvlr``); Franklin rows: ``field``
+        (``df``, ``vf``), ``trial``, ``cocontraction``, ``phase`` (``nf``, ``field``),
+        ``k_shoulder``, ``k_elbow`` (stiffness); Gribble rows: ``tolerance`` (rad) and
+        ``cocontraction``. A protocol without rows leaves its panel empty.
+    ax : array of Axes, optional
+        Draw into these 1 x 4 existing Axes (row-major: panels A-D) instead of a new figure;
+        fewer Axes raise ``ValueError``.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure (that of ``ax`` when given).
+    """
     fig, axes = style.figure(1, 4, height=2.6, ax=ax)
     a_l, a_f, a_b, a_g = axes[0]
     lz = df[df.protocol == "lenzi"]
