@@ -82,7 +82,8 @@ def threshold_for(p: float, l_b_star: float, *, zero_mean: bool = True) -> float
     Returns
     -------
     float
-        The threshold t_dz (N·m); ``threshold_for(P_B_STAR, L)`` is ``2 L`` (Remark 1).
+        The threshold t_dz (N·m); ``threshold_for(P_B_STAR, L)`` is ``2 L`` to rounding
+        (Remark 1).
 
     Raises
     ------

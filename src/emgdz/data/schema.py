@@ -227,8 +227,8 @@ class Trial:
         Returns
         -------
         Trial
-            A new trial (arrays are slices of this one's); raw EMG keeps
-            ``round(n_samples fs_raw / fs)`` samples.
+            A new trial; raw EMG keeps ``round(n fs_raw / fs)`` samples, n the samples
+            kept.
         """
         n = min(int(n_samples), self.n_samples)
         raw = None

@@ -449,12 +449,14 @@ def mvc_from_mapping(groups: list[Signals], path: Path, mapping: Mapping) -> np.
     Returns
     -------
     ndarray of shape (n_muscles,)
-        MVC per muscle (V, or as given when the unit is an envelope unit or unknown).
+        MVC per muscle (V; as given when no unit is declared or it is an envelope unit).
 
     Raises
     ------
     EMGFileError
         A channel is missing, or the file's unit differs from the mapping's.
+    ValueError
+        The unit is not a known EMG unit.
     """
     labels = [lab for _, lab in mapping.emg.channels]
     grp, idx = find_channels(groups, labels, "emg", path)

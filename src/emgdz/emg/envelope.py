@@ -289,7 +289,7 @@ class EnvelopeStream:
         Parameters
         ----------
         chunk : array of shape (k, n_channels)
-            The next k raw EMG samples at ``fs`` (unit of the input, V for MVC in V).
+            The next k raw EMG samples at ``fs`` (in the unit of ``mvc``).
         validate : bool
             Check the chunk's shape and finiteness (off: the caller guarantees a finite
             float array of shape (k, n_channels)).
