@@ -169,7 +169,25 @@ def _assist_claims(o: dict, agg: pd.DataFrame, rep: Report) -> list[str]:
 
 
 def online_section(res: dict) -> list[str]:
-    """The offline bound against the online error, per condition (experiment 2)."""
+    """The offline bound against the online error, per condition (experiment 2).
+
+    Parameters
+    ----------
+    res : dict
+        The run's results. Reads ``res["assistance_flat"]`` (experiment 2's rows, one per
+        subject, task and condition, with per joint ``shoulder``/``elbow`` the columns
+        ``l_b_star_<j>``, ``online_l_test_<j>``, ``online_bound_holds_<j>``, ``p_ma_<j>``,
+        ``p_ra_<j>``, ``p_ea_<j>``, ``frac_zero_<j>``, ``mean_abs_tau_r_<j>``,
+        ``matched_ratio_<j>``, ``pci_<j>`` and ``online_vs_offline_max_diff``) and,
+        optionally, ``res["assistance_other"]`` (the same rows with a model trained on the
+        other feature kind, column ``envelope``).
+
+    Returns
+    -------
+    list of str
+        The section's markdown lines; ``[]`` without ``"assistance_flat"`` or its online
+        columns.
+    """
     df = res.get("assistance_flat")
     if df is None or "online_l_test_shoulder" not in df:
         return []
@@ -233,7 +251,27 @@ def online_section(res: dict) -> list[str]:
 
 
 def section(res: dict, rep: Report) -> list[str]:
-    """Experiment 2's section and the guarantee online (``[]`` without its tables)."""
+    """Experiment 2's section and the guarantee online (``[]`` without its tables).
+
+    Parameters
+    ----------
+    res : dict
+        The run's results. Needs ``res["assistance"]``; reads ``res["assistance_flat"]``
+        (experiment 2's rows, one per subject, task and condition: ISJ, LDLJ, activation,
+        co-contraction, τ_h, P(M_a), PCI and tracking error per joint),
+        ``res["orderings"]`` (:func:`emgdz.experiments.assistance.orderings`),
+        ``res["thresholds"]`` (T_dz per subject, N·m, shoulder and elbow) and what
+        :func:`online_section` reads.
+    rep : Report
+        The report being built: the threshold, smoothness and activation claims of
+        experiment 2 are appended to ``rep.claims`` and a line to ``rep.differences`` for
+        each ordering that differs from the paper.
+
+    Returns
+    -------
+    list of str
+        The section's markdown lines; ``[]`` when ``res`` has no ``"assistance"``.
+    """
     if "assistance" not in res:
         return []
     return _assistance_section(res, rep) + online_section(res)

@@ -53,7 +53,23 @@ def _verdict(w) -> str:
 
 def calibration_section(res: dict, report) -> list[str]:
     """Markdown lines of the calibration section (appends one difference to
-    ``report.differences`` when a statistic with a reference lies outside it)."""
+    ``report.differences`` when a statistic with a reference lies outside it).
+
+    Parameters
+    ----------
+    res : dict
+        The run's results. Reads the table of
+        :func:`emgdz.experiments.calibration.calibration_table` from ``res["calibration"]``
+        (a DataFrame), else the CSV at ``res["calibration_csv"]``, else
+        ``<res["run_path"]>/tables/calibration.csv`` when that file exists.
+    report : Report
+        The report being built: at most one line is appended to ``report.differences``.
+
+    Returns
+    -------
+    list of str
+        The section's markdown lines; ``[]`` when no table is found or it is empty.
+    """
     df, where = _table(res)
     if df is None or not len(df):
         return []

@@ -39,7 +39,24 @@ def _frac(k: int, n: int) -> str:
 
 def headline(res: dict) -> list[str]:
     """The report's opening sentences: the guarantee beside the assistance it leaves, and
-    which premises of Theorem 1 fail."""
+    which premises of Theorem 1 fail.
+
+    Parameters
+    ----------
+    res : dict
+        The run's results. Reads ``res["guarantee"]`` (experiment 1's rows, one per
+        subject, model, joint and split; used when it has ``guarantee_holds``,
+        ``bound_holds``, ``frac_zero_dza``, ``mean_abs_tau_r_dza``, ``pci_dza`` and
+        ``p_ma_dza``, and its ``diag_*`` verdicts when present), ``res["envelope"]`` (the
+        feature kind, default ``"zero-phase"``) and ``res["assistance_flat"]`` (experiment
+        2's rows, one per subject, task and condition; used when it has the online bound
+        columns ``online_bound_holds_<joint>``).
+
+    Returns
+    -------
+    list of str
+        Markdown lines ending with a blank line; ``[]`` when neither table gives a line.
+    """
     out = ["**In short** (the guarantee beside the assistance it leaves):", ""]
     need = {"guarantee_holds", "bound_holds", "frac_zero_dza", "mean_abs_tau_r_dza", "pci_dza",
             "p_ma_dza"}
@@ -85,14 +102,42 @@ def headline(res: dict) -> list[str]:
 
 def premise_failures(test: pd.DataFrame) -> dict:
     """How many cases support each premise (diag_* verdicts of the rows; a Gaussian verdict
-    of None -- too few thinned samples to test -- supports nothing)."""
+    of None -- too few thinned samples to test -- supports nothing).
+
+    Parameters
+    ----------
+    test : pandas.DataFrame
+        Experiment 1's rows (one per case), with the verdict columns ``diag_zero_mean``,
+        ``diag_gaussian`` and ``diag_independent``.
+
+    Returns
+    -------
+    dict
+        ``{"zero-mean": k, "Gaussian": k, "independent samples": k}``: the number of rows
+        whose verdict is ``True``.
+    """
     return {"zero-mean": int((test.diag_zero_mean == True).sum()),  # noqa: E712
             "Gaussian": int((test.diag_gaussian == True).sum()),  # noqa: E712
             "independent samples": int((test.diag_independent == True).sum())}  # noqa: E712
 
 
 def envelope_section(res: dict) -> list[str]:
-    """Causal vs zero-phase features, side by side, on the same subjects and trials."""
+    """Causal vs zero-phase features, side by side, on the same subjects and trials.
+
+    Parameters
+    ----------
+    res : dict
+        The run's results. Reads ``res["guarantee_all"]``: experiment 1's rows of both
+        feature kinds (column ``envelope``), with ``split``, ``joint``, ``bound_holds``,
+        ``guarantee_holds``, ``l_b_star``, ``l_test``, ``p_ma_dza``, ``frac_zero_dza``,
+        ``pci_dza`` and ``delay_s``.
+
+    Returns
+    -------
+    list of str
+        The section's markdown lines; ``[]`` without ``"guarantee_all"`` or with one
+        feature kind only.
+    """
     df = res.get("guarantee_all")
     if df is None or df.envelope.nunique() < 2:
         return []
@@ -136,7 +181,21 @@ def envelope_section(res: dict) -> list[str]:
 
 def premises_section(res: dict) -> list[str]:
     """Theorem 1's premises (zero mean, Gaussian) and Proposition 1's (i.i.d.) tested in
-    the test errors of every fitted head."""
+    the test errors of every fitted head.
+
+    Parameters
+    ----------
+    res : dict
+        The run's results. Reads ``res["guarantee"]`` (experiment 1's rows), which must be
+        present; its ``diag_*`` columns (error diagnostics), ``n_test``, ``l_b_star``,
+        ``l_b_star_n_eff``, ``guarantee_holds`` and, optionally, ``R_rule``.
+
+    Returns
+    -------
+    list of str
+        The section's markdown lines; ``[]`` when the rows carry no diagnostics
+        (``diag_n_eff``).
+    """
     test = res["guarantee"][res["guarantee"].split == "test"]
     if "diag_n_eff" not in test:
         return []
@@ -474,7 +533,27 @@ def _sca(test, models, rep: Report) -> list[str]:
 
 def section(res: dict, rep: Report) -> list[str]:
     """Experiment 1's section: the guarantee, then causal vs zero-phase features and the
-    premises of Theorem 1 (``[]`` without experiment 1's tables)."""
+    premises of Theorem 1 (``[]`` without experiment 1's tables).
+
+    Parameters
+    ----------
+    res : dict
+        The run's results. Reads ``res["guarantee"]`` (experiment 1's rows, one per
+        subject, model, joint and split: ``l_test``, ``l_b_star``, ``p_ma_*``, ``pci_*`` per
+        condition, the training columns and the ``diag_*`` diagnostics) and
+        ``res["guarantee_all"]`` (:func:`envelope_section`). Sets
+        ``res["violations_total"]`` (the counts of L_test > L_B* and P(M_a) < P_B*, the
+        number of cases and the minimum P(M_a) with the dead-zone).
+    rep : Report
+        The report being built: experiment 1's claims (bound, guarantee, P(M_a) gain, PCI,
+        training, SCA vs DZA) are appended to ``rep.claims`` and a line to
+        ``rep.differences`` for each that differs from the paper.
+
+    Returns
+    -------
+    list of str
+        The section's markdown lines; ``[]`` when ``res`` has no ``"guarantee"``.
+    """
     if "guarantee" not in res:
         return []
     return _guarantee_section(res, rep) + envelope_section(res) + premises_section(res)

@@ -10,7 +10,21 @@ from pathlib import Path
 
 def to_html(markdown_text: str, run_path=None) -> str:
     """A self-contained HTML page of the report: PNG figures inlined as data URIs (the PDF
-    links stay relative). Uses ``markdown-it-py`` (a dependency of the CLI's ``rich``)."""
+    links stay relative). Uses ``markdown-it-py`` (a dependency of the CLI's ``rich``).
+
+    Parameters
+    ----------
+    markdown_text : str
+        The report's markdown; its first line (less leading ``#``) is the page title.
+    run_path : path-like, optional
+        The run directory the ``figures/*.png`` references are relative to; ``None``
+        (default) inlines nothing. A reference whose file is missing stays a link.
+
+    Returns
+    -------
+    str
+        The HTML page.
+    """
     from markdown_it import MarkdownIt
 
     md = MarkdownIt("commonmark", {"html": True}).enable("table")

@@ -61,7 +61,21 @@ class Section:
 
 
 def fmt_num(v, digits: int = 2, unit: str = "") -> str:
-    """``v`` with ``digits`` decimals and an optional unit; "–" for None or non-finite."""
+    """``v`` with ``digits`` decimals and an optional unit; "–" for None or non-finite.
+
+    Parameters
+    ----------
+    v : float or None
+        The number (any real; ints get the decimals too).
+    digits : int
+        Decimals (default 2).
+    unit : str
+        Appended after a space when not empty (default none).
+
+    Returns
+    -------
+    str
+    """
     if v is None or (isinstance(v, float) and not np.isfinite(v)):
         return "–"
     s = f"{v:.{digits}f}"
@@ -69,17 +83,49 @@ def fmt_num(v, digits: int = 2, unit: str = "") -> str:
 
 
 def fmt_count(bad: int, n: int) -> str:
-    """``bad/n``."""
+    """``bad/n``.
+
+    Parameters
+    ----------
+    bad : int
+        The count of the bad cases.
+    n : int
+        The count of all cases.
+
+    Returns
+    -------
+    str
+    """
     return f"{int(bad)}/{int(n)}"
 
 
 def fmt_pct(v: float) -> str:
-    """A signed percentage, ``+1.2 %``."""
+    """A signed percentage, ``+1.2 %``.
+
+    Parameters
+    ----------
+    v : float
+        The value, already in percent.
+
+    Returns
+    -------
+    str
+    """
     return f"{v:+.1f} %"
 
 
 def fmt_duration(seconds: float) -> str:
-    """``12.3 s`` or ``3 min 05 s``."""
+    """``12.3 s`` or ``3 min 05 s``.
+
+    Parameters
+    ----------
+    seconds : float
+        The duration (s); a minute or more is rounded to whole seconds.
+
+    Returns
+    -------
+    str
+    """
     seconds = float(seconds)
     m, s = divmod(int(round(seconds)), 60)
     if not m:
@@ -88,7 +134,19 @@ def fmt_duration(seconds: float) -> str:
 
 
 def md_table(df: pd.DataFrame) -> str:
-    """A markdown table; cells are already formatted strings (floats get 2 decimals)."""
+    """A markdown table; cells are already formatted strings (floats get 2 decimals).
+
+    Parameters
+    ----------
+    df : pandas.DataFrame
+        One table row per row, its columns as headers; float cells are formatted by
+        :func:`fmt_num`, booleans as "yes"/"no", anything else by ``str``.
+
+    Returns
+    -------
+    str
+        The table's lines joined by newlines (no trailing newline).
+    """
     cols = list(df.columns)
     lines = ["| " + " | ".join(str(c) for c in cols) + " |",
              "|" + "|".join("---" for _ in cols) + "|"]
@@ -107,22 +165,65 @@ def md_table(df: pd.DataFrame) -> str:
 
 
 def fig_ref(name: str, caption: str) -> str:
-    """Markdown of figure ``figures/<name>.png`` with its caption and a link to the PDF."""
+    """Markdown of figure ``figures/<name>.png`` with its caption and a link to the PDF.
+
+    Parameters
+    ----------
+    name : str
+        The figure's file stem under ``figures/``.
+    caption : str
+        Its caption (also the image's alt text).
+
+    Returns
+    -------
+    str
+    """
     return f"![{caption}](figures/{name}.png)\n\n*{caption}* ([PDF](figures/{name}.pdf))\n"
 
 
 def within_tolerance(ours: float, ref: float) -> bool:
-    """Whether ``ours`` is within :data:`TOLERANCE` (relative) of the paper's ``ref``."""
+    """Whether ``ours`` is within :data:`TOLERANCE` (relative) of the paper's ``ref``.
+
+    Parameters
+    ----------
+    ours : float
+        The reproduced value.
+    ref : float
+        The paper's value, in the same unit.
+
+    Returns
+    -------
+    bool
+    """
     return abs(ours - ref) <= TOLERANCE * abs(ref)
 
 
 def yes_no(b: bool) -> str:
-    """"yes" or "no"."""
+    """"yes" or "no".
+
+    Parameters
+    ----------
+    b : bool
+
+    Returns
+    -------
+    str
+    """
     return "yes" if b else "no"
 
 
 def cond_label(c: str) -> str:
-    """A condition's label: ``dza`` -> ``DZA``, ``sca0.15`` -> ``SCA 0.15``."""
+    """A condition's label: ``dza`` -> ``DZA``, ``sca0.15`` -> ``SCA 0.15``.
+
+    Parameters
+    ----------
+    c : str
+        A condition's key (upper-cased; a space after ``SCA``).
+
+    Returns
+    -------
+    str
+    """
     return c.upper().replace("SCA", "SCA ")
 
 

@@ -21,7 +21,19 @@ def _frac(r) -> str:
 
 def verdict(ci_low: float, ci_high: float) -> str:
     """``yes`` when the ordering holds in most plausible human models (95 % interval above
-    1/2), ``no`` when it fails in most (interval below 1/2), else ``n/a`` (undecided)."""
+    1/2), ``no`` when it fails in most (interval below 1/2), else ``n/a`` (undecided).
+
+    Parameters
+    ----------
+    ci_low, ci_high : float
+        The 95 % Clopper-Pearson interval of the fraction of draws where the ordering holds,
+        in [0, 1].
+
+    Returns
+    -------
+    str
+        ``"yes"``, ``"no"`` or ``"n/a"``.
+    """
     if ci_low > 0.5:
         return "yes"
     if ci_high < 0.5:
@@ -57,7 +69,30 @@ def _assistance_note(draws: pd.DataFrame) -> list[str]:
 
 
 def robustness_section(res: dict, rep) -> list[str]:
-    """Markdown lines of the robustness section (adds claims and differences)."""
+    """Markdown lines of the robustness section (adds claims and differences).
+
+    Parameters
+    ----------
+    res : dict
+        The run's results. Reads ``res["robustness"]``, the dict of
+        :func:`emgdz.experiments.robustness.robustness_study`: the tables ``draws`` (one row
+        per draw, the outcomes of :data:`~emgdz.experiments.robustness.OUTCOMES` and
+        ``dza_assisted``), ``summary`` (per ordering, from
+        :func:`~emgdz.experiments.robustness.summarise`), ``drivers``
+        (:func:`~emgdz.experiments.robustness.drivers`), ``ranges``
+        (:func:`~emgdz.experiments.robustness.ranges_table`), ``rows`` (per draw, subject and
+        task) and, optionally, ``cost``; and ``res["config"]`` (``method``, ``seed``,
+        ``duration``).
+    rep : Report
+        The report being built: one :class:`Claim` per ordering of the paper is appended to
+        ``rep.claims``, and one line to ``rep.differences`` per ordering that does not hold
+        in most draws.
+
+    Returns
+    -------
+    list of str
+        The section's markdown lines; ``[]`` when ``res`` has no ``"robustness"``.
+    """
     if "robustness" not in res:
         return []
 

@@ -15,7 +15,29 @@ def _lvl(x: float) -> str:
 
 
 def thresholds_section(res: dict, differ: list[str]) -> list[str]:
-    """Markdown lines of the threshold-study section (appends to ``differ``)."""
+    """Markdown lines of the threshold-study section (appends to ``differ``).
+
+    Parameters
+    ----------
+    res : dict
+        The run's results. Reads ``res["thresholds_summary"]`` (the table of
+        :func:`emgdz.experiments.thresholds.summarise`: per level, group and rule) and
+        ``res["thresholds_rows"]`` (one row per case of
+        :func:`emgdz.experiments.thresholds.run_thresholds`); when present, the closed-loop
+        tables ``res["thresholds_closed_loop"]`` (per condition),
+        ``res["thresholds_closed_loop_t_dz"]`` (T_dz per subject, N·m, shoulder and elbow;
+        keys ending ``/dzc`` for DZC) and, optionally,
+        ``res["thresholds_closed_loop_rows"]`` (per subject, task and condition, with
+        ``p_ma_shoulder`` and ``p_ma_elbow``).
+    differ : list of str
+        The report's differences from the paper: a line is appended per group (seen,
+        unseen) where the paper's rule fell below 0.89 in some case.
+
+    Returns
+    -------
+    list of str
+        The section's markdown lines.
+    """
 
     s: pd.DataFrame = res["thresholds_summary"]
     rows: pd.DataFrame = res["thresholds_rows"]
@@ -139,7 +161,19 @@ def _closing(s: pd.DataFrame, differ: list[str]) -> list[str]:
 def kept_promise(row) -> bool:
     """Whether a summary row kept its rule's own promise: trial-pac, at most a fraction beta
     of test trials below the level; conformal (a marginal promise), mean P(M_a) >= level;
-    the Gaussian rules (promised for every case), no case below the level."""
+    the Gaussian rules (promised for every case), no case below the level.
+
+    Parameters
+    ----------
+    row : namedtuple
+        A row of :func:`emgdz.experiments.thresholds.summarise`'s table (from
+        ``itertuples``), with ``rule``, ``level``, ``beta``, ``failures``, ``mean_p_ma`` and
+        ``frac_trials_below``.
+
+    Returns
+    -------
+    bool
+    """
     rule = THRESHOLDS.get(row.rule)
     if rule is not None and rule.uses_beta:
         return bool(row.frac_trials_below <= row.beta)

@@ -13,7 +13,24 @@ from emgdz.report.markdown import Section, fig_ref
 
 def validate_section(res: dict, rep) -> list[str]:
     """The validation section: the simulated human against published experiments
-    (``[]`` without its tables)."""
+    (``[]`` without its tables).
+
+    Parameters
+    ----------
+    res : dict
+        The run's results. Reads ``res["validate_summary"]`` (the table of
+        :func:`emgdz.experiments.validate.summarise`: per effect ``effect``, ``measure``,
+        ``reference``, ``published``, ``ours``, ``reproduced`` and, optionally,
+        ``subjects``) and ``res["validate_rows"]`` (its per-subject rows).
+    rep : Report
+        The report being built: one line is appended to ``rep.differences`` when an effect
+        is not reproduced in direction.
+
+    Returns
+    -------
+    list of str
+        The section's markdown lines; ``[]`` when ``res`` has no ``"validate_summary"``.
+    """
     if "validate_summary" not in res:
         return []
     s: pd.DataFrame = res["validate_summary"]
