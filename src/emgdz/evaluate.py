@@ -192,6 +192,27 @@ class EvalConfig:
         return SubmititOptions(**dict(self.submitit))
 
     def key(self, kind: str) -> str:
+        """The run id of a run of ``kind`` with these settings:
+        ``<kind>-[quick-]seed<seed>-<8 hex digits>``, the digits a SHA-256 of ``kind``, the
+        resolved settings (less ``executor``, ``jobs``, ``address`` and ``submitit``, and less
+        ``model_overrides`` and ``human`` when empty), the emgdz version and
+        :data:`emgdz.sim.SIM_VERSION`. The same settings give the same id, so a rerun reuses
+        (resumes) its run folder.
+
+        Parameters
+        ----------
+        kind : str
+            ``all`` or an experiment's name (:data:`KINDS`).
+
+        Returns
+        -------
+        str
+
+        Raises
+        ------
+        ValueError
+            On an invalid ``human`` override (:func:`emgdz.sim.human.from_overrides`).
+        """
         d = asdict(self.resolved())                       # the overrides, as keys held them
         h = self.human
         d["human"] = dict(h) if isinstance(h, dict) else overrides_of(h)
@@ -212,7 +233,26 @@ def cache_dir() -> Path:
 
 
 def default_cohort(n_subjects: int, n_trials: int, duration: float, seed: int) -> Path:
-    """The embedded default cohort (with the four test tasks), simulated once and cached."""
+    """The embedded default cohort (with the four test tasks), simulated once and cached.
+
+    Parameters
+    ----------
+    n_subjects : int
+        Simulated subjects.
+    n_trials : int
+        Random-tracking trials per subject.
+    duration : float
+        Seconds per random-tracking trial.
+    seed : int
+        The cohort's seed.
+
+    Returns
+    -------
+    pathlib.Path
+        The cohort's folder under :func:`cache_dir` (``$EMGDZ_CACHE_DIR`` or
+        ``~/.cache/emgdz``), named by the emgdz and simulator versions and these settings;
+        an existing complete one is reused.
+    """
     from emgdz.sim import SIM_VERSION
     from emgdz.sim.cohort import simulate_cohort
     from emgdz.sim.tasks import TEST_TASKS

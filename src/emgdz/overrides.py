@@ -117,6 +117,25 @@ def _coerce(key: str, value: Any, annotation: str, current: Any, where: str) -> 
 def apply(obj: Any, data: Mapping[str, Any], *, where: str = "config", prefix: str = ""):
     """A copy of the frozen dataclass ``obj`` with the (nested) mapping ``data`` applied.
 
+    Parameters
+    ----------
+    obj : dataclass instance or mapping
+        A frozen dataclass, or a mapping of names to frozen dataclasses (a named group);
+        nested dataclass fields take nested mappings.
+    data : mapping
+        Field name -> new value (or a mapping, for a nested dataclass); each value is
+        coerced to the field's annotated type.
+    where : str
+        Where the overrides come from (the file or ``--set``), for the messages (default
+        ``"config"``).
+    prefix : str
+        The dotted key of ``obj`` (e.g. ``"model."``), for the messages (default none).
+
+    Returns
+    -------
+    dataclass instance or dict
+        The new object (``obj`` itself is unchanged).
+
     Raises
     ------
     ValueError
@@ -154,7 +173,25 @@ def apply(obj: Any, data: Mapping[str, Any], *, where: str = "config", prefix: s
 
 def parse_set(items: Iterable[str]) -> dict[str, Any]:
     """``["model.hidden=64", "sim.tasks.duration=20"]`` as a nested mapping; each value is
-    read as YAML."""
+    read as YAML.
+
+    Parameters
+    ----------
+    items : iterable of str
+        ``KEY.SUB=VALUE`` items; an empty value is ``None``, a value that is not valid YAML
+        stays a string.
+
+    Returns
+    -------
+    dict
+        Section -> (nested) field -> value.
+
+    Raises
+    ------
+    ValueError
+        On an item without ``=`` or with an empty key part, or one that sets a key below a
+        key already given a value.
+    """
     out: dict[str, Any] = {}
     for item in items:
         key, sep, raw = item.partition("=")
@@ -177,7 +214,25 @@ def parse_set(items: Iterable[str]) -> dict[str, Any]:
 
 
 def read_file(path: str | Path) -> dict[str, Any]:
-    """An override file (YAML, a mapping of sections)."""
+    """An override file (YAML, a mapping of sections).
+
+    Parameters
+    ----------
+    path : path-like
+        The YAML file.
+
+    Returns
+    -------
+    dict
+        Section -> its overrides; ``{}`` for an empty file.
+
+    Raises
+    ------
+    FileNotFoundError
+        When the file does not exist.
+    ValueError
+        On invalid YAML or a top level that is not a mapping.
+    """
     path = Path(path)
     try:
         data = yaml.safe_load(path.read_text())
@@ -196,7 +251,32 @@ def read_file(path: str | Path) -> dict[str, Any]:
 def resolve(sections: Mapping[str, Any], *, config: str | Path | None = None,
             sets: Iterable[str] = (), command: str = "this command") -> dict[str, Any]:
     """Apply an override file then ``--set`` items to ``sections`` (name -> frozen
-    dataclass); return the new sections. A section the command does not use is an error."""
+    dataclass); return the new sections. A section the command does not use is an error.
+
+    Parameters
+    ----------
+    sections : mapping
+        Section name -> its frozen dataclass (or named group, see :func:`apply`).
+    config : path-like, optional
+        The override file (:func:`read_file`), applied first; ``None`` (default): none.
+    sets : iterable of str
+        ``--set`` items (:func:`parse_set`), applied last (default none).
+    command : str
+        The command's name, for the message on an unknown section.
+
+    Returns
+    -------
+    dict
+        Section name -> the new dataclass.
+
+    Raises
+    ------
+    FileNotFoundError
+        When ``config`` does not exist.
+    ValueError
+        On an unknown section (naming the command's sections), an unknown key or a value
+        of the wrong type.
+    """
     out = dict(sections)
     layers = []
     if config is not None:
@@ -217,7 +297,18 @@ def resolve(sections: Mapping[str, Any], *, config: str | Path | None = None,
 
 
 def as_dict(sections: Mapping[str, Any]) -> dict[str, Any]:
-    """The sections as plain data (lists for tuples), ready for YAML."""
+    """The sections as plain data (lists for tuples), ready for YAML.
+
+    Parameters
+    ----------
+    sections : mapping
+        Section name -> its dataclass.
+
+    Returns
+    -------
+    dict
+        Section name -> plain data (:func:`emgdz._core.io.jsonable`).
+    """
     from emgdz._core.io import jsonable as _jsonable
 
     return {k: _jsonable(v) for k, v in sections.items()}

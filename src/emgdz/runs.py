@@ -50,7 +50,20 @@ def git_commit() -> str | None:
 
 
 def environment(seed: int | None = None) -> dict[str, Any]:
-    """Versions, git commit, seed, device and thread count, for ``env.json``."""
+    """Versions, git commit, seed, device and thread count, for ``env.json``.
+
+    Parameters
+    ----------
+    seed : int, optional
+        The run's seed, recorded as is (``None``: none given).
+
+    Returns
+    -------
+    dict
+        ``python``, ``platform``, ``versions`` (per package, ``None`` when not installed),
+        ``git_commit`` (:func:`git_commit`), ``seed``, ``device`` (``"cuda"`` or ``"cpu"``),
+        ``torch_threads``, ``cpu_count`` and ``created`` (UTC, ISO 8601).
+    """
     import importlib.metadata as md
 
     versions = {}
@@ -84,7 +97,21 @@ def _sha256(path: Path) -> str:
 def render_figure(folder, name: str, draw, args=(), kwargs=None) -> None:
     """Draw ``draw(*args, **kwargs)`` and write ``<folder>/figures/<name>.png`` (300 dpi)
     and ``.pdf`` atomically (:func:`emgdz.plots.style.render`); used by
-    :meth:`RunDir.figures`, in this process or in a worker."""
+    :meth:`RunDir.figures`, in this process or in a worker.
+
+    Parameters
+    ----------
+    folder : path-like
+        The run folder (``figures/`` is created under it).
+    name : str
+        The figure's file stem.
+    draw : callable
+        Returns a matplotlib figure; the figure is closed afterwards.
+    args : tuple
+        Positional arguments of ``draw`` (default none).
+    kwargs : dict, optional
+        Keyword arguments of ``draw`` (default none).
+    """
     import matplotlib.pyplot as plt
 
     from emgdz.plots.style import render
@@ -154,6 +181,32 @@ class RunDir:
         appended, so two runs never share a folder. With ``run_id`` (a resumable run keyed
         by its settings) an existing folder is reused and its ``done`` marker removed until
         :meth:`finish`.
+
+        Parameters
+        ----------
+        root : path-like
+            The root of run directories; the run goes under ``<root>/<experiment>/``.
+        experiment : str
+            The experiment's name (the parent folder).
+        run_id : str, optional
+            A fixed folder name (made filesystem-safe); ``None`` (default) makes a fresh,
+            time-stamped one.
+        config : object, optional
+            The fully resolved settings, written as ``config.yaml`` (not written when ``None``).
+        seed : int, optional
+            Recorded in ``env.json`` (:func:`environment`).
+        command, subject, model : str, optional
+            Parts of the time-stamped folder name (the parts given).
+
+        Returns
+        -------
+        RunDir
+
+        Raises
+        ------
+        ValueError
+            When ``root`` is an existing file or cannot be written
+            (:func:`emgdz._core.io.check_output`).
         """
         parent = Path(root) / experiment
         check_output(root, option="root of run directories")
@@ -195,19 +248,72 @@ class RunDir:
         return (self.path / DONE).is_file()
 
     def file(self, name: str) -> Path:
+        """The path of ``name`` in the run folder, its parent folders created.
+
+        Parameters
+        ----------
+        name : str
+            A path relative to the run folder, e.g. ``"tables/rows"``.
+
+        Returns
+        -------
+        pathlib.Path
+        """
         p = self.path / name
         p.parent.mkdir(parents=True, exist_ok=True)
         return p
 
     def write_json(self, name: str, obj: Any) -> Path:
+        """Write ``obj`` as JSON to ``name`` in the run folder, atomically.
+
+        Parameters
+        ----------
+        name : str
+            A path relative to the run folder, e.g. ``"metrics.json"``.
+        obj : object
+            JSON-able after :func:`emgdz._core.io.jsonable` (numpy values, paths, dataclasses).
+
+        Returns
+        -------
+        pathlib.Path
+            The file written.
+        """
         return write_json(self.file(name), obj)
 
     def write_table(self, df, name: str) -> list[Path]:
+        """Write ``df`` as ``<name>.csv`` (and ``<name>.parquet`` when pyarrow is there) in the run
+        folder (:func:`emgdz._core.io.write_table`).
+
+        Parameters
+        ----------
+        df : pandas.DataFrame
+            The table (written without its index).
+        name : str
+            The files' stem relative to the run folder, e.g. ``"tables/guarantee"``.
+
+        Returns
+        -------
+        list of pathlib.Path
+            The files written.
+        """
         return write_table(df, self.file(name))
 
     def save_figure(self, fig, name: str) -> list[Path]:
         """Save a matplotlib figure as ``figures/<name>.pdf`` (vector) and ``.png`` (300 dpi,
-        :func:`emgdz.plots.style.render`)."""
+        :func:`emgdz.plots.style.render`).
+
+        Parameters
+        ----------
+        fig : matplotlib.figure.Figure
+            The figure (left open).
+        name : str
+            The files' stem under ``figures/``.
+
+        Returns
+        -------
+        list of pathlib.Path
+            The PNG and the PDF.
+        """
         from emgdz.plots.style import render
 
         return [atomic_write_bytes(self.file(f"figures/{name}.{ext}"), render(fig, ext))
@@ -222,6 +328,20 @@ class RunDir:
         matplotlib versions) is stored with the SHA-256 of the PNG and PDF in
         ``.figures/<name>.json``, written after them. A figure is redrawn when that record
         is missing or different, or when either file is missing or no longer matches it.
+
+        Parameters
+        ----------
+        name : str
+            The files' stem under ``figures/``.
+        draw : callable
+            Returns a matplotlib figure (closed after rendering).
+        *args, **kwargs
+            Its arguments (part of the digest).
+
+        Returns
+        -------
+        bool
+            Whether the figure was drawn.
         """
         return self.figures([(name, draw, args, kwargs)]) == [True]
 
@@ -230,7 +350,22 @@ class RunDir:
         :class:`concurrent.futures.Executor`, e.g. the run's process pool) the figures that
         must be redrawn are drawn and rendered there in parallel. The files and records
         are those :meth:`figure` writes, whatever the executor. Returns, per figure,
-        whether it was drawn."""
+        whether it was drawn.
+
+        Parameters
+        ----------
+        specs : iterable of tuple
+            ``(name, draw, args, kwargs)`` per figure, as :meth:`figure` takes them (``args`` a
+            tuple, ``kwargs`` a dict or ``None``).
+        executor : concurrent.futures.Executor, optional
+            Where to draw when two or more figures must be redrawn; ``None`` (default) draws
+            in this process.
+
+        Returns
+        -------
+        list of bool
+            Per spec, in order, whether it was drawn.
+        """
         todo = []
         for name, draw, args, kwargs in specs:
             key = _figure_key(draw, args, kwargs)

@@ -121,7 +121,28 @@ class EMGTorqueRegressor(RegressorMixin, BaseEstimator):
     # -- API ------------------------------------------------------------------------------
     def fit(self, X, y) -> EMGTorqueRegressor:
         """Train on inputs X of shape (n, n_features) and torques y of shape (n,) or
-        (n, n_outputs) (N·m)."""
+        (n, n_outputs) (N·m).
+
+        Parameters
+        ----------
+        X : array-like of shape (n, n_features)
+            Rows as :func:`make_xy` builds them: (n, n_muscles) for an instantaneous family,
+            (n, window · n_muscles), time-major, for a sequence family. float32 stays float32.
+        y : array-like of shape (n,) or (n, n_outputs)
+            Torques (N·m); :meth:`predict` returns the same shape.
+
+        Returns
+        -------
+        EMGTorqueRegressor
+            ``self``, fitted (see the class's attributes).
+
+        Raises
+        ------
+        ValueError
+            On an unknown family, a ``validation_fraction`` outside [0, 1), a non-positive
+            ``fs``, a ``window`` the family cannot take, ``X`` whose columns are not a multiple
+            of the window, or fewer than 2 rows.
+        """
         from emgdz.models.train import fit_arrays
 
         if not 0 <= float(self.validation_fraction) < 1:
@@ -158,7 +179,25 @@ class EMGTorqueRegressor(RegressorMixin, BaseEstimator):
         return self
 
     def predict(self, X) -> np.ndarray:
-        """τ̂ of shape (n,) or (n, n_outputs) (as ``y`` in ``fit``), N·m."""
+        """τ̂ of shape (n,) or (n, n_outputs) (as ``y`` in ``fit``), N·m.
+
+        Parameters
+        ----------
+        X : array-like of shape (n, n_features)
+            Rows as in :meth:`fit` (the same number of columns).
+
+        Returns
+        -------
+        ndarray of shape (n,) or (n, n_outputs)
+            The torque estimates (N·m), float64.
+
+        Raises
+        ------
+        sklearn.exceptions.NotFittedError
+            Before :meth:`fit`.
+        ValueError
+            When ``X`` has a different number of columns than in :meth:`fit`.
+        """
         check_is_fitted(self, "model_")
         X = validate_data(self, X, reset=False, dtype=np.float64)
         cfg = self.model_.config
@@ -177,6 +216,19 @@ def make_xy(trials: Sequence, model: str = "4hnn", *, muscles: Sequence[str] | N
             window: int | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Rows for :class:`EMGTorqueRegressor` from trials, with the family's delay and window.
 
+    Parameters
+    ----------
+    trials : sequence of Trial
+        :class:`~emgdz.data.Trial` objects of one sampling rate (the first trial's ``fs``
+        is used).
+    model : str
+        The family whose delay and window shape the rows (default ``"4hnn"``).
+    muscles : sequence of str, optional
+        The envelope columns, in order (default: the first trial's muscles).
+    window : int, optional
+        Samples per row of a sequence family (default: the family's window at ``fs``);
+        ignored for instantaneous families.
+
     Returns
     -------
     X : ndarray of shape (n, n_muscles) or (n, window * n_muscles)
@@ -186,6 +238,11 @@ def make_xy(trials: Sequence, model: str = "4hnn", *, muscles: Sequence[str] | N
         Torques (N·m).
     groups : ndarray of shape (n,)
         Index of each row's trial (for ``GroupKFold``).
+
+    Raises
+    ------
+    ValueError
+        Without trials, or on an unknown family.
     """
     trials = list(trials)
     if not trials:

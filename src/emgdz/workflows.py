@@ -25,6 +25,28 @@ def split_trials(trials, n_train: int, calibration=None, *, extra=()) -> tuple[l
     ones), or a sequence of trial names: ``"T5"`` for a trial of ``trials``, or
     ``"PTT/T0"`` (protocol folder / name) for one of ``extra`` (the subject's other
     tasks, for pooling). Test trials are the others of ``trials``.
+
+    Parameters
+    ----------
+    trials : sequence of Trial
+        The subject's trials, in order.
+    n_train : int
+        The first ``n_train`` trials train.
+    calibration : None, int or sequence of str
+        The calibration trials, as above (default none).
+    extra : sequence of Trial
+        The subject's trials of other tasks, named ``"<protocol folder>/<name>"``
+        (case-insensitive); never tested (default none).
+
+    Returns
+    -------
+    train, calibration, test : list of Trial
+
+    Raises
+    ------
+    ValueError
+        When an int ``calibration`` is negative or leaves no test trial, a name is given
+        twice, names a training trial or no trial, or no trial is left to test.
     """
     trials = list(trials)
     train = trials[:n_train]
@@ -136,7 +158,39 @@ def train_run(data, subject: str, *, model: str = "4hnn", n_train: int = 3,
     names (``MJ`` -> ``random_tracking``) are used. ``threads`` is the torch intra-op thread
     count of the training (default 1, measured faster than torch's default for these small
     models; None keeps torch's setting); ``model_overrides`` are fields of the model's
-    :class:`~emgdz.models.config.ModelConfig`."""
+    :class:`~emgdz.models.config.ModelConfig`.
+
+    Parameters
+    ----------
+    data : str or Path
+        Dataset folder or file.
+    subject : str
+        Subject id.
+    model, n_train, protocol, seed, threads, out, progress, envelope, R :
+        The fields of :class:`TrainOptions` (same defaults), as described above.
+    fmt, mapping, model_overrides :
+        The fields of :class:`TrainOptions` (same defaults), as described above.
+    threshold : str
+        A key of :data:`emgdz.bound.THRESHOLDS` (default ``"paper"``, T_dz = 2 L_B*).
+    level : float, optional
+        The promised level ``1 − alpha`` in (0, 1); ``None`` is the paper's P_B* = 0.8895.
+    beta : float, optional
+        Trial-level miss probability in (0, 1) of the trial-pac rules (``None``:
+        :data:`~emgdz.bound.thresholds.DEFAULT_BETA`); refused for the other rules.
+    calibration_trials : None, int or sequence of str
+        The calibration trials (:func:`split_trials`).
+
+    Returns
+    -------
+    (Path, dict)
+        The run folder and the metrics summary (``metrics.json``).
+
+    Raises
+    ------
+    ValueError
+        On an invalid threshold rule, level, beta or split, or an output root that would
+        overwrite the data (one line, the CLI's messages).
+    """
     spec = ThresholdSpec(threshold, level, beta, calibration_trials, cli=True)
     options = TrainOptions(model=model, n_train=n_train, protocol=protocol, seed=seed,
                            threads=threads, out=out, progress=progress, envelope=envelope,
@@ -287,7 +341,40 @@ def predict_run(run, data, out, *, subject: str | None = None, protocol: str = "
     ``fmt`` and ``mapping`` are passed to :func:`emgdz.data.load` (every trial of the
     subject is used outside the public layout). The run must be complete (its ``done``
     marker); ``out`` must be a file outside the dataset and not one of the run's files.
-    Returns the number of rows written."""
+    Returns the number of rows written.
+
+    Parameters
+    ----------
+    run : str or Path
+        The train run's folder (:func:`train_run`).
+    data : str or Path
+        Dataset folder or file.
+    out : str or Path
+        The CSV written: per sample ``subject``, ``task``, ``trial``, ``time`` (s) and per
+        joint ``tau_hat_<joint>``, ``tau_r_<joint>`` and ``tau_<joint>`` (N·m).
+    subject : str, optional
+        Subject id (default: the one the run records).
+    protocol : str
+        Protocol folder(s) of the public layout, comma-separated, or ``"all"`` (default
+        ``"MJ"``).
+    fmt : str
+        The data format (default ``"auto"``).
+    mapping : str or Path, optional
+        The column mapping of a generic format.
+
+    Returns
+    -------
+    int
+        The number of rows written.
+
+    Raises
+    ------
+    emgdz.data.EMGFileError
+        When the run has no ``model.json`` or no ``done`` marker.
+    ValueError
+        When ``out`` is a folder or would overwrite the data or a run file, or no subject is
+        given or recorded.
+    """
     import json
 
     from emgdz.control import DeadZone
