@@ -31,7 +31,23 @@ ERROR_BINS = np.linspace(-15, 15, 121)
 def read_subject(root: str | Path, subject: str, *, raw: bool, mvc: bool | None = None):
     """One subject of the dataset at ``root`` as the sweeps read it: MJ and the test-task
     protocols present; raw EMG and MVC recordings only when ``raw`` (``mvc``: default
-    ``raw``)."""
+    ``raw``).
+
+    Parameters
+    ----------
+    root : path-like
+        The dataset folder (public layout, one folder per subject).
+    subject : str
+        Subject id (its folder's name).
+    raw : bool
+        Read the raw EMG (``emgRaw.csv``).
+    mvc : bool, optional
+        Read the MVC recordings (default: as ``raw``).
+
+    Returns
+    -------
+    Subject
+    """
     from emgdz.data import load_quesada
     from emgdz.sim.tasks import TEST_TASKS
 
@@ -44,7 +60,19 @@ def read_subject(root: str | Path, subject: str, *, raw: bool, mvc: bool | None 
 
 def read_only(subject):
     """Make every array of a :class:`~emgdz.data.Subject` read-only, in place, and return
-    it: data shared by several jobs cannot be changed by one of them (a write raises)."""
+    it: data shared by several jobs cannot be changed by one of them (a write raises).
+
+    Parameters
+    ----------
+    subject : Subject
+        The subject: its MVC recordings' raw EMG and every trial's arrays (EMG, q, dq, τ,
+        time, raw and causal EMG, extras).
+
+    Returns
+    -------
+    Subject
+        ``subject`` itself.
+    """
     arrays = [r.emg_raw for r in subject.mvc]
     for tr in subject.trials:
         arrays += [tr.emg, tr.q, tr.dq, tr.tau, tr.time, tr.emg_raw, tr.emg_causal,
@@ -56,7 +84,17 @@ def read_only(subject):
 
 
 def by_subject(job: Job) -> str:
-    """The read-once group of a job: its subject (:class:`~emgdz.experiments.sweep.Shared`)."""
+    """The read-once group of a job: its subject (:class:`~emgdz.experiments.sweep.Shared`).
+
+    Parameters
+    ----------
+    job : Job
+
+    Returns
+    -------
+    str
+        ``job.subject``.
+    """
     return job.subject
 
 
@@ -70,7 +108,25 @@ def _one_subject(jobs) -> str:
 def guarantee_data(jobs, context: dict):
     """The subject the given guarantee jobs (one subject, any envelope kinds) read, read
     once: with raw EMG and MVC recordings when one of them trains on causal envelopes
-    (what each of those reads alone; the zero-phase ones use ``emg`` only), read-only."""
+    (what each of those reads alone; the zero-phase ones use ``emg`` only), read-only.
+
+    Parameters
+    ----------
+    jobs : sequence of Job
+        Guarantee jobs of one subject.
+    context : dict
+        The sweep's context (``context["data"]``: the dataset folder).
+
+    Returns
+    -------
+    Subject
+        Read-only (:func:`read_only`).
+
+    Raises
+    ------
+    ValueError
+        When the jobs are of several subjects, or a job's kind is not a guarantee kind.
+    """
     raw = any(envelope_of(j) == "causal" for j in jobs)
     return read_only(read_subject(context["data"], _one_subject(jobs), raw=raw))
 
@@ -79,7 +135,36 @@ def guarantee_job(job: Job, context: dict, shared=None) -> dict:
     """One (subject, model, seed): train, bound, evaluate. Returns rows + error histograms.
 
     ``shared``: the subject as :func:`guarantee_data` read it for this job's group (None:
-    read it here)."""
+    read it here).
+
+    Parameters
+    ----------
+    job : Job
+        Kind :func:`job_kind` of the envelope kind to train on, the subject, model family
+        and seed.
+    context : dict
+        ``data`` (the dataset folder), and optionally ``n_train`` (random-tracking trials
+        that train, default 3), ``threads`` (torch threads, default 1) and
+        ``model_overrides`` (per family, fields of its ``ModelConfig``).
+    shared : Subject, optional
+        See above.
+
+    Returns
+    -------
+    dict
+        ``rows`` (:func:`~emgdz.experiments.offline.joint_rows` on the held-out
+        random-tracking trials, split ``test``, and on each other task, split the task,
+        with ``subject``, ``model``, ``seed``, ``envelope``, ``train_seconds`` and
+        ``epochs``), ``error_hist`` (per joint, counts over :data:`ERROR_BINS`), ``t_dz``
+        (per joint, N·m) and ``arrays`` (every 5th τ_h and τ̂_h of the test trials, and the
+        error ACF per joint up to 2 s).
+
+    Raises
+    ------
+    ValueError
+        When ``shared`` is another subject's, the subject has no more random-tracking
+        trials than ``n_train``, or the job's kind is not a guarantee kind.
+    """
     import torch
 
     from emgdz.experiments.offline import joint_rows
@@ -127,11 +212,38 @@ JOB_KIND = "guarantee"
 
 
 def job_kind(envelope: str) -> str:
-    """The sweep job kind of experiment 1 for an envelope kind."""
+    """The sweep job kind of experiment 1 for an envelope kind.
+
+    Parameters
+    ----------
+    envelope : str
+        ``"causal"`` or ``"zero-phase"``.
+
+    Returns
+    -------
+    str
+        ``"guarantee-<envelope>"``.
+    """
     return f"{JOB_KIND}-{envelope}"
 
 
 def envelope_of(job: Job) -> str:
+    """The envelope kind a guarantee job trains on (the inverse of :func:`job_kind`).
+
+    Parameters
+    ----------
+    job : Job
+
+    Returns
+    -------
+    str
+        A name of :data:`emgdz.data.schema.ENVELOPE_KINDS`.
+
+    Raises
+    ------
+    ValueError
+        When ``job.kind`` is not ``guarantee-<envelope kind>``.
+    """
     from emgdz.data.schema import ENVELOPE_KINDS
 
     kind = job.kind[len(JOB_KIND) + 1:]
@@ -142,7 +254,18 @@ def envelope_of(job: Job) -> str:
 
 
 def guarantee_inputs(job: Job, context: dict) -> list[Path]:
-    """The files a guarantee job reads: its subject's folder (all protocols, MVC, json)."""
+    """The files a guarantee job reads: its subject's folder (all protocols, MVC, json).
+
+    Parameters
+    ----------
+    job : Job
+    context : dict
+        The sweep's context (``context["data"]``: the dataset folder).
+
+    Returns
+    -------
+    list of pathlib.Path
+    """
     return [Path(context["data"]) / job.subject]
 
 
@@ -157,7 +280,39 @@ def run_guarantee(data: str | Path, out: str | Path, *, models, subjects=None,
     ``envelopes``: the envelope kinds to train on (one job per subject × model × kind);
     rows carry an ``envelope`` column and histograms are keyed (subject, model, kind).
     ``executor``, ``n_jobs``, ``address``, ``submitit``, ``then``: as for
-    :func:`~emgdz.experiments.sweep.run_jobs`."""
+    :func:`~emgdz.experiments.sweep.run_jobs`.
+
+    Parameters
+    ----------
+    data : path-like
+        The dataset folder (public layout).
+    out : path-like
+        The sweep's root (job folders under ``<out>/jobs/``).
+    models : sequence of str
+        Model families.
+    subjects : sequence of str, optional
+        Subject ids (default: every subject folder of ``data``).
+    n_train : int
+        Random-tracking trials that train (default 3); the others test.
+    seed : int
+        Every job's seed (default 0).
+    executor, n_jobs, address, submitit, then :
+        See above.
+    progress : bool
+        Show a progress bar.
+    model_overrides : dict, optional
+        Per family, fields of its ``ModelConfig``.
+    envelopes : sequence of str
+        See above (default causal only).
+
+    Returns
+    -------
+    rows : pandas.DataFrame
+        The ``rows`` of every :func:`guarantee_job`.
+    hists : dict
+        ``(subject, model, envelope) ->`` per joint, the error histogram counts over
+        :data:`ERROR_BINS`.
+    """
     from emgdz.data.quesada import _subject_dirs
 
     data = Path(data)
@@ -177,7 +332,20 @@ def run_guarantee(data: str | Path, out: str | Path, *, models, subjects=None,
 
 
 def violations(df: pd.DataFrame) -> pd.DataFrame:
-    """Counts of L_test > L_B* and of P(M_a) < P_B* (with the dead-zone), per split/model/joint."""
+    """Counts of L_test > L_B* and of P(M_a) < P_B* (with the dead-zone), per split/model/joint.
+
+    Parameters
+    ----------
+    df : pandas.DataFrame
+        The rows of :func:`run_guarantee` (``split``, ``model``, ``joint``, ``subject``,
+        ``bound_holds``, ``guarantee_holds``, ``p_ma_dza``, ``p_ma_da``).
+
+    Returns
+    -------
+    pandas.DataFrame
+        Per split, model and joint: ``n``, ``l_test_gt_l_b``, ``p_ma_lt_bound``,
+        ``min_p_ma_dza`` and ``mean_gain`` (mean P(M_a) with minus without the dead-zone).
+    """
     g = df.groupby(["split", "model", "joint"], sort=False)
     return g.agg(n=("subject", "size"),
                  l_test_gt_l_b=("bound_holds", lambda s: int((~s).sum())),

@@ -30,7 +30,25 @@ SCA_FACTORS = (0.15, 0.2)
 
 def predictions(model, trials: Sequence, *, counts: bool = False):
     """Concatenated (τ̂_h, τ_h) of shape (n, n_joints) over trials (valid samples only);
-    with ``counts=True`` also the number of samples per trial."""
+    with ``counts=True`` also the number of samples per trial.
+
+    Parameters
+    ----------
+    model : TrainedModel
+        The model (:meth:`~emgdz.models.TrainedModel.predict` without padding: the first
+        samples a window or delay cannot cover are dropped).
+    trials : sequence of Trial
+        The trials, concatenated in order.
+    counts : bool
+        Also return the valid samples per trial (default False).
+
+    Returns
+    -------
+    tau_hat, tau : ndarray of shape (n, n_joints)
+        The estimates and the measured torques (N·m).
+    counts : list of int
+        Only with ``counts=True``: samples per trial (they sum to n).
+    """
     P, Y = [], []
     for tr in trials:
         p, first = model.predict(tr, pad=False)
@@ -42,7 +60,22 @@ def predictions(model, trials: Sequence, *, counts: bool = False):
 
 def diagnostic_fields(diag: dict, prefix: str = "diag_") -> dict:
     """The scalar diagnostics and premise verdicts of :func:`error_diagnostics` as flat
-    row fields."""
+    row fields.
+
+    Parameters
+    ----------
+    diag : dict
+        The result of :func:`emgdz.bound.diagnostics.error_diagnostics`.
+    prefix : str
+        Prefix of every field name (default ``"diag_"``).
+
+    Returns
+    -------
+    dict
+        ``<prefix><name>`` for each of :data:`DIAG_FIELDS`, ``<prefix>mean_ci_lo`` and
+        ``<prefix>mean_ci_hi`` (the 95 % interval of the mean error, N·m) and the premise
+        verdicts of :func:`emgdz.bound.diagnostics.premises`.
+    """
     out = {f"{prefix}{k}": diag[k] for k in DIAG_FIELDS}
     out[f"{prefix}mean_ci_lo"], out[f"{prefix}mean_ci_hi"] = diag["mean_ci95"]
     out.update({f"{prefix}{k}": v for k, v in premises(diag).items()})
@@ -58,7 +91,31 @@ def joint_rows(model, trials: Sequence, *, split: str, predicted=None
 
     ``predicted``: ``predictions(model, trials, counts=True)`` when the caller already
     has it (it is not recomputed). Returns the rows and the errors τ_h − τ̂_h of shape
-    (n, n_joints)."""
+    (n, n_joints).
+
+    Parameters
+    ----------
+    model : TrainedModel
+        The trained model with its bounds and threshold.
+    trials : sequence of Trial
+        The held-out trials, pooled.
+    split : str
+        Recorded in each row's ``split`` (e.g. ``"test"`` or an unseen task's name).
+    predicted : tuple, optional
+        ``(tau_hat, tau, counts)`` of :func:`predictions` with ``counts=True``; ``None``
+        (default) computes it.
+
+    Returns
+    -------
+    rows : list of dict
+        One per joint: the bound's fields (``l_b_star``, ``k_star``, ``t_dz``, ``C``, ``R``,
+        ``delta``...), ``l_test``, ``bound_holds``, ``p_ma_<c>``, ``pci_<c>`` and the
+        assistance given per condition ``c`` (``da``, ``dza``, ``sca0.15``, ``sca0.2``),
+        ``p_ra_dza``, ``p_ea_dza``, ``guarantee_holds``, ``err_*`` and ``diag_*``
+        (torques in N·m).
+    errors : ndarray of shape (n, n_joints)
+        τ_h − τ̂_h (N·m).
+    """
     pred, tau, counts = (predictions(model, trials, counts=True) if predicted is None
                          else predicted)
     mods = {"da": Direct(), "dza": DeadZone(model.t_dz),

@@ -170,6 +170,31 @@ def input_key(fn: Callable, job: Job, context: dict, inputs: Callable | None = N
     ``hashes``: a dict that memoises, across the calls of one sweep, each input's listing
     and each file's digest by (path, size, mtime) (the ten jobs of a subject list the same
     folder: listed and hashed once, not ten times).
+
+    Parameters
+    ----------
+    fn : callable
+        The job function (its module and qualified name enter the key).
+    job : Job
+        The job.
+    context : dict
+        The job's context (its config), JSON-able.
+    inputs : callable, optional
+        ``inputs(job, context)``: the files or folders the job reads (``None``: none).
+    location_keys : sequence of str
+        Context entries left out of the key (default none).
+    hashes : dict, optional
+        The memo above, updated in place (``None``: nothing memoised).
+
+    Returns
+    -------
+    str
+        64 hex digits.
+
+    Raises
+    ------
+    FileNotFoundError
+        When a listed input does not exist.
     """
     from emgdz import __version__
     from emgdz.sim import SIM_VERSION
@@ -271,7 +296,26 @@ def _tasks(todo: Sequence[Job], shared: Shared | None, n_workers: int) -> list[l
 
 def load_arrays(root: str | Path, job: Job) -> dict:
     """The arrays a job saved (``arrays.npz``; loaded without pickle), checked against the
-    ``arrays_sha256`` recorded in its ``result.json``."""
+    ``arrays_sha256`` recorded in its ``result.json``.
+
+    Parameters
+    ----------
+    root : path-like
+        The sweep's root (the job's folder is ``<root>/jobs/<key>/``).
+    job : Job
+        The job.
+
+    Returns
+    -------
+    dict
+        Array name -> ndarray (float64); ``{}`` when the job saved none.
+
+    Raises
+    ------
+    ValueError
+        When the job's folder is incomplete or its result or arrays do not match their
+        checksums.
+    """
     import numpy as np
 
     folder = _job_dir(Path(root), job)
@@ -321,7 +365,25 @@ def _validated(folder: Path, job: Job, key: str | None) -> tuple[dict | None, st
 
 def load_done(root: Path, job: Job, key: str | None = None) -> dict | None:
     """The validated result of a completed job, or None (with a warning when a folder is
-    there but its result cannot be trusted)."""
+    there but its result cannot be trusted).
+
+    Parameters
+    ----------
+    root : path-like
+        The sweep's root (the job's folder is ``<root>/jobs/<key>/``).
+    job : Job
+        The job.
+    key : str, optional
+        The job's input key now (:func:`input_key`); a result of another key is not
+        trusted. ``None`` (default) accepts any key.
+
+    Returns
+    -------
+    dict or None
+        The job's ``result.json``, or ``None`` when there is no folder or it cannot be
+        trusted (no ``done`` marker, a bad checksum, another job or input key, missing or
+        modified arrays).
+    """
     folder = _job_dir(Path(root), job)
     if not folder.exists():
         return None
@@ -483,6 +545,16 @@ def process_pool(n_jobs: int):
     nested ``process_pool(n)`` reuse it, so the sweeps of one ``emgdz evaluate`` run share
     one pool (workers forked once). Workers hold no state between jobs that a job reads:
     every job seeds itself and reads its inputs.
+
+    Parameters
+    ----------
+    n_jobs : int
+        Worker processes.
+
+    Yields
+    ------
+    concurrent.futures.Executor
+        The pool (shut down on exit unless it was an outer one reused).
     """
     n_jobs = int(n_jobs)
     if _OPEN_POOL.get("n") == n_jobs:
@@ -515,7 +587,31 @@ def process_pool(n_jobs: int):
 def submitit_executor(kind: str, root: str | Path, opts: SubmititOptions, *,
                       n_jobs: int = 1):
     """A ``submitit.AutoExecutor`` for ``slurm`` or ``submitit-local`` (same parameters;
-    only the backend differs)."""
+    only the backend differs).
+
+    Parameters
+    ----------
+    kind : str
+        ``"slurm"`` or ``"submitit-local"``.
+    root : path-like
+        The sweep's root; submitit's folder is ``<root>/submitit`` unless ``opts.folder``.
+    opts : SubmititOptions
+        Each job's resources (partition and memory on SLURM only).
+    n_jobs : int
+        Array jobs running at once on SLURM (default 1).
+
+    Returns
+    -------
+    submitit.AutoExecutor
+
+    Raises
+    ------
+    ValueError
+        On another ``kind``, or when submitit cannot make the executor (e.g. no SLURM on
+        this machine).
+    emgdz._core.extras.MissingExtraError
+        Without submitit (the ``slurm`` extra).
+    """
     check_option("executor", kind, ["slurm", "submitit-local"])
     submitit = require("submitit", "slurm")
     folder = Path(opts.folder) if opts.folder else Path(root) / "submitit"
