@@ -37,6 +37,25 @@ TASK_ORDER = ("ptt", "ltt", "rr", "pp")
 
 
 def modulation_for(cond: str, model):
+    """The torque modulation of a condition of experiment 2.
+
+    Parameters
+    ----------
+    cond : str
+        ``"dza"`` (dead-zone at the model's T_dz), ``"da"`` (direct), ``"tr"``
+        (transparent, τ_r = 0) or ``"sca<s>"`` (scaled by ``s``, e.g. ``"sca0.15"``).
+    model : TrainedModel
+        The subject's model (its ``t_dz``, N·m, for ``dza``).
+
+    Returns
+    -------
+    DeadZone, Direct, Transparent or Scaled
+
+    Raises
+    ------
+    ValueError
+        On another condition (naming :data:`CONDITIONS`).
+    """
     from emgdz.control import DeadZone, Direct, Scaled, Transparent
 
     if cond == "dza":
@@ -52,7 +71,37 @@ def modulation_for(cond: str, model):
 
 def assistance_job(job: Job, context: dict) -> dict:
     """One subject of experiment 2. Returns per (task, condition) metric rows, the model's
-    thresholds, and decimated time series (in ``arrays``)."""
+    thresholds, and decimated time series (in ``arrays``).
+
+    Parameters
+    ----------
+    job : Job
+        The subject (``"S<i>"``, the i-th of the simulated cohort), the model family and
+        the seed.
+    context : dict
+        The sweep's context, all optional: ``cohort_seed`` (default 0), ``human``
+        (overrides of the frozen human), ``duration`` (s per trial, default 30) and
+        ``task_settings`` (:func:`~emgdz.experiments.validate.experiment_settings`),
+        ``tasks`` (default :data:`TASK_ORDER`), ``conditions`` (default
+        :data:`CONDITIONS`; ``"dzc"`` needs ``threshold``), ``n_train`` (training trials,
+        default 3), ``envelope`` (default ``"causal"``), ``model_overrides`` (per family,
+        fields of its ``ModelConfig``) and ``threshold`` (``{"rule", "level", "beta",
+        "n_calibration"}``, the rule of condition ``dzc``).
+
+    Returns
+    -------
+    dict
+        ``rows`` (one per task and condition: ``subject``, ``task``, ``condition``,
+        ``order``, ``envelope``, the trial's metrics and :func:`online_guarantee`),
+        ``t_dz`` and ``l_b_star`` (per joint, N·m), ``arrays`` (per task and condition the
+        wrist path and every 10th τ_r and τ_h) and, with ``threshold``,
+        ``threshold_alt`` (the dzc threshold's record).
+
+    Raises
+    ------
+    ValueError
+        On an invalid human override or threshold setting, or an unknown condition.
+    """
     import torch
 
     from emgdz.experiments.validate import experiment_settings
@@ -212,7 +261,26 @@ def online_guarantee(res, model, trial) -> dict:
     the caller adds P(M_a)) and the Theorem-1 bound for the threshold used; the assistance
     given (fraction of τ_r = 0, mean |τ_r|, matched |τ_r|/|τ_h|). Also the largest
     difference between the online estimate and the offline causal prediction on the same
-    trial (the identity the real-time pipeline is tested for)."""
+    trial (the identity the real-time pipeline is tested for).
+
+    Parameters
+    ----------
+    res : LoopResult
+        The closed-loop trial (1 kHz), with its ``pipeline`` (the real-time pipeline that
+        ran it) and its reference's ``crop`` (the recorded ticks).
+    model : TrainedModel
+        The model the pipeline ran.
+    trial : Trial
+        The recorded trial of ``res`` (100 Hz, with causal envelopes).
+
+    Returns
+    -------
+    dict
+        ``online_samples``, ``online_vs_offline_max_diff`` (N·m) and per joint
+        ``l_b_star_<j>``, ``t_dz_<j>``, ``online_l_test_<j>`` (N·m),
+        ``online_bound_holds_<j>``, ``p_ra_<j>``, ``p_ea_<j>``, ``p_ma_bound_<j>``,
+        ``frac_zero_<j>``, ``mean_abs_tau_r_<j>`` and ``matched_ratio_<j>``.
+    """
     from emgdz.bound import matched_assistance_bound
     from emgdz.metrics import assistance_given, excessive_probability, reversed_probability
 
@@ -285,6 +353,43 @@ def run_assistance(out: str | Path, *, n_subjects: int = 5, seed: int = 0,
     same sweep (one pool, the longest jobs first, so that no worker idles between two
     sweeps); their jobs, keys and folders are those they would have run alone. With
     ``also``, returns ``[(df, thresholds)]`` for the main variant then each of ``also``.
+
+    Parameters
+    ----------
+    out : path-like
+        The sweep's root (job folders under ``<out>/jobs/``).
+    n_subjects : int
+        Simulated subjects ``S1``... (default 5).
+    seed : int
+        Every job's seed (default 0).
+    cohort_seed : int
+        Seed of the simulated cohort's subjects (default 0).
+    duration : float
+        Seconds per trial (default 30).
+    tasks : sequence of str
+        Test tasks, in the order they run (default :data:`TASK_ORDER`).
+    conditions : sequence of str
+        Conditions of the main variant (default :data:`CONDITIONS`).
+    executor, n_jobs, address, submitit :
+        As for :func:`~emgdz.experiments.sweep.run_jobs`.
+    progress : bool
+        Show a progress bar.
+    model : str
+        Model family (default ``"4hnn"``).
+    human, envelope, threshold, model_overrides, also :
+        See above.
+
+    Returns
+    -------
+    (pandas.DataFrame, dict) or list of them
+        The rows of :func:`assistance_job` with ``activation``
+        (:func:`normalise_activation`), and T_dz per subject (N·m, per joint); a list
+        with ``also``.
+
+    Raises
+    ------
+    ValueError
+        On an invalid human override, an unknown envelope kind, or one given twice.
     """
     from emgdz._core.validation import check_option
     from emgdz.data.schema import ENVELOPE_KINDS
@@ -332,7 +437,19 @@ def run_assistance(out: str | Path, *, n_subjects: int = 5, seed: int = 0,
 
 def normalise_activation(df: pd.DataFrame) -> pd.DataFrame:
     """Mean normalised activation: each muscle's mean envelope divided by its maximum under
-    TR for the same subject and task, averaged over the 8 muscles."""
+    TR for the same subject and task, averaged over the 8 muscles.
+
+    Parameters
+    ----------
+    df : pandas.DataFrame
+        Rows of :func:`assistance_job` (``subject``, ``task``, ``condition``, per-muscle
+        ``emg_mean`` and ``emg_max``), with a ``tr`` row for every subject and task.
+
+    Returns
+    -------
+    pandas.DataFrame
+        A copy with ``activation`` (1 = TR's peak).
+    """
     df = df.copy()
     tr = df[df.condition == "tr"].set_index(["subject", "task"])["emg_max"]
     act = []
@@ -344,7 +461,21 @@ def normalise_activation(df: pd.DataFrame) -> pd.DataFrame:
 
 
 def orderings(df: pd.DataFrame) -> dict:
-    """Averages over subjects and tasks and the orderings the paper reports."""
+    """Averages over subjects and tasks and the orderings the paper reports.
+
+    Parameters
+    ----------
+    df : pandas.DataFrame
+        Rows of :func:`run_assistance` (``condition``, ``isj``, ``activation``, ``ldlj``).
+
+    Returns
+    -------
+    dict
+        Per condition, the means of ``isj``, ``activation`` and ``ldlj``; with DZA, TR and
+        DA present also ``dza_vs_tr_activation_pct``, ``dza_vs_da_activation_pct`` (%),
+        and ``isj_order`` and ``activation_order`` (conditions, lowest first, joined by
+        ``" < "``).
+    """
     m = df.groupby("condition")[["isj", "activation", "ldlj"]].mean()
     out = {c: m.loc[c].to_dict() for c in m.index}
     if {"dza", "tr", "da"} <= set(m.index):

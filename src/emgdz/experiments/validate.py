@@ -81,7 +81,23 @@ def frozen_human():
 def check_human_overrides(over: dict | None) -> dict:
     """Validate overrides of :class:`~emgdz.sim.human.HumanParams` (``human.KEY``) with
     :func:`emgdz.sim.human.from_overrides` (known fields, not drawn per subject, values the
-    model accepts). Returns them unchanged."""
+    model accepts). Returns them unchanged.
+
+    Parameters
+    ----------
+    over : dict or None
+        Field name -> value (``None``: none).
+
+    Returns
+    -------
+    dict
+        A copy of ``over`` (``{}`` for ``None``).
+
+    Raises
+    ------
+    ValueError
+        An unknown field, a field drawn per subject, or a value the model refuses.
+    """
     from_overrides(over)
     return dict(over or {})
 
@@ -89,7 +105,24 @@ def check_human_overrides(over: dict | None) -> dict:
 def experiment_settings(context: dict):
     """The simulation settings of a closed-loop experiment job: the frozen human (with the
     context's ``human`` overrides, for sensitivity and robustness studies only) and the
-    task duration. Experiment 2, the validation and the robustness study all call this."""
+    task duration. Experiment 2, the validation and the robustness study all call this.
+
+    Parameters
+    ----------
+    context : dict
+        The job's context: optionally ``human`` (overrides of
+        :class:`~emgdz.sim.human.HumanParams`), ``duration`` (s per task trial, default 30)
+        and ``task_settings`` (fields of :class:`~emgdz.sim.tasks.TaskSettings`).
+
+    Returns
+    -------
+    SimSettings
+
+    Raises
+    ------
+    ValueError
+        On an invalid human override (:func:`~emgdz.sim.human.from_overrides`).
+    """
     from dataclasses import replace
 
     from emgdz.sim.subject import SimSettings
@@ -106,7 +139,22 @@ class FieldRobot:
     (no torque control loop: the manipulanda of Burdet/Franklin were stiff and direct).
 
     ``kind``: ``"nf"`` (null field), ``"df"`` (divergent, τ_s = K (q_s − q_ref,s) on the
-    shoulder) or ``"vf"`` (viscous, τ = −B q̇ on both joints)."""
+    shoulder) or ``"vf"`` (viscous, τ = −B q̇ on both joints).
+
+    Parameters
+    ----------
+    plant : Plant
+        The arm and exoskeleton (:meth:`~emgdz.sim.plant.Plant.gravity_exo`).
+    kind : str
+        See above (default ``"nf"``).
+    gain : float
+        K (N·m/rad) of ``df`` or B (N·m·s/rad) of ``vf``; unused by ``nf``.
+
+    Raises
+    ------
+    ValueError
+        On another ``kind``.
+    """
 
     def __init__(self, plant, kind: str = "nf", gain: float = 0.0):
         if kind not in ("nf", "df", "vf"):
@@ -114,9 +162,37 @@ class FieldRobot:
         self.plant, self.kind, self.gain = plant, kind, float(gain)
 
     def bind(self, state) -> None:
+        """Keep the trial's reference angles (the divergent field's centre).
+
+        Parameters
+        ----------
+        state : LoopState
+            The loop's histories, with the task reference ``ref`` (its ``q``, rad, shape
+            (n, 2)).
+        """
         self.qref = state.ref.q
 
     def tick(self, k, q1, q2, dq1, dq2, ti1, ti2):
+        """One tick of the robot (:class:`emgdz.sim.loop.Robot`): gravity compensation plus the
+        field.
+
+        Parameters
+        ----------
+        k : int
+            Tick index.
+        q1, q2 : float
+            Shoulder and elbow angles (rad).
+        dq1, dq2 : float
+            Their velocities (rad/s).
+        ti1, ti2 : float
+            The measured interaction torques (N·m; unused: no torque loop).
+
+        Returns
+        -------
+        tuple of float
+            ``(τ_m1, τ_m2, τ_r1, τ_r2)``: the motor torques (N·m) and a desired interaction
+            torque of 0.
+        """
         g1, g2 = self.plant.gravity_exo(q1, q2)
         if self.kind == "df":
             g1 += self.gain * (q1 - self.qref[k, 0])
@@ -140,15 +216,46 @@ class ProportionalSource:
     proportional estimate of Lenzi et al. 2012. It isolates what that experiment tests,
     the human's adaptation to assistance proportional to its effort, from the quality of
     our learnt estimators (which experiment 2 tests; the validation also reports the same
-    protocol with the MVLR pipeline)."""
+    protocol with the MVLR pipeline).
+
+    Parameters
+    ----------
+    gain : float
+        G (dimensionless).
+    lag : float
+        The lag (s, default 0.05), rounded to whole ticks.
+    dt : float
+        The loop's tick (s, default 1e-3).
+    """
 
     def __init__(self, gain: float, lag: float = 0.05, dt: float = 1e-3):
         self.gain, self.lag = float(gain), int(round(lag / dt))
 
     def bind(self, state) -> None:
+        """Keep the loop's history of neural commands u (``state.tau_cmd``).
+
+        Parameters
+        ----------
+        state : LoopState
+            The loop's histories (``tau_cmd`` of shape (n, 2), N·m).
+        """
         self.cmd = state.tau_cmd
 
     def reference(self, k, q1, q2):
+        """τ_r of tick ``k``: G times the command ``lag`` ticks earlier (0 before it exists).
+
+        Parameters
+        ----------
+        k : int
+            Tick index.
+        q1, q2 : float
+            Joint angles (rad; unused).
+
+        Returns
+        -------
+        tuple of float
+            ``(τ_r1, τ_r2)`` (N·m).
+        """
         i = k - self.lag
         if i < 0:
             return 0.0, 0.0
@@ -161,7 +268,15 @@ class ProportionalSource:
         return self.lag
 
     def references(self, k0: int, k1: int, out) -> None:
-        """τ_r of ticks k0..k1-1 into ``out`` (k1 − k0, 2): :meth:`reference` per tick."""
+        """τ_r of ticks k0..k1-1 into ``out`` (k1 − k0, 2): :meth:`reference` per tick.
+
+        Parameters
+        ----------
+        k0, k1 : int
+            The first tick and one past the last.
+        out : ndarray of shape (k1 - k0, 2)
+            Filled with τ_r (N·m).
+        """
         for k in range(k0, k1):
             out[k - k0] = self.reference(k, 0.0, 0.0)
 
@@ -186,7 +301,23 @@ def _trial_stats(sim, res, rng) -> dict:
 
 
 def validate_job(job: Job, context: dict) -> dict:
-    """The three validation protocols for one simulated subject."""
+    """The three validation protocols for one simulated subject.
+
+    Parameters
+    ----------
+    job : Job
+        The subject (``"S<i>"``, the i-th of the simulated cohort) and the seed.
+    context : dict
+        ``cohort_seed`` (default 0), what :func:`experiment_settings` reads, and
+        ``protocol`` (overrides of ``n_null``, ``n_learn``, ``gains``, ``tolerances``).
+
+    Returns
+    -------
+    dict
+        ``rows``: per Franklin/Burdet field trial, Gribble tolerance and Lenzi gain and
+        estimator, the trial's activation, co-contraction, stiffness (N·m/rad) and RMS
+        tracking error (deg), with ``protocol`` and ``subject``.
+    """
     import torch  # lazy: torch only in the worker that trains the Lenzi model
 
     from emgdz.sim.cohort import cohort_specs
@@ -302,7 +433,32 @@ def run_validate(out: str | Path, *, n_subjects: int = 3, seed: int = 0, cohort_
 
     ``protocol`` (``n_null``, ``n_learn``, ``gains``, ``tolerances``) and ``task_settings``
     (fields of :class:`~emgdz.sim.tasks.TaskSettings`) shrink the protocol for tests; the
-    defaults are the documented protocol."""
+    defaults are the documented protocol.
+
+    Parameters
+    ----------
+    out : path-like
+        The sweep's root (job folders under ``<out>/jobs/``).
+    n_subjects : int
+        Simulated subjects (default 3).
+    seed : int
+        Every job's seed (default 0).
+    cohort_seed : int
+        Seed of the simulated cohort (default 0).
+    executor, n_jobs, address, submitit :
+        As for :func:`~emgdz.experiments.sweep.run_jobs`.
+    progress : bool
+        Show a progress bar.
+    protocol, task_settings : dict, optional
+        See above.
+    duration : float
+        Seconds per task trial (default 30).
+
+    Returns
+    -------
+    pandas.DataFrame
+        The ``rows`` of every :func:`validate_job`.
+    """
     jobs = [Job("validate", f"S{i + 1}", "human", seed) for i in range(int(n_subjects))]
     ctx = {"cohort_seed": cohort_seed, "duration": float(duration)}
     if protocol:
@@ -318,7 +474,23 @@ def run_validate(out: str | Path, *, n_subjects: int = 3, seed: int = 0, cohort_
 def summarise(df: pd.DataFrame, per_subject: bool = True) -> pd.DataFrame:
     """One row per published effect: our number (mean over subjects), the published
     statement, whether the mean reproduces it, and in how many subjects it is reproduced
-    on their own (``subjects``, "k/n")."""
+    on their own (``subjects``, "k/n").
+
+    Parameters
+    ----------
+    df : pandas.DataFrame
+        The rows of :func:`run_validate`.
+    per_subject : bool
+        Also count the subjects that reproduce each effect alone (default True; needs more
+        than one subject, else ``subjects`` is the mean's verdict over 1).
+
+    Returns
+    -------
+    pandas.DataFrame
+        ``effect`` (a key of :data:`PUBLISHED`), ``reference``, ``published``,
+        ``measure``, ``ours``, ``reproduced`` and ``subjects``; only the effects whose
+        protocol is in ``df``.
+    """
     out = []
     if per_subject and "subject" in df and df.subject.nunique() > 1:
         subs = sorted(df.subject.unique())
@@ -395,7 +567,20 @@ def summarise(df: pd.DataFrame, per_subject: bool = True) -> pd.DataFrame:
 
 
 def run_validate_experiment(run, cfg, res: dict, progress: bool) -> None:
-    """The ``emgdz evaluate validate`` driver: tables, figure, results for the report."""
+    """The ``emgdz evaluate validate`` driver: tables, figure, results for the report.
+
+    Parameters
+    ----------
+    run : RunDir
+        The run (the sweep's jobs go in its folder).
+    cfg : EvalConfig
+        The resolved settings (``quick``: 1 subject, else 3; seed, executor).
+    res : dict
+        The run's results: ``validate_rows``, ``validate_summary`` (:func:`summarise`) and
+        ``validate_reproduced`` (``"k/n"``) are set.
+    progress : bool
+        Show a progress bar.
+    """
     import matplotlib.pyplot as plt
 
     from emgdz.plots.validate import validation_figure
