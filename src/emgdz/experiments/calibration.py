@@ -143,7 +143,24 @@ def sources_frame() -> pd.DataFrame:
 
 def reference_for(statistic: str, target: str) -> Reference:
     """The reference of ``statistic`` for ``target``: an exact target match first, then
-    ``"*"``. An unknown statistic raises ``ValueError`` listing the known ones."""
+    ``"*"``. An unknown statistic raises ``ValueError`` listing the known ones.
+
+    Parameters
+    ----------
+    statistic : str
+        A statistic of :func:`input_statistics` (e.g. ``"tau_mean_abs"``).
+    target : str
+        Its joint, muscle, ``"both"`` or ``"all"``.
+
+    Returns
+    -------
+    Reference
+
+    Raises
+    ------
+    ValueError
+        When :data:`CALIBRATION_SOURCES` has no entry for the pair.
+    """
     for want in (target, "*"):
         for r in CALIBRATION_SOURCES:
             if r.statistic == statistic and r.target == want:
@@ -187,7 +204,27 @@ def _check_trials(trials, task: str | None) -> list:
 def net_drive(trial, joint: str, kind: str = "zero-phase") -> np.ndarray:
     """Sum of the flexors' envelopes minus the extensors' (:data:`JOINT_MUSCLES`) for
     ``joint``, of shape (n_samples,), MVC units. Raises ``ValueError`` when the trial has no
-    muscle of that joint."""
+    muscle of that joint.
+
+    Parameters
+    ----------
+    trial : Trial
+        The trial (its muscles that belong to the joint are used).
+    joint : str
+        A key of :data:`JOINT_MUSCLES`.
+    kind : str
+        The envelope kind, ``"zero-phase"`` (default) or ``"causal"``.
+
+    Returns
+    -------
+    ndarray of shape (n_samples,)
+        MVC-normalised.
+
+    Raises
+    ------
+    ValueError
+        On an unknown joint, or a trial without a muscle of it.
+    """
     if joint not in JOINT_MUSCLES:
         raise ValueError(f"joint ({joint!r}) must be one of {list(JOINT_MUSCLES)}")
     env = trial.envelopes(kind)
@@ -278,7 +315,32 @@ def xcorr_lead(x: Sequence[np.ndarray], y: Sequence[np.ndarray], fs: float, *,
 def emg_torque_lead(trials, joint: str, *, kind: str = "zero-phase",
                     max_lead: float = 0.5) -> dict:
     """Lead (s) of the net drive of ``joint`` (:func:`net_drive`) over its torque, pooled
-    over ``trials`` (:func:`xcorr_lead`). Positive: the EMG leads."""
+    over ``trials`` (:func:`xcorr_lead`). Positive: the EMG leads.
+
+    Parameters
+    ----------
+    trials : sequence of Trial or Trial
+        Trials of one sampling rate, joints and muscles.
+    joint : str
+        A joint of the trials and of :data:`JOINT_MUSCLES`.
+    kind : str
+        The envelope kind, ``"zero-phase"`` (default) or ``"causal"``.
+    max_lead : float
+        Largest shift searched (s, default 0.5).
+
+    Returns
+    -------
+    dict
+        As :func:`xcorr_lead`: ``lead_s`` (s), ``r_peak``, ``lags``, ``r``, ``at_edge``.
+
+    Raises
+    ------
+    ValueError
+        On no trials, trials that differ in rate, joints or muscles, a joint the trials or
+        :data:`JOINT_MUSCLES` do not have, or segments too short for ``max_lead``.
+    TypeError
+        When ``trials`` are not :class:`~emgdz.data.Trial` objects.
+    """
     trials = _check_trials(trials, None)
     j = trials[0].joints.index(joint) if joint in trials[0].joints else None
     if j is None:
@@ -403,7 +465,29 @@ def calibration_table(trials, **kwargs) -> pd.DataFrame:
     no reference); the spread of the same statistic computed per subject (``subject_min``,
     ``subject_max``), the number of subjects (``n_subjects``) and how many of them lie
     inside the reference (``n_subjects_within``, NaN without a reference); ``envelope``: the
-    envelope kind. Keyword arguments go to :func:`input_statistics`."""
+    envelope kind. Keyword arguments go to :func:`input_statistics`.
+
+    Parameters
+    ----------
+    trials : sequence of Trial or Trial
+        Viscous-mode random-tracking trials (same fs, joints and muscles), of one or more
+        subjects.
+    **kwargs
+        ``kind``, ``max_lead`` and ``task`` of :func:`input_statistics`.
+
+    Returns
+    -------
+    pandas.DataFrame
+        Columns :data:`COLUMNS`.
+
+    Raises
+    ------
+    ValueError
+        On an unknown envelope kind, no trials, or trials of another task or that differ in
+        rate, joints or muscles.
+    TypeError
+        When ``trials`` are not :class:`~emgdz.data.Trial` objects.
+    """
     from emgdz.data.schema import ENVELOPE_KINDS
 
     kind = kwargs.get("kind", "zero-phase")
@@ -437,7 +521,27 @@ def write_calibration(trials, out_dir: str | Path, **kwargs) -> pd.DataFrame:
     """Compute :func:`calibration_table` and write it to ``<out_dir>/tables/calibration.csv``
     (and ``.parquet`` when pyarrow is installed), atomically. ``out_dir`` is a folder or a
     :class:`emgdz.runs.RunDir`. Returns the table (put it in ``res["calibration"]`` for the
-    report section)."""
+    report section).
+
+    Parameters
+    ----------
+    trials : sequence of Trial or Trial
+        As for :func:`calibration_table`.
+    out_dir : path-like or RunDir
+        See above (created when missing).
+    **kwargs
+        As for :func:`calibration_table`.
+
+    Returns
+    -------
+    pandas.DataFrame
+        The table written.
+
+    Raises
+    ------
+    ValueError, TypeError
+        As :func:`calibration_table` (nothing is written then).
+    """
     df = calibration_table(trials, **kwargs)            # computed before anything is written
     return write_calibration_table(df, out_dir)
 
@@ -456,7 +560,26 @@ def write_calibration_table(df: pd.DataFrame, out_dir: str | Path) -> pd.DataFra
 def read_calibration(path: str | Path) -> pd.DataFrame:
     """Read a ``calibration.csv`` written by :func:`write_calibration`. A file without the
     expected columns, or with a ``within`` cell that is not true/false/empty, raises
-    ``ValueError`` naming the file and the field."""
+    ``ValueError`` naming the file and the field.
+
+    Parameters
+    ----------
+    path : path-like
+        The CSV file.
+
+    Returns
+    -------
+    pandas.DataFrame
+        Columns :data:`COLUMNS`, ``within`` True, False or None.
+
+    Raises
+    ------
+    FileNotFoundError
+        When the file does not exist.
+    ValueError
+        On an unreadable CSV, a missing column, a non-numeric numeric field, or a bad
+        ``within`` cell.
+    """
     path = Path(path)
     try:
         df = pd.read_csv(path, keep_default_na=True)
