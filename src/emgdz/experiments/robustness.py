@@ -277,7 +277,18 @@ def check_ranges(ranges: dict) -> dict[str, tuple[float, float, str]]:
 def check_fields(names) -> None:
     """Raise ``ValueError`` unless every name is a scalar field of
     :class:`~emgdz.sim.human.HumanParams` (naming the first that is not, with the valid
-    names and a close match)."""
+    names and a close match).
+
+    Parameters
+    ----------
+    names : iterable of str
+        Parameter names (the keys of a table of ranges, or a draw table's columns).
+
+    Raises
+    ------
+    ValueError
+        On a name that is not a field of ``HumanParams``, or a field that is not a scalar.
+    """
     import difflib
 
     from emgdz.sim.human import HumanParams
@@ -296,7 +307,25 @@ def check_fields(names) -> None:
 
 
 def ranges_table(ranges: dict | None = None) -> pd.DataFrame:
-    """The ranges beside the frozen value of each parameter (for the report)."""
+    """The ranges beside the frozen value of each parameter (for the report).
+
+    Parameters
+    ----------
+    ranges : dict, optional
+        ``{HumanParams field: (low, high, source)}`` (default :data:`RANGES`).
+
+    Returns
+    -------
+    pandas.DataFrame
+        One row per parameter: ``parameter``, ``low``, ``high``, ``frozen`` (the value of
+        :func:`~emgdz.experiments.validate.frozen_human`), in the parameter's units, and
+        ``source``.
+
+    Raises
+    ------
+    ValueError
+        On an invalid table of ranges (:func:`check_ranges`).
+    """
     from emgdz.experiments.validate import frozen_human
 
     r = check_ranges(RANGES if ranges is None else ranges)
@@ -370,7 +399,22 @@ def sample_draws(n: int, *, ranges: dict | None = None, seed: int = 0,
 def robustness_job(job: Job, context: dict) -> dict:
     """One (draw, subject): experiment 2's job with the draw's ``human`` overrides (in the
     context), without the time series (not used here), with the job's CPU time
-    (``cpu_seconds``, this process only) for the study's cost estimate."""
+    (``cpu_seconds``, this process only) for the study's cost estimate.
+
+    Parameters
+    ----------
+    job : Job
+        Kind ``robustness-<draw>``, the subject, the model family and the seed.
+    context : dict
+        The context of :func:`~emgdz.experiments.assistance.assistance_job`, with the
+        draw's ``human`` overrides.
+
+    Returns
+    -------
+    dict
+        :func:`~emgdz.experiments.assistance.assistance_job`'s result less ``arrays``, with
+        ``cpu_seconds`` (s).
+    """
     from emgdz.experiments.assistance import assistance_job
 
     c0 = time.process_time()
@@ -439,7 +483,26 @@ def draw_outcomes(rows: pd.DataFrame) -> pd.DataFrame:
     """Per draw: the continuous outcomes (:data:`OUTCOMES`), whether each ordering of
     :data:`ORDERINGS` holds (``holds_<name>``), and diagnostics (mean condition values,
     fraction of τ_r = 0 and mean T_dz under DZA, ``dza_assisted`` = 1 − the mean of the
-    two joints' fractions of τ_r = 0, the mean DA tracking error)."""
+    two joints' fractions of τ_r = 0, the mean DA tracking error).
+
+    Parameters
+    ----------
+    rows : pandas.DataFrame
+        Experiment 2's rows of every draw (:func:`run_draws`: ``draw``, ``condition``,
+        ``isj``, ``activation``, ``ldlj`` and, when present, ``frac_zero_<joint>``,
+        ``t_dz_<joint>``, ``track_err_deg_<joint>``).
+
+    Returns
+    -------
+    pandas.DataFrame
+        One row per draw, sorted by ``draw`` (ISJ ratios dimensionless, activation
+        differences in %, T_dz in N·m, tracking error in deg).
+
+    Raises
+    ------
+    ValueError
+        When a draw has no rows for one of :data:`CONDITIONS`.
+    """
     from emgdz.experiments.assistance import orderings
 
     recs = []
@@ -478,7 +541,20 @@ def draw_outcomes(rows: pd.DataFrame) -> pd.DataFrame:
 
 def add_orderings(df: pd.DataFrame) -> pd.DataFrame:
     """Add ``holds_<ordering>`` columns from the per-draw outcomes and ``isj_*`` means (or,
-    without them, from the two ISJ ratios); a non-finite input gives False."""
+    without them, from the two ISJ ratios); a non-finite input gives False.
+
+    Parameters
+    ----------
+    df : pandas.DataFrame
+        One row per draw with ``isj_dza_tr``, ``isj_da_tr``, ``act_dza_vs_da_pct`` and
+        ``act_dza_vs_tr_pct``.
+
+    Returns
+    -------
+    pandas.DataFrame
+        A copy with ``holds_isj_dza_eq_tr_lt_da``, ``holds_act_dza_lt_da``,
+        ``holds_act_dza_lt_tr`` and ``holds_all`` (bool).
+    """
     df = df.copy()
     r, q = df["isj_dza_tr"].to_numpy(float), df["isj_da_tr"].to_numpy(float)
     a = (np.abs(r - 1) <= ISJ_TOLERANCE) & (q >= np.maximum(r, 1.0))   # ratios to TR
@@ -493,7 +569,22 @@ def add_orderings(df: pd.DataFrame) -> pd.DataFrame:
 
 
 def clopper_pearson(k: int, n: int, level: float = 0.95) -> tuple[float, float]:
-    """Exact binomial (Clopper-Pearson) interval of a proportion ``k / n``."""
+    """Exact binomial (Clopper-Pearson) interval of a proportion ``k / n``.
+
+    Parameters
+    ----------
+    k : int
+        Successes, 0 ≤ k ≤ n.
+    n : int
+        Trials, n ≥ 1.
+    level : float
+        Confidence level (default 0.95).
+
+    Returns
+    -------
+    tuple of float
+        ``(low, high)`` in [0, 1].
+    """
     from scipy.stats import binomtest
 
     ci = binomtest(int(k), int(n)).proportion_ci(confidence_level=level, method="exact")
@@ -503,7 +594,27 @@ def clopper_pearson(k: int, n: int, level: float = 0.95) -> tuple[float, float]:
 def summarise(outcomes: pd.DataFrame, level: float = 0.95) -> pd.DataFrame:
     """Per ordering of :data:`ORDERINGS`: draws, draws where it holds, the fraction and its
     Clopper-Pearson interval at ``level``, the criterion, and ``n_nonfinite`` (draws whose
-    outcome was not finite; counted as not holding)."""
+    outcome was not finite; counted as not holding).
+
+    Parameters
+    ----------
+    outcomes : pandas.DataFrame
+        :func:`draw_outcomes` (one row per draw, with ``holds_<ordering>`` and the outcomes
+        of :data:`OUTCOMES`).
+    level : float
+        Confidence level of the intervals (default 0.95).
+
+    Returns
+    -------
+    pandas.DataFrame
+        One row per ordering: ``ordering``, ``label``, ``criterion``, ``n_draws``,
+        ``n_holds``, ``fraction``, ``ci_low``, ``ci_high``, ``ci_level``, ``n_nonfinite``.
+
+    Raises
+    ------
+    ValueError
+        Without draws.
+    """
     n = len(outcomes)
     if n == 0:
         raise ValueError("no draws to summarise")
@@ -529,7 +640,22 @@ def n_bins(n: int) -> int:
 
 def first_order_index(x: np.ndarray, y: np.ndarray, bins: int | None = None) -> float:
     """Correlation ratio η² = Var(E[y | x binned]) / Var(y): a first-order (Sobol'-style)
-    sensitivity index from equal-count bins of ``x`` (ranks, so ties split evenly)."""
+    sensitivity index from equal-count bins of ``x`` (ranks, so ties split evenly).
+
+    Parameters
+    ----------
+    x : ndarray of shape (n,)
+        The parameter's values per draw (non-finite pairs are dropped).
+    y : ndarray of shape (n,)
+        The outcome per draw.
+    bins : int, optional
+        Number of bins (default :func:`n_bins` of the finite pairs).
+
+    Returns
+    -------
+    float
+        η² in [0, 1]; NaN with fewer than 2 pairs per bin or a constant ``y``.
+    """
     x, y = np.asarray(x, float), np.asarray(y, float)
     ok = np.isfinite(x) & np.isfinite(y)
     x, y = x[ok], y[ok]
@@ -557,6 +683,20 @@ def spearman(x, y, *, n_resamples: int = 9999, seed: int = 0) -> tuple[float, fl
     at most ``n_resamples`` (N ≤ 7), else from ``n_resamples`` seeded random ones (so at
     least 1/(n_resamples + 1)). Valid at any N, unlike the t approximation of
     ``scipy.stats.spearmanr``, which gives p = 0 for a perfect rank correlation of 4 draws.
+
+    Parameters
+    ----------
+    x, y : array-like of shape (n,)
+        Paired samples.
+    n_resamples : int
+        Random rearrangements when not exact (default 9999).
+    seed : int
+        Seed of the random rearrangements (default 0).
+
+    Returns
+    -------
+    tuple of float
+        ``(rho, p_value)``.
     """
     from scipy.stats import permutation_test, rankdata
 
@@ -577,6 +717,22 @@ def drivers(outcomes: pd.DataFrame, params, outcome_cols=None) -> pd.DataFrame:
     parameters of that outcome), ``eta2`` (:func:`first_order_index`) and ``eta2_null`` =
     (B − 1)/(N − 1), its expectation for a parameter without influence. NaN where an
     outcome or a parameter is constant, or with fewer than 3 draws.
+
+    Parameters
+    ----------
+    outcomes : pandas.DataFrame
+        One row per draw: the parameters' and the outcomes' columns (:func:`sample_draws`
+        joined with :func:`draw_outcomes`).
+    params : sequence of str
+        The parameter columns.
+    outcome_cols : sequence of str, optional
+        The outcome columns (default the keys of :data:`OUTCOMES`).
+
+    Returns
+    -------
+    pandas.DataFrame
+        ``outcome``, ``parameter``, ``n`` (finite pairs), ``rho``, ``p_value``, ``eta2``,
+        ``eta2_null`` and ``p_bh``.
     """
     from scipy.stats import false_discovery_control
 
