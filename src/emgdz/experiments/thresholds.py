@@ -75,7 +75,36 @@ def thresholds_data(jobs, context: dict):
 def thresholds_job(job: Job, context: dict, shared=None) -> dict:
     """One (subject, model, seed): train once, then every rule x level on the same tests.
 
-    ``shared``: the subject as :func:`thresholds_data` read it (None: read it here)."""
+    ``shared``: the subject as :func:`thresholds_data` read it (None: read it here).
+
+    Parameters
+    ----------
+    job : Job
+        The subject, the model family and the seed.
+    context : dict
+        ``data`` (the dataset folder), and optionally ``n_train`` (default 3),
+        ``n_calibration`` (default :data:`N_CALIBRATION`), ``threads`` (torch threads,
+        default 1), ``rules`` (default every rule of :data:`emgdz.bound.THRESHOLDS`),
+        ``levels`` (default :data:`LEVELS`; P_B* is the paper's rule level) and
+        ``model_overrides`` (per family, fields of its ``ModelConfig``).
+    shared : Subject, optional
+        See above.
+
+    Returns
+    -------
+    dict
+        ``rows`` (one per rule, level, split and joint: ``subject``, ``model``, ``seed``,
+        ``rule``, ``level``, ``beta``, ``split`` (``test`` or a task), ``joint``,
+        ``l_b_star``, the threshold's ``detail_*``, and ``t_dz`` (N·m), ``p_ma``,
+        ``covered``, ``pci`` (N·m), ``frac_zero``, ``n_test``, ``n_trials``,
+        ``trials_below``, ``min_trial_p_ma``) and ``train_seconds``.
+
+    Raises
+    ------
+    ValueError
+        When ``shared`` is another subject's, or the subject has too few random-tracking
+        trials for training, calibration and a test.
+    """
     import torch
 
     from emgdz.experiments.guarantee import read_subject
@@ -131,7 +160,32 @@ def run_thresholds(data: str | Path, out: str | Path, *, models, subjects=None, 
                    progress: bool = False, model_overrides: dict | None = None
                    ) -> pd.DataFrame:
     """Run the threshold study as a resumable sweep; return one row per case, rule and
-    level."""
+    level.
+
+    Parameters
+    ----------
+    data : path-like
+        The dataset folder (public layout).
+    out : path-like
+        Where the sweep's folder goes (:func:`study_root`).
+    models : sequence of str
+        Model families.
+    subjects : sequence of str, optional
+        Subject ids (default: every subject folder of ``data``).
+    seed : int
+        Every job's seed (default 0).
+    executor, n_jobs, address :
+        As for :func:`~emgdz.experiments.sweep.run_jobs`.
+    progress : bool
+        Show a progress bar.
+    model_overrides : dict, optional
+        Per family, fields of its ``ModelConfig``.
+
+    Returns
+    -------
+    pandas.DataFrame
+        The ``rows`` of every :func:`thresholds_job`.
+    """
     from emgdz.data.quesada import _subject_dirs
 
     data = Path(data)
@@ -164,7 +218,21 @@ def study_root(out: str | Path, ctx: dict) -> Path:
 def summarise(df: pd.DataFrame) -> pd.DataFrame:
     """Per group (seen = held-out random tracking, unseen = the test tasks), rule and level:
     cases, coverage failures, P(M_a), PCI, T_dz, fraction of τ_r = 0, and the fraction of
-    test trials whose matched fraction is below the level."""
+    test trials whose matched fraction is below the level.
+
+    Parameters
+    ----------
+    df : pandas.DataFrame
+        The rows of :func:`run_thresholds`.
+
+    Returns
+    -------
+    pandas.DataFrame
+        ``group``, ``rule``, ``level``, ``cases``, ``failures``, ``mean_p_ma``,
+        ``min_p_ma``, ``q10_p_ma``, ``mean_pci`` (N·m), ``mean_t_dz`` (N·m),
+        ``frac_zero``, ``trials``, ``trials_below``, ``beta``, ``failure_rate`` and
+        ``frac_trials_below``.
+    """
     d = df.assign(group=np.where(df.split == "test", "seen", "unseen"))
     g = d.groupby(["group", "rule", "level"], sort=False)
     out = g.agg(cases=("p_ma", "size"), failures=("covered", lambda s: int((~s).sum())),
@@ -179,7 +247,20 @@ def summarise(df: pd.DataFrame) -> pd.DataFrame:
 
 
 def closed_loop_summary(df: pd.DataFrame) -> pd.DataFrame:
-    """Averages over subjects and tasks per closed-loop condition (TR, DZA, DZC)."""
+    """Averages over subjects and tasks per closed-loop condition (TR, DZA, DZC).
+
+    Parameters
+    ----------
+    df : pandas.DataFrame
+        Experiment 2's rows of the closed-loop comparison (``condition``, ``isj``,
+        ``ldlj``, ``activation``, ``p_ma_<joint>``, ``pci_<joint>``).
+
+    Returns
+    -------
+    pandas.DataFrame
+        One row per condition of :data:`CLOSED_LOOP_CONDITIONS` present: the means, the
+        minimum P(M_a) per joint and ``n`` (rows).
+    """
     m = df.groupby("condition").agg(
         isj=("isj", "mean"), ldlj=("ldlj", "mean"), activation=("activation", "mean"),
         p_ma_shoulder=("p_ma_shoulder", "mean"), p_ma_elbow=("p_ma_elbow", "mean"),
@@ -192,7 +273,25 @@ def closed_loop_summary(df: pd.DataFrame) -> pd.DataFrame:
 def run_thresholds_experiment(run, data: Path, cfg, res: dict, progress: bool) -> None:
     """The ``emgdz evaluate thresholds`` driver: tables, figures, results for the report;
     then the closed-loop comparison DZA (paper) vs DZC (:data:`CLOSED_LOOP_RULE`) with the
-    simulated human on ``cfg.assist_subjects`` subjects and ``cfg.assist_tasks``."""
+    simulated human on ``cfg.assist_subjects`` subjects and ``cfg.assist_tasks``.
+
+    Parameters
+    ----------
+    run : RunDir
+        The run (sweeps, tables and figures go in its folder).
+    data : pathlib.Path
+        The dataset folder.
+    cfg : EvalConfig
+        The resolved settings (subjects, models, seed, executor, assist subjects, tasks
+        and duration).
+    res : dict
+        The run's results: ``thresholds_rows``, ``thresholds_summary`` and
+        ``thresholds_at_p_b_star`` are set, and with a closed loop
+        ``thresholds_closed_loop``, ``thresholds_closed_loop_rows`` and
+        ``thresholds_closed_loop_t_dz``.
+    progress : bool
+        Show progress bars.
+    """
     from emgdz.data.quesada import _subject_dirs
     from emgdz.plots.thresholds import coverage_vs_level, pci_vs_level
 
