@@ -73,7 +73,23 @@ class LowLevelController:
 
     def tick(self, tau_r1: float, tau_r2: float, ti1: float, ti2: float, q1: float,
              q2: float) -> tuple[float, float]:
-        """One 1 kHz tick: the motor torque command (N·m) per joint."""
+        """One 1 kHz tick: the motor torque command (N·m) per joint.
+
+        Parameters
+        ----------
+        tau_r1, tau_r2 : float
+            Desired interaction torque τ_r of joints 1 and 2 (N·m).
+        ti1, ti2 : float
+            Measured interaction torque τ_i of joints 1 and 2 (N·m).
+        q1, q2 : float
+            Joint angles (rad), for the gravity compensation.
+
+        Returns
+        -------
+        (float, float)
+            Motor torque command per joint (N·m), clamped to ``torque_limit``; the
+            integrators and :attr:`saturated` are updated.
+        """
         g1, g2 = self.gravity(q1, q2)
         u1, self.i1, s1 = self._joint(0, tau_r1, ti1, g1, self.i1)
         u2, self.i2, s2 = self._joint(1, tau_r2, ti2, g2, self.i2)
@@ -101,7 +117,14 @@ class LowLevelController:
         return np.array([self.i1, self.i2, float(self.saturated[0]), float(self.saturated[1])])
 
     def set_flat_state(self, s: np.ndarray) -> None:
-        """Take back the state written by :func:`pi_tick`."""
+        """Take back the state written by :func:`pi_tick`.
+
+        Parameters
+        ----------
+        s : array of shape (4,)
+            ∫e of joints 1 and 2 (N·m·s), then their saturation flags (0 or 1), as in
+            :meth:`flat_state`.
+        """
         self.i1, self.i2 = float(s[0]), float(s[1])
         self.saturated = (bool(s[2]), bool(s[3]))
 
@@ -112,7 +135,27 @@ def pi_tick(g, s, tau_r1, tau_r2, ti1, ti2, q1, q2):
     :meth:`~LowLevelController.flat_params` and the state ``s`` (4,) of
     :meth:`~LowLevelController.flat_state`, updated in place. Returns the motor torque
     (N·m) per joint. Plain Python here (this module does not import numba); the closed
-    loop compiles it."""
+    loop compiles it.
+
+    Parameters
+    ----------
+    g : array of shape (11,)
+        The controller's parameters (:meth:`LowLevelController.flat_params`).
+    s : array of shape (4,)
+        Its state (:meth:`LowLevelController.flat_state`), updated in place.
+    tau_r1, tau_r2 : float
+        Desired interaction torque τ_r of joints 1 and 2 (N·m).
+    ti1, ti2 : float
+        Measured interaction torque τ_i of joints 1 and 2 (N·m).
+    q1, q2 : float
+        Joint angles (rad), for the gravity compensation.
+
+    Returns
+    -------
+    (float, float)
+        Motor torque command per joint (N·m), clamped to the torque limits.
+    """
+
     kp, ki, ff, il, dt = g[4], g[5], g[6], g[7], g[10]
     q12 = q1 + q2
     g2 = g[2] * math.sin(q12) + g[3] * math.cos(q12)

@@ -57,7 +57,18 @@ class DeadZone:
         return np.sign(x) * np.maximum(np.abs(x) - self.t_dz, 0.0)
 
     def pair(self, t1: float, t2: float) -> tuple[float, float]:
-        """Eq. (dz) on one two-joint sample in plain floats (the real-time path)."""
+        """Eq. (dz) on one two-joint sample in plain floats (the real-time path).
+
+        Parameters
+        ----------
+        t1, t2 : float
+            The estimate τ̂_h of joints 1 and 2 (N·m).
+
+        Returns
+        -------
+        (float, float)
+            τ_r of joints 1 and 2 (N·m).
+        """
         a, b = self._t2
         r1 = t1 - a if t1 > a else (t1 + a if t1 < -a else 0.0)
         r2 = t2 - b if t2 > b else (t2 + b if t2 < -b else 0.0)
@@ -83,6 +94,18 @@ class Direct(DeadZone):
         return tau_hat.clone() if _is_torch(tau_hat) else np.array(tau_hat, dtype=float)
 
     def pair(self, t1: float, t2: float) -> tuple[float, float]:
+        """``τ_r = τ̂_h`` on one two-joint sample in plain floats (the real-time path).
+
+        Parameters
+        ----------
+        t1, t2 : float
+            The estimate τ̂_h of joints 1 and 2 (N·m).
+
+        Returns
+        -------
+        (float, float)
+            τ_r of joints 1 and 2 (N·m), ``(t1, t2)``.
+        """
         return t1, t2
 
     def __repr__(self) -> str:
@@ -109,6 +132,18 @@ class Scaled:
         return np.asarray(tau_hat, dtype=float) * self.s
 
     def pair(self, t1: float, t2: float) -> tuple[float, float]:
+        """``τ_r = s τ̂_h`` on one two-joint sample in plain floats (the real-time path).
+
+        Parameters
+        ----------
+        t1, t2 : float
+            The estimate τ̂_h of joints 1 and 2 (N·m).
+
+        Returns
+        -------
+        (float, float)
+            τ_r of joints 1 and 2 (N·m).
+        """
         a, b = _two(self.s)
         return t1 * a, t2 * b
 
@@ -129,6 +164,18 @@ class Transparent:
         return np.zeros_like(np.asarray(tau_hat, dtype=float))
 
     def pair(self, t1: float, t2: float) -> tuple[float, float]:
+        """``τ_r = 0`` on one two-joint sample in plain floats (the real-time path).
+
+        Parameters
+        ----------
+        t1, t2 : float
+            The estimate τ̂_h of joints 1 and 2 (N·m), ignored.
+
+        Returns
+        -------
+        (float, float)
+            ``(0.0, 0.0)`` (N·m).
+        """
         return 0.0, 0.0
 
     def __repr__(self) -> str:
@@ -139,5 +186,25 @@ STRATEGIES = {"dza": DeadZone, "da": Direct, "sca": Scaled, "tr": Transparent}
 
 
 def strategy(name: str, **kw):
-    """Build a modulation strategy by name (``dza``, ``da``, ``sca``, ``tr``)."""
+    """Build a modulation strategy by name (``dza``, ``da``, ``sca``, ``tr``).
+
+    Parameters
+    ----------
+    name : str
+        A key of :data:`STRATEGIES` (case-insensitive).
+    **kw
+        Passed to the strategy's class: ``t_dz`` for ``dza``, ``s`` for ``sca``, none
+        for ``da`` and ``tr``.
+
+    Returns
+    -------
+    DeadZone, Direct, Scaled or Transparent
+
+    Raises
+    ------
+    ValueError
+        If ``name`` is unknown (the message lists the valid names), or a parameter is
+        out of range.
+    """
+
     return lookup(STRATEGIES, name, "strategy")(**kw)

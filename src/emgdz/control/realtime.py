@@ -189,7 +189,14 @@ class AssistPipeline:
     def record(self, n_samples: int) -> None:
         """Keep the online estimate τ̂_h of every 100-Hz sample i < ``n_samples`` in
         ``tau_hat_log[i]`` (N·m, NaN where none was made), preallocated here so that the
-        loop itself does not allocate. Used to check the guarantee online."""
+        loop itself does not allocate. Used to check the guarantee online.
+
+        Parameters
+        ----------
+        n_samples : int
+            Number of 100-Hz samples to keep (the trial's length at the model rate);
+            estimates for later samples are not recorded.
+        """
         self.tau_hat_log = np.full((int(n_samples), 2), np.nan)
 
     @property
@@ -254,7 +261,20 @@ class AssistPipeline:
         ``start`` is the envelope-sample index of ``rows[0]`` (samples at ``fs`` since the
         start of the stream, on the clock of the control ticks). The same faults as for raw
         packets apply (``replay``, ``nan``, ``feature_range``, ``gap``); there is no filter
-        to settle, so estimates are released once a model window is full."""
+        to settle, so estimates are released once a model window is full.
+
+        Parameters
+        ----------
+        rows : array of shape (k, n_muscles)
+            Envelope samples at the model rate ``fs`` (MVC units).
+        start : int
+            Envelope-sample index of ``rows[0]``.
+
+        Raises
+        ------
+        ValueError
+            If ``rows`` is not of shape (k, n_muscles).
+        """
         rows, start = self._packet(rows, start, "_next_env", "envelope chunk")
         if rows is None:
             return
@@ -369,7 +389,20 @@ class AssistPipeline:
 
     # --- output side (1 kHz) -------------------------------------------------------------
     def tick(self, k: int) -> tuple[float, float]:
-        """τ_r for control tick k (zero-order hold between 100 Hz samples)."""
+        """τ_r for control tick k (zero-order hold between 100 Hz samples).
+
+        Parameters
+        ----------
+        k : int
+            Control tick index (ticks of ``tick_dt`` since the start of the trial, on the
+            clock of the packets' ``start``); it should advance by one per call, else a
+            ``tick_jump`` fault is counted.
+
+        Returns
+        -------
+        (float, float)
+            τ_r per joint (N·m), scaled by the watchdog's gain; never NaN.
+        """
         wd = self.watchdog
         last = self._last_k
         if last is not None and k != last + 1:
@@ -411,10 +444,26 @@ class AssistPipeline:
         subclass overriding :meth:`tick` or a watchdog method, it is the loop over
         :meth:`tick` itself (the reference).
 
+        Parameters
+        ----------
+        k0 : int
+            First control tick.
+        k1 : int
+            One past the last control tick (``k1 >= k0``).
+        out : ndarray of shape (k1 − k0, 2)
+            Written with τ_r per tick and joint (N·m).
+
         Returns
         -------
         out : ndarray of shape (k1 − k0, 2)
+            ``out`` itself.
+
+        Raises
+        ------
+        ValueError
+            If ``k1 < k0`` or ``out`` is not an array of shape (k1 − k0, 2).
         """
+
         k0, k1 = int(k0), int(k1)
         if k1 < k0:
             raise ValueError(f"k1 ({k1}) must be >= k0 ({k0})")

@@ -44,7 +44,25 @@ def _pair(name: str, value) -> tuple[float, float]:
 
 
 class CommandLimiter:
-    """Per-joint saturation and slew-rate limit of a two-joint command."""
+    """Per-joint saturation and slew-rate limit of a two-joint command.
+
+    Parameters
+    ----------
+    torque_limit : (float, float)
+        Saturation ``±torque_limit`` per joint (N·m).
+    slew_limit : (float, float)
+        Largest change of the command per joint (N·m/s); the step per tick is
+        ``slew_limit · dt``.
+    dt : float
+        Tick period (s), 1e-3 for 1 kHz.
+
+    Raises
+    ------
+    ValueError
+        If a limit or ``dt`` is NaN, infinite, zero or negative, or a limit is not a pair.
+    TypeError
+        If a limit is not a number.
+    """
 
     def __init__(self, torque_limit=(40.0, 25.0), slew_limit=(400.0, 400.0),
                  dt: float = 1e-3):
@@ -55,7 +73,18 @@ class CommandLimiter:
         self.reset()
 
     def reset(self, last=(0.0, 0.0)) -> None:
-        """Restart from the command ``last`` (finite, within ``±torque_limit``)."""
+        """Restart from the command ``last`` (finite, within ``±torque_limit``).
+
+        Parameters
+        ----------
+        last : (float, float)
+            The command (N·m) per joint to restart from; the default is zero.
+
+        Raises
+        ------
+        ValueError
+            If ``last`` is not finite or outside ``±torque_limit``.
+        """
         a, b = float(last[0]), float(last[1])
         if not (math.isfinite(a) and math.isfinite(b)
                 and abs(a) <= self.limit[0] and abs(b) <= self.limit[1]):
@@ -77,14 +106,35 @@ class CommandLimiter:
         return np.array(self.last, dtype=float)
 
     def set_flat_state(self, s: np.ndarray) -> None:
-        """Take back the last command written by :func:`limit_tick`."""
+        """Take back the last command written by :func:`limit_tick`.
+
+        Parameters
+        ----------
+        s : array of shape (2,)
+            The last command (N·m) per joint, as in :meth:`flat_state`.
+        """
         self.last = [float(s[0]), float(s[1])]
 
 
 def limit_tick(p, last, u1, u2):
     """:meth:`CommandLimiter.__call__` on ``p`` of :meth:`CommandLimiter.flat_params` and
     the last command ``last`` (2,), updated in place; returns the limited command. Plain
-    Python here (this module does not import numba); the closed loop compiles it."""
+    Python here (this module does not import numba); the closed loop compiles it.
+
+    Parameters
+    ----------
+    p : sequence of 4 floats
+        ``(limit_1, limit_2, step_1, step_2)`` (N·m, N·m per tick).
+    last : mutable sequence of 2 floats
+        The last command (N·m) per joint, updated in place to the new one.
+    u1, u2 : float
+        Requested command of joints 1 and 2 (N·m); a non-finite one holds the last.
+
+    Returns
+    -------
+    (float, float)
+        The limited command per joint (N·m).
+    """
     for j in range(2):
         u = u1 if j == 0 else u2
         prev = last[j]
@@ -138,7 +188,18 @@ class Watchdog:
 
     def sample(self, valid: bool, value=(0.0, 0.0)) -> None:
         """Report a fresh model sample (100 Hz): ``valid`` is False when any feature or
-        output is NaN/inf."""
+        output is NaN/inf.
+
+        Parameters
+        ----------
+        valid : bool
+            Whether the sample's features and model output are all finite; False is a
+            fault.
+        value : (float, float)
+            The desired interaction torque (N·m) per joint of a valid sample, kept for
+            :meth:`output`; ignored when ``valid`` is False.
+        """
+
         self.since = 0
         if valid:
             self.good += 1

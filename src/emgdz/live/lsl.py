@@ -44,7 +44,18 @@ KnownPeers = {127.0.0.1}
 
 
 def write_loopback_config(path: str | Path) -> Path:
-    """Write an ``lsl_api.cfg`` restricting LSL to 127.0.0.1 (set ``LSLAPICFG`` to it)."""
+    """Write an ``lsl_api.cfg`` restricting LSL to 127.0.0.1 (set ``LSLAPICFG`` to it).
+
+    Parameters
+    ----------
+    path : str or Path
+        The file to write (overwritten if it exists).
+
+    Returns
+    -------
+    Path
+        ``path``.
+    """
     path = Path(path)
     path.write_text(LOOPBACK_CFG)
     return path
@@ -167,7 +178,27 @@ class LiveResult:
 
 def resolve_inlet(name: str, timeout: float = 5.0):
     """An inlet on the LSL stream called ``name`` (clock offsets corrected, no dejitter:
-    the raw timestamps are what the fault checks read)."""
+    the raw timestamps are what the fault checks read).
+
+    Parameters
+    ----------
+    name : str
+        LSL stream name.
+    timeout : float
+        Seconds to wait for the stream to be found.
+
+    Returns
+    -------
+    pylsl.StreamInlet
+
+    Raises
+    ------
+    ValueError
+        If no stream, or more than one, is named ``name``.
+    MissingExtraError
+        If ``pylsl`` (the ``live`` extra) is not installed.
+    """
+
     pylsl = _pylsl()
     found = pylsl.resolve_byprop("name", name, 1, float(timeout))
     if not found:

@@ -77,6 +77,21 @@ class StreamMonitor:
 
         The samples to feed are in order, without reordered ones, with gaps filled by the
         last value (shape (m, n_channels)).
+
+        Parameters
+        ----------
+        data : array of shape (k, n_channels)
+            The chunk's samples.
+        ts : array of shape (k,)
+            Their timestamps (s).
+
+        Returns
+        -------
+        rows : ndarray of shape (m, n_channels)
+            The samples to feed.
+        faults : list of str
+            ``"reorder"``, ``"dropout"`` or ``"rate"`` per fault seen (also added to
+            :attr:`counts`).
         """
         faults: list[str] = []
         rows: list[np.ndarray] = []
@@ -211,7 +226,29 @@ class LiveRunner:
 
     def feed(self, data, timestamps, local_now: float | None = None) -> list[tuple]:
         """Process one chunk (k, n_channels) with its timestamps (k,) (s, the local LSL
-        clock); return the output rows due up to its newest timestamp."""
+        clock); return the output rows due up to its newest timestamp.
+
+        Parameters
+        ----------
+        data : array of shape (k, n_channels)
+            Raw EMG or envelopes (MVC units), as ``kind`` says.
+        timestamps : array of shape (k,)
+            Stream time of each sample (s).
+        local_now : float, optional
+            Local clock at receipt (s); it calibrates the stream-to-local offset that
+            :meth:`idle` needs (without it, :meth:`idle` runs no ticks).
+
+        Returns
+        -------
+        list of tuple
+            One row per model sample due, laid out as :meth:`channel_labels` names the
+            columns after the timestamp (see the module docstring).
+
+        Raises
+        ------
+        ValueError
+            If ``data`` is not 2-D or its length differs from that of ``timestamps``.
+        """
         data = np.asarray(data, dtype=float)
         ts = np.asarray(timestamps, dtype=float).reshape(-1)
         if data.ndim != 2 or data.shape[0] != ts.shape[0]:
@@ -248,7 +285,19 @@ class LiveRunner:
 
     def idle(self, local_now: float) -> list[tuple]:
         """No data: after ``stale_grace`` s of local clock, run the ticks of the elapsed
-        time (the watchdog then sees stale EMG)."""
+        time (the watchdog then sees stale EMG).
+
+        Parameters
+        ----------
+        local_now : float
+            The local clock now (s), the clock of :meth:`feed`'s ``local_now``.
+
+        Returns
+        -------
+        list of tuple
+            The output rows due (as from :meth:`feed`); empty within ``stale_grace`` or
+            before a chunk with ``local_now`` was fed.
+        """
         if self.t0 is None or self.offset is None or self._last_local is None:
             return []
         if local_now - self._last_local < self.stale_grace:
@@ -256,7 +305,21 @@ class LiveRunner:
         return self._run_ticks_until(local_now - self.offset)
 
     def channel_labels(self, joints) -> list[str]:
-        return ([f"tau_hat_h_{j}" for j in joints] + [f"tau_r_{j}" for j in joints]
+        """Names of an output row's columns after its timestamp.
+
+        Parameters
+        ----------
+        joints : sequence of str
+            Joint names (the model's two joints).
+
+        Returns
+        -------
+        list of str
+            ``tau_hat_h_<joint>`` and ``tau_r_<joint>`` per joint, then
+            ``watchdog_gain``, ``watchdog_armed``, ``watchdog_faults``, ``stream_faults``.
+        """
+        return ([f"tau_hat_h_{j}" for j in joints]
+ + [f"tau_r_{j}" for j in joints]
                 + ["watchdog_gain", "watchdog_armed", "watchdog_faults", "stream_faults"])
 
 
