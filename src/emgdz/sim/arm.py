@@ -57,7 +57,18 @@ class TwoLinkParams:
 
     # --- vectorised closed forms (arrays of shape (n, 2)) --------------------------------
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
-        """M(q) of shape (n, 2, 2) for q of shape (n, 2)."""
+        """M(q) of shape (n, 2, 2) for q of shape (n, 2).
+
+        Parameters
+        ----------
+        q : array of shape (n, 2) or (2,)
+            Joint angles (rad).
+
+        Returns
+        -------
+        ndarray of shape (n, 2, 2)
+            Mass matrix (kg·m²).
+        """
         q = np.atleast_2d(q)
         c, s = np.cos(q[:, 1]), np.sin(q[:, 1])
         m12 = self.a2 + self.a3 * c + self.a4 * s
@@ -68,7 +79,18 @@ class TwoLinkParams:
         return out
 
     def gravity(self, q: np.ndarray) -> np.ndarray:
-        """g(q) of shape (n, 2): the torque needed to hold the posture."""
+        """g(q) of shape (n, 2): the torque needed to hold the posture.
+
+        Parameters
+        ----------
+        q : array of shape (n, 2) or (2,)
+            Joint angles (rad).
+
+        Returns
+        -------
+        ndarray of shape (n, 2)
+            Gravity torque per joint (N·m).
+        """
         q = np.atleast_2d(q)
         q12 = q[:, 0] + q[:, 1]
         g2 = self.g2s * np.sin(q12) + self.g2c * np.cos(q12)
@@ -76,20 +98,61 @@ class TwoLinkParams:
         return np.column_stack([g1, g2])
 
     def coriolis(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
-        """C(q, dq) dq of shape (n, 2)."""
+        """C(q, dq) dq of shape (n, 2).
+
+        Parameters
+        ----------
+        q : array of shape (n, 2) or (2,)
+            Joint angles (rad).
+        dq : array of shape (n, 2) or (2,)
+            Joint velocities (rad/s).
+
+        Returns
+        -------
+        ndarray of shape (n, 2)
+            Coriolis and centrifugal torque per joint (N·m).
+        """
         q, dq = np.atleast_2d(q), np.atleast_2d(dq)
         h = -self.a3 * np.sin(q[:, 1]) + self.a4 * np.cos(q[:, 1])
         return np.column_stack([h * (2 * dq[:, 0] * dq[:, 1] + dq[:, 1] ** 2),
                                 -h * dq[:, 0] ** 2])
 
     def inverse_dynamics(self, q, dq, ddq) -> np.ndarray:
-        """M q̈ + C q̇ + g, of shape (n, 2) (N·m)."""
+        """M q̈ + C q̇ + g, of shape (n, 2) (N·m).
+
+        Parameters
+        ----------
+        q : array of shape (n, 2) or (2,)
+            Joint angles (rad).
+        dq : array of shape (n, 2) or (2,)
+            Joint velocities (rad/s).
+        ddq : array of shape (n, 2) or (2,)
+            Joint accelerations (rad/s²).
+
+        Returns
+        -------
+        ndarray of shape (n, 2)
+            Joint torque per joint (N·m).
+        """
         M = self.mass_matrix(q)
         return (np.einsum("nij,nj->ni", M, np.atleast_2d(ddq)) + self.coriolis(q, dq)
                 + self.gravity(q))
 
     def energy(self, q, dq) -> np.ndarray:
-        """Kinetic + potential energy (J), potential zero with both links hanging down."""
+        """Kinetic + potential energy (J), potential zero with both links hanging down.
+
+        Parameters
+        ----------
+        q : array of shape (n, 2) or (2,)
+            Joint angles (rad).
+        dq : array of shape (n, 2) or (2,)
+            Joint velocities (rad/s).
+
+        Returns
+        -------
+        ndarray of shape (n,)
+            Total energy (J).
+        """
         q, dq = np.atleast_2d(q), np.atleast_2d(dq)
         M = self.mass_matrix(q)
         kin = 0.5 * np.einsum("ni,nij,nj->n", dq, M, dq)
@@ -102,7 +165,23 @@ class TwoLinkParams:
 
 def point_mass_params(mass: float, l1: float, d2: float, phi2: float = 0.0) -> TwoLinkParams:
     """Base parameters of a point mass on link 2 at distance ``d2`` from the elbow, link 1 of
-    length ``l1`` (both along the links' hanging-down axis; ``phi2`` rotates the point)."""
+    length ``l1`` (both along the links' hanging-down axis; ``phi2`` rotates the point).
+
+    Parameters
+    ----------
+    mass : float
+        The point mass (kg).
+    l1 : float
+        Length of link 1, shoulder to elbow (m).
+    d2 : float
+        Distance of the point from the elbow (m).
+    phi2 : float
+        Angle of the point from link 2's hanging-down axis (rad); 0 puts it on the axis.
+
+    Returns
+    -------
+    TwoLinkParams
+    """
     c, s = math.cos(phi2), math.sin(phi2)
     return TwoLinkParams(
         a1=mass * (l1 ** 2 + d2 ** 2), a2=mass * d2 ** 2, a3=mass * l1 * d2 * c,
@@ -115,6 +194,26 @@ def identify_two_link(model, n_postures: int = 24, seed: int = 0, tol: float = 1
     """Identify :class:`TwoLinkParams` of a 2-dof pinocchio model from ``crba`` and gravity.
 
     Raises ``ValueError`` if the model is not a planar 2R chain (fit residual above ``tol``).
+
+    Parameters
+    ----------
+    model : pinocchio.Model
+        A model with 2 dof (``nq == nv == 2``).
+    n_postures : int
+        Number of random postures (uniform in [-π, π) per joint) the least squares fit uses.
+    seed : int
+        Seed of the postures' random generator.
+    tol : float
+        Largest accepted fit residual (kg·m² for the mass matrix, N·m for gravity).
+
+    Returns
+    -------
+    TwoLinkParams
+
+    Raises
+    ------
+    ValueError
+        If the model does not have 2 dof, or the fit residual exceeds ``tol``.
     """
     import pinocchio as pin
 
@@ -156,7 +255,18 @@ class PlanarGeometry:
     phi2: float = 0.0
 
     def wrist(self, q: np.ndarray) -> np.ndarray:
-        """Wrist position of shape (n, 2) (x, z) for q of shape (n, 2)."""
+        """Wrist position of shape (n, 2) (x, z) for q of shape (n, 2).
+
+        Parameters
+        ----------
+        q : array of shape (n, 2) or (2,)
+            Joint angles (rad).
+
+        Returns
+        -------
+        ndarray of shape (n, 2)
+            Wrist position (x, z) (m), relative to the shoulder.
+        """
         q = np.atleast_2d(q)
         a1 = q[:, 0] + self.phi1
         a2 = q[:, 0] + q[:, 1] + self.phi2
@@ -167,6 +277,21 @@ class PlanarGeometry:
         """Joint angles (elbow-flexed branch, q2 >= 0) reaching wrist positions p (n, 2).
 
         Raises ``ValueError`` naming the first unreachable point.
+
+        Parameters
+        ----------
+        p : array of shape (n, 2) or (2,)
+            Wrist positions (x, z) (m), relative to the shoulder.
+
+        Returns
+        -------
+        ndarray of shape (n, 2)
+            Joint angles (rad).
+
+        Raises
+        ------
+        ValueError
+            If a point is out of the arm's reach.
         """
         p = np.atleast_2d(p)
         r2 = (p ** 2).sum(axis=1)
@@ -223,7 +348,19 @@ def human_arm_model(height: float = 1.72, weight: float = 70.0):
 
 
 def model_geometry(model) -> PlanarGeometry:
-    """Planar wrist geometry of the reduced human model, read off pinocchio FK."""
+    """Planar wrist geometry of the reduced human model, read off pinocchio FK.
+
+    Parameters
+    ----------
+    model : pinocchio.Model
+        The reduced 2-dof human arm (:func:`human_arm_model`), with a ``right_wrist_Z``
+        frame.
+
+    Returns
+    -------
+    PlanarGeometry
+        Link lengths (m) in the plane normal to the shoulder axis, zero offsets.
+    """
     import pinocchio as pin
 
     data = model.createData()
@@ -238,7 +375,21 @@ def model_geometry(model) -> PlanarGeometry:
 
 def add_point_mass(model, mass: float, distance: float):
     """A copy of a 2-dof arm model with a point mass on the forearm (joint 2), ``distance``
-    metres beyond the elbow along the forearm (pinocchio inertia appended to the body)."""
+    metres beyond the elbow along the forearm (pinocchio inertia appended to the body).
+
+    Parameters
+    ----------
+    model : pinocchio.Model
+        A 2-dof arm with a ``right_wrist_Z`` frame (:func:`human_arm_model`); not modified.
+    mass : float
+        The point mass (kg).
+    distance : float
+        Its distance from the elbow towards the wrist (m).
+
+    Returns
+    -------
+    pinocchio.Model
+    """
     import pinocchio as pin
 
     m = model.copy()
@@ -253,14 +404,38 @@ def add_point_mass(model, mass: float, distance: float):
 
 
 def human_segments(height: float, weight: float) -> dict[str, float]:
-    """Winter segment lengths (m) from height: arm 0.186 H, forearm 0.146 H, hand 0.108 H."""
+    """Winter segment lengths (m) from height: arm 0.186 H, forearm 0.146 H, hand 0.108 H.
+
+    Parameters
+    ----------
+    height : float
+        Body height H (m).
+    weight : float
+        Body mass (kg); not used (the lengths depend on height only).
+
+    Returns
+    -------
+    dict of str to float
+        ``arm``, ``forearm`` and ``hand`` lengths (m).
+    """
     return {"arm": 0.186 * height, "forearm": 0.146 * height, "hand": 0.108 * height}
 
 
 def able_model(cfg) -> object:
     """Build the ABLE arm as a pinocchio model: two revolute joints about z (aligned with the
     human's, arm hanging along -y of the joint frame), links from ``cfg`` (:class:`AbleConfig`).
+
+    Parameters
+    ----------
+    cfg : AbleConfig
+        Link masses (kg), centre-of-mass distances and lengths (m), inertias (kg·m²) and
+        joint limits ``q_min``, ``q_max`` (rad).
+
+    Returns
+    -------
+    pinocchio.Model
     """
+
     import pinocchio as pin
 
     model = pin.Model()

@@ -37,7 +37,25 @@ log = logging.getLogger("emgdz")
 
 
 def cohort_specs(n_subjects: int, seed: int = 0) -> list[SubjectSpec]:
-    """The subject specs of a cohort (deterministic in ``seed``)."""
+    """The subject specs of a cohort (deterministic in ``seed``).
+
+    Parameters
+    ----------
+    n_subjects : int
+        Number of subjects (>= 1), named ``S1``, ``S2``, ...
+    seed : int
+        Seed of the ``numpy.random.SeedSequence`` with one child per subject.
+
+    Returns
+    -------
+    list of SubjectSpec
+
+    Raises
+    ------
+    ValueError
+        If ``n_subjects`` is not a positive integer.
+    """
+
     if int(n_subjects) != n_subjects or n_subjects < 1:
         raise ValueError(f"n_subjects ({n_subjects}) must be a positive integer")
     children = np.random.SeedSequence(int(seed)).spawn(int(n_subjects))

@@ -201,7 +201,32 @@ def synthesize(u: np.ndarray, fs_u: float, gains: np.ndarray, noise_std: np.ndar
 def mvc_excitation(fs: float, group: str, level: np.ndarray, duration: float = 4.0
                    ) -> np.ndarray:
     """Excitation (n, 10) of an MVC trial: rest 1 s, ramp, hold maximal drive ``level`` for
-    the muscles of ``group`` ('elbow' or 'shoulder'), rest."""
+    the muscles of ``group`` ('elbow' or 'shoulder'), rest.
+
+    Parameters
+    ----------
+    fs : float
+        Sampling rate of the excitation (Hz).
+    group : {"elbow", "shoulder"}
+        The muscles driven: the elbow's (BRD, BRA, TRIMed, TRILat, both biceps heads) or
+        the shoulder's (the three deltoids, TRILong); the others stay at 0.
+    level : array of shape (10,)
+        Maximal drive in [0, 1] per muscle, in :data:`MUSCLES` order.
+    duration : float
+        Trial length (s): 1 s rest, a 0.3 s ramp up, the hold, a 0.3 s ramp down ending
+        1 s before the end.
+
+    Returns
+    -------
+    ndarray of shape (int(duration · fs), 10)
+        Excitations in [0, 1].
+
+    Raises
+    ------
+    KeyError
+        If ``group`` is neither ``"elbow"`` nor ``"shoulder"``.
+    """
+
     n = int(duration * fs)
     t = np.arange(n) / fs
     env = np.clip(np.minimum((t - 1.0) / 0.3, (duration - 1.0 - t) / 0.3), 0, 1)

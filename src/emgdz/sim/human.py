@@ -160,7 +160,18 @@ class HumanParams:
                              "cc_beta >= |cc_alpha|, positive delays, rates and tolerances)")
 
     def draw_emd(self, u: float) -> float:
-        """The electromechanical delay of a subject with uniform variate ``u`` in [0, 1]."""
+        """The electromechanical delay of a subject with uniform variate ``u`` in [0, 1].
+
+        Parameters
+        ----------
+        u : float
+            Uniform variate in [0, 1]: 0 gives ``emd_min``, 1 gives ``emd_max``.
+
+        Returns
+        -------
+        float
+            The delay d_emd (s).
+        """
         return self.emd_min + float(u) * (self.emd_max - self.emd_min)
 
 
@@ -285,7 +296,22 @@ def tick_scalars(human: HumanParams, dt: float, bin_ticks: int) -> dict[str, flo
 
 def pack_tick_params(scalars: dict[str, float]) -> np.ndarray:
     """The ``hp`` array of the compiled tick: ``scalars`` (from :func:`tick_scalars`) in
-    the order of :data:`HP_SLOTS`, as an ndarray of shape (N_HP,)."""
+    the order of :data:`HP_SLOTS`, as an ndarray of shape (N_HP,).
+
+    Parameters
+    ----------
+    scalars : dict of str to float
+        A value per name of :data:`HP_SLOTS` (other keys are ignored).
+
+    Returns
+    -------
+    ndarray of shape (N_HP,)
+
+    Raises
+    ------
+    KeyError
+        If a slot of :data:`HP_SLOTS` is missing from ``scalars``.
+    """
     return np.array([scalars[name] for name in HP_SLOTS], dtype=float)
 
 
@@ -306,6 +332,18 @@ class HumanState:
 
     @classmethod
     def initial(cls, c_base: float) -> HumanState:
+        """The state before any trial: no internal model, uniform co-activation.
+
+        Parameters
+        ----------
+        c_base : float
+            Co-activation of every muscle (the subject's level before familiarisation).
+
+        Returns
+        -------
+        HumanState
+            ``w`` all zero, ``c`` all ``c_base``.
+        """
         return cls(np.zeros((2, N_ADAPT)), np.full(N_MUSCLES, float(c_base)))
 
     def copy(self) -> HumanState:
@@ -323,7 +361,22 @@ class HumanState:
 
 def features(phi: np.ndarray, vref: np.ndarray, aref: np.ndarray, q1: float, q2: float
              ) -> None:
-    """Fill the reference-state features φ (2, 7) of (H1)/(H2) in place."""
+    """Fill the reference-state features φ (2, 7) of (H1)/(H2) in place.
+
+    Per joint: 1, the reference velocity and acceleration of that joint, sin q1, cos q1,
+    sin(q1 + q2), cos(q1 + q2).
+
+    Parameters
+    ----------
+    phi : ndarray of shape (2, 7)
+        Written in place.
+    vref : array of shape (2,)
+        Reference joint velocities (rad/s).
+    aref : array of shape (2,)
+        Reference joint accelerations (rad/s²).
+    q1, q2 : float
+        Reference joint angles (rad).
+    """
     s1, c1, s12, c12 = math.sin(q1), math.cos(q1), math.sin(q1 + q2), math.cos(q1 + q2)
     for j in range(2):
         phi[j, 0] = 1.0
@@ -337,7 +390,27 @@ def features(phi: np.ndarray, vref: np.ndarray, aref: np.ndarray, q1: float, q2:
 
 def command(out: np.ndarray, d: np.ndarray, fb: np.ndarray, w: np.ndarray, phi: np.ndarray,
             eff_scale: np.ndarray) -> None:
-    """Neural command (H1) per joint, before noise and saturation, into ``out`` (2,)."""
+    """Neural command (H1) per joint, before noise and saturation, into ``out`` (2,).
+
+    ``out_j = (d_j + fb_j − w_j[:6] · φ_j) / (1 + w_j[6] / s_j)``: the torque the internal
+    arm model needs, plus feedback, less what the internal model of the robot expects it
+    to give, divided by the learnt efference gain.
+
+    Parameters
+    ----------
+    out : ndarray of shape (2,)
+        Written in place with the command per joint (N·m).
+    d : array of shape (2,)
+        Torque the internal arm model needs for the reference motion (N·m).
+    fb : array of shape (2,)
+        Voluntary feedback torque (N·m, :func:`feedback`).
+    w : array of shape (2, N_ADAPT)
+        Internal model of the robot (:attr:`HumanState.w`).
+    phi : array of shape (2, N_ADAPT − 1)
+        Reference-state features (:func:`features`).
+    eff_scale : array of shape (2,)
+        Efference-copy scale s_j per joint (N·m).
+    """
     for j in range(2):
         expected = 0.0
         for f in range(N_ADAPT - 1):
@@ -347,21 +420,66 @@ def command(out: np.ndarray, d: np.ndarray, fb: np.ndarray, w: np.ndarray, phi: 
 
 def feedback(out: np.ndarray, e: np.ndarray, de: np.ndarray, kfb: np.ndarray,
              bfb: np.ndarray) -> None:
-    """Voluntary PD feedback on the delayed error, into ``out`` (2,)."""
+    """Voluntary PD feedback on the delayed error, into ``out`` (2,).
+
+    Parameters
+    ----------
+    out : ndarray of shape (2,)
+        Written in place with the feedback torque per joint (N·m).
+    e : array of shape (2,)
+        Delayed joint error q_ref − q (rad).
+    de : array of shape (2,)
+        Delayed velocity error (rad/s).
+    kfb : array of shape (2,)
+        Feedback stiffness (N·m/rad).
+    bfb : array of shape (2,)
+        Feedback damping (N·m·s/rad).
+    """
     for j in range(2):
         out[j] = kfb[j] * e[j] + bfb[j] * de[j]
 
 
 def motor_noise(u: np.ndarray, nz: np.ndarray, xi: np.ndarray, a: float, b: float,
                 const: float, gain: float) -> None:
-    """Signal-dependent low-pass motor noise (Harris & Wolpert 1998), in place on u."""
+    """Signal-dependent low-pass motor noise (Harris & Wolpert 1998), in place on u.
+
+    Per joint: ``nz = a nz + b xi``, then ``u += (const + gain |u|) nz``.
+
+    Parameters
+    ----------
+    u : ndarray of shape (2,)
+        The command per joint (N·m), updated in place.
+    nz : ndarray of shape (2,)
+        The noise filter's state (unit variance), updated in place.
+    xi : array of shape (2,)
+        Standard normal variates of this tick.
+    a, b : float
+        Filter coefficients per tick, ``exp(−dt / noise_tau)`` and ``sqrt(1 − a²)``.
+    const : float
+        Constant noise std (N·m).
+    gain : float
+        Signal-dependent noise std, as a fraction of ``|u|``.
+    """
     for j in range(2):
         nz[j] = a * nz[j] + b * xi[j]
         u[j] += (const + gain * abs(u[j])) * nz[j]
 
 
 def saturate(u: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> bool:
-    """Clip u to the muscles' capacity [lo, hi] per joint; True when any joint hit it."""
+    """Clip u to the muscles' capacity [lo, hi] per joint; True when any joint hit it.
+
+    Parameters
+    ----------
+    u : ndarray of shape (2,)
+        The command per joint (N·m), clipped in place.
+    lo, hi : array of shape (2,)
+        Least and greatest torque the muscles can produce per joint (N·m).
+
+    Returns
+    -------
+    bool
+        Whether any joint was clipped.
+    """
     hit = False
     for j in range(2):
         if u[j] > hi[j]:
@@ -376,7 +494,30 @@ def saturate(u: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> bool:
 def stiffness(k_out: np.ndarray, b_out: np.ndarray, c: np.ndarray, wj: np.ndarray,
               k0: np.ndarray, k1: np.ndarray, zeta: float, inertia: np.ndarray,
               c_max: float) -> None:
-    """Joint stiffness and damping from the per-muscle co-activation (H4)."""
+    """Joint stiffness and damping from the per-muscle co-activation (H4).
+
+    Per joint: ``K = k0 + k1 c̄ / c_max`` with ``c̄ = Σ_i wj[j, i] c_i``, and
+    ``B = 2 zeta sqrt(K · inertia)``.
+
+    Parameters
+    ----------
+    k_out : ndarray of shape (2,)
+        Written in place with the stiffness K per joint (N·m/rad).
+    b_out : ndarray of shape (2,)
+        Written in place with the damping B per joint (N·m·s/rad).
+    c : array of shape (10,)
+        Co-activation per muscle.
+    wj : array of shape (2, 10)
+        Each muscle's share of each joint's torque capacity (:func:`muscle_geometry`).
+    k0, k1 : array of shape (2,)
+        Stiffness at zero co-activation, and its rise at ``c̄ = c_max`` (N·m/rad).
+    zeta : float
+        Damping ratio.
+    inertia : array of shape (2,)
+        Effective inertia per joint (kg·m²).
+    c_max : float
+        Greatest co-activation.
+    """
     for j in range(2):
         cbar = 0.0
         for i in range(N_MUSCLES):
@@ -388,7 +529,21 @@ def stiffness(k_out: np.ndarray, b_out: np.ndarray, c: np.ndarray, wj: np.ndarra
 
 def impedance(out: np.ndarray, k: np.ndarray, b: np.ndarray, e: np.ndarray,
               de: np.ndarray) -> None:
-    """Intrinsic impedance torque τ_imp = K e + B ė (no delay), into ``out`` (2,)."""
+    """Intrinsic impedance torque τ_imp = K e + B ė (no delay), into ``out`` (2,).
+
+    Parameters
+    ----------
+    out : ndarray of shape (2,)
+        Written in place with τ_imp per joint (N·m).
+    k : array of shape (2,)
+        Stiffness K (N·m/rad).
+    b : array of shape (2,)
+        Damping B (N·m·s/rad).
+    e : array of shape (2,)
+        Joint error q_ref − q now (rad).
+    de : array of shape (2,)
+        Velocity error now (rad/s).
+    """
     for j in range(2):
         out[j] = k[j] * e[j] + b[j] * de[j]
 
@@ -399,7 +554,25 @@ def adapt_internal_model(w: np.ndarray, phi: np.ndarray, a: np.ndarray, tau_i: n
     normalised by the reference-state features only
     (1 + ||φ||²), so how fast a field is learnt does not depend on the subject's effort;
     the efference weight is kept in [lo, hi]·s_j (the step stays far inside LMS stability,
-    mu·(a/s)² ≪ 1, for any torque the muscles can produce)."""
+    mu·(a/s)² ≪ 1, for any torque the muscles can produce).
+
+    Parameters
+    ----------
+    w : ndarray of shape (2, N_ADAPT)
+        Internal model of the robot, updated in place.
+    phi : array of shape (2, N_ADAPT − 1)
+        Reference-state features at the sensed instant (:func:`features`).
+    a : array of shape (2,)
+        The muscle command applied at that instant (the efference copy, N·m).
+    tau_i : array of shape (2,)
+        The interaction torque sensed at that instant (N·m).
+    eff_scale : array of shape (2,)
+        Efference-copy scale s_j per joint (N·m).
+    mu : float
+        Step size per tick, ``dt / adapt_tau``.
+    lo, hi : float
+        Bounds on the efference weight, in units of ``s_j``.
+    """
     for j in range(2):
         xe = a[j] / eff_scale[j]
         pred = w[j, N_ADAPT - 1] * xe
@@ -421,7 +594,32 @@ def vrule(c: np.ndarray, e: np.ndarray, rhat: np.ndarray, err_tol: float, alpha:
     """One step of the V-shaped co-activation rule (H3) over ``dt`` s, in place on c (10,).
 
     ``e`` (2,) is the delayed joint error q_ref − q (mean over the step), ``rhat``
-    (10, 2) the unit moment-arm directions: ε_i = rhat_i · e / err_tol."""
+    (10, 2) the unit moment-arm directions: ε_i = rhat_i · e / err_tol.
+
+    Per muscle: ``c += dt (rate (alpha ε + beta |ε| − gamma) − leak (c − c_min))``, clipped
+    to [c_min, c_max].
+
+    Parameters
+    ----------
+    c : ndarray of shape (10,)
+        Learnt co-activation per muscle, updated in place.
+    e : array of shape (2,)
+        Mean joint error over the step (rad).
+    rhat : array of shape (10, 2)
+        Unit moment-arm directions (:func:`muscle_geometry`).
+    err_tol : float
+        Accuracy tolerance (rad).
+    alpha, beta, gamma : float
+        Reciprocal slope, co-activation slope and constant decrease of the V.
+    rate : float
+        Learning rate (1/s).
+    leak : float
+        Return rate to ``c_min`` (1/s).
+    dt : float
+        Step length (s).
+    c_min, c_max : float
+        Bounds of the co-activation.
+    """
     for i in range(N_MUSCLES):
         eps = (rhat[i, 0] * e[0] + rhat[i, 1] * e[1]) / err_tol
         dc = rate * (alpha * eps + beta * abs(eps) - gamma) - leak * (c[i] - c_min)
@@ -432,7 +630,26 @@ def vrule(c: np.ndarray, e: np.ndarray, rhat: np.ndarray, err_tol: float, alpha:
 def biceps_drive(c_eff: np.ndarray, c: np.ndarray, nb: np.ndarray, xi: np.ndarray,
                  a: float, b: float, sd: float, c_max: float) -> None:
     """Effective co-activation: learnt c plus the biceps' own OU drive (in place on
-    c_eff (10,), state nb (2,), standard normals xi (2,))."""
+    c_eff (10,), state nb (2,), standard normals xi (2,)).
+
+    Parameters
+    ----------
+    c_eff : ndarray of shape (10,)
+        Written in place: ``c``, with each biceps head's value plus ``sd · nb`` clipped to
+        [0, c_max].
+    c : array of shape (10,)
+        Learnt co-activation per muscle.
+    nb : ndarray of shape (2,)
+        State of the two biceps heads' drive filter (unit variance), updated in place.
+    xi : array of shape (2,)
+        Standard normal variates of this bin.
+    a, b : float
+        Filter coefficients per bin, ``exp(−bin / bic_tau)`` and ``sqrt(1 − a²)``.
+    sd : float
+        Std of the drive (co-activation units).
+    c_max : float
+        Greatest co-activation.
+    """
     for i in range(N_MUSCLES):
         c_eff[i] = c[i]
     for m in range(2):
@@ -445,7 +662,15 @@ def biceps_drive(c_eff: np.ndarray, c: np.ndarray, nb: np.ndarray, xi: np.ndarra
 def muscle_geometry(muscles, q_mid=(0.8, 1.0)) -> tuple[np.ndarray, np.ndarray]:
     """The constant matrices of (H3) and (H4) at a mid posture.
 
+    Parameters
+    ----------
+    muscles : MuscleModel
+        The subject's muscles (:class:`emgdz.sim.muscles.MuscleModel`).
+    q_mid : (float, float)
+        The posture (rad) the matrices are evaluated at.
+
     Returns
+
     -------
     rhat : ndarray of shape (10, 2)
         Unit moment-arm direction of each muscle (stretch per unit joint error).

@@ -56,11 +56,36 @@ BIN = 10   # ticks per co-activation update (the 100-Hz bin of the EMG)
 class Robot(Protocol):
     """A robot-side controller called once per tick."""
 
-    def bind(self, state: LoopState) -> None: ...
+    def bind(self, state: LoopState) -> None:
+        """Called once before the trial's first tick.
+
+        Parameters
+        ----------
+        state : LoopState
+            The loop's histories, filled up to the current tick while the loop runs.
+        """
+        ...
 
     def tick(self, k: int, q1: float, q2: float, dq1: float, dq2: float, ti1: float,
              ti2: float) -> tuple[float, float, float, float]:
-        """Return (τ_m1, τ_m2, τ_r1, τ_r2): motor torque and the desired interaction torque."""
+        """Return (τ_m1, τ_m2, τ_r1, τ_r2): motor torque and the desired interaction torque.
+
+        Parameters
+        ----------
+        k : int
+            Tick index (ticks of ``dt`` since the start of the trial).
+        q1, q2 : float
+            Joint angles (rad).
+        dq1, dq2 : float
+            Joint velocities (rad/s).
+        ti1, ti2 : float
+            Interaction-torque sensor reading of the previous tick (N·m).
+
+        Returns
+        -------
+        (float, float, float, float)
+            Motor torque τ_m per joint and desired interaction torque τ_r per joint (N·m).
+        """
         ...
 
 
@@ -193,7 +218,17 @@ class CompiledRobot:
 
 def compiled_robot(robot) -> CompiledRobot | None:
     """``robot.compiled()`` when the compiled loop is enabled and the robot offers it, else
-    None (the loop then runs the Python reference with ``robot.tick``)."""
+    None (the loop then runs the Python reference with ``robot.tick``).
+
+    Parameters
+    ----------
+    robot : Robot
+        The robot-side controller, optionally with a ``compiled()`` method.
+
+    Returns
+    -------
+    CompiledRobot or None
+    """
     if not _jit.ENABLED:
         return None
     get = getattr(robot, "compiled", None)
@@ -202,7 +237,27 @@ def compiled_robot(robot) -> CompiledRobot | None:
 
 def field_robot(plant: Plant, kind: str, gain: float) -> CompiledRobot:
     """The compiled form of a force field ``kind`` of :data:`FIELD_KINDS` (gain in N·m/rad
-    or N·m·s/rad) rendered on the exo's gravity compensation."""
+    or N·m·s/rad) rendered on the exo's gravity compensation.
+
+    Parameters
+    ----------
+    plant : Plant
+        The coupled plant whose exo gravity is compensated.
+    kind : str
+        ``"nf"`` (null field), ``"df"`` (divergent, ``gain · (q1 − q_ref,1)`` added on the
+        shoulder) or ``"vf"`` (viscous, ``−gain · q̇`` on both joints).
+    gain : float
+        Field gain: N·m/rad for ``"df"``, N·m·s/rad for ``"vf"`` (unused for ``"nf"``).
+
+    Returns
+    -------
+    CompiledRobot
+
+    Raises
+    ------
+    ValueError
+        If ``kind`` is not a key of :data:`FIELD_KINDS`.
+    """
     if kind not in FIELD_KINDS:
         raise ValueError(f"field kind ({kind!r}) must be one of {sorted(FIELD_KINDS)}")
     p = np.array([*plant.exo.as_tuple()[4:], FIELD_KINDS[kind], float(gain)])
@@ -677,6 +732,11 @@ def run_closed_loop_lockstep(trials: list[dict]) -> list[LoopResult]:
     :meth:`emgdz.sim.assist.SimulatedAssistSource.prefetch_lockstep`). Trials on the Python
     path (no compiled robot, or numba off) simply run one after another.
 
+    Parameters
+    ----------
+    trials : list of dict
+        Per trial, the keyword arguments of :func:`run_closed_loop`.
+
     Returns
     -------
     list of LoopResult, in the order of ``trials``.
@@ -711,16 +771,50 @@ def run_closed_loop_lockstep(trials: list[dict]) -> list[LoopResult]:
 
 
 class ViscousMode:
-    """Training mode of the paper: τ_m = τ_gc(q) − B q̇ (resists motion; Quesada 2024)."""
+    """Training mode of the paper: τ_m = τ_gc(q) − B q̇ (resists motion; Quesada 2024).
+
+    Parameters
+    ----------
+    plant : Plant
+        The coupled plant, whose exo gravity τ_gc is compensated.
+    damping : (float, float)
+        B per joint (N·m·s/rad).
+    """
+
 
     def __init__(self, plant: Plant, damping=(1.5, 0.8)):
         self.plant = plant
         self.b = (float(damping[0]), float(damping[1]))
 
     def bind(self, state: LoopState) -> None:
+        """Nothing to prepare (the mode has no state).
+
+        Parameters
+        ----------
+        state : LoopState
+            The loop's histories (unused).
+        """
         pass
 
     def tick(self, k, q1, q2, dq1, dq2, ti1, ti2):
+        """τ_m = τ_gc(q) − B q̇, τ_r = 0 (see :meth:`Robot.tick`).
+
+        Parameters
+        ----------
+        k : int
+            Tick index (unused).
+        q1, q2 : float
+            Joint angles (rad).
+        dq1, dq2 : float
+            Joint velocities (rad/s).
+        ti1, ti2 : float
+            Interaction-torque sensor reading (N·m; unused).
+
+        Returns
+        -------
+        (float, float, float, float)
+            τ_m1, τ_m2 (N·m), then τ_r1 = τ_r2 = 0.
+        """
         g1, g2 = self.plant.gravity_exo(q1, q2)
         return g1 - self.b[0] * dq1, g2 - self.b[1] * dq2, 0.0, 0.0
 
@@ -745,6 +839,13 @@ class InteractionControl:
         self.limiter = limiter
 
     def bind(self, state: LoopState) -> None:
+        """Reset the controller and limiter, and bind the τ_r source to the trial.
+
+        Parameters
+        ----------
+        state : LoopState
+            The loop's histories, passed to ``source.bind``.
+        """
         self.controller.reset()
         if self.limiter is not None:
             self.limiter.reset()
@@ -752,7 +853,27 @@ class InteractionControl:
             self.source.bind(state)
 
     def tick(self, k, q1, q2, dq1, dq2, ti1, ti2):
+        """τ_r from the source, τ_m from the controller (then the limiter) tracking it
+        (see :meth:`Robot.tick`).
+
+        Parameters
+        ----------
+        k : int
+            Tick index.
+        q1, q2 : float
+            Joint angles (rad).
+        dq1, dq2 : float
+            Joint velocities (rad/s; unused).
+        ti1, ti2 : float
+            Interaction-torque sensor reading (N·m).
+
+        Returns
+        -------
+        (float, float, float, float)
+            Motor torque τ_m per joint and desired interaction torque τ_r per joint (N·m).
+        """
         tr1, tr2 = (0.0, 0.0) if self.source is None else self.source.reference(k, q1, q2)
+
         tm1, tm2 = self.controller.tick(tr1, tr2, ti1, ti2, q1, q2)
         if self.limiter is not None:
             tm1, tm2 = self.limiter(tm1, tm2)
