@@ -392,7 +392,7 @@ def command(out: np.ndarray, d: np.ndarray, fb: np.ndarray, w: np.ndarray, phi: 
             eff_scale: np.ndarray) -> None:
     """Neural command (H1) per joint, before noise and saturation, into ``out`` (2,).
 
-    ``out_j = (d_j + fb_j − w_j[:6] · φ_j) / (1 + w_j[6] / s_j)``: the torque the internal
+    ``out_j = (d_j + fb_j − w_j[:7] · φ_j) / (1 + w_j[7] / s_j)``: the torque the internal
     arm model needs, plus feedback, less what the internal model of the robot expects it
     to give, divided by the learnt efference gain.
 

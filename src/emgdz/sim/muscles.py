@@ -98,7 +98,18 @@ class MuscleModel:
 
         Compiled (numba), :func:`_arms_kernel` evaluates the PCHIP polynomials with the
         operations of scipy's ``PPoly`` evaluation in its order (bit-identical, pinned by
-        a test); without numba the scipy interpolants run."""
+        a test); without numba the scipy interpolants run.
+
+        Parameters
+        ----------
+        q : array of shape (n, 2) or (2,)
+            Joint angles (rad): shoulder, elbow (each clamped to its table's range).
+
+        Returns
+        -------
+        ndarray of shape (n, 2, 10)
+            Moment arm (m) of each muscle about each joint.
+        """
         q = np.atleast_2d(q)
         if _jit.ENABLED and q.ndim == 2 and q.shape[1] == 2:
             out = np.empty((q.shape[0], 2, len(self.names)))
@@ -109,11 +120,34 @@ class MuscleModel:
         return np.stack([self._sh(qs), self._el(qe)], axis=1)
 
     def torque_matrix(self, q: np.ndarray) -> np.ndarray:
-        """A = R diag(F_max) of shape (n, 2, 10): joint torque (N·m) per unit activation."""
+        """A = R diag(F_max) of shape (n, 2, 10): joint torque (N·m) per unit activation.
+
+        Parameters
+        ----------
+        q : array of shape (n, 2) or (2,)
+            Joint angles (rad).
+
+        Returns
+        -------
+        ndarray of shape (n, 2, 10)
+            Joint torque (N·m) per unit activation of each muscle.
+        """
         return self.moment_arms(q) * self.f_max
 
     def capacity(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Per-joint (min, max) torque of shape (n, 2) each when that joint alone is loaded."""
+        """Per-joint (min, max) torque of shape (n, 2) each when that joint alone is loaded.
+
+        Parameters
+        ----------
+        q : array of shape (n, 2) or (2,)
+            Joint angles (rad).
+
+        Returns
+        -------
+        lo, hi : ndarray of shape (n, 2)
+            Least (all muscles of negative moment fully active) and greatest torque per
+            joint (N·m).
+        """
         A = self.torque_matrix(q)
         return np.minimum(A, 0).sum(axis=2), np.maximum(A, 0).sum(axis=2)
 
@@ -137,6 +171,11 @@ class MuscleModel:
             Joint angles (rad).
         cocontraction : float or array of shape (n,) or (n, 10)
             Co-contraction level c in [0, 1), common or per muscle.
+        max_iter : int
+            Most Newton steps per sample.
+        tol : float
+            A sample's iteration stops once its torque residual max-norm is at most this
+            (N·m).
 
         Returns
         -------
@@ -190,7 +229,22 @@ class MuscleModel:
         ``da/dt = (u - a) / tau``, tau = tau_act if rising else tau_deact, with a causal
         (backward) difference from ``a_prev`` (the sample before ``a[0]``; default a[0]);
         u clipped to [0, 1]. Compiled (numba) in :func:`_excitation_kernel`, the same
-        elementwise operations (bit-identical)."""
+        elementwise operations (bit-identical).
+
+        Parameters
+        ----------
+        a : array of shape (n, 10)
+            Activations in [0, 1].
+        dt : float
+            Sample period of ``a`` (s).
+        a_prev : array of shape (10,), optional
+            The activations of the sample before ``a[0]`` (default ``a[0]``).
+
+        Returns
+        -------
+        ndarray of shape (n, 10)
+            Excitations in [0, 1].
+        """
         if (_jit.ENABLED and isinstance(a, np.ndarray) and a.ndim == 2 and a.shape[0] > 0
                 and a.dtype == np.float64):
             prev = a[0] if a_prev is None else np.asarray(a_prev, dtype=float)
@@ -206,7 +260,22 @@ class MuscleModel:
         return np.clip(a + tau * da, 0.0, 1.0)
 
     def activation(self, u: np.ndarray, dt: float) -> np.ndarray:
-        """Forward activation dynamics (exact exponential step per sample)."""
+        """Forward activation dynamics (exact exponential step per sample).
+
+        Parameters
+        ----------
+        u : ndarray of shape (n, 10)
+            Excitations in [0, 1]; the activation starts at ``u[0]``.
+        dt : float
+            Sample period (s).
+
+        Returns
+        -------
+        ndarray of shape (n, 10)
+            Activations, with time constant ``tau_act`` while rising, ``tau_deact`` while
+            falling.
+        """
+
         out = np.empty_like(u)
         prev = u[0].copy()
         ka = 1 - np.exp(-dt / self.params.tau_act)

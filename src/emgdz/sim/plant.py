@@ -72,7 +72,13 @@ class Plant:
         self.set_load(False)
 
     def set_load(self, on: bool) -> None:
-        """Attach (True) or detach (False) the load."""
+        """Attach (True) or detach (False) the load.
+
+        Parameters
+        ----------
+        on : bool
+            Whether the load's base parameters are added to the human side.
+        """
         self.load_on = bool(on)
         side = self.human + self.load if on else self.human
         self._side = side.as_tuple()
@@ -93,6 +99,21 @@ class Plant:
         return m11, m12, a2, n1, n2
 
     def limit_torque(self, q1, q2, dq1, dq2):
+        """The anatomical joint-limit torque τ_lim: a one-sided spring-damper beyond each
+        limit of :class:`JointLimits` (damping only while moving further out).
+
+        Parameters
+        ----------
+        q1, q2 : float
+            Joint angles (rad).
+        dq1, dq2 : float
+            Joint velocities (rad/s).
+
+        Returns
+        -------
+        (float, float)
+            τ_lim per joint (N·m); zero within the limits or without ``limits``.
+        """
         lim = self.limits
         if lim is None:
             return 0.0, 0.0
@@ -136,6 +157,22 @@ class Plant:
 
         Returns ``(ddq1, ddq2, ti1, ti2, tl1, tl2)``: joint accelerations (rad/s²), the
         interaction torque exo -> human (N·m) and the joint-limit torque (N·m).
+
+        Parameters
+        ----------
+        q1, q2 : float
+            Joint angles (rad).
+        dq1, dq2 : float
+            Joint velocities (rad/s).
+        th1, th2 : float
+            Human muscle torque τ_h per joint (N·m).
+        tm1, tm2 : float
+            Motor torque τ_m per joint (N·m).
+
+        Returns
+        -------
+        (float, float, float, float, float, float)
+            ``(ddq1, ddq2, ti1, ti2, tl1, tl2)`` as above.
         """
         ddq1, ddq2 = self._acc(q1, q2, dq1, dq2, th1, th2, tm1, tm2)
         tl1, tl2 = self.limit_torque(q1, q2, dq1, dq2)
@@ -146,7 +183,28 @@ class Plant:
 
     def step(self, q1, q2, dq1, dq2, th1, th2, tm1, tm2, dt):
         """One RK4 step with torques held; returns the new state and the first-stage
-        ``(ddq1, ddq2, ti1, ti2, tl1, tl2)``."""
+        ``(ddq1, ddq2, ti1, ti2, tl1, tl2)``.
+
+        Parameters
+        ----------
+        q1, q2 : float
+            Joint angles (rad).
+        dq1, dq2 : float
+            Joint velocities (rad/s).
+        th1, th2 : float
+            Human muscle torque τ_h per joint (N·m), held over the step.
+        tm1, tm2 : float
+            Motor torque τ_m per joint (N·m), held over the step.
+        dt : float
+            Step length (s).
+
+        Returns
+        -------
+        nq1, nq2, nd1, nd2 : float
+            Joint angles (rad) and velocities (rad/s) after the step.
+        first : tuple of 6 floats
+            :meth:`accel` at the step's start state.
+        """
         acc = self._acc
         first = self.accel(q1, q2, dq1, dq2, th1, th2, tm1, tm2)
         k1a, k1b = first[0], first[1]
@@ -166,7 +224,17 @@ class Plant:
 
     def flat_params(self, load_on: bool) -> np.ndarray:
         """The plant as one parameter array for the flat step functions below, with the
-        load attached (``load_on``) or not; layout :data:`P_TOTAL` .. :data:`P_DAMP`."""
+        load attached (``load_on``) or not; layout :data:`P_TOTAL` .. :data:`P_DAMP`.
+
+        Parameters
+        ----------
+        load_on : bool
+            Whether the load's base parameters are included.
+
+        Returns
+        -------
+        ndarray of shape (P_SIZE,)
+        """
         side = self.human + self.load if load_on else self.human
         lim = self.limits
         p = np.zeros(P_SIZE)
@@ -183,7 +251,18 @@ class Plant:
         return p
 
     def gravity_exo(self, q1, q2):
-        """Gravity torque of the exo alone (what its gravity compensation cancels)."""
+        """Gravity torque of the exo alone (what its gravity compensation cancels).
+
+        Parameters
+        ----------
+        q1, q2 : float
+            Joint angles (rad).
+
+        Returns
+        -------
+        (float, float)
+            Gravity torque per joint (N·m).
+        """
         g1s, g1c, g2s, g2c = self._exo[4:]
         q12 = q1 + q2
         g2 = g2s * math.sin(q12) + g2c * math.cos(q12)
@@ -201,7 +280,25 @@ class Plant:
 
     def simulate_passive(self, q0, dq0, duration: float, dt: float = 1e-3) -> tuple[np.ndarray,
                                                                                     np.ndarray]:
-        """Integrate with zero human and motor torque; returns q, dq of shape (n, 2)."""
+        """Integrate with zero human and motor torque; returns q, dq of shape (n, 2).
+
+        Parameters
+        ----------
+        q0 : (float, float)
+            Initial joint angles (rad).
+        dq0 : (float, float)
+            Initial joint velocities (rad/s).
+        duration : float
+            Simulated time (s).
+        dt : float
+            Step length (s).
+
+        Returns
+        -------
+        q, dq : ndarray of shape (n, 2)
+            Joint angles (rad) and velocities (rad/s) at ``n = round(duration / dt) + 1``
+            instants from t = 0.
+        """
         n = int(round(duration / dt)) + 1
         q = np.empty((n, 2))
         dq = np.empty((n, 2))
@@ -223,7 +320,24 @@ P_QMIN, P_QMAX, P_STIFF, P_DAMP, P_SIZE = 22, 24, 26, 27, 28
 
 @njit
 def dyn_flat(p, o, q1, q2, dq1, dq2):
-    """:meth:`Plant._dyn` on the 8 base parameters ``p[o:o + 8]``."""
+    """:meth:`Plant._dyn` on the 8 base parameters ``p[o:o + 8]``.
+
+    Parameters
+    ----------
+    p : ndarray
+        Holds the base parameters (a1..a4, g1s, g1c, g2s, g2c) from index ``o``.
+    o : int
+        Offset of the base parameters in ``p`` (e.g. :data:`P_SIDE`).
+    q1, q2 : float
+        Joint angles (rad).
+    dq1, dq2 : float
+        Joint velocities (rad/s).
+
+    Returns
+    -------
+    (float, float, float, float, float)
+        ``(M11, M12, M22, n1, n2)``: the mass matrix (kg·m²) and ``n = C q̇ + g`` (N·m).
+    """
     a1, a2, a3, a4 = p[o], p[o + 1], p[o + 2], p[o + 3]
     g1s, g1c, g2s, g2c = p[o + 4], p[o + 5], p[o + 6], p[o + 7]
     c2, s2 = math.cos(q2), math.sin(q2)
@@ -248,7 +362,22 @@ def _limit_flat(q, dq, lo, hi, stiff, damp):
 
 @njit
 def limit_flat(p, q1, q2, dq1, dq2):
-    """:meth:`Plant.limit_torque`."""
+    """:meth:`Plant.limit_torque`.
+
+    Parameters
+    ----------
+    p : ndarray of shape (P_SIZE,)
+        The plant's parameters (:meth:`Plant.flat_params`).
+    q1, q2 : float
+        Joint angles (rad).
+    dq1, dq2 : float
+        Joint velocities (rad/s).
+
+    Returns
+    -------
+    (float, float)
+        τ_lim per joint (N·m).
+    """
     if p[P_HASLIM] == 0.0:
         return 0.0, 0.0
     return (_limit_flat(q1, dq1, p[P_QMIN], p[P_QMAX], p[P_STIFF], p[P_DAMP]),
@@ -257,7 +386,26 @@ def limit_flat(p, q1, q2, dq1, dq2):
 
 @njit
 def acc_flat(p, q1, q2, dq1, dq2, th1, th2, tm1, tm2):
-    """:meth:`Plant._acc`: the accelerations of the coupled plant."""
+    """:meth:`Plant._acc`: the accelerations of the coupled plant.
+
+    Parameters
+    ----------
+    p : ndarray of shape (P_SIZE,)
+        The plant's parameters (:meth:`Plant.flat_params`).
+    q1, q2 : float
+        Joint angles (rad).
+    dq1, dq2 : float
+        Joint velocities (rad/s).
+    th1, th2 : float
+        Human muscle torque per joint (N·m).
+    tm1, tm2 : float
+        Motor torque per joint (N·m).
+
+    Returns
+    -------
+    (float, float)
+        Joint accelerations (rad/s²).
+    """
     a1, a2, a3, a4 = p[0], p[1], p[2], p[3]
     g1s, g1c, g2s, g2c = p[4], p[5], p[6], p[7]
     c2, s2 = math.cos(q2), math.sin(q2)
@@ -285,7 +433,29 @@ def acc_flat(p, q1, q2, dq1, dq2, th1, th2, tm1, tm2):
 def step_flat(p, q1, q2, dq1, dq2, th1, th2, tm1, tm2, dt):
     """:meth:`Plant.step`: one RK4 step with torques held. Returns ``(nq1, nq2, nd1, nd2,
     ddq1, ddq2, ti1, ti2)``, the new state and the first stage's accelerations and
-    interaction torque."""
+    interaction torque.
+
+    Parameters
+    ----------
+    p : ndarray of shape (P_SIZE,)
+        The plant's parameters (:meth:`Plant.flat_params`).
+    q1, q2 : float
+        Joint angles (rad).
+    dq1, dq2 : float
+        Joint velocities (rad/s).
+    th1, th2 : float
+        Human muscle torque per joint (N·m), held over the step.
+    tm1, tm2 : float
+        Motor torque per joint (N·m), held over the step.
+    dt : float
+        Step length (s).
+
+    Returns
+    -------
+    tuple of 8 floats
+        New angles (rad) and velocities (rad/s), then the first stage's accelerations
+        (rad/s²) and interaction torque exo -> human (N·m).
+    """
     k1a, k1b = acc_flat(p, q1, q2, dq1, dq2, th1, th2, tm1, tm2)
     tl1, tl2 = limit_flat(p, q1, q2, dq1, dq2)
     s11, s12, s22, sn1, sn2 = dyn_flat(p, P_SIDE, q1, q2, dq1, dq2)
@@ -309,7 +479,23 @@ def step_flat(p, q1, q2, dq1, dq2, th1, th2, tm1, tm2, dt):
 @njit
 def gravity_flat(g, o, q1, q2):
     """:meth:`Plant.gravity_exo` on the exo's gravity parameters ``g[o:o + 4]`` (g1s, g1c,
-    g2s, g2c)."""
+    g2s, g2c).
+
+    Parameters
+    ----------
+    g : ndarray
+        Holds the gravity parameters (N·m) from index ``o``.
+    o : int
+        Their offset in ``g``.
+    q1, q2 : float
+        Joint angles (rad).
+
+    Returns
+    -------
+    (float, float)
+        Gravity torque per joint (N·m).
+    """
+
     g1s, g1c, g2s, g2c = g[o], g[o + 1], g[o + 2], g[o + 3]
     q12 = q1 + q2
     g2 = g2s * math.sin(q12) + g2c * math.cos(q12)
