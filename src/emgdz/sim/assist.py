@@ -31,6 +31,13 @@ class SimulatedAssistSource:
         self._raw_per_tick = int(round(pipeline.fs_raw * pipeline.dt))
 
     def bind(self, state) -> None:
+        """Start a trial: reset the pipeline, preallocate its τ̂_h log, clear the EMG.
+
+        Parameters
+        ----------
+        state : emgdz.sim.loop.LoopState
+            The loop's histories (``n`` ticks; ``tau_cmd``, ``q``, ``c`` read as they fill).
+        """
         self.state = state
         self.pipeline.reset()
         self.pipeline.record(state.n // self.pipeline.ticks_per_sample + 1)
@@ -57,7 +64,16 @@ class SimulatedAssistSource:
         sample is solved independently, so the batch gives each trial its own result).
         The rest is :class:`EMGGenerator`'s per-trial work (excitation, EMG synthesis with
         the trial's own generator) and the pipeline push of :meth:`_generate`, so that the
-        trials' next :meth:`references` find their packet already sent."""
+        trials' next :meth:`references` find their packet already sent.
+
+        Parameters
+        ----------
+        sources : list of SimulatedAssistSource
+            The sources of trials stepping in lockstep; those with a packet due at ``k0``
+            (``block`` ticks since their last one) generate it.
+        k0 : int
+            The block-boundary tick.
+        """
         due = [s for s in sources if k0 - s.done >= s.block]
         groups: dict[int, list] = {}
         for s in due:
@@ -97,6 +113,22 @@ class SimulatedAssistSource:
         self.done = end
 
     def reference(self, k: int, q1: float, q2: float) -> tuple[float, float]:
+        """τ_r of tick k (the Python loop's source call); generates and pushes the next EMG
+        packet first when one is due.
+
+        Parameters
+        ----------
+        k : int
+            Tick index.
+        q1, q2 : float
+            Joint angles (rad; unused, the EMG comes from the histories).
+
+        Returns
+        -------
+        (float, float)
+            τ_r per joint (N·m), :meth:`AssistPipeline.tick
+            <emgdz.control.realtime.AssistPipeline.tick>`.
+        """
         if k - self.done >= self.block:      # histories are complete up to tick k - 1
             self._generate(self.done + self.block)
         return self.pipeline.tick(k)
@@ -108,7 +140,22 @@ class SimulatedAssistSource:
         whole block can be computed at its start (``k0`` a multiple of ``block``,
         ``k1 − k0 <= block``; the histories complete up to k0 − 1), in one call of
         :meth:`AssistPipeline.tick_block <emgdz.control.realtime.AssistPipeline.tick_block>`
-        (compiled; bit-identical to the per-tick calls)."""
+        (compiled; bit-identical to the per-tick calls).
+
+        Parameters
+        ----------
+        k0 : int
+            First tick, a multiple of ``block``.
+        k1 : int
+            One past the last tick, ``0 < k1 − k0 <= block``.
+        out : ndarray of shape (k1 − k0, 2)
+            Written with τ_r (N·m).
+
+        Raises
+        ------
+        ValueError
+            If the ticks are not within one block starting at a block boundary.
+        """
         if k0 % self.block or not 0 < k1 - k0 <= self.block:
             raise ValueError(f"ticks {k0}..{k1 - 1} are not within one block of "
                              f"{self.block} starting at a block boundary")
@@ -117,7 +164,23 @@ class SimulatedAssistSource:
         self.pipeline.tick_block(k0, k1, out)
 
     def finish(self, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Generate the rest (whole bins) and return raw EMG, activations, infeasible."""
+        """Generate the rest (whole bins) and return raw EMG, activations, infeasible.
+
+        Parameters
+        ----------
+        n : int
+            Ticks in the trial; EMG is generated up to the last whole bin.
+
+        Returns
+        -------
+        raw : ndarray of shape (m, 8)
+            Raw EMG of the recorded channels, at the generator's EMG rate.
+        activations : ndarray of shape (n_bins, 10)
+            Load-shared activations per bin.
+        infeasible : ndarray of bool, shape (n_bins,)
+            Bins whose torque the muscles could not produce.
+        """
+
         end = (n // self.gen.bin) * self.gen.bin
         if end > self.done:
             self._generate(end)

@@ -73,7 +73,27 @@ class AbleConfig:
 
 
 def load_able_config(path=None, **overrides) -> AbleConfig:
-    """Read the ABLE config (default: the packaged ``robot/able.yaml``)."""
+    """Read the ABLE config (default: the packaged ``robot/able.yaml``).
+
+    Parameters
+    ----------
+    path : str or Path, optional
+        A YAML file with every key of :class:`AbleConfig`.
+    **overrides
+        Keys of :class:`AbleConfig` whose values replace the file's.
+
+    Returns
+    -------
+    AbleConfig
+
+    Raises
+    ------
+    FileNotFoundError
+        If ``path`` does not exist.
+    ValueError
+        If the file is not valid YAML, not a mapping, or its keys or values do not fit
+        :class:`AbleConfig`.
+    """
     return load_yaml(AbleConfig, path or packaged("robot/able.yaml"), **overrides)
 
 
@@ -95,6 +115,20 @@ class SubjectSpec:
     emd_u: float = 0.5   # uniform variate of the electromechanical delay (HumanParams.draw_emd)
 
     def anthropometrics(self, geom=None) -> dict:
+        """The subject's anthropometrics as the dataset's subject record holds them.
+
+        Parameters
+        ----------
+        geom : optional
+            Not used.
+
+        Returns
+        -------
+        dict
+            ``height`` (m), ``weight`` (kg), segment ``masses`` (kg: 2.8, 1.6 and 0.6 % of
+            the body mass), segment ``lengths`` (m, :func:`emgdz.sim.arm.human_segments`)
+            and the whole spec under ``simulated``.
+        """
         from emgdz.sim.arm import human_segments
 
         seg = human_segments(self.height, self.weight)
@@ -113,7 +147,19 @@ def sample_subject(sid: str, rng: np.random.Generator) -> SubjectSpec:
     """Draw a subject from the cohort distribution (facts §1 anthropometrics; the rest
     ASSUMED: strength log-normal sd 0.2 scaled by (mass/70)^0.67, electrode gains
     log-normal sd 0.3 around 1 mV, electrode noise 0.5-2 % of that, MVC effort 0.9-1,
-    internal-model error 5 %, electromechanical delay uniform in HumanParams' range)."""
+    internal-model error 5 %, electromechanical delay uniform in HumanParams' range).
+
+    Parameters
+    ----------
+    sid : str
+        The subject's id.
+    rng : numpy.random.Generator
+        Source of every draw (the subject's own ``seed`` included).
+
+    Returns
+    -------
+    SubjectSpec
+    """
     height = float(np.clip(rng.normal(1.754, 0.07), 1.55, 1.95))
     weight = float(np.clip(rng.normal(70.0, 11.0), 48.0, 105.0))
     strength = float(np.exp(rng.normal(0, 0.2)) * (weight / 70.0) ** 0.67)
@@ -211,7 +257,29 @@ class SimulatedSubject:
 
     def robot(self, plant: Plant, mode: str, source=None):
         """Robot controller for ``mode``: 'viscous', 'transparent' or 'assist' (with
-        ``source`` giving τ_r)."""
+        ``source`` giving τ_r).
+
+        Parameters
+        ----------
+        plant : Plant
+            The trial's plant (its exo gravity is compensated).
+        mode : {"viscous", "transparent", "assist"}
+            :class:`~emgdz.sim.loop.ViscousMode` with the ABLE's damping, or the PI
+            :class:`~emgdz.sim.loop.InteractionControl` with the ABLE's torque and slew
+            limits (τ_r = 0 in transparent mode).
+        source : optional
+            The τ_r source in assist mode (e.g.
+            :class:`~emgdz.sim.assist.SimulatedAssistSource`); ignored otherwise.
+
+        Returns
+        -------
+        ViscousMode or InteractionControl
+
+        Raises
+        ------
+        ValueError
+            If ``mode`` is not one of the three.
+        """
         from emgdz.control.lowlevel import LowLevelController
         from emgdz.control.safety import CommandLimiter
 
@@ -227,7 +295,29 @@ class SimulatedSubject:
             session: str | None = None, ref=None, robot=None) -> LoopResult:
         """Run the 1 kHz closed loop for one task; what the human learns (its internal
         model of the robot and its co-activation) carries over within ``session``
-        (default: the mode)."""
+        (default: the mode).
+
+        Parameters
+        ----------
+        task : str
+            A task of :func:`emgdz.sim.tasks.make_task` (ignored when ``ref`` is given).
+        mode : str
+            The robot mode (see :meth:`robot`).
+        rng : numpy.random.Generator
+            Source of the task's draws and the loop's noise.
+        source : optional
+            The τ_r source in assist mode.
+        session : str, optional
+            Key of the learnt state carried over (default ``mode``).
+        ref : TaskReference, optional
+            The reference to track, instead of drawing one for ``task``.
+        robot : callable, optional
+            ``robot(plant)`` building the robot controller, instead of :meth:`robot`.
+
+        Returns
+        -------
+        LoopResult
+        """
         plant = self.plant()
         ref = ref if ref is not None else make_task(task, self.geometry, rng,
                                                     self.settings.tasks)
@@ -248,7 +338,33 @@ class SimulatedSubject:
                    block: int = 80) -> LoopResult:
         """A closed-loop trial with EMG-driven assistance: the EMG is generated from the
         human's commands while the trial runs and drives ``model`` -> ``modulation`` ->
-        the PI + gravity-compensation controller."""
+        the PI + gravity-compensation controller.
+
+        Parameters
+        ----------
+        task : str
+            A task of :func:`emgdz.sim.tasks.make_task` (ignored when ``ref`` is given).
+        model : emgdz.models.TrainedModel
+            The model driving :class:`~emgdz.control.realtime.AssistPipeline`.
+        modulation : callable
+            The modulation strategy (see :mod:`emgdz.control.modulation`).
+        rng : numpy.random.Generator
+            Source of the task's draws and the loop's noise.
+        rng_emg : numpy.random.Generator
+            Source of the EMG synthesis.
+        session : str, optional
+            Key of the learnt state carried over (default ``"assist"``).
+        ref : TaskReference, optional
+            The reference to track, instead of drawing one for ``task``.
+        block : int
+            Ticks per EMG packet (see :class:`~emgdz.sim.assist.SimulatedAssistSource`).
+
+        Returns
+        -------
+        LoopResult
+            With ``emg_raw``, ``activations``, ``infeasible`` generated online and the
+            ``pipeline`` attached.
+        """
         from emgdz.control.realtime import AssistPipeline
         from emgdz.sim.assist import SimulatedAssistSource
 
@@ -261,7 +377,19 @@ class SimulatedSubject:
 
     def emg_generator(self, rng: np.random.Generator, fs_cmd: float = 1000.0
                       ) -> EMGGenerator:
-        """A fresh stateful command-to-raw-EMG generator for one trial."""
+        """A fresh stateful command-to-raw-EMG generator for one trial.
+
+        Parameters
+        ----------
+        rng : numpy.random.Generator
+            Source of the EMG synthesis.
+        fs_cmd : float
+            Rate of the commands it is fed (Hz), the loop's 1 kHz.
+
+        Returns
+        -------
+        EMGGenerator
+        """
         bin_ticks = int(round(fs_cmd / self.settings.fs_out))
         synth = EMGSynth(self.settings.fs_out, np.asarray(self.spec.emg_gains),
                          np.asarray(self.spec.emg_noise), rng, self.settings.emg)
@@ -270,7 +398,26 @@ class SimulatedSubject:
     def to_trial(self, res: LoopResult, name: str, rng: np.random.Generator, *,
                  condition: str = "", keep_raw: bool = False) -> SimulatedTrial:
         """Process a loop result as the lab processes a recording: EMG envelopes at 100 Hz,
-        kinematics and torque labels from inverse dynamics."""
+        kinematics and torque labels from inverse dynamics.
+
+        Parameters
+        ----------
+        res : LoopResult
+            The trial's loop result (its EMG generated from ``rng`` unless it was
+            generated online).
+        name : str
+            The trial's name.
+        rng : numpy.random.Generator
+            Source of the EMG synthesis when the result holds no EMG.
+        condition : str
+            The trial's condition (e.g. ``"viscous"``).
+        keep_raw : bool
+            Whether the trial keeps the raw EMG of its recorded part.
+
+        Returns
+        -------
+        SimulatedTrial
+        """
         s = self.settings
         dec = int(round(res.fs / s.fs_out))
         n_bins = res.n // dec
@@ -314,7 +461,24 @@ class SimulatedSubject:
         """Human-arm inverse dynamics (N·m) by pinocchio RNEA, of shape (n, 2).
 
         ``held`` (n,) in [0, 1] weights the model with the hand load against the model
-        without it (1: load held over the whole sample)."""
+        without it (1: load held over the whole sample).
+
+        Parameters
+        ----------
+        q : ndarray of shape (n, 2)
+            Joint angles (rad).
+        dq : ndarray of shape (n, 2)
+            Joint velocities (rad/s).
+        ddq : ndarray of shape (n, 2)
+            Joint accelerations (rad/s²).
+        held : array of shape (n,), optional
+            Held fraction of the hand load (default 0: no load).
+
+        Returns
+        -------
+        ndarray of shape (n, 2)
+            Joint torque (N·m).
+        """
         import pinocchio as pin
 
         out = np.empty_like(q)
@@ -329,6 +493,18 @@ class SimulatedSubject:
         return out
 
     def subject_record(self, trials: list[Trial]) -> Subject:
+        """The dataset record of the subject.
+
+        Parameters
+        ----------
+        trials : list of Trial
+            Its trials.
+
+        Returns
+        -------
+        Subject
+            With :meth:`SubjectSpec.anthropometrics` and the simulated MVC recordings.
+        """
         return Subject(self.spec.id, self.spec.anthropometrics(), trials, self.mvc_recordings)
 
 
@@ -336,7 +512,28 @@ def simulate_subject(spec: SubjectSpec, *, n_trials: int = 10, tasks=(), raw: bo
                      able: AbleConfig | None = None, settings: SimSettings | None = None
                      ) -> Subject:
     """Simulate one subject: ``n_trials`` random-tracking trials in viscous mode (protocol
-    MJ) and one trial of each test task in ``tasks`` in transparent mode."""
+    MJ) and one trial of each test task in ``tasks`` in transparent mode.
+
+    Parameters
+    ----------
+    spec : SubjectSpec
+        The subject.
+    n_trials : int
+        Random-tracking trials in viscous mode (``T0`` .. ``T<n_trials − 1>``).
+    tasks : sequence of str
+        Test tasks of :func:`emgdz.sim.tasks.make_task`, one transparent-mode trial each.
+    raw : bool
+        Whether the trials keep their raw EMG.
+    able : AbleConfig, optional
+        Default :func:`load_able_config`.
+    settings : SimSettings, optional
+        Default ``SimSettings()``.
+
+    Returns
+    -------
+    Subject
+    """
+
     sim = SimulatedSubject(spec, able, settings)
     ss = np.random.SeedSequence(spec.seed)
     trials = []
