@@ -65,7 +65,21 @@ class TaskReference:
 
 
 def pad_reference(ref: TaskReference, pre: float, post: float) -> TaskReference:
-    """Add a hold of ``pre`` s at the start posture and ``post`` s at the end posture."""
+    """Add a hold of ``pre`` s at the start posture and ``post`` s at the end posture.
+
+    Parameters
+    ----------
+    ref : TaskReference
+        The reference (not modified).
+    pre, post : float
+        Hold before and after it (s); velocities and accelerations are zero there, the
+        load is that of the first and last sample.
+
+    Returns
+    -------
+    TaskReference
+        With ``events`` and ``crop`` shifted by the pre-roll.
+    """
     a, b = int(round(pre * ref.fs)), int(round(post * ref.fs))
 
     def hold(x, zero):
@@ -110,7 +124,22 @@ def random_tracking(geom: PlanarGeometry, rng: np.random.Generator,
                     s: TaskSettings = TaskSettings()) -> TaskReference:
     """Band-limited random joint references (low-passed white noise, rescaled into range).
     Two extra seconds are generated before the recorded 30 s (``crop``): the subject is
-    already tracking when recording starts."""
+    already tracking when recording starts.
+
+    Parameters
+    ----------
+    geom : PlanarGeometry
+        The arm's geometry (unused: the references are joint angles).
+    rng : numpy.random.Generator
+        Source of the white noise.
+    s : TaskSettings
+        Rate, duration, band limit and the joint range ``q_lo`` .. ``q_hi`` (rad).
+
+    Returns
+    -------
+    TaskReference
+        No load; ``crop`` excludes the 2-s lead.
+    """
     lead = int(round(2.0 * s.fs))
     n = int(round(s.duration * s.fs)) + lead
     pad = int(5 * s.fs)
@@ -147,12 +176,56 @@ def _from_path(geom, path, fs, name, load) -> TaskReference:
 
 def ptt(geom: PlanarGeometry, rng: np.random.Generator, s: TaskSettings = TaskSettings(),
         repeats: int = 3) -> TaskReference:
+    """Pure trajectory tracking: the star-shaped wrist path, ``repeats`` times, no load.
+
+    Parameters
+    ----------
+    geom : PlanarGeometry
+        The arm's geometry (the star is centred on the wrist at q = (0.9, 1.5) rad).
+    rng : numpy.random.Generator
+        Unused (the task is deterministic).
+    s : TaskSettings
+        Rate, ``star_radius`` (m) and ``star_period`` (s per star).
+    repeats : int
+        Number of stars.
+
+    Returns
+    -------
+    TaskReference
+
+    Raises
+    ------
+    ValueError
+        If a point of the path is out of the arm's reach.
+    """
     path = _star(geom, s, repeats)
     return _from_path(geom, path, s.fs, "ptt", np.zeros(len(path)))
 
 
 def ltt(geom: PlanarGeometry, rng: np.random.Generator, s: TaskSettings = TaskSettings(),
         repeats: int = 3) -> TaskReference:
+    """Load trajectory tracking: :func:`ptt`'s star while holding ``s.load_mass`` (kg).
+
+    Parameters
+    ----------
+    geom : PlanarGeometry
+        The arm's geometry.
+    rng : numpy.random.Generator
+        Unused (the task is deterministic).
+    s : TaskSettings
+        Rate, star size and period, and the load mass.
+    repeats : int
+        Number of stars.
+
+    Returns
+    -------
+    TaskReference
+
+    Raises
+    ------
+    ValueError
+        If a point of the path is out of the arm's reach.
+    """
     path = _star(geom, s, repeats)
     return _from_path(geom, path, s.fs, "ltt", np.full(len(path), s.load_mass))
 
@@ -172,7 +245,25 @@ def _point_to_point(geom, s, points, repeats):
 
 def rr(geom: PlanarGeometry, rng: np.random.Generator, s: TaskSettings = TaskSettings(),
        repeats: int = 5) -> TaskReference:
-    """Reach a high point, then return to a low point, ``repeats`` times."""
+    """Reach a high point, then return to a low point, ``repeats`` times.
+
+    Parameters
+    ----------
+    geom : PlanarGeometry
+        The arm's geometry (the points are the wrist at q = (1.6, 1.0) and (0.35, 1.4)
+        rad).
+    rng : numpy.random.Generator
+        Unused (the task is deterministic).
+    s : TaskSettings
+        Rate, ``reach_time`` and ``hold_time`` (s).
+    repeats : int
+        Number of reach-and-return cycles.
+
+    Returns
+    -------
+    TaskReference
+        No load.
+    """
     high = geom.wrist(np.array([[1.6, 1.0]]))[0]
     low = geom.wrist(np.array([[0.35, 1.4]]))[0]
     path, _ = _point_to_point(geom, s, [low, high], repeats)
@@ -182,7 +273,25 @@ def rr(geom: PlanarGeometry, rng: np.random.Generator, s: TaskSettings = TaskSet
 def pp(geom: PlanarGeometry, rng: np.random.Generator, s: TaskSettings = TaskSettings(),
        repeats: int = 5) -> TaskReference:
     """Pick 1.5 kg on the higher platform, place it on the lower one, pick it again and
-    return it, ``repeats`` times. The load is held between a pick and the next place."""
+    return it, ``repeats`` times. The load is held between a pick and the next place.
+
+    Parameters
+    ----------
+    geom : PlanarGeometry
+        The arm's geometry (the platforms are the wrist at q = (1.2, 1.2) and (0.5, 1.0)
+        rad).
+    rng : numpy.random.Generator
+        Unused (the task is deterministic).
+    s : TaskSettings
+        Rate, ``reach_time``, ``hold_time`` (s) and ``load_mass`` (kg).
+    repeats : int
+        Number of pick-and-place cycles.
+
+    Returns
+    -------
+    TaskReference
+        ``events`` holds the ``picks`` and ``places`` sample indices.
+    """
     upper = geom.wrist(np.array([[1.2, 1.2]]))[0]
     lower = geom.wrist(np.array([[0.5, 1.0]]))[0]
     path, marks = _point_to_point(geom, s, [upper, lower], repeats)
@@ -209,5 +318,29 @@ def make_task(name: str, geom: PlanarGeometry, rng: np.random.Generator,
               settings: TaskSettings = TaskSettings(), pad: tuple[float, float] = (1.0, 0.5)
               ) -> TaskReference:
     """Build the reference of a registered task (unknown names list the valid ones), with
-    ``pad`` seconds of hold before and after the recorded part."""
+    ``pad`` seconds of hold before and after the recorded part.
+
+    Parameters
+    ----------
+    name : str
+        A key of :data:`TASKS` (case-insensitive).
+    geom : PlanarGeometry
+        The arm's geometry.
+    rng : numpy.random.Generator
+        Source of the task's draws.
+    settings : TaskSettings
+        The task parameters.
+    pad : (float, float)
+        Hold before and after the task (s), :func:`pad_reference`.
+
+    Returns
+    -------
+    TaskReference
+
+    Raises
+    ------
+    ValueError
+        If ``name`` is unknown (the message lists the valid names).
+    """
+
     return pad_reference(lookup(TASKS, name, "task")(geom, rng, settings), *pad)
