@@ -155,7 +155,6 @@ def pi_tick(g, s, tau_r1, tau_r2, ti1, ti2, q1, q2):
     (float, float)
         Motor torque command per joint (N·m), clamped to the torque limits.
     """
-
     kp, ki, ff, il, dt = g[4], g[5], g[6], g[7], g[10]
     q12 = q1 + q2
     g2 = g[2] * math.sin(q12) + g[3] * math.cos(q12)

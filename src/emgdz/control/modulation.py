@@ -206,5 +206,4 @@ def strategy(name: str, **kw):
         If ``name`` is unknown (the message lists the valid names), or a parameter is
         out of range.
     """
-
     return lookup(STRATEGIES, name, "strategy")(**kw)

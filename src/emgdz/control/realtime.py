@@ -463,7 +463,6 @@ class AssistPipeline:
         ValueError
             If ``k1 < k0`` or ``out`` is not an array of shape (k1 − k0, 2).
         """
-
         k0, k1 = int(k0), int(k1)
         if k1 < k0:
             raise ValueError(f"k1 ({k1}) must be >= k0 ({k0})")

@@ -199,7 +199,6 @@ class Watchdog:
             The desired interaction torque (N·m) per joint of a valid sample, kept for
             :meth:`output`; ignored when ``valid`` is False.
         """
-
         self.since = 0
         if valid:
             self.good += 1

@@ -198,7 +198,6 @@ def resolve_inlet(name: str, timeout: float = 5.0):
     MissingExtraError
         If ``pylsl`` (the ``live`` extra) is not installed.
     """
-
     pylsl = _pylsl()
     found = pylsl.resolve_byprop("name", name, 1, float(timeout))
     if not found:

@@ -318,8 +318,7 @@ class LiveRunner:
             ``tau_hat_h_<joint>`` and ``tau_r_<joint>`` per joint, then
             ``watchdog_gain``, ``watchdog_armed``, ``watchdog_faults``, ``stream_faults``.
         """
-        return ([f"tau_hat_h_{j}" for j in joints]
- + [f"tau_r_{j}" for j in joints]
+        return ([f"tau_hat_h_{j}" for j in joints] + [f"tau_r_{j}" for j in joints]
                 + ["watchdog_gain", "watchdog_armed", "watchdog_faults", "stream_faults"])
 
 

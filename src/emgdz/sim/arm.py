@@ -435,7 +435,6 @@ def able_model(cfg) -> object:
     -------
     pinocchio.Model
     """
-
     import pinocchio as pin
 
     model = pin.Model()

@@ -180,7 +180,6 @@ class SimulatedAssistSource:
         infeasible : ndarray of bool, shape (n_bins,)
             Bins whose torque the muscles could not produce.
         """
-
         end = (n // self.gen.bin) * self.gen.bin
         if end > self.done:
             self._generate(end)

@@ -55,7 +55,6 @@ def cohort_specs(n_subjects: int, seed: int = 0) -> list[SubjectSpec]:
     ValueError
         If ``n_subjects`` is not a positive integer.
     """
-
     if int(n_subjects) != n_subjects or n_subjects < 1:
         raise ValueError(f"n_subjects ({n_subjects}) must be a positive integer")
     children = np.random.SeedSequence(int(seed)).spawn(int(n_subjects))

@@ -226,7 +226,6 @@ def mvc_excitation(fs: float, group: str, level: np.ndarray, duration: float = 4
     KeyError
         If ``group`` is neither ``"elbow"`` nor ``"shoulder"``.
     """
-
     n = int(duration * fs)
     t = np.arange(n) / fs
     env = np.clip(np.minimum((t - 1.0) / 0.3, (duration - 1.0 - t) / 0.3), 0, 1)

@@ -670,7 +670,6 @@ def muscle_geometry(muscles, q_mid=(0.8, 1.0)) -> tuple[np.ndarray, np.ndarray]:
         The posture (rad) the matrices are evaluated at.
 
     Returns
-
     -------
     rhat : ndarray of shape (10, 2)
         Unit moment-arm direction of each muscle (stretch per unit joint error).

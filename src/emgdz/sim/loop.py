@@ -781,7 +781,6 @@ class ViscousMode:
         B per joint (N·m·s/rad).
     """
 
-
     def __init__(self, plant: Plant, damping=(1.5, 0.8)):
         self.plant = plant
         self.b = (float(damping[0]), float(damping[1]))
@@ -873,7 +872,6 @@ class InteractionControl:
             Motor torque τ_m per joint and desired interaction torque τ_r per joint (N·m).
         """
         tr1, tr2 = (0.0, 0.0) if self.source is None else self.source.reference(k, q1, q2)
-
         tm1, tm2 = self.controller.tick(tr1, tr2, ti1, ti2, q1, q2)
         if self.limiter is not None:
             tm1, tm2 = self.limiter(tm1, tm2)

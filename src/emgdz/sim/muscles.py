@@ -275,7 +275,6 @@ class MuscleModel:
             Activations, with time constant ``tau_act`` while rising, ``tau_deact`` while
             falling.
         """
-
         out = np.empty_like(u)
         prev = u[0].copy()
         ka = 1 - np.exp(-dt / self.params.tau_act)

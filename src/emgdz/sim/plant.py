@@ -495,7 +495,6 @@ def gravity_flat(g, o, q1, q2):
     (float, float)
         Gravity torque per joint (N·m).
     """
-
     g1s, g1c, g2s, g2c = g[o], g[o + 1], g[o + 2], g[o + 3]
     q12 = q1 + q2
     g2 = g2s * math.sin(q12) + g2c * math.cos(q12)

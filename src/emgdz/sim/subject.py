@@ -533,7 +533,6 @@ def simulate_subject(spec: SubjectSpec, *, n_trials: int = 10, tasks=(), raw: bo
     -------
     Subject
     """
-
     sim = SimulatedSubject(spec, able, settings)
     ss = np.random.SeedSequence(spec.seed)
     trials = []

@@ -342,5 +342,4 @@ def make_task(name: str, geom: PlanarGeometry, rng: np.random.Generator,
     ValueError
         If ``name`` is unknown (the message lists the valid names).
     """
-
     return pad_reference(lookup(TASKS, name, "task")(geom, rng, settings), *pad)
