@@ -57,8 +57,27 @@ log = logging.getLogger("emgdz")
 R_RULES = ("max-abs-y", "norm-ball", "train-max-residual")
 
 
-def l_b(mae, norm_a, *, C: float, R: float, n: int, delta: float):
-    """Eq. (LB): L_B = MAE + 2 C ||a|| / sqrt(n) + 3 R sqrt(log(2/delta) / (2n))."""
+def l_b(mae, norm_a, *, C: float, R: float | np.ndarray, n: float, delta: float):
+    """Eq. (LB): L_B = MAE + 2 C ||a|| / sqrt(n) + 3 R sqrt(log(2/delta) / (2n)).
+
+    Parameters
+    ----------
+    mae, norm_a : float or array
+        Mean absolute training error (N·m) and ||a||, broadcast together.
+    C : float
+        Feature-norm bound max_i ||h_i||.
+    R : float or array
+        Loss range R >= |f_h(h) - y| (N·m); an array (broadcast with ``norm_a``) for the
+        norm-ball rule.
+    n : float
+        Sample size (an effective, non-integer one for dependent data).
+    delta : float
+        Failure probability.
+
+    Returns
+    -------
+    L_B : ndarray or numpy float (N·m), of the broadcast shape
+    """
     return (np.asarray(mae) + 2.0 * C / math.sqrt(n) * np.asarray(norm_a)
             + 3.0 * R * math.sqrt(math.log(2.0 / delta) / (2.0 * n)))
 

@@ -28,7 +28,7 @@ class CollapsingHandler(logging.StreamHandler):
     ``(the previous message was repeated N more times)`` when a different one arrives or the
     handler closes. A forked worker process collapses its own repeats."""
 
-    def __init__(self, stream=None):
+    def __init__(self, stream=None) -> None:
         super().__init__(stream)
         self._last: tuple[int, str] | None = None
         self._repeats = 0
@@ -164,7 +164,8 @@ def _plain_metavars() -> None:
             return shown
 
         display._emgdz = True  # type: ignore[attr-defined]
-        cls.display_type_rich = display
+        # deliberate monkeypatch of typer's help rendering (mypy forbids assigning methods)
+        cls.display_type_rich = display  # type: ignore[method-assign]
 
 
 _plain_metavars()

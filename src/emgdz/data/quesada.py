@@ -280,11 +280,13 @@ def _add_causal_envelopes(sdir: Path, trials: list[Trial], mvc: list[MVCRecordin
     m = mvc_from_recordings([r.emg_raw for r in mvc], mvc[0].fs, channels=list(muscles))
     for tr in need:
         where = sdir / protocol_folder(tr.task) / tr.name / "emgRaw.csv"
-        if abs(tr.fs_raw - mvc[0].fs) > 1e-9:
+        fs_raw = tr.fs_raw
+        assert fs_raw is not None  # Trial.__post_init__: fs_raw is required with emg_raw
+        if abs(fs_raw - mvc[0].fs) > 1e-9:
             raise EMGFileError(where, f"raw EMG at {tr.fs_raw} Hz but the MVC recordings are "
                                f"at {mvc[0].fs} Hz")
         try:
-            env = envelope(tr.emg_raw, tr.fs_raw, causal=True, mvc=m, fs_out=tr.fs,
+            env = envelope(tr.emg_raw, fs_raw, causal=True, mvc=m, fs_out=tr.fs,
                            channels=list(muscles))
         except ValueError as exc:
             raise EMGFileError(where, str(exc)) from None
@@ -453,6 +455,7 @@ def write_quesada(dataset: Dataset, root: str | Path, *, raw: bool = True) -> Pa
                           {"TIME": t,
                            **{m: tr.emg_causal[:, i] for i, m in enumerate(tr.muscles)}})
             if raw and tr.emg_raw is not None:
+                assert tr.fs_raw is not None  # Trial.__post_init__: required with emg_raw
                 tr_raw = np.arange(tr.emg_raw.shape[0]) / tr.fs_raw
                 write_csv(tdir / "emgRaw.csv",
                           {"TIME": tr_raw,

@@ -187,6 +187,7 @@ class Trial:
         n = min(int(n_samples), self.n_samples)
         raw = None
         if self.emg_raw is not None:
+            assert self.fs_raw is not None  # __post_init__: fs_raw is required with emg_raw
             raw = self.emg_raw[: int(round(n * self.fs_raw / self.fs))]
         return Trial(
             emg=self.emg[:n], q=self.q[:n], dq=self.dq[:n], tau=self.tau[:n],

@@ -21,6 +21,7 @@ from __future__ import annotations
 import logging
 from dataclasses import dataclass
 from pathlib import Path
+from typing import cast, overload
 
 import numpy as np
 from scipy import signal
@@ -40,6 +41,10 @@ _ENVELOPE_UNITS = {"mvc", "n/a", "", "au", "a.u."}
 RATE_TOLERANCE = 1e-3
 
 
+@overload
+def norm_unit(u: str) -> str: ...
+@overload
+def norm_unit(u: None) -> None: ...
 def norm_unit(u: str | None) -> str | None:
     """Canonical spelling of a unit string (``"µV"`` -> ``"uv"``, ``"N·m"`` -> ``"n.m"``)."""
     if u is None:
@@ -50,6 +55,10 @@ def norm_unit(u: str | None) -> str | None:
     return s
 
 
+@overload
+def unit_scale(kind: str, unit: str, where: str) -> float: ...
+@overload
+def unit_scale(kind: str, unit: None, where: str) -> None: ...
 def unit_scale(kind: str, unit: str | None, where: str) -> float | None:
     """Factor to SI (V, rad, N·m) for ``unit``; None when ``unit`` is None.
 
@@ -174,9 +183,9 @@ def find_channels(groups: list[Signals], labels: list[str], stream: str,
         idx[lab] = hits[0]
     gset = {g for g, _ in idx.values()}
     if len(gset) > 1:
-        where = {groups[g].group for g in gset}
+        in_groups = {groups[g].group for g in gset}
         raise EMGFileError(path, f"{stream} channels {labels} are in different groups "
-                           f"{sorted(where)} of the file; they must share one time base")
+                           f"{sorted(in_groups)} of the file; they must share one time base")
     g = gset.pop()
     return groups[g], [idx[lab][1] for lab in labels]
 
@@ -188,8 +197,7 @@ def _clip(names: list[str], n: int = 20) -> str:
 def _declared_unit(grp: Signals, cols: list[int], mapped: str | None, kind: str,
                    stream: str) -> str | None:
     """The unit the file declares for these columns, checked against the mapping's."""
-    file_units = {norm_unit(grp.units[c]) for c in cols}
-    file_units.discard(None)
+    file_units = {u for u in (norm_unit(grp.units[c]) for c in cols) if u is not None}
     if kind == "emg":
         file_units -= {"", "n/a"}
     if len(file_units) > 1:
@@ -200,7 +208,8 @@ def _declared_unit(grp: Signals, cols: list[int], mapped: str | None, kind: str,
     if fu is not None and mu is not None:
         sf = unit_scale(kind, fu, str(grp.path)) if fu not in _ENVELOPE_UNITS else None
         sm = unit_scale(kind, mu, "mapping") if mu not in _ENVELOPE_UNITS else None
-        if (sf is None) != (sm is None) or (sf is not None and not np.isclose(sf, sm)):
+        if (sf is None) != (sm is None) or (sf is not None and sm is not None
+                                           and not np.isclose(sf, sm)):
             raise EMGFileError(grp.path, f"{stream} unit {fu!r} in the file differs from the "
                                f"mapping's {stream}.unit {mapped!r}")
     return fu if fu is not None else mu
@@ -380,7 +389,8 @@ def assemble_trial(sources: dict[str, tuple[Path, list[Signals]]], mapping: Mapp
     vel_cols = [j.velocity for j in mapping.joints]
     vel = None
     if all(v is not None for v in vel_cols):
-        vel = _kin_stream(sources["angle"][1], sources["angle"][0], "velocity", vel_cols,
+        vel = _kin_stream(sources["angle"][1], sources["angle"][0], "velocity",
+                          cast(list[str], vel_cols),  # all not None: checked above
                           mapping, "velocity")
     elif any(v is not None for v in vel_cols):
         raise EMGFileError(mapping.source, "joints: give a velocity column for every joint or "

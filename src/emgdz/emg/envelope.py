@@ -32,6 +32,9 @@ from emgdz._core.validation import as_2d_float, check_finite, check_positive
 
 log = logging.getLogger("emgdz")
 
+#: One filter's block linear maps ``(O, T, A, G)`` (see :func:`_block_maps`).
+BlockMaps = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
+
 
 @dataclass(frozen=True)
 class EnvelopeParams:
@@ -210,7 +213,7 @@ class EnvelopeStream:
         self.channels = channels
         m = _check_mvc(mvc, self.n_channels, channels)
         self._inv_mvc = None if m is None else 1.0 / m
-        self._maps = None
+        self._maps: tuple[BlockMaps, BlockMaps] | None = None
         if self.fast_blocks:   # built at start-up, never inside the control loop
             L = self.decimation
             self._maps = (_block_maps(self._sos_bp, L), _block_maps(self._sos_lp, L))
@@ -277,9 +280,12 @@ class EnvelopeStream:
         """Fast path for one aligned block of ``decimation`` samples (a sensor packet at
         the output rate): the two filters as exact block linear maps (built once with
         ``sosfilt`` itself), a few small matrix products instead of two ``sosfilt`` calls."""
-        (Ob, Tb, Ab, Gb), (Ol, Tl, Al, Gl) = self._maps
+        maps, zi_bp = self._maps, self._zi_bp
+        # internal invariants: fast_blocks built the maps, process() set the band-pass state
+        assert maps is not None and zi_bp is not None
+        (Ob, Tb, Ab, Gb), (Ol, Tl, Al, Gl) = maps
         nb, nl = self._sos_bp.shape[0], self._sos_lp.shape[0]
-        zb = self._zi_bp.reshape(2 * nb, -1)
+        zb = zi_bp.reshape(2 * nb, -1)
         zl = self._zi_lp.reshape(2 * nl, -1)
         r = np.abs(Ob @ zb + Tb @ x)                       # rectified band-passed block
         out = Ol[:1] @ zl + Tl[:1] @ r                     # envelope at the block's start
@@ -289,7 +295,7 @@ class EnvelopeStream:
         return self._finish(x, out)
 
 
-def _block_maps(sos: np.ndarray, L: int):
+def _block_maps(sos: np.ndarray, L: int) -> BlockMaps:
     """Linear maps of ``sosfilt`` over a block of L samples, per channel: outputs
     ``y = O z0 + T u`` and final state ``z1 = A z0 + G u`` (z the flattened (n_sec, 2) zi).
     Built once per filter and block length (every stream of a run shares them; the
@@ -299,7 +305,7 @@ def _block_maps(sos: np.ndarray, L: int):
 
 
 @functools.lru_cache(maxsize=32)
-def _block_maps_of(sos_bytes: bytes, shape: tuple, L: int):
+def _block_maps_of(sos_bytes: bytes, shape: tuple, L: int) -> BlockMaps:
     sos = np.frombuffer(sos_bytes, dtype=float).reshape(shape).copy()
     maps = _build_block_maps(sos, L)
     for a in maps:
@@ -307,7 +313,7 @@ def _block_maps_of(sos_bytes: bytes, shape: tuple, L: int):
     return maps
 
 
-def _build_block_maps(sos: np.ndarray, L: int):
+def _build_block_maps(sos: np.ndarray, L: int) -> BlockMaps:
     ns = 2 * sos.shape[0]
     O, A = np.empty((L, ns)), np.empty((ns, ns))
     for i in range(ns):

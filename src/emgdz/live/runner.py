@@ -95,6 +95,7 @@ class StreamMonitor:
                 missing = int(round(d * self.fs)) - 1
                 faults.append("dropout")
                 hold = rows[-1] if rows else self._hold
+                assert hold is not None  # internal: the chunk that set self.last set _hold
                 rows.extend([hold] * missing)
                 self._recent = []                  # the rate window restarts after a gap
             elif d < 0.5 * self.period:
@@ -120,13 +121,15 @@ class StreamMonitor:
 class _RecordingModulation:
     """Wraps a modulation to remember τ̂_h per release index (public pipeline fields)."""
 
-    def __init__(self, inner):
+    def __init__(self, inner) -> None:
         self.inner = inner
         self.pipe: AssistPipeline | None = None
         self.estimates: dict[int, tuple[float, float]] = {}
 
     def pair(self, t1: float, t2: float) -> tuple[float, float]:
-        self.estimates[self.pipe.last_index] = (t1, t2)
+        pipe = self.pipe
+        assert pipe is not None  # internal: LiveRunner sets it before the pipeline runs
+        self.estimates[pipe.last_index] = (t1, t2)
         return self.inner.pair(t1, t2)
 
     def __call__(self, tau_hat):
@@ -191,8 +194,10 @@ class LiveRunner:
 
     # -- clock ----------------------------------------------------------------------------
     def _run_ticks_until(self, t: float) -> list[tuple]:
+        t0 = self.t0
+        assert t0 is not None  # internal: set by the first feed(), idle() checks it
         rows = []
-        k_end = int(math.floor((t - self.t0) / self.tick_dt + 1e-6))
+        k_end = int(math.floor((t - t0) / self.tick_dt + 1e-6))
         tps = self.pipe.ticks_per_sample
         wd = self.pipe.watchdog
         est = self.recorder.estimates
@@ -204,7 +209,7 @@ class LiveRunner:
                 hat = est.pop(i, (math.nan, math.nan))
                 for old in [j for j in est if j < i]:      # bounded: drop unreleased past
                     del est[old]
-                rows.append((self.t0 + k * self.tick_dt, *hat, *tau_r, wd.gain,
+                rows.append((t0 + k * self.tick_dt, *hat, *tau_r, wd.gain,
                              float(wd.armed), float(wd.faults), float(self.monitor.faults)))
             self.k_next += 1
         return rows
@@ -240,11 +245,13 @@ class LiveRunner:
                 self.pipe.push_raw(rows, start)
             else:
                 self.pipe.push_envelope(rows, start)
+        last = self.monitor.last
+        assert last is not None  # internal: a non-empty chunk's first sample sets it
         if local_now is not None:
-            off = local_now - float(self.monitor.last)
+            off = local_now - float(last)
             self.offset = off if self.offset is None else min(self.offset, off)
             self._last_local = local_now
-        return self._run_ticks_until(float(self.monitor.last))
+        return self._run_ticks_until(float(last))
 
     def idle(self, local_now: float) -> list[tuple]:
         """No data: after ``stale_grace`` s of local clock, run the ticks of the elapsed

@@ -333,7 +333,10 @@ def write_bids(dataset: Dataset, root: str | Path) -> Path:
             extra: dict[str, str | bool] = {"TaskName": tr.task, "TrialName": tr.name,
                                             "Condition": tr.condition}
             if use_raw:
-                raw = _raw_array(tr.emg_raw, tr.fs_raw, tr.muscles, s.anthropometrics)
+                emg_raw, fs_raw = tr.emg_raw, tr.fs_raw
+                # use_raw: every trial has emg_raw; Trial.__post_init__ requires fs_raw with it
+                assert emg_raw is not None and fs_raw is not None
+                raw = _raw_array(emg_raw, fs_raw, tr.muscles, s.anthropometrics)
             else:
                 raw = _raw_array(tr.emg, tr.fs, tr.muscles, s.anthropometrics)
                 extra["EMGDZEnvelope"] = True
