@@ -155,6 +155,7 @@ class AssistPipeline:
         self._cap = cap
         self._env = np.zeros((cap, n_ch))          # ring of envelope samples, by index
         self._idx = np.empty(self.window, dtype=np.int64)
+        self._win_offsets = np.arange(self.window, dtype=np.int64)
         self._seq = np.zeros((self.window, n_ch))
         self._rel_i = np.full(cap, -1, dtype=np.int64)   # ring of estimates to release
         self._rel_state = np.full(cap, _EMPTY, dtype=np.int8)
@@ -177,7 +178,7 @@ class AssistPipeline:
         self._need_restart = True
         self._run_start = 0            # envelope index where the current filter run began
         self._t_newest = -math.inf     # time of the newest valid raw sample (s)
-        self._last_k = None
+        self._last_k: int | None = None
         self._stale = True
         self._rel_i.fill(-1)
         self._rel_state.fill(_EMPTY)
@@ -345,7 +346,7 @@ class AssistPipeline:
             self._rel_state[s] = _NOT_READY
             return
         if tau_hat is None and self.sequence:
-            np.arange(j - self.window + 1, j + 1, out=self._idx)
+            np.add(self._win_offsets, j - self.window + 1, out=self._idx)   # j-W+1 .. j
             np.remainder(self._idx, self._cap, out=self._idx)
             np.take(self._env, self._idx, axis=0, out=self._seq)
             tau_hat = self.predictor.predict_into(self._seq)
