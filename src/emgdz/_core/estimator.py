@@ -12,6 +12,8 @@ from __future__ import annotations
 
 import importlib.util
 import inspect
+from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 
@@ -29,7 +31,7 @@ else:  # pragma: no cover - exercised only without scikit-learn
                           if p.name != "self" and p.kind != p.VAR_KEYWORD)
 
         def get_params(self, deep: bool = True) -> dict:
-            out = {}
+            out: dict[str, object] = {}
             for name in self._get_param_names():
                 value = getattr(self, name)
                 if deep and hasattr(value, "get_params") and not isinstance(value, type):
@@ -52,6 +54,8 @@ else:  # pragma: no cover - exercised only without scikit-learn
 
     class RegressorMixin:  # type: ignore[no-redef]
         """R² score, as ``sklearn.base.RegressorMixin.score``."""
+
+        predict: Callable[..., Any]   # the estimator's own (declared only, as in sklearn)
 
         def score(self, X, y, sample_weight=None) -> float:
             y = np.asarray(y, dtype=float)

@@ -153,7 +153,7 @@ def remove_stale(parent: str | Path, pattern: str) -> list[Path]:
     import shutil
 
     parent = Path(parent)
-    removed = []
+    removed: list[Path] = []
     if not parent.is_dir():
         return removed
     rx = re.compile(pattern)

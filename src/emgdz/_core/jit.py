@@ -32,6 +32,7 @@ import shutil
 import tempfile
 import time
 from pathlib import Path
+from types import ModuleType
 
 log = logging.getLogger("emgdz")
 
@@ -42,7 +43,7 @@ SOURCES = ("_core/jit.py", "sim/human.py", "sim/muscles.py", "sim/plant.py", "si
            "control/lowlevel.py", "control/safety.py", "control/realtime.py")
 
 _WANTED = os.environ.get("EMGDZ_JIT", "1").strip() != "0"
-_numba = None
+_numba: ModuleType | None = None
 if _WANTED:
     try:  # pragma: no cover - depends on the environment
         import numba as _numba

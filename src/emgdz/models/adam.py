@@ -71,7 +71,9 @@ class Adam:
             params = [self.params[i] for i in idx]
             m = [self.exp_avg[i] for i in idx]
             v = [self.exp_avg_sq[i] for i in idx]
-        grads = [p.grad for p in params]
+        # every p in params has a gradient (idx above): the filter only narrows the type
+        grads: list[torch.Tensor] | tuple[torch.Tensor, ...] = [
+            g for p in params if (g := p.grad) is not None]
         for i in idx:
             self.steps[i] += 1
         b1, b2 = self.beta1, self.beta2

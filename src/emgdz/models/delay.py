@@ -21,14 +21,15 @@ from __future__ import annotations
 
 import logging
 from collections.abc import Sequence
+from typing import cast
 
 import numpy as np
 
 log = logging.getLogger("emgdz")
 
 
-def lag_r2(trials: Sequence, muscles: Sequence[str], kind: str, lags: Sequence[int]
-           ) -> np.ndarray:
+def lag_r2(trials: Sequence, muscles: Sequence[str], kind: str,
+           lags: Sequence[int] | np.ndarray) -> np.ndarray:
     """R² (pooled over joints) of the least-squares map envelope(t − d) -> τ(t) (with
     intercept) for each lag d in samples (negative: envelopes from the future), on the
     given trials.
@@ -39,7 +40,22 @@ def lag_r2(trials: Sequence, muscles: Sequence[str], kind: str, lags: Sequence[i
     copies), then one small least-squares solve (minimum norm, so a flat channel is
     handled as :func:`numpy.linalg.lstsq` on the full design would), and RSS = TSS −
     cᵀβ. Equal to the full-design ``lstsq`` to rounding (tested to 1e-9 in R²); about
-    10× faster on a cohort's trials, where that design has 10⁵-10⁶ rows per lag."""
+    10× faster on a cohort's trials, where that design has 10⁵-10⁶ rows per lag.
+
+    Parameters
+    ----------
+    trials : sequence of Trial
+    muscles : sequence of str
+        The envelope channels, in order.
+    kind : str
+        Which envelopes (see :meth:`emgdz.data.Trial.envelopes`).
+    lags : sequence of int or integer array of shape (n_lags,)
+        Lags d in samples.
+
+    Returns
+    -------
+    r2 : ndarray of shape (n_lags,)
+    """
     lags = [int(d) for d in lags]
     lo, hi = min(lags), max(lags)
     parts = []
@@ -53,7 +69,8 @@ def lag_r2(trials: Sequence, muscles: Sequence[str], kind: str, lags: Sequence[i
     if not parts:
         raise ValueError(f"trials are too short for lags {lo}..{hi} samples")
     n = sum(y.shape[0] for _, y, _, _ in parts)
-    y_mean = sum(y.sum(axis=0) for _, y, _, _ in parts) / n
+    # parts is not empty (checked above): the sum is an array, not the start value 0
+    y_mean = cast(np.ndarray, sum(y.sum(axis=0) for _, y, _, _ in parts) / n)
     tss = sum(((y - y_mean) ** 2).sum() for _, y, _, _ in parts)
     m = parts[0][0].shape[1]
     out = np.empty(len(lags))

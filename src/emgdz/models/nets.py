@@ -60,7 +60,7 @@ class FNNFeatures(nn.Module):
     def __init__(self, n_in: int, hidden: int = 32, layers: int = 4, **_):
         super().__init__()
         mods, width = [], n_in
-        for _ in range(layers):
+        for _layer in range(layers):
             mods += [nn.Linear(width, hidden), nn.Tanh()]
             width = hidden
         self.net = nn.Sequential(*mods)
@@ -108,7 +108,9 @@ class TorqueModel(nn.Module):
     def __init__(self, features: nn.Module, n_joints: int = 2):
         super().__init__()
         self.features = features
-        self.head = nn.Linear(features.n_features, n_joints, bias=False)
+        # n_features is the feature module's int attribute; nn.Module.__getattr__ types
+        # every unknown attribute as Tensor | Module
+        self.head = nn.Linear(features.n_features, n_joints, bias=False)  # type: ignore[arg-type]
         nn.init.zeros_(self.head.weight)
 
     def forward(self, x):

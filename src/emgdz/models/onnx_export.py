@@ -168,7 +168,9 @@ def export_onnx(model, path: str | Path, *, opset: int = OPSET, t_dz=None) -> Pa
         # the legacy exporter's deprecation notice and its LSTM batch-size note (no initial
         # state is exported, so the ONNX LSTM starts from zeros for any batch size)
         warnings.simplefilter("ignore")
-        torch.onnx.export(module, (example,), buf, dynamo=False, opset_version=int(opset),
+        # torch.onnx.export writes to a file-like object too; its stub names only paths
+        torch.onnx.export(module, (example,), buf,  # type: ignore[arg-type]
+                          dynamo=False, opset_version=int(opset),
                           input_names=[INPUT], output_names=list(OUTPUTS),
                           dynamic_axes={INPUT: {0: "batch"}, OUTPUTS[0]: {0: "batch"},
                                         OUTPUTS[1]: {0: "batch"}})
