@@ -53,7 +53,7 @@ def environment(seed: int | None = None) -> dict[str, Any]:
     """Versions, git commit, seed, device and thread count, for ``env.json``."""
     import importlib.metadata as md
 
-    versions = {}
+    versions: dict[str, str | None] = {}
     for pkg in ("emgdz", "numpy", "scipy", "pandas", "torch", "pin", "example-robot-data",
                 "matplotlib", "typer", "safetensors"):
         try:

@@ -11,7 +11,7 @@ paper gives one. Tests check the data behind each figure, not pixels.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 
 import numpy as np
 
@@ -265,8 +265,9 @@ def assistance_types(results: Mapping, ax=None):
     t_dz, s = float(results["t_dz"]), float(results.get("s", 0.2))
     fig, ax = style.figure(1, 3, height=2.55, ax=ax, sharey=True)
     lim = float(np.quantile(np.abs(np.concatenate([tau_h, tau_hat])), 0.995)) * 1.05
-    conds = (("DA (T_dz = 0)", Direct()), (f"SCA (s = {s:g})", Scaled(s)),
-             (f"DZA (T_dz = {t_dz:.1f} N·m)", DeadZone(t_dz)))
+    conds: tuple[tuple[str, Callable[[np.ndarray], np.ndarray]], ...] = (
+        ("DA (T_dz = 0)", Direct()), (f"SCA (s = {s:g})", Scaled(s)),
+        (f"DZA (T_dz = {t_dz:.1f} N·m)", DeadZone(t_dz)))
     for a, (name, mod) in zip(ax[0], conds, strict=True):
         tau_r = mod(tau_hat)
         x = np.array([-lim, 0, lim])
@@ -296,9 +297,10 @@ def assistance_types(results: Mapping, ax=None):
         a.set_aspect("equal")
         a.set_xlabel("Human torque τ_h (N·m)")
     ax[0, 0].set_ylabel("Robot torque τ_r (N·m)")
+    model, joint = results.get("model"), results.get("joint")
     who = ", ".join(str(v) for v in (results.get("subject"),
-                                     MODEL_LABEL.get(results.get("model"), results.get("model")),
-                                     JOINT_TITLE.get(results.get("joint"), results.get("joint")))
+                                     None if model is None else MODEL_LABEL.get(model, model),
+                                     None if joint is None else JOINT_TITLE.get(joint, joint))
                     if v)
     if who:
         fig.suptitle(f"{who}: held-out random-tracking trials (shaded: matched region)")

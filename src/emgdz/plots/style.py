@@ -106,7 +106,7 @@ def figure(nrows: int = 1, ncols: int = 1, *, width: str | float = "page",
                              f"({nrows} x {ncols})")
         axes = axes.reshape(-1)[: nrows * ncols].reshape(nrows, ncols)
         return axes.flat[0].figure, axes
-    w = {"page": PAGE_WIDTH, "column": COLUMN_WIDTH}.get(width, width)
+    w = PAGE_WIDTH if width == "page" else COLUMN_WIDTH if width == "column" else width
     h = height if height is not None else 2.2 * nrows
     with plt.rc_context(_rc()):
         fig, axes = plt.subplots(nrows, ncols, figsize=(float(w), h), squeeze=False,

@@ -12,6 +12,7 @@ every number is computed from the results; the paper's values come from
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import Any
 
 import pandas as pd
 
@@ -31,10 +32,11 @@ from emgdz.report.markdown import (
 
 #: The last measured full reproduction (``emgdz evaluate`` with the defaults: 17 + 5
 #: simulated subjects, 10 trials of 30 s, five models), on the 2-core development machine.
-FULL_RUN = {"command": "emgdz evaluate --out runs", "seconds": 197.7,
-            "machine": "a 2-core CPU machine (2 worker processes, no GPU, numba installed; "
-                       "the default cohort already cached, simulating it takes about 20 s "
-                       "more; nothing else computing)"}
+FULL_RUN: dict[str, Any] = {
+    "command": "emgdz evaluate --out runs", "seconds": 197.7,
+    "machine": "a 2-core CPU machine (2 worker processes, no GPU, numba installed; "
+               "the default cohort already cached, simulating it takes about 20 s "
+               "more; nothing else computing)"}
 
 
 def write_report(run, res: dict, sections: Sequence[Section], title: str) -> None:
@@ -93,12 +95,12 @@ def _protocol_section(res: dict) -> list[str]:
     cfg = res["config"]
     p = paper.PROTOCOL
     g = res.get("guarantee")
-    test = g[g.split == "test"] if g is not None else None
     rows = []
     data = f"`{cfg['data']}` (public layout)" if cfg.get("data") else \
         "simulated cohort (ABLE arm + 8-muscle human arm), cached"
     rows.append(("Data", p["data"], data))
-    if test is not None:
+    if g is not None:
+        test = g[g.split == "test"]
         n_sub = test.subject.nunique()
         tasks = [t for t in ("ptt", "ltt", "rr", "pp") if t in set(g.split)]
         n_test = int(test.groupby("subject").n_test.first().mean()) if len(test) else 0
