@@ -94,6 +94,7 @@ def simulated_raw(subject: int, seed: int, duration: float):
     settings = SimSettings(tasks=TaskSettings(duration=float(duration)))
     subj = simulate_subject(spec, n_trials=1, raw=True, settings=settings)
     tr = subj.trials[0]
-    mvc = mvc_from_recordings([r.emg_raw for r in subj.mvc], tr.fs_raw,
-                              channels=tr.muscles)
-    return tr.emg_raw, float(tr.fs_raw), list(tr.muscles), mvc
+    fs_raw = tr.fs_raw
+    assert tr.emg_raw is not None and fs_raw is not None  # internal: simulated with raw=True
+    mvc = mvc_from_recordings([r.emg_raw for r in subj.mvc], fs_raw, channels=tr.muscles)
+    return tr.emg_raw, float(fs_raw), list(tr.muscles), mvc

@@ -27,12 +27,17 @@ it.
 from __future__ import annotations
 
 import logging
+import os
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pandas as pd
+
+if TYPE_CHECKING:
+    from emgdz.runs import RunDir
 
 log = logging.getLogger("emgdz")
 
@@ -442,12 +447,12 @@ def write_calibration(trials, out_dir: str | Path, **kwargs) -> pd.DataFrame:
     return write_calibration_table(df, out_dir)
 
 
-def write_calibration_table(df: pd.DataFrame, out_dir: str | Path) -> pd.DataFrame:
+def write_calibration_table(df: pd.DataFrame, out_dir: str | Path | RunDir) -> pd.DataFrame:
     """Write a :func:`calibration_table` to ``<out_dir>/tables/calibration.csv`` (and
-    ``.parquet``) atomically; return it."""
+    ``.parquet``) atomically; return it (``out_dir``: a folder or a run, its ``path``)."""
     from emgdz._core.io import write_table
 
-    out = Path(getattr(out_dir, "path", out_dir)) / "tables"
+    out = Path(out_dir if isinstance(out_dir, str | os.PathLike) else out_dir.path) / "tables"
     out.mkdir(parents=True, exist_ok=True)
     write_table(df, out / "calibration")
     return df
@@ -470,7 +475,7 @@ def read_calibration(path: str | Path) -> pd.DataFrame:
     for col in ("simulated", "subject_min", "subject_max", "n_subjects", "n_subjects_within"):
         if not pd.api.types.is_numeric_dtype(df[col]):
             raise ValueError(f"{path}: field {col!r} must be numeric")
-    within = []
+    within: list[bool | None] = []
     for i, v in enumerate(df["within"]):
         key = str(v).strip().lower()
         if key in ("true", "1", "1.0"):

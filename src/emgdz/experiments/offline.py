@@ -3,7 +3,7 @@ and the guarantee on unseen tasks)."""
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 import numpy as np
 
@@ -61,8 +61,9 @@ def joint_rows(model, trials: Sequence, *, split: str, predicted=None
     (n, n_joints)."""
     pred, tau, counts = (predictions(model, trials, counts=True) if predicted is None
                          else predicted)
-    mods = {"da": Direct(), "dza": DeadZone(model.t_dz),
-            **{f"sca{s:g}": Scaled(s) for s in SCA_FACTORS}}
+    mods: dict[str, Callable[[np.ndarray], np.ndarray]] = {
+        "da": Direct(), "dza": DeadZone(model.t_dz),
+        **{f"sca{s:g}": Scaled(s) for s in SCA_FACTORS}}
     lt = l_test(pred, tau)
     t_dz = model.t_dz
     th = getattr(model, "threshold", None)

@@ -220,7 +220,9 @@ def _run_one(fn: Callable, job: Job, context: dict, root: str, key: str = "",
         from emgdz._core.io import atomic_write_bytes
 
         buf = io.BytesIO()
-        np.savez_compressed(buf, **{k: np.asarray(v, dtype=float) for k, v in arrays.items()})
+        # the keys are array names; mypy matches a ** dict against allow_pickle: bool too
+        np.savez_compressed(buf, **{k: np.asarray(v, dtype=float)  # type: ignore[arg-type]
+                                    for k, v in arrays.items()})
         blob = buf.getvalue()
         atomic_write_bytes(folder / "arrays.npz", blob)
         extra["arrays_sha256"] = hashlib.sha256(blob).hexdigest()
@@ -431,7 +433,12 @@ def _job_contexts(jobs: Sequence[Job], context: dict,
     return {job.key: {**context, **extra.get(job.key, {})} for job in jobs}
 
 
-def _dispatch(executor, run: tuple, *, n_jobs: int, address: str | None,
+#: What :func:`_dispatch` runs: (fn, tasks, contexts, root, finished, keys, load).
+_Run = tuple[Callable, list[list[Job]], dict[str, dict], Path, Callable[[list[dict]], None],
+             dict[str, str], Callable | None]
+
+
+def _dispatch(executor, run: _Run, *, n_jobs: int, address: str | None,
               submitit: SubmititOptions | None, then: Callable[[object], None] | None
               ) -> None:
     """Run the tasks of ``run`` = (fn, tasks, contexts, root, finished, keys, load) on
@@ -564,8 +571,8 @@ def _run_futures(ex, fn, tasks, contexts, root, finished, keys, load, window: in
             if not queue and then is not None:
                 then(ex)
         if all(isinstance(f, Future) for f in running):
-            done, _ = wait(running, return_when=FIRST_COMPLETED)
-            done = list(done)
+            done_set, _ = wait(running, return_when=FIRST_COMPLETED)
+            done = list(done_set)
         elif all(callable(getattr(f, "done", None)) for f in running):
             done = [f for f in running if f.done()]
             if not done:
