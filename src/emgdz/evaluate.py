@@ -23,11 +23,11 @@ import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, TypeVar
+from typing import TYPE_CHECKING
 
 from emgdz import __version__
 from emgdz._core.io import atomic_write_text, check_output, remove_stale
-from emgdz._core.validation import check_option, lookup
+from emgdz._core.validation import check_option, filled, lookup
 from emgdz._core.workers import cores
 from emgdz.models.config import MODEL_NAMES
 from emgdz.runs import RunDir
@@ -39,7 +39,6 @@ if TYPE_CHECKING:
     from emgdz.report.markdown import Section
 
 log = logging.getLogger("emgdz")
-_V = TypeVar("_V")
 
 @dataclass(frozen=True)
 class Experiment:
@@ -204,26 +203,6 @@ class EvalConfig:
         return f"{kind}-{'quick-' if self.quick else ''}seed{self.seed}-{h.hexdigest()[:8]}"
 
 
-def _filled(value: _V | None, name: str) -> _V:
-    """A field of a resolved config (:meth:`EvalConfig.resolved` fills every None).
-
-    Parameters
-    ----------
-    value : object or None
-        The field's value.
-    name : str
-        The field's name (for the error).
-
-    Returns
-    -------
-    object
-        ``value``; a ``ValueError`` for None (a config that was not resolved).
-    """
-    if value is None:
-        raise ValueError(f"EvalConfig.{name} is None: use EvalConfig.resolved() first")
-    return value
-
-
 def cache_dir() -> Path:
     return Path(os.environ.get("EMGDZ_CACHE_DIR") or Path.home() / ".cache" / "emgdz")
 
@@ -286,7 +265,7 @@ def evaluate(kind: str = "all", config: EvalConfig = EvalConfig(), out: str | Pa
     check_output(out, expect="dir", inputs=[cfg.data])
     if cfg.data and any(e.checks_data for e in exps):
         # a bad file fails before any output
-        _check_data(Path(cfg.data), _filled(cfg.subjects, "subjects"))
+        _check_data(Path(cfg.data), filled("subjects", cfg.subjects))
     t0 = time.perf_counter()
     run = RunDir.create(out, "evaluate", run_id=config.key(kind), config=asdict(cfg),
                         seed=cfg.seed)
@@ -313,7 +292,7 @@ def evaluate(kind: str = "all", config: EvalConfig = EvalConfig(), out: str | Pa
 def _dataset(cfg: EvalConfig, res: dict) -> Path:
     """Experiment 1's dataset: ``--data`` or the default cohort (simulated once)."""
     data = Path(cfg.data) if cfg.data else default_cohort(
-        _filled(cfg.subjects, "subjects"), cfg.trials, _filled(cfg.duration, "duration"),
+        filled("subjects", cfg.subjects), cfg.trials, filled("duration", cfg.duration),
         cfg.seed)
     res["data"] = str(data)
     return data
@@ -489,15 +468,15 @@ def _experiment2(run: RunDir, cfg: EvalConfig, res: dict, progress: bool) -> Non
     # (experiment-2 tables only); both variants run in one sweep
     other = (cfg.envelopes[1] if len(cfg.envelopes) > 1 and cfg.envelopes[1] != "causal"
              else None)
-    out = run_assistance(run.path, n_subjects=_filled(cfg.assist_subjects, "assist_subjects"),
+    out = run_assistance(run.path, n_subjects=filled("assist_subjects", cfg.assist_subjects),
                          seed=cfg.seed, cohort_seed=cfg.seed,
-                         duration=_filled(cfg.duration, "duration"),
+                         duration=filled("duration", cfg.duration),
                          tasks=cfg.assist_tasks, executor=cfg.executor,
                          n_jobs=cfg.jobs, address=cfg.address, progress=progress,
                          submitit=cfg.submitit_options(), human=cfg.human,
                          model_overrides=cfg.model_overrides,
                          also=[(other, ("dza", "da", "tr"))] if other else ())
-    (df, thresholds), *rest = out if other else [out]
+    (df, thresholds), *rest = out if isinstance(out, list) else [out]   # a list with also
     res["assistance"] = df
     res["thresholds"] = thresholds
     res["orderings"] = orderings(df)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import logging
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -134,6 +135,7 @@ def train_run(data, subject: str, *, model: str = "4hnn", n_train: int = 3,
     for t in train:                  # before the run folder exists: nothing half-written
         t.envelopes(envelope)
     cfg = model_config(model, **over)
+    config: dict[str, Any]                # values of several types (mypy infers a union)
     config = {"envelope": envelope, "data": str(data), "format": fmt,
               "mapping": None if mapping is None else str(mapping), "subject": subject,
               "protocol": protocol,
@@ -155,6 +157,7 @@ def train_run(data, subject: str, *, model: str = "4hnn", n_train: int = 3,
                  tm.info["epochs"], [round(float(v), 3) for v in tm.l_b_star])
         rows, _ = joint_rows(tm, test, split="test")
         for row, b in zip(rows, tm.bounds, strict=True):
+            assert b.diagnostics is not None  # internal: train_model computes them
             row.update(diagnostic_fields(b.diagnostics, prefix="train_diag_"))
         summary = {"subject": subject, "model": cfg.family, "joints": rows,
                    "envelope": envelope, "delay": tm.info["delay"],
@@ -162,6 +165,7 @@ def train_run(data, subject: str, *, model: str = "4hnn", n_train: int = 3,
                    "threshold": tm.threshold_info.to_dict()}
         run.write_json("metrics.json", summary)
         for j, b in zip(tm.joints, tm.bounds, strict=True):
+            assert b.trace is not None  # internal: train_model keeps each head's trace
             atomic_write_text(run.file(f"lb_trace_{j}.csv"), b.trace.to_frame()
                               .to_csv(index=False))
         fig = plot_lb_trace(tm)

@@ -4,9 +4,11 @@ from __future__ import annotations
 
 import difflib
 from collections.abc import Iterable, Mapping
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
+
+_T = TypeVar("_T")
 
 
 def check_option(name: str, value: Any, allowed: Iterable[Any]) -> Any:
@@ -64,3 +66,24 @@ def check_positive(name: str, value: float) -> float:
     if not np.isfinite(v) or v <= 0:
         raise ValueError(f"{name} ({value}) must be a positive finite number")
     return v
+
+
+def filled(name: str, value: _T | None) -> _T:
+    """A field of a resolved config, whose ``resolved()`` fills every None default.
+
+    Parameters
+    ----------
+    name : str
+        The field's name, for the error.
+    value : object or None
+        The field's value.
+
+    Returns
+    -------
+    object
+        ``value`` itself; None raises ``ValueError`` (a config used before
+        ``resolved()``).
+    """
+    if value is None:
+        raise ValueError(f"{name} is None: the config was not resolved (call resolved())")
+    return value

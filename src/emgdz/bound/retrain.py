@@ -139,7 +139,8 @@ class BoundedLinearHead(RegressorMixin, BaseEstimator):
         m, the number of features seen in ``fit``.
     """
 
-    def __init__(self, *, delta: float = 0.05, R: float | None = None, lr: float | None = None,
+    def __init__(self, *, delta: float = 0.05, R: float | str | None = None,
+                 lr: float | None = None,
                  max_steps: int = 100_000, stop: str = "first", trace: str = "stop"):
         self.delta = delta
         self.R = R

@@ -222,6 +222,7 @@ def choose_threshold(rule: str, level: float | None, bounds: Sequence, *,
     pac = r.name.startswith("trial-pac")
     b = DEFAULT_BETA if (beta is None and pac) else beta
     if r.name.endswith("-matched"):
+        assert errs is not None  # internal: every *-matched rule needs_calibration
         if calibration_tau_hat is None or len(calibration_tau_hat) != len(errs):
             raise ValueError(f"--threshold {r.name} needs the calibration estimates "
                              "tau_hat (calibration_tau_hat) beside the errors")

@@ -66,7 +66,7 @@ def train(
     from emgdz.workflows import train_run
 
     check_option("--envelope", envelope, list(ENVELOPE_KINDS))
-    R = r_rule
+    R: str | float | None = r_rule          # a rule name or a number
     if r_rule is not None and r_rule not in R_RULES:
         try:
             R = float(r_rule)

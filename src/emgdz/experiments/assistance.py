@@ -109,6 +109,7 @@ def assistance_job(job: Job, context: dict) -> dict:
                              np.random.default_rng(s_loop), np.random.default_rng(s_emg),
                              session=key, ref=refs[task])
         tr = sim.to_trial(res, "T0", np.random.default_rng(s_post), condition=cond).trial
+        assert res.ref.crop is not None  # TaskReference.__post_init__ fills it
         i0, i1 = res.ref.crop
         sl = slice(i0, i1)
         wrist = sim.geometry.wrist(tr.q)
@@ -122,7 +123,8 @@ def assistance_job(job: Job, context: dict) -> dict:
                "cocontraction": float(res.c[sl].mean()),
                "stiffness": res.stiffness[sl].mean(axis=0).tolist(),
                "tau_h_abs_mean": np.abs(res.tau_h[sl]).mean(axis=0).tolist(),
-               "watchdog_faults": int(res.pipeline.watchdog.faults)}
+               # pipeline: set on the result by Subject.run_assist (dynamic attribute)
+               "watchdog_faults": int(res.pipeline.watchdog.faults)}  # type: ignore[attr-defined]
         for j, name in enumerate(("shoulder", "elbow")):
             row[f"p_ma_{name}"] = float(p_ma[j])
             row[f"pci_{name}"] = float(pc[j])
@@ -200,7 +202,7 @@ def online_guarantee(res, model, trial) -> dict:
     given = assistance_given(tau_r, tau_h)
     p_ra = reversed_probability(tau_r, tau_h)
     p_ea = excessive_probability(tau_r, tau_h)
-    out = {"online_samples": int(ok.sum())}
+    out: dict[str, float] = {"online_samples": int(ok.sum())}
     # the model on the recorded trial's causal envelopes (what the pipeline computes,
     # whatever the envelopes the model was trained on), aligned to loop samples; evaluated
     # with the pipeline's float64 numpy export, so the two differ only by the streaming
@@ -241,7 +243,7 @@ def run_assistance(out: str | Path, *, n_subjects: int = 5, seed: int = 0,
                    model: str = "4hnn", human: dict | None = None,
                    envelope: str = "causal", threshold: dict | None = None, submitit=None,
                    model_overrides: dict | None = None, also=()
-                   ) -> tuple[pd.DataFrame, dict]:
+                   ) -> tuple[pd.DataFrame, dict] | list[tuple[pd.DataFrame, dict]]:
     """Run experiment 2 as a resumable sweep (one job per subject). ``human`` overrides
     fields of :class:`~emgdz.sim.human.HumanParams` for every subject and condition alike
     (for sensitivity studies; the default is the documented model). ``envelope``: the

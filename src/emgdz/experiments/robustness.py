@@ -62,6 +62,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from emgdz._core.validation import filled
 from emgdz.experiments.sweep import Job, run_jobs
 from emgdz.plots.robustness import driver_heatmap, outcome_distributions
 from emgdz.runs import RunDir
@@ -199,14 +200,16 @@ class RobustnessConfig:
         from emgdz.sim.tasks import TEST_TASKS
 
         r = self.resolved()
-        for name, v in (("draws", r.draws), ("subjects", r.subjects), ("jobs", r.jobs)):
+        draws, subjects = filled("draws", r.draws), filled("subjects", r.subjects)
+        duration = filled("duration", r.duration)
+        for name, v in (("draws", draws), ("subjects", subjects), ("jobs", r.jobs)):
             if int(v) != v or v < 1:
                 raise ValueError(f"{name} ({v}) must be a positive integer")
-        if r.draws < 2:
-            raise ValueError(f"draws ({r.draws}) must be at least 2 (a fraction and a rank "
+        if draws < 2:
+            raise ValueError(f"draws ({draws}) must be at least 2 (a fraction and a rank "
                              "correlation need several draws)")
-        if not (math.isfinite(r.duration) and r.duration > 0):
-            raise ValueError(f"duration ({r.duration}) must be a positive number of seconds")
+        if not (math.isfinite(duration) and duration > 0):
+            raise ValueError(f"duration ({duration}) must be a positive number of seconds")
         if not r.tasks:
             raise ValueError("tasks is empty; give at least one of "
                              f"{list(TEST_TASKS)}")
@@ -597,11 +600,11 @@ def drivers(outcomes: pd.DataFrame, params, outcome_cols=None) -> pd.DataFrame:
             block.append({"outcome": oc, "parameter": p, "n": n, "rho": rho, "p_value": pv,
                           "eta2": first_order_index(x, y, b or None),
                           "eta2_null": (b - 1) / (n - 1) if n > 1 else float("nan")})
-        pv = np.array([r["p_value"] for r in block])
-        adj = np.full(pv.shape, np.nan)
-        ok = np.isfinite(pv)
+        pvals = np.array([r["p_value"] for r in block])
+        adj = np.full(pvals.shape, np.nan)
+        ok = np.isfinite(pvals)
         if ok.any():
-            adj[ok] = false_discovery_control(pv[ok], method="bh")
+            adj[ok] = false_discovery_control(pvals[ok], method="bh")
         for r, a in zip(block, adj, strict=True):
             r["p_bh"] = float(a)
         rows += block
@@ -636,13 +639,14 @@ def robustness_study(run: RunDir, cfg: RobustnessConfig, progress: bool = False)
     import matplotlib.pyplot as plt  # lazy: matplotlib only when figures are drawn
 
     table = ranges_table()
-    draws = sample_draws(cfg.draws, seed=cfg.seed, method=cfg.method)
+    draws = sample_draws(filled("draws", cfg.draws), seed=cfg.seed, method=cfg.method)
     log.info("robustness: %d draw(s) x %d subject(s) x %d task(s) x %d conditions "
              "(%s over %d parameters, seed %d)", cfg.draws, cfg.subjects, len(cfg.tasks),
              len(CONDITIONS), cfg.method, len(table), cfg.seed)
-    rows = run_draws(run.path, draws, n_subjects=cfg.subjects, seed=cfg.seed,
-                     duration=cfg.duration, tasks=cfg.tasks, executor=cfg.executor,
-                     n_jobs=cfg.jobs, address=cfg.address, progress=progress)
+    rows = run_draws(run.path, draws, n_subjects=filled("subjects", cfg.subjects),
+                     seed=cfg.seed, duration=filled("duration", cfg.duration),
+                     tasks=cfg.tasks, executor=cfg.executor, n_jobs=cfg.jobs,
+                     address=cfg.address, progress=progress)
     params = list(table.parameter)
     res_draws = draws.merge(draw_outcomes(rows), on="draw", validate="one_to_one")
     summary = summarise(res_draws)

@@ -218,11 +218,13 @@ def run_thresholds_experiment(run, data: Path, cfg, res: dict, progress: bool) -
 
         root = study_root(run.path, {"closed_loop": CLOSED_LOOP_RULE,
                                      "conditions": CLOSED_LOOP_CONDITIONS})
-        cl, th = run_assistance(root, n_subjects=cfg.assist_subjects, seed=cfg.seed,
-                                cohort_seed=cfg.seed, duration=cfg.duration,
-                                tasks=cfg.assist_tasks, conditions=CLOSED_LOOP_CONDITIONS,
-                                executor=cfg.executor, n_jobs=cfg.jobs, address=cfg.address,
-                                progress=progress, threshold=CLOSED_LOOP_RULE)
+        pair = run_assistance(root, n_subjects=cfg.assist_subjects, seed=cfg.seed,
+                              cohort_seed=cfg.seed, duration=cfg.duration,
+                              tasks=cfg.assist_tasks, conditions=CLOSED_LOOP_CONDITIONS,
+                              executor=cfg.executor, n_jobs=cfg.jobs, address=cfg.address,
+                              progress=progress, threshold=CLOSED_LOOP_RULE)
+        assert isinstance(pair, tuple)  # internal: without ``also``, one (df, t_dz) pair
+        cl, th = pair
         flat = cl.drop(columns=["emg_mean", "emg_max", "tau_h_abs_mean"])
         res["thresholds_closed_loop"] = closed_loop_summary(flat)
         res["thresholds_closed_loop_rows"] = flat

@@ -36,6 +36,7 @@ from __future__ import annotations
 import dataclasses
 import logging
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -303,7 +304,7 @@ def run_validate(out: str | Path, *, n_subjects: int = 3, seed: int = 0, cohort_
     (fields of :class:`~emgdz.sim.tasks.TaskSettings`) shrink the protocol for tests; the
     defaults are the documented protocol."""
     jobs = [Job("validate", f"S{i + 1}", "human", seed) for i in range(int(n_subjects))]
-    ctx = {"cohort_seed": cohort_seed, "duration": float(duration)}
+    ctx: dict[str, Any] = {"cohort_seed": cohort_seed, "duration": float(duration)}
     if protocol:
         ctx["protocol"] = {k: (list(v) if isinstance(v, tuple) else v)
                            for k, v in protocol.items()}

@@ -177,9 +177,10 @@ def validate_meta(meta: Any, path: Path):
     env = c.get(meta, "envelope")
     if env not in ENVELOPE_KINDS:
         raise c.fail("envelope", f"{env!r} must be one of {list(ENVELOPE_KINDS)}")
-    cfg = ModelConfig(**{k: int(v) if k in ("hidden", "max_epochs", "patience",
-                                            "batch_size", "max_steps") else v
-                         for k, v in cfg_d.items()})
+    values: dict[str, Any] = {k: int(v) if k in ("hidden", "max_epochs", "patience",
+                                                 "batch_size", "max_steps") else v
+                              for k, v in cfg_d.items()}    # each value checked above
+    cfg = ModelConfig(**values)
     muscles = c.names("muscles", c.get(meta, "muscles"), MAX_MUSCLES)
     joints = c.names("joints", c.get(meta, "joints"), MAX_JOINTS)
     fs = c.number("fs", c.get(meta, "fs"), 0.0, MAX_FS, lo_open=True)
@@ -257,7 +258,8 @@ def expected_tensors(cfg, n_muscles: int, n_joints: int) -> tuple[dict, int]:
     with torch.device("meta"):
         net = build_net(cfg, n_muscles, n_joints)
     spec = {f"net.{k}": ("F32", tuple(v.shape)) for k, v in net.state_dict().items()}
-    m = int(net.features.n_features)
+    # n_features: the feature module's int (nn.Module.__getattr__ types it Tensor | Module)
+    m = int(net.features.n_features)  # type: ignore[arg-type]
     spec["bound.coef"] = ("F64", (m, n_joints))
     spec["input.mean"] = ("F64", (n_muscles,))
     spec["input.std"] = ("F64", (n_muscles,))

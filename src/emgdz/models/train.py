@@ -12,6 +12,7 @@ import time
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import torch
@@ -24,6 +25,10 @@ from emgdz.models.config import ModelConfig, model_config
 from emgdz.models.families import FAMILIES
 from emgdz.models.nets import TorqueModel
 from emgdz.models.windows import lag_samples, make_inputs, stack_trials
+
+if TYPE_CHECKING:
+    from emgdz.bound.retrain import BoundTrace
+    from emgdz.bound.thresholds import Threshold
 
 log = logging.getLogger("emgdz")
 
@@ -41,7 +46,7 @@ class JointBound:
     lr: float
     n: int
     train_mae: float
-    trace: object = field(default=None, repr=False)
+    trace: BoundTrace | None = field(default=None, repr=False)
     R_rule: str = "max-abs-y"
     #: premise diagnostics of the training residuals (:mod:`emgdz.bound.diagnostics`)
     diagnostics: dict | None = field(default=None, repr=False)
@@ -83,7 +88,7 @@ class TrainedModel:
         self._numpy = None
         #: The chosen dead-zone thresholds (:class:`emgdz.bound.Threshold`); ``None`` is
         #: the paper's rule, T_dz = 2 L_B* (Remark 1).
-        self.threshold = None
+        self.threshold: Threshold | None = None
 
     # --- inference -----------------------------------------------------------------------
     @property
@@ -148,7 +153,9 @@ class TrainedModel:
             for i in range(0, Xn.shape[0], 8192):
                 out.append(self.net.features(torch.from_numpy(np.ascontiguousarray(
                     Xn[i:i + 8192]))).double().numpy())
-        return np.concatenate(out) if out else np.empty((0, self.net.features.n_features))
+        # n_features: the feature module's int (nn.Module.__getattr__ types it Tensor | Module)
+        return np.concatenate(out) if out else np.empty(
+            (0, self.net.features.n_features))  # type: ignore[type-var]
 
     def predict_emg(self, emg: np.ndarray, *, pad: bool = True) -> tuple[np.ndarray, int]:
         """τ̂_h of shape (n, n_joints) for envelopes of shape (n_samples, n_muscles) in the
@@ -356,18 +363,18 @@ def train_model(trials: Sequence, *, model: str | ModelConfig = "4hnn",
     X, Y, counts = stack_trials(trials, muscles, delay=delay, window=window,
                                 sequence=cfg.sequence, kind=envelope)
     n_val = sum(counts[-val_trials:]) if len(trials) > val_trials else 0
-    model = fit_arrays(X, Y, model=cfg, muscles=muscles, joints=trials[0].joints, fs=fs,
-                       n_val=n_val, random_state=random_state, n_threads=n_threads,
-                       progress=progress, envelope=envelope, counts=counts)
-    model.info = {"train_trials": [t.name for t in trials], **model.info,
+    trained = fit_arrays(X, Y, model=cfg, muscles=muscles, joints=trials[0].joints, fs=fs,
+                         n_val=n_val, random_state=random_state, n_threads=n_threads,
+                         progress=progress, envelope=envelope, counts=counts)
+    trained.info = {"train_trials": [t.name for t in trials], **trained.info,
                   "envelope": envelope, "delay": delay_info,
                   "train_seconds": round(time.perf_counter() - t0, 3),
                   "subject": trials[0].subject}
     log.debug("trained %s on %s (%d samples, %d epochs) in %.1f s: L_B* = %s N·m",
               cfg.family, ",".join(t.name for t in trials), X.shape[0],
-              model.info["epochs"], time.perf_counter() - t0,
-              np.round(model.l_b_star, 3).tolist())
-    return model
+              trained.info["epochs"], time.perf_counter() - t0,
+              np.round(trained.l_b_star, 3).tolist())
+    return trained
 
 
 def fit_arrays(X: np.ndarray, Y: np.ndarray, *, model: ModelConfig, muscles: Sequence[str],
@@ -423,15 +430,15 @@ def fit_arrays(X: np.ndarray, Y: np.ndarray, *, model: ModelConfig, muscles: Seq
             # h has no parameters (MVLR: h(x) = [x, 1]): stage 1 could only fit the head,
             # which stage 2 refits from a = 0 on the same features, so it is skipped
             epochs = 0
-        model = TrainedModel(cfg, net, muscles, joints, fs, x_mean, x_std, [],
-                             envelope=envelope)
-        H = model.features(X)
+        trained = TrainedModel(cfg, net, muscles, joints, fs, x_mean, x_std, [],
+                               envelope=envelope)
+        H = trained.features(X)
         svd = np.linalg.svd(H, full_matrices=False)         # shared by the joints' heads
-        model.bounds = [_bounded_head(H, Y[:, j], cfg, counts, fs, svd)
-                        for j in range(Y.shape[1])]
-        model.info = {"epochs": epochs, "random_state": int(random_state),
-                      "n_train": int(X.shape[0])}
-        return model
+        trained.bounds = [_bounded_head(H, Y[:, j], cfg, counts, fs, svd)
+                          for j in range(Y.shape[1])]
+        trained.info = {"epochs": epochs, "random_state": int(random_state),
+                        "n_train": int(X.shape[0])}
+        return trained
     finally:
         torch.set_num_threads(old_threads)
 

@@ -90,8 +90,9 @@ class MuscleModel:
             [_ELBOW_CM.get(m, zero) for m in MUSCLES]).T / 100.0, extrapolate=False)
 
         # the interpolants' breakpoints and power-basis coefficients for _arms_kernel
-        self._pp = tuple(np.ascontiguousarray(a, dtype=float)
-                         for a in (self._sh.x, self._sh.c, self._el.x, self._el.c))
+        x_sh, c_sh, x_el, c_el = (np.ascontiguousarray(a, dtype=float)
+                                  for a in (self._sh.x, self._sh.c, self._el.x, self._el.c))
+        self._pp = (x_sh, c_sh, x_el, c_el)
 
     def moment_arms(self, q: np.ndarray) -> np.ndarray:
         """Moment arms R of shape (n, 2, 10) in m for q of shape (n, 2) (rad).

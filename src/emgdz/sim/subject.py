@@ -256,7 +256,7 @@ class SimulatedSubject:
         source = SimulatedAssistSource(pipeline, self.emg_generator(rng_emg), block=block)
         res = self.run(task, "assist", rng, source=source, session=session, ref=ref)
         res.emg_raw, res.activations, res.infeasible = source.finish(res.n)
-        res.pipeline = pipeline
+        res.pipeline = pipeline  # type: ignore[attr-defined]  # dynamic: assist runs only
         return res
 
     def emg_generator(self, rng: np.random.Generator, fs_cmd: float = 1000.0
@@ -276,6 +276,7 @@ class SimulatedSubject:
         n_bins = res.n // dec
         if res.emg_raw is not None:            # recorded online during the loop
             raw, a, infeasible = res.emg_raw, res.activations, res.infeasible
+            assert a is not None and infeasible is not None  # set with emg_raw (run_assist)
         else:
             raw, a, infeasible = self.emg_generator(rng, res.fs)(
                 res.tau_cmd[: n_bins * dec], res.q[: n_bins * dec], res.c[: n_bins * dec])
@@ -295,6 +296,7 @@ class SimulatedSubject:
         # its held fraction, low-passed, weights the with-load dynamics
         held = np.clip(down((res.load > 0).astype(float)), 0.0, 1.0)
         ddq = np.gradient(dq, 1.0 / s.fs_out, axis=0)
+        assert res.ref.crop is not None  # TaskReference.__post_init__ fills it
         i0, i1 = (-(-c // dec) for c in res.ref.crop)  # recorded part, 100 Hz samples
         i1 = min(i1, env.shape[0], env_c.shape[0], q.shape[0])
         sl = slice(i0, i1)

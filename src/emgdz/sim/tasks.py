@@ -74,6 +74,7 @@ def pad_reference(ref: TaskReference, pre: float, post: float) -> TaskReference:
         return np.concatenate([np.repeat(first, a, axis=0), x, np.repeat(last, b, axis=0)])
 
     events = {k: [i + a for i in v] for k, v in ref.events.items()}
+    assert ref.crop is not None  # TaskReference.__post_init__ fills it
     c0, c1 = ref.crop
     return TaskReference(hold(ref.q, False), hold(ref.dq, True), hold(ref.ddq, True),
                          hold(ref.load, False), ref.fs, ref.name, events, (c0 + a, c1 + a),
