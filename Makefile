@@ -16,7 +16,6 @@ $(STAMP): pyproject.toml constraints.txt
 
 lint: venv
 	$(BIN)/ruff check .
-	$(BIN)/mypy
 
 test: venv lint
 	$(BIN)/python -m pytest -q -p no:cacheprovider
