@@ -27,7 +27,7 @@ from typing import TYPE_CHECKING
 
 from emgdz import __version__
 from emgdz._core.io import atomic_write_text, check_output, remove_stale
-from emgdz._core.validation import check_option, lookup
+from emgdz._core.validation import check_option, filled, lookup
 from emgdz._core.workers import cores
 from emgdz.models.config import MODEL_NAMES
 from emgdz.runs import RunDir
@@ -223,9 +223,10 @@ class EvalConfig:
                 d.pop(k)
         from emgdz.sim import SIM_VERSION
 
-        h = hashlib.sha256(json.dumps([kind, d, __version__, SIM_VERSION],
-                                      sort_keys=True).encode())
-        return f"{kind}-{'quick-' if self.quick else ''}seed{self.seed}-{h.hexdigest()[:8]}"
+        digest = hashlib.sha256(json.dumps([kind, d, __version__, SIM_VERSION],
+                                           sort_keys=True).encode())
+        return (f"{kind}-{'quick-' if self.quick else ''}seed{self.seed}-"
+                f"{digest.hexdigest()[:8]}")
 
 
 def cache_dir() -> Path:
@@ -308,7 +309,8 @@ def evaluate(kind: str = "all", config: EvalConfig = EvalConfig(), out: str | Pa
     cfg = config.resolved()
     check_output(out, expect="dir", inputs=[cfg.data])
     if cfg.data and any(e.checks_data for e in exps):
-        _check_data(Path(cfg.data), cfg.subjects)       # a bad file fails before any output
+        # a bad file fails before any output
+        _check_data(Path(cfg.data), filled("subjects", cfg.subjects))
     t0 = time.perf_counter()
     run = RunDir.create(out, "evaluate", run_id=config.key(kind), config=asdict(cfg),
                         seed=cfg.seed)
@@ -335,7 +337,8 @@ def evaluate(kind: str = "all", config: EvalConfig = EvalConfig(), out: str | Pa
 def _dataset(cfg: EvalConfig, res: dict) -> Path:
     """Experiment 1's dataset: ``--data`` or the default cohort (simulated once)."""
     data = Path(cfg.data) if cfg.data else default_cohort(
-        cfg.subjects, cfg.trials, cfg.duration, cfg.seed)
+        filled("subjects", cfg.subjects), cfg.trials, filled("duration", cfg.duration),
+        cfg.seed)
     res["data"] = str(data)
     return data
 
@@ -510,14 +513,15 @@ def _experiment2(run: RunDir, cfg: EvalConfig, res: dict, progress: bool) -> Non
     # (experiment-2 tables only); both variants run in one sweep
     other = (cfg.envelopes[1] if len(cfg.envelopes) > 1 and cfg.envelopes[1] != "causal"
              else None)
-    out = run_assistance(run.path, n_subjects=cfg.assist_subjects, seed=cfg.seed,
-                         cohort_seed=cfg.seed, duration=cfg.duration,
+    out = run_assistance(run.path, n_subjects=filled("assist_subjects", cfg.assist_subjects),
+                         seed=cfg.seed, cohort_seed=cfg.seed,
+                         duration=filled("duration", cfg.duration),
                          tasks=cfg.assist_tasks, executor=cfg.executor,
                          n_jobs=cfg.jobs, address=cfg.address, progress=progress,
                          submitit=cfg.submitit_options(), human=cfg.human,
                          model_overrides=cfg.model_overrides,
                          also=[(other, ("dza", "da", "tr"))] if other else ())
-    (df, thresholds), *rest = out if other else [out]
+    (df, thresholds), *rest = out if isinstance(out, list) else [out]   # a list with also
     res["assistance"] = df
     res["thresholds"] = thresholds
     res["orderings"] = orderings(df)

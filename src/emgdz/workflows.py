@@ -295,6 +295,7 @@ def _train_into(run: RunDir, subject: str, cfg, split: tuple[list, list, list], 
              tm.info["epochs"], [round(float(v), 3) for v in tm.l_b_star])
     rows, _ = joint_rows(tm, test, split="test")
     for row, b in zip(rows, tm.bounds, strict=True):
+        assert b.diagnostics is not None  # internal: train_model computes them
         row.update(diagnostic_fields(b.diagnostics, prefix="train_diag_"))
     summary = {"subject": subject, "model": cfg.family, "joints": rows,
                "envelope": options.envelope, "delay": tm.info["delay"],
@@ -302,6 +303,7 @@ def _train_into(run: RunDir, subject: str, cfg, split: tuple[list, list, list], 
                "threshold": tm.threshold_info.to_dict()}
     run.write_json("metrics.json", summary)
     for j, b in zip(tm.joints, tm.bounds, strict=True):
+        assert b.trace is not None  # internal: train_model keeps each head's trace
         atomic_write_text(run.file(f"lb_trace_{j}.csv"), b.trace.to_frame()
                           .to_csv(index=False))
     fig = plot_lb_trace(tm)

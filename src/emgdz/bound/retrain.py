@@ -58,7 +58,7 @@ log = logging.getLogger("emgdz")
 R_RULES = ("max-abs-y", "norm-ball", "train-max-residual")
 
 
-def l_b(mae, norm_a, *, C: float, R: float, n: int, delta: float):
+def l_b(mae, norm_a, *, C: float, R: float | np.ndarray, n: float, delta: float):
     """Eq. (LB): L_B = MAE + 2 C ||a|| / sqrt(n) + 3 R sqrt(log(2/delta) / (2n)).
 
     Parameters
@@ -70,9 +70,9 @@ def l_b(mae, norm_a, *, C: float, R: float, n: int, delta: float):
         ``||a||``, the norm of the head (broadcast with ``mae``).
     C : float
         ``max_i ||h_i||`` over the training features.
-    R : float
+    R : float or array
         Bound on the loss ``|f_h(h) − y|`` (N·m).
-    n : int
+    n : float
         Number of training samples (``> 0``; a float effective size is accepted).
     delta : float
         Confidence in (0, 1): the bound holds with probability at least ``1 − delta``.
@@ -143,7 +143,8 @@ class BoundedLinearHead(RegressorMixin, BaseEstimator):
         m, the number of features seen in ``fit``.
     """
 
-    def __init__(self, *, delta: float = 0.05, R: float | None = None, lr: float | None = None,
+    def __init__(self, *, delta: float = 0.05, R: float | str | None = None,
+                 lr: float | None = None,
                  max_steps: int = 100_000, stop: str = "first", trace: str = "stop"):
         self.delta = delta
         self.R = R

@@ -85,7 +85,7 @@ def _model_settings(model: str, envelope: str, r_rule: str | None, config, sets
     from emgdz.data.schema import ENVELOPE_KINDS
 
     check_option("--envelope", envelope, list(ENVELOPE_KINDS))
-    R: str | float | None = r_rule
+    R: str | float | None = r_rule          # a rule name or a number
     if r_rule is not None and r_rule not in R_RULES:
         try:
             R = float(r_rule)

@@ -163,6 +163,7 @@ def assistance_job(job: Job, context: dict) -> dict:
         wrist = sim.geometry.wrist(tr.q)
         rows.append({"subject": job.subject, "task": task, "condition": cond, "order": rank,
                      "envelope": envelope, **_trial_metrics(res, tr, wrist, model)})
+        assert res.ref.crop is not None  # TaskReference.__post_init__ fills it
         i0, i1 = res.ref.crop
         dec = slice(i0, i1, 10)
         sk = f"{task}-{cond}"
@@ -296,7 +297,7 @@ def online_guarantee(res, model, trial) -> dict:
     given = assistance_given(tau_r, tau_h)
     p_ra = reversed_probability(tau_r, tau_h)
     p_ea = excessive_probability(tau_r, tau_h)
-    out = {"online_samples": int(ok.sum())}
+    out: dict[str, float] = {"online_samples": int(ok.sum())}
     # the model on the recorded trial's causal envelopes (what the pipeline computes,
     # whatever the envelopes the model was trained on), aligned to loop samples; evaluated
     # with the pipeline's float64 numpy export, so the two differ only by the streaming
@@ -337,7 +338,7 @@ def run_assistance(out: str | Path, *, n_subjects: int = 5, seed: int = 0,
                    model: str = "4hnn", human: HumanParams | dict | None = None,
                    envelope: str = "causal", threshold: dict | None = None, submitit=None,
                    model_overrides: dict | None = None, also=()
-                   ) -> tuple[pd.DataFrame, dict]:
+                   ) -> tuple[pd.DataFrame, dict] | list[tuple[pd.DataFrame, dict]]:
     """Run experiment 2 as a resumable sweep (one job per subject). ``human``: the
     :class:`~emgdz.sim.human.HumanParams` of every subject and condition alike, or a mapping
     of the fields that differ from the documented model (for sensitivity studies; the

@@ -154,9 +154,10 @@ def validate_meta(meta: Any, path: Path) -> ModelConfig:
     env = c.get(meta, "envelope")
     if env not in ENVELOPE_KINDS:
         raise c.fail("envelope", f"{env!r} must be one of {list(ENVELOPE_KINDS)}")
-    cfg = ModelConfig(**{k: int(v) if k in ("hidden", "max_epochs", "patience",
-                                            "batch_size", "max_steps") else v
-                         for k, v in cfg_d.items()})
+    values: dict[str, Any] = {k: int(v) if k in ("hidden", "max_epochs", "patience",
+                                                 "batch_size", "max_steps") else v
+                              for k, v in cfg_d.items()}    # each value checked above
+    cfg = ModelConfig(**values)
     muscles, joints = _check_layout(c, meta, cfg, float(cfg_d["delay"]),
                                     float(cfg_d["window"]))
     _check_normalisation(c, meta, muscles)
@@ -297,7 +298,8 @@ def expected_tensors(cfg, n_muscles: int, n_joints: int) -> tuple[dict, int]:
     with torch.device("meta"):
         net = build_net(cfg, n_muscles, n_joints)
     spec = {f"net.{k}": ("F32", tuple(v.shape)) for k, v in net.state_dict().items()}
-    m = int(net.features.n_features)
+    # n_features: the feature module's int (nn.Module.__getattr__ types it Tensor | Module)
+    m = int(net.features.n_features)  # type: ignore[arg-type]
     spec["bound.coef"] = ("F64", (m, n_joints))
     spec["input.mean"] = ("F64", (n_muscles,))
     spec["input.std"] = ("F64", (n_muscles,))
