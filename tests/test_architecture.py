@@ -60,3 +60,35 @@ def test_a_cycle_inside_a_package_breaks_the_contract(tmp_path):
     res = _lint(tree)
     assert res.returncode != 0
     assert "No cycles are allowed in emgdz.bound" in res.stdout
+
+
+def _function_level_imports():
+    import ast
+
+    for p in sorted((ROOT / "src" / "emgdz").rglob("*.py")):
+        lines = p.read_text().splitlines()
+        tree = ast.parse("\n".join(lines))
+        for fn in ast.walk(tree):
+            if not isinstance(fn, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                continue
+            for node in ast.walk(fn):
+                bodies = [getattr(node, f, None) for f in ("body", "orelse", "finalbody")]
+                for body in [b for b in bodies if isinstance(b, list)]:
+                    block: list = []
+                    for stmt in body + [None]:
+                        if isinstance(stmt, (ast.Import, ast.ImportFrom)):
+                            block.append(stmt)
+                            continue
+                        if block:
+                            first, last = block[0].lineno, block[-1].end_lineno
+                            text = lines[first - 2:last]        # the line above, the block
+                            yield p, first, any("# lazy:" in t for t in text)
+                        block = []
+
+
+def test_function_level_imports_say_why():
+    """An import inside a function is kept only for an optional extra or a heavy module
+    (the CLI parses first; ``import emgdz.x`` loads no more than it needs), and says so in a
+    ``# lazy:`` comment on the import or on the line above its block."""
+    bare = [f"{p.relative_to(ROOT)}:{ln}" for p, ln, ok in _function_level_imports() if not ok]
+    assert not bare, "function-level imports without a '# lazy:' reason:\n" + "\n".join(bare)

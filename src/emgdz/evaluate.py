@@ -19,6 +19,7 @@ import json
 import logging
 import os
 import re
+import shutil
 import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
@@ -29,8 +30,12 @@ from emgdz import __version__
 from emgdz._core.io import atomic_write_text, check_output, remove_stale
 from emgdz._core.validation import check_option, filled, lookup
 from emgdz._core.workers import cores
+from emgdz.experiments import paper
+from emgdz.experiments.sweep import _OPEN_POOL, Job, SubmititOptions, load_arrays, process_pool
 from emgdz.models.config import MODEL_NAMES
+from emgdz.plots import guarantee_online as gfigs
 from emgdz.runs import RunDir
+from emgdz.sim import SIM_VERSION
 from emgdz.sim.human import HumanParams, from_overrides, overrides_of
 
 if TYPE_CHECKING:
@@ -187,8 +192,6 @@ class EvalConfig:
             human=human)
 
     def submitit_options(self):
-        from emgdz.experiments.sweep import SubmititOptions
-
         return SubmititOptions(**dict(self.submitit))
 
     def key(self, kind: str) -> str:
@@ -221,7 +224,6 @@ class EvalConfig:
         for k in ("model_overrides", "human"):           # keys of runs without overrides
             if not d[k]:                                  # stay what they were
                 d.pop(k)
-        from emgdz.sim import SIM_VERSION
 
         digest = hashlib.sha256(json.dumps([kind, d, __version__, SIM_VERSION],
                                            sort_keys=True).encode())
@@ -254,9 +256,9 @@ def default_cohort(n_subjects: int, n_trials: int, duration: float, seed: int) -
         ``~/.cache/emgdz``), named by the emgdz and simulator versions and these settings;
         an existing complete one is reused.
     """
-    from emgdz.sim import SIM_VERSION
+    # lazy: numba, pandas, pyarrow, scipy (importing this module does not load it)
     from emgdz.sim.cohort import simulate_cohort
-    from emgdz.sim.tasks import TEST_TASKS
+    from emgdz.sim.tasks import TEST_TASKS  # lazy: scipy (importing this module does not load it)
 
     name = (f"cohort-v{__version__}-sim{SIM_VERSION}-seed{seed}-{n_subjects}x{n_trials}-"
             f"{duration:g}s")
@@ -272,7 +274,6 @@ def default_cohort(n_subjects: int, n_trials: int, duration: float, seed: int) -
     simulate_cohort(n_subjects, n_trials, seed=seed, tasks=TEST_TASKS, out=tmp,
                     duration=duration, overwrite=True)
     atomic_write_text(tmp / ".complete", "ok\n")
-    import shutil
 
     if (root / ".complete").is_file():      # another process finished first
         shutil.rmtree(tmp)
@@ -321,7 +322,7 @@ def evaluate(kind: str = "all", config: EvalConfig = EvalConfig(), out: str | Pa
         for e in exps:
             e.run_function()(run, cfg, res, progress)
         res["seconds"] = round(time.perf_counter() - t0, 1)
-        from emgdz.report.writer import write_report
+        from emgdz.report.writer import write_report  # lazy: optional dependency
 
         write_report(run, res, report_sections(kind), report_title(kind))
         run.write_json("metrics.json", _summary(res))
@@ -352,6 +353,7 @@ def _run_sca(run: RunDir, cfg: EvalConfig, res: dict, progress: bool) -> None:
 
 
 def _run_thresholds(run: RunDir, cfg: EvalConfig, res: dict, progress: bool) -> None:
+    # lazy: pandas, pyarrow, scipy, sklearn (importing this module does not load it)
     from emgdz.experiments.thresholds import run_thresholds_experiment
 
     run_thresholds_experiment(run, _dataset(cfg, res), cfg, res, progress)
@@ -360,11 +362,15 @@ def _run_thresholds(run: RunDir, cfg: EvalConfig, res: dict, progress: bool) -> 
 def _check_data(data: Path, n_subjects: int) -> None:
     """Read (and so validate) the files experiment 1 will read, before a run folder exists:
     the first ``n_subjects`` subjects, MJ and the test-task protocols, without raw EMG."""
+    # lazy: pandas, pyarrow, scipy (importing this module does not load it)
     from emgdz.data import load_quesada
+
+    # lazy: pandas, pyarrow, scipy (importing this module does not load it)
     from emgdz.data.quesada import _subject_dirs
-    from emgdz.sim.tasks import TEST_TASKS
+    from emgdz.sim.tasks import TEST_TASKS  # lazy: scipy (importing this module does not load it)
 
     if not data.is_dir():
+        # lazy: pandas, pyarrow, scipy (importing this module does not load it)
         from emgdz.data import EMGFileError
 
         raise EMGFileError(data, "dataset folder does not exist")
@@ -382,7 +388,6 @@ def _summary(res: dict) -> dict:
 
 def _open_pool():
     """The process pool of this run (:func:`_pool`), or None when it runs without one."""
-    from emgdz.experiments.sweep import _OPEN_POOL
 
     return _OPEN_POOL.get("ex")
 
@@ -390,7 +395,10 @@ def _open_pool():
 def _calibration(data: Path, sids) -> pd.DataFrame:
     """The calibration table (:func:`emgdz.experiments.calibration.calibration_table`) of
     the subjects' random-tracking trials; run in a worker of the pool."""
+    # lazy: pandas, pyarrow, scipy (importing this module does not load it)
     from emgdz.data import load_quesada
+
+    # lazy: pandas, pyarrow (importing this module does not load it)
     from emgdz.experiments.calibration import calibration_table
 
     mj = load_quesada(data, subjects=sids, protocol=["MJ"], raw=False, mvc=False)
@@ -400,10 +408,8 @@ def _calibration(data: Path, sids) -> pd.DataFrame:
 def _pool(cfg: EvalConfig):
     """One local process pool for every sweep of the run (``--executor process`` with
     more than one job: workers forked once, torch imported once); else nothing."""
-    import contextlib
 
     if cfg.executor == "process" and int(cfg.jobs) > 1:
-        from emgdz.experiments.sweep import process_pool
 
         return process_pool(int(cfg.jobs))
     return contextlib.nullcontext()
@@ -411,11 +417,15 @@ def _pool(cfg: EvalConfig):
 
 def _experiment1(run: RunDir, data: Path, cfg: EvalConfig, kind: str, res: dict,
                  progress: bool) -> None:
+    # lazy: pandas, pyarrow, scipy (importing this module does not load it)
     from emgdz.data.quesada import _subject_dirs
+
+    # lazy: pandas, pyarrow (importing this module does not load it)
     from emgdz.experiments.guarantee import run_guarantee, violations
 
     sids = [p.name for p in _subject_dirs(data)][: cfg.subjects]
     models = list(cfg.models) if kind != "sca" else ["4hnn"]
+    # lazy: pandas, pyarrow, scipy (importing this module does not load it)
     from emgdz.data.schema import ENVELOPE_KINDS
 
     for e in cfg.envelopes:
@@ -456,6 +466,7 @@ def _experiment1(run: RunDir, data: Path, cfg: EvalConfig, kind: str, res: dict,
     test = df[df.split == "test"]
     specs = _experiment1_figures(run, df, test, hists, cfg, kind, models, sids, primary)
     run.figures(specs, executor=pool)
+    # lazy: pandas, pyarrow (importing this module does not load it)
     from emgdz.experiments.calibration import write_calibration_table
 
     table = calibration[0].result() if calibration else _calibration(data, sids)
@@ -465,10 +476,10 @@ def _experiment1(run: RunDir, data: Path, cfg: EvalConfig, kind: str, res: dict,
 def _experiment1_figures(run: RunDir, df, test, hists: dict, cfg: EvalConfig, kind: str,
                          models: list[str], sids: list[str], primary: str) -> list:
     """Experiment 1's figures as (name, draw, args, kwargs), to be drawn together."""
-    from emgdz.experiments import paper
+    # lazy: pandas, pyarrow (importing this module does not load it)
     from emgdz.experiments.guarantee import ERROR_BINS, job_kind
-    from emgdz.experiments.sweep import Job, load_arrays
-    from emgdz.plots import guarantee_online as gfigs
+
+    # lazy: pandas, pyarrow, scipy, sklearn (importing this module does not load it)
     from emgdz.plots import paper as figs
 
     specs = []                              # (name, draw, args, kwargs), drawn together
@@ -505,7 +516,10 @@ def _experiment1_figures(run: RunDir, df, test, hists: dict, cfg: EvalConfig, ki
 
 
 def _experiment2(run: RunDir, cfg: EvalConfig, res: dict, progress: bool) -> None:
+    # lazy: pandas, pyarrow, scipy, sklearn (importing this module does not load it)
     from emgdz.experiments.assistance import orderings, run_assistance
+
+    # lazy: pandas, pyarrow, scipy, sklearn (importing this module does not load it)
     from emgdz.plots import paper as figs
 
     # with two envelope kinds, the same closed loop with a model trained on the other one
@@ -535,7 +549,6 @@ def _experiment2(run: RunDir, cfg: EvalConfig, res: dict, progress: bool) -> Non
         res["assistance_other"] = flat_o
         run.write_table(flat_o, f"tables/assistance_{other}")
     run.write_table(flat, "tables/assistance")
-    from emgdz.plots import guarantee_online as gfigs
 
     run.figures([("assistance", figs.assistance_figure, (df,), {}),
                  ("online_vs_offline", gfigs.online_vs_offline, (df,), {})],
@@ -567,7 +580,10 @@ def run_robustness(config: RobustnessConfig | None = None, out: str | Path = "ru
         ``report.md`` / ``report.html`` and ``metrics.json``. Rerunning the same settings
         resumes finished jobs.
     """
+    # lazy: pandas, pyarrow (importing this module does not load it)
     from emgdz.experiments.robustness import RobustnessConfig, ranges_table, robustness_study
+
+    # lazy: pandas, pyarrow (importing this module does not load it)
     from emgdz.report.writer import write_report
 
     config = RobustnessConfig() if config is None else config

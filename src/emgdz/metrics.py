@@ -13,7 +13,7 @@ and −|τ_r − τ_h| on E_a; L_test is the mean absolute error.
 from __future__ import annotations
 
 import numpy as np
-from scipy import stats
+from scipy import signal, stats
 
 MATCHED, REVERSED, EXCESSIVE = 0, 1, 2
 EVENT_NAMES = ("M_a", "R_a", "E_a")
@@ -279,7 +279,6 @@ def error_summary(tau_hat, tau_h) -> dict:
 
 def _smooth(p, fs: float, cutoff: float | None) -> np.ndarray:
     """Zero-phase 4th-order Butterworth low-pass of a path (no-op for ``cutoff=None``)."""
-    from scipy import signal
 
     p = np.asarray(p, dtype=float)
     if cutoff:

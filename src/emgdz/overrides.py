@@ -30,6 +30,8 @@ from typing import Any
 
 import yaml
 
+from emgdz._core.io import jsonable as _jsonable
+
 
 def _fields(obj: Any) -> dict[str, dataclasses.Field]:
     return {f.name: f for f in dataclasses.fields(obj)}
@@ -309,7 +311,6 @@ def as_dict(sections: Mapping[str, Any]) -> dict[str, Any]:
     dict
         Section name -> plain data (:func:`emgdz._core.io.jsonable`).
     """
-    from emgdz._core.io import jsonable as _jsonable
 
     return {k: _jsonable(v) for k, v in sections.items()}
 

@@ -13,15 +13,21 @@ from __future__ import annotations
 
 import contextlib
 import datetime as _dt
+import hashlib
+import importlib.metadata as md
+import inspect
 import json
 import logging
 import os
 import platform
 import re
 import subprocess
+import sys
 from pathlib import Path
 from typing import Any
 
+import emgdz.plots
+from emgdz import __version__
 from emgdz._core.io import (
     DONE,
     atomic_write_bytes,
@@ -31,6 +37,7 @@ from emgdz._core.io import (
     write_table,
     write_yaml,
 )
+from emgdz.plots.style import render
 
 log = logging.getLogger("emgdz")
 
@@ -64,7 +71,6 @@ def environment(seed: int | None = None) -> dict[str, Any]:
         ``git_commit`` (:func:`git_commit`), ``seed``, ``device`` (``"cuda"`` or ``"cpu"``),
         ``torch_threads``, ``cpu_count`` and ``created`` (UTC, ISO 8601).
     """
-    import importlib.metadata as md
 
     versions: dict[str, str | None] = {}
     for pkg in ("emgdz", "numpy", "scipy", "pandas", "torch", "pin", "example-robot-data",
@@ -74,7 +80,7 @@ def environment(seed: int | None = None) -> dict[str, Any]:
         except md.PackageNotFoundError:
             versions[pkg] = None
     try:
-        import torch
+        import torch  # lazy: optional dependency
 
         threads = torch.get_num_threads()
         device = "cuda" if torch.cuda.is_available() else "cpu"
@@ -89,8 +95,6 @@ def environment(seed: int | None = None) -> dict[str, Any]:
 
 
 def _sha256(path: Path) -> str:
-    import hashlib
-
     return hashlib.sha256(Path(path).read_bytes()).hexdigest()
 
 
@@ -112,9 +116,7 @@ def render_figure(folder, name: str, draw, args=(), kwargs=None) -> None:
     kwargs : dict, optional
         Keyword arguments of ``draw`` (default none).
     """
-    import matplotlib.pyplot as plt
-
-    from emgdz.plots.style import render
+    import matplotlib.pyplot as plt  # lazy: matplotlib (importing this module does not load it)
 
     fig = draw(*args, **(kwargs or {}))
     try:
@@ -129,13 +131,10 @@ def render_figure(folder, name: str, draw, args=(), kwargs=None) -> None:
 def _figure_key(draw, args, kwargs) -> str:
     """The digest of a figure's inputs and of the code that draws it (RunDir.figure): the
     source of every module of :mod:`emgdz.plots` and of ``draw``'s own module."""
-    import inspect
-    import sys
 
-    import matplotlib
+    import matplotlib  # lazy: matplotlib (importing this module does not load it)
 
-    import emgdz.plots
-    from emgdz import __version__
+    # lazy: pandas, pyarrow (importing this module does not load it)
     from emgdz._core.digest import digest
 
     files = sorted(Path(emgdz.plots.__file__).parent.glob("*.py"))
@@ -314,7 +313,6 @@ class RunDir:
         list of pathlib.Path
             The PNG and the PDF.
         """
-        from emgdz.plots.style import render
 
         return [atomic_write_bytes(self.file(f"figures/{name}.{ext}"), render(fig, ext))
                 for ext in ("png", "pdf")]

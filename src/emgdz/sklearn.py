@@ -143,6 +143,7 @@ class EMGTorqueRegressor(RegressorMixin, BaseEstimator):
             ``fs``, a ``window`` the family cannot take, ``X`` whose columns are not a multiple
             of the window, or fewer than 2 rows.
         """
+        # lazy: torch, tqdm (importing this module does not load it)
         from emgdz.models.train import fit_arrays
 
         if not 0 <= float(self.validation_fraction) < 1:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import logging
 from dataclasses import dataclass
 from pathlib import Path
@@ -11,7 +12,13 @@ import pandas as pd
 
 from emgdz._core.io import atomic_write_text, check_output, require_complete
 from emgdz.bound.thresholds import DEFAULT_CALIBRATION_TRIALS, ThresholdSpec
-from emgdz.data import load_quesada
+from emgdz.control import DeadZone
+from emgdz.data import EMGFileError, load, load_quesada
+from emgdz.data.load import detect_format
+from emgdz.data.quesada import PROTOCOL_TASKS, protocol_folder
+from emgdz.experiments.offline import diagnostic_fields, joint_rows
+from emgdz.models import model_config
+from emgdz.plots.bound import plot_lb_trace
 from emgdz.runs import RunDir
 
 log = logging.getLogger("emgdz")
@@ -61,7 +68,6 @@ def split_trials(trials, n_train: int, calibration=None, *, extra=()) -> tuple[l
                              "at least one must be left to test")
         cal = rest[:calibration]
     else:
-        from emgdz.data.quesada import protocol_folder
 
         dup = sorted({n for n in calibration if list(calibration).count(n) > 1})
         if dup:
@@ -221,7 +227,6 @@ def train_subject(data, subject: str, spec: ThresholdSpec,
     (Path, dict)
         The run folder and the metrics summary (``metrics.json``).
     """
-    from emgdz.models import model_config
 
     check_output(options.out, expect="dir", inputs=[data])
     train, cal, test = _subject_split(data, subject, spec, options)
@@ -280,9 +285,8 @@ def _train_into(run: RunDir, subject: str, cfg, split: tuple[list, list, list], 
     """Train ``cfg`` on the training trials, set ``spec``'s threshold, test, and write the
     model, ``metrics.json``, the L_B traces and their figure into ``run``; returns the
     metrics summary."""
-    from emgdz.experiments.offline import diagnostic_fields, joint_rows
+    # lazy: torch, tqdm (importing this module does not load it)
     from emgdz.models import train_model
-    from emgdz.plots.bound import plot_lb_trace
 
     train, cal, test = split
     tm = train_model(train, model=cfg, random_state=options.seed, n_threads=options.threads,
@@ -319,9 +323,6 @@ def _subject_trials(data, subject: str, protocol: str, fmt: str, mapping,
     """The trials of ``subject`` for ``protocol``; ``raw`` reads raw EMG and the MVC
     recordings of the public layout (the source of causal envelopes without
     emgCausal.csv)."""
-    from emgdz.data import load
-    from emgdz.data.load import detect_format
-    from emgdz.data.quesada import PROTOCOL_TASKS
 
     if fmt == "quesada" or (fmt == "auto" and mapping is None
                             and detect_format(data) == "quesada"):
@@ -377,10 +378,8 @@ def predict_run(run, data, out, *, subject: str | None = None, protocol: str = "
         When ``out`` is a folder or would overwrite the data or a run file, or no subject is
         given or recorded.
     """
-    import json
 
-    from emgdz.control import DeadZone
-    from emgdz.data import EMGFileError
+    # lazy: torch, tqdm (importing this module does not load it)
     from emgdz.models import TrainedModel
 
     run = Path(run)
@@ -394,8 +393,6 @@ def predict_run(run, data, out, *, subject: str | None = None, protocol: str = "
     subject = subject or cfg.get("info", {}).get("subject")
     if not subject:
         raise ValueError("--subject is required: the run does not record its subject")
-    from emgdz.data import load
-    from emgdz.data.load import detect_format
 
     need_raw = model.envelope == "causal"
     if fmt == "quesada" or (fmt == "auto" and mapping is None
@@ -422,6 +419,7 @@ def predict_run(run, data, out, *, subject: str | None = None, protocol: str = "
 
 
 def _tid(t) -> str:
+    # lazy: torch, tqdm (importing this module does not load it)
     from emgdz.models.train import _trial_id
 
     return _trial_id(t)

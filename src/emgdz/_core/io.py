@@ -10,12 +10,14 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import io
 import json
 import logging
 import os
 import platform
 import re
 import secrets
+import shutil
 import tempfile
 from pathlib import Path
 from typing import Any
@@ -122,8 +124,6 @@ def write_table(df, path_stem: str | Path, *, parquet: bool = True) -> list[Path
     out = [atomic_write_text(stem.with_suffix(".csv"), df.to_csv(index=False))]
     if parquet:
         try:
-            import io
-
             buf = io.BytesIO()
             df.to_parquet(buf, index=False)
             out.append(atomic_write_bytes(stem.with_suffix(".parquet"), buf.getvalue()))
@@ -150,7 +150,6 @@ def pid_alive(pid: int) -> bool:
 def remove_stale(parent: str | Path, pattern: str) -> list[Path]:
     """Remove entries of ``parent`` whose name matches ``pattern`` (a regex with a group
     ``pid``) and whose process is gone: temporaries left by a killed writer."""
-    import shutil
 
     parent = Path(parent)
     removed: list[Path] = []

@@ -29,6 +29,7 @@ import logging
 import os
 import re
 import shutil
+import stat
 import tempfile
 import time
 from pathlib import Path
@@ -98,7 +99,6 @@ def _private_dir(path: Path) -> bool:
     """Create ``path`` (mode 0700) if needed; whether it is a real directory of this user
     that nobody else can write (a shared temporary folder: another user could have made
     it, or a symlink in its place, to plant or delete cache files)."""
-    import stat
 
     try:
         path.mkdir(mode=0o700, exist_ok=True)

@@ -40,7 +40,7 @@ def _kernel():
     """The compiled recursion or None (:func:`emgdz._core.jit.compiled`), imported on first
     use (numba's import costs ~1 s, which commands that never filter a packet should not
     pay)."""
-    from emgdz._core import jit as _jit
+    from emgdz._core import jit as _jit  # lazy: numba (importing this module does not load it)
 
     return _jit.compiled(_df2t)
 

@@ -24,6 +24,7 @@ from __future__ import annotations
 import logging
 import math
 import os
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 log = logging.getLogger("emgdz")
@@ -94,7 +95,7 @@ def limit_threads(n_threads: int) -> None:
         for name in THREAD_VARIABLES:
             user = _positive(os.environ.get(name))
             os.environ[name] = str(n if user is None else min(n, user))
-        from threadpoolctl import ThreadpoolController
+        from threadpoolctl import ThreadpoolController  # lazy: optional dependency
 
         ctl = ThreadpoolController()
         ctl.limit(limits={lib["filepath"]: min(int(lib["num_threads"]), n)
@@ -108,7 +109,6 @@ def worker_pool(n_workers: int, **kwargs):
     """A ``concurrent.futures.ProcessPoolExecutor`` of ``n_workers`` whose workers start
     with :func:`limit_threads` at their share (:func:`threads_per_worker`); ``kwargs``
     (e.g. ``mp_context``) go to the executor."""
-    from concurrent.futures import ProcessPoolExecutor
 
     return ProcessPoolExecutor(max_workers=n_workers, initializer=limit_threads,
                                initargs=(threads_per_worker(n_workers),), **kwargs)

@@ -37,10 +37,13 @@ version); both need calibration trials that did not train the model.
 
 from __future__ import annotations
 
+import bisect
 import math
 from collections.abc import Sequence
 
 import numpy as np
+
+from emgdz.metrics import _pair
 
 #: Tolerance on ``(n + 1)(1 − alpha)`` before the ceiling (``5 * 0.8`` is 4.000000000000001).
 _EPS = 1e-9
@@ -241,7 +244,6 @@ def matched_scores(tau_hat, tau_h) -> np.ndarray:
     ndarray of that shape, ``0 <= T* <= |tau_h - tau_hat|`` (up to a few ulps: T* is
     nudged so that the dead-zone at T* is matched in floating point too).
     """
-    from emgdz.metrics import _pair
 
     p, h = _pair(tau_hat, tau_h, ("tau_hat", "tau_h"))
     same = (p * h) > 0
@@ -283,7 +285,6 @@ def adaptive_thresholds(errors, alpha: float, *, gamma: float = 0.005,
     a = _abs_errors(errors, "errors")
     out = np.empty(a.size)
     past: list[float] = []
-    import bisect
 
     a_t = alpha
     for t, x in enumerate(a):

@@ -45,9 +45,11 @@ from __future__ import annotations
 import functools
 import logging
 import math
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
+import pandas as pd
 
 from emgdz._core.estimator import BaseEstimator, RegressorMixin
 from emgdz._core.validation import check_option
@@ -96,8 +98,6 @@ class BoundTrace:
     norm_a: np.ndarray
 
     def to_frame(self):
-        import pandas as pd
-
         return pd.DataFrame({"k": self.k, "l_b": self.l_b, "mae": self.mae,
                              "norm_a": self.norm_a})
 
@@ -384,9 +384,8 @@ def _as_float(name: str, a) -> np.ndarray:
 
 
 def _warn_column_y() -> None:
-    import warnings
-
     try:
+        # lazy: optional dependency
         from sklearn.exceptions import DataConversionWarning as category
     except ImportError:  # pragma: no cover - without scikit-learn
         category = UserWarning

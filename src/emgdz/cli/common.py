@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
+import atexit
 import json
 import logging
+import os
 import sys
 from collections.abc import Callable
 from functools import wraps
+from multiprocessing import util
 from typing import Any
 
 import typer
@@ -64,13 +67,10 @@ class CollapsingHandler(logging.StreamHandler):
     def _flush_at_exit(self) -> None:
         """Print a pending count when this process exits: worker processes of a pool end
         through multiprocessing's exit hook, not through ``logging.shutdown``."""
-        import os
 
         if getattr(self, "_hooked_pid", None) == os.getpid():
             return
         self._hooked_pid = os.getpid()
-        import atexit
-        from multiprocessing import util
 
         util.Finalize(self, CollapsingHandler._summary, args=(self,), exitpriority=10)
         atexit.register(self._summary)
@@ -130,6 +130,7 @@ def handle_errors(fn: Callable) -> Callable:
 
 
 def echo_json(obj: Any) -> None:
+    # lazy: the CLI parses its arguments before importing the library
     from emgdz._core.io import jsonable as _jsonable
 
     typer.echo(json.dumps(_jsonable(obj), indent=2))
@@ -145,7 +146,7 @@ def _plain_metavars() -> None:
     of typer's ``<bool>`` / ``<int>``. Typer >= 0.2x renders its own ``<type>`` strings
     through ``display_type_rich``; older versions lack the method and need nothing."""
     try:
-        from typer.core import TyperArgument, TyperOption
+        from typer.core import TyperArgument, TyperOption  # lazy: optional dependency
     except ImportError:  # pragma: no cover
         return
     for cls in (TyperOption, TyperArgument):

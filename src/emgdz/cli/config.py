@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import difflib
 from dataclasses import asdict
 from pathlib import Path
 from typing import Annotated
@@ -31,17 +32,24 @@ app = typer.Typer(help="The effective configuration of a command (defaults + ove
 def default_sections(command: str, model: str = "4hnn") -> dict:
     """The configurable sections of ``command`` with their packaged defaults."""
     if command == "train":
+        # lazy: the CLI parses its arguments before importing the library
         from emgdz.models.config import model_config
 
         return {"model": model_config(model)}
     if command == "evaluate":
+        # lazy: the CLI parses its arguments before importing the library
         from emgdz.evaluate import EvalConfig
+
+        # lazy: the CLI parses its arguments before importing the library
         from emgdz.models.config import MODEL_NAMES, model_config
+
+        # lazy: the CLI parses its arguments before importing the library
         from emgdz.sim.human import HumanParams
 
         return {"evaluate": EvalConfig(), "models": {m: model_config(m) for m in MODEL_NAMES},
                 "human": HumanParams()}
     if command == "simulate":
+        # lazy: the CLI parses its arguments before importing the library
         from emgdz.sim.subject import SimSettings, load_able_config
 
         return {"robot": load_able_config(), "sim": SimSettings()}
@@ -51,7 +59,7 @@ def default_sections(command: str, model: str = "4hnn") -> dict:
 def resolve(command: str, config: Path | None, sets: list[str] | None,
             model: str = "4hnn") -> dict:
     """The sections of ``command`` after ``--config`` then each ``--set``."""
-    from emgdz import overrides
+    from emgdz import overrides  # lazy: the CLI parses its arguments before importing the library
 
     return overrides.resolve(default_sections(command, model), config=config,
                              sets=sets or (), command=f"emgdz {command}")
@@ -73,10 +81,9 @@ def show(
     sets: Sets = None,
 ):
     """Print the effective configuration (YAML) a command would run with."""
-    from emgdz import overrides
+    from emgdz import overrides  # lazy: the CLI parses its arguments before importing the library
 
     if command not in COMMANDS:
-        import difflib
 
         close = difflib.get_close_matches(command, COMMANDS, n=1)
         raise ValueError(f"unknown command {command!r}: valid are {list(COMMANDS)}"

@@ -26,7 +26,9 @@ def check(
     json_out: bool = typer.Option(False, "--json", help="One JSON document on stdout."),
 ):
     """Read every trial and print subjects, trials, durations, rates and value ranges."""
-    from emgdz.data import load
+    from emgdz.data import load  # lazy: the CLI parses its arguments before importing the library
+
+    # lazy: the CLI parses its arguments before importing the library
     from emgdz.data.summary import summarise
 
     proto = protocol if protocol == "all" else [p for p in protocol.split(",") if p]
@@ -61,7 +63,10 @@ def convert(
     protocol: str = typer.Option("all", help="Protocol folder(s) of a public-layout SRC."),
 ):
     """Convert recordings to the public layout or to BIDS (EMG + motion)."""
+    # lazy: the CLI parses its arguments before importing the library
     from emgdz._core.io import check_output
+
+    # lazy: the CLI parses its arguments before importing the library
     from emgdz.data import convert as convert_data
 
     check_output(out, expect="dir", inputs=[src])      # never inside or onto the input

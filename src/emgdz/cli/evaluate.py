@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import json
+from dataclasses import replace
 from pathlib import Path
 from typing import Annotated
 
@@ -42,10 +44,14 @@ ALL = ",".join(FAMILIES)
 
 def _run(kind, out, seed, quick, data, subjects, models, executor, jobs, address, json_out,
          partition=None, time_min=60, mem_gb=4.0, config=None, sets=None):
-    from dataclasses import replace
 
+    # lazy: the CLI parses its arguments before importing the library
     from emgdz.cli.config import changed, default_sections
+
+    # lazy: the CLI parses its arguments before importing the library
     from emgdz.evaluate import EvalConfig, evaluate
+
+    # lazy: the CLI parses its arguments before importing the library
     from emgdz.overrides import resolve
 
     kw = {}
@@ -58,11 +64,15 @@ def _run(kind, out, seed, quick, data, subjects, models, executor, jobs, address
                      executor=executor, jobs=jobs, address=address,
                      submitit=(("partition", partition), ("time_min", time_min),
                                ("mem_gb", mem_gb)), **kw)
+    # lazy: the CLI parses its arguments before importing the library
     from emgdz._core.validation import check_option
+
+    # lazy: the CLI parses its arguments before importing the library
     from emgdz.experiments.sweep import EXECUTORS
 
     check_option("--executor", executor, list(EXECUTORS))
     cfg.submitit_options()                                # bad resources fail fast
+    # lazy: the CLI parses its arguments before importing the library
     from emgdz.models.config import model_config
 
     for m in cfg.models:
@@ -86,8 +96,8 @@ def _run(kind, out, seed, quick, data, subjects, models, executor, jobs, address
                   human=sections["human"])
     path = evaluate(kind, cfg, out, progress=progress_enabled(json_out))
     if json_out:
-        import json
 
+        # lazy: the CLI parses its arguments before importing the library
         from emgdz._core.io import require_complete
 
         require_complete(path)
@@ -165,7 +175,10 @@ def robustness(out: Out = Path("runs"), seed: Seed = 0,
     humans drawn over literature ranges (emgdz.experiments.robustness.RANGES): for each of
     the paper's orderings, the fraction of draws where it holds with a 95 % interval, and
     the parameters that drive each outcome."""
+    # lazy: the CLI parses its arguments before importing the library
     from emgdz.evaluate import run_robustness
+
+    # lazy: the CLI parses its arguments before importing the library
     from emgdz.experiments.robustness import RobustnessConfig
 
     for name, v in (("--draws", draws), ("--subjects", subjects), ("--jobs", jobs)):
@@ -178,7 +191,6 @@ def robustness(out: Out = Path("runs"), seed: Seed = 0,
     cfg.check()
     path = run_robustness(cfg, out, progress=progress_enabled(json_out))
     if json_out:
-        import json
 
         echo_json({"run": str(path), "report": str(path / "report.md"),
                    **json.loads((path / "metrics.json").read_text())})

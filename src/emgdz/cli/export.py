@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import typer
@@ -19,15 +20,19 @@ def export(
 ):
     """Export the feature extractor, the bounded linear head and the dead-zone (T_dz per
     joint) as one ONNX graph, with the controller's contract in its metadata."""
+    # lazy: the CLI parses its arguments before importing the library
     from emgdz._core.validation import check_option
+
+    # lazy: the CLI parses its arguments before importing the library
     from emgdz.models import TrainedModel
+
+    # lazy: the CLI parses its arguments before importing the library
     from emgdz.models.onnx_export import export_onnx, onnx_metadata
 
     check_option("--format", fmt, ["onnx"])
     model = TrainedModel.load(run)
     path = export_onnx(model, out, opset=opset)
     if json_out:
-        import json
 
         echo_json({"out": str(path), **{k: json.loads(v) if v[:1] in "[{" else v
                                          for k, v in onnx_metadata(model).items()}})

@@ -9,6 +9,7 @@ from emgdz.cli.common import echo_json
 
 def info(json_out: bool = typer.Option(False, "--json", help="One JSON document on stdout.")):
     """Show versions, torch threads and the compute device."""
+    # lazy: the CLI parses its arguments before importing the library
     from emgdz.runs import environment
 
     env = environment()

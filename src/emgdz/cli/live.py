@@ -37,7 +37,10 @@ def run(
     """Run the real-time pipeline (causal envelopes, model, dead-zone T_dz = 2 L_B*,
     watchdog) on an LSL EMG stream; publish τ̂_h, τ_r and the watchdog state on an LSL
     outlet, stamped with the instant they refer to. Extra: live (pylsl)."""
+    # lazy: the CLI parses its arguments before importing the library
     from emgdz.live.lsl import run_lsl
+
+    # lazy: the CLI parses its arguments before importing the library
     from emgdz.models import TrainedModel
 
     m = TrainedModel.load(model)
@@ -69,6 +72,7 @@ def stream(
 ):
     """Publish a simulated subject's raw EMG (random tracking, 2 kHz, 8 muscles, MVC in the
     stream description) as an LSL outlet, in real time. Extra: live (pylsl)."""
+    # lazy: the CLI parses its arguments before importing the library
     from emgdz.live.lsl import _pylsl, publish_emg
 
     _pylsl()                                        # fail before simulating
@@ -85,9 +89,16 @@ def stream(
 
 def simulated_raw(subject: int, seed: int, duration: float):
     """Raw EMG (n, 8), its rate, channel labels and the subject's MVC."""
+    # lazy: the CLI parses its arguments before importing the library
     from emgdz.emg import mvc_from_recordings
+
+    # lazy: the CLI parses its arguments before importing the library
     from emgdz.sim.cohort import cohort_specs
+
+    # lazy: the CLI parses its arguments before importing the library
     from emgdz.sim.subject import SimSettings, simulate_subject
+
+    # lazy: the CLI parses its arguments before importing the library
     from emgdz.sim.tasks import TaskSettings
 
     spec = cohort_specs(subject, seed=seed)[subject - 1]

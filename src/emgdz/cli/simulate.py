@@ -42,15 +42,20 @@ def cohort(
     change with --config / --set, e.g. --set robot.upper_mass=2.5
     --set sim.human.model_error=0.1.
     """
+    # lazy: the CLI parses its arguments before importing the library
     from emgdz.cli.config import resolve
+
+    # lazy: the CLI parses its arguments before importing the library
     from emgdz.sim.cohort import simulate_cohort
+
+    # lazy: the CLI parses its arguments before importing the library
     from emgdz.sim.tasks import TEST_TASKS
 
     sections = resolve("simulate", config, sets)
     task_list = list(TEST_TASKS) if tasks == "all" else [t for t in tasks.split(",") if t]
     bar = None
     if progress_enabled(json_out):
-        from tqdm import tqdm
+        from tqdm import tqdm  # lazy: tqdm (importing this module does not load it)
 
         bar = tqdm(total=subjects, desc="subjects", unit="subj")
     t0 = time.perf_counter()
@@ -83,9 +88,16 @@ def plot(
 ):
     """Draw one trial: joint angles, torques and the 8 EMG envelopes (shoulder and elbow
     muscles in separate panels)."""
+    # lazy: the CLI parses its arguments before importing the library
     from emgdz._core.io import atomic_write_bytes, check_output
+
+    # lazy: the CLI parses its arguments before importing the library
     from emgdz.data import load_quesada
+
+    # lazy: the CLI parses its arguments before importing the library
     from emgdz.plots.style import render
+
+    # lazy: the CLI parses its arguments before importing the library
     from emgdz.plots.trial import plot_trial
 
     out = out or Path(f"{subject}_{protocol}_{trial}.png")

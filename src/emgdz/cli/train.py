@@ -79,9 +79,16 @@ def _model_settings(model: str, envelope: str, r_rule: str | None, config, sets
                     ) -> tuple[str | float | None, dict]:
     """``--envelope``, ``--R`` and the model config checked: (R, the model config fields
     changed from ``configs/models/MODEL.yaml``)."""
+    # lazy: the CLI parses its arguments before importing the library
     from emgdz._core.validation import check_option
+
+    # lazy: the CLI parses its arguments before importing the library
     from emgdz.bound.retrain import R_RULES
+
+    # lazy: the CLI parses its arguments before importing the library
     from emgdz.cli.config import changed, default_sections, resolve
+
+    # lazy: the CLI parses its arguments before importing the library
     from emgdz.data.schema import ENVELOPE_KINDS
 
     check_option("--envelope", envelope, list(ENVELOPE_KINDS))
@@ -149,6 +156,7 @@ def predict(
     out: Path = typer.Option(..., "--out", help="CSV file to write (outside the dataset)."),
 ):
     """Apply a trained model (with its dead-zone) to trials; write τ̂_h and τ_r per sample."""
+    # lazy: the CLI parses its arguments before importing the library
     from emgdz.workflows import predict_run
 
     n = predict_run(run, data, out, subject=subject, protocol=protocol, fmt=fmt,

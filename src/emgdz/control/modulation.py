@@ -48,7 +48,7 @@ class DeadZone:
 
     def __call__(self, tau_hat):
         if _is_torch(tau_hat):
-            import torch
+            import torch  # lazy: torch, tqdm (importing this module does not load it)
 
             t = torch.as_tensor(self.t_dz, dtype=tau_hat.dtype, device=tau_hat.device)
             mag = torch.clamp(tau_hat.abs() - t, min=0.0)
@@ -125,7 +125,7 @@ class Scaled:
 
     def __call__(self, tau_hat):
         if _is_torch(tau_hat):
-            import torch
+            import torch  # lazy: torch, tqdm (importing this module does not load it)
 
             return tau_hat * torch.as_tensor(self.s, dtype=tau_hat.dtype,
                                              device=tau_hat.device)
@@ -158,7 +158,7 @@ class Transparent:
 
     def __call__(self, tau_hat):
         if _is_torch(tau_hat):
-            import torch
+            import torch  # lazy: torch, tqdm (importing this module does not load it)
 
             return torch.zeros_like(tau_hat)
         return np.zeros_like(np.asarray(tau_hat, dtype=float))

@@ -624,6 +624,6 @@ def _tick_kernel():
     within :func:`emgdz._core.jit.reference_path`): :func:`emgdz._core.jit.compiled`,
     imported on first use, so that the control package stays importable, and light,
     without numba."""
-    from emgdz._core import jit as _jit
+    from emgdz._core import jit as _jit  # lazy: numba (importing this module does not load it)
 
     return _jit.compiled(_tick_block)

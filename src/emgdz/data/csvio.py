@@ -31,6 +31,7 @@ import numpy as np
 import pandas as pd
 
 from emgdz._core.errors import EMGFileError
+from emgdz._core.io import atomic_write_bytes
 
 #: Channel kinds with a plausibility range, and what they hold (for messages).
 KINDS = {
@@ -444,7 +445,6 @@ def write_csv(path: Path, columns: dict[str, np.ndarray], fmt: str = "%.10g") ->
     fmt : str
         ``np.savetxt`` format of every value.
     """
-    from emgdz._core.io import atomic_write_bytes
 
     names = list(columns)
     data = np.column_stack([np.asarray(columns[c], dtype=float) for c in names])

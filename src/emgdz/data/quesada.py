@@ -23,6 +23,7 @@ the subject's MVC recordings (the public data has both).
 
 from __future__ import annotations
 
+import difflib
 import json
 import logging
 import re
@@ -42,6 +43,7 @@ from emgdz.data.schema import (
     Subject,
     Trial,
 )
+from emgdz.emg import envelope, mvc_from_recordings
 
 log = logging.getLogger("emgdz")
 
@@ -143,7 +145,6 @@ def _warn_unread(path: Path, required, limits: ReadLimits) -> None:
 
 def _missing_subjects(root: Path, missing: list[str]) -> str:
     """The message for requested subjects that are not there: what exists, a close match."""
-    import difflib
 
     have = [p.name for p in _subject_dirs(root)]
     msg = f"subject folder(s) {missing} not found; the dataset has {have or 'none'}"
@@ -290,7 +291,6 @@ def _add_causal_envelopes(sdir: Path, trials: list[Trial], mvc: list[MVCRecordin
     need = [t for t in trials if t.emg_causal is None and t.emg_raw is not None]
     if not need or not mvc:
         return
-    from emgdz.emg import envelope, mvc_from_recordings
 
     fs_mvc = {r.fs for r in mvc}
     if len(fs_mvc) > 1:

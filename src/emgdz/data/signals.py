@@ -29,6 +29,7 @@ from scipy import signal
 from emgdz._core.errors import EMGFileError
 from emgdz.data.mapping import Mapping
 from emgdz.data.schema import MVCRecording, Trial
+from emgdz.emg import EnvelopeParams, envelope, mvc_from_recordings
 
 log = logging.getLogger("emgdz")
 
@@ -368,7 +369,6 @@ def emg_raw_si(grp: Signals, idx: list[int], mapping: Mapping, stream: str = "em
 
 def _emg_stream(groups: list[Signals], path: Path, mapping: Mapping,
                 mvc: np.ndarray | None) -> _Stream:
-    from emgdz.emg import envelope
 
     labels = [lab for _, lab in mapping.emg.channels]
     grp, idx = find_channels(groups, labels, "emg", path)
@@ -419,7 +419,6 @@ def mvc_from_files(recordings: list[list[Signals]], paths: list[Path], mapping: 
         A channel is missing, a rate or unit is inconsistent, values are non-finite, or
         the envelope cannot be computed.
     """
-    from emgdz.emg import mvc_from_recordings
 
     labels = [lab for _, lab in mapping.emg.channels]
     peaks, recs = [], []
@@ -438,8 +437,6 @@ def mvc_from_files(recordings: list[list[Signals]], paths: list[Path], mapping: 
 
 
 def _env_params(mapping: Mapping):
-    from emgdz.emg import EnvelopeParams
-
     return EnvelopeParams(band=mapping.emg.band, lowpass=mapping.emg.lowpass)
 
 

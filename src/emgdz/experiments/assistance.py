@@ -26,9 +26,25 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from emgdz._core.validation import check_option
+from emgdz.bound import matched_assistance_bound
 from emgdz.bound.thresholds import DEFAULT_CALIBRATION_TRIALS, Threshold, ThresholdSpec
+from emgdz.control import DeadZone, Direct, Scaled, Transparent
+from emgdz.data.schema import ENVELOPE_KINDS
 from emgdz.experiments.sweep import Job, run_jobs
+from emgdz.experiments.validate import experiment_settings
+from emgdz.metrics import (
+    assistance_given,
+    excessive_probability,
+    isj,
+    ldlj,
+    matched_probability,
+    pci,
+    reversed_probability,
+)
+from emgdz.models.windows import make_inputs
 from emgdz.sim.human import HumanParams, from_overrides, overrides_of
+from emgdz.sim.tasks import make_task
 
 log = logging.getLogger("emgdz")
 
@@ -56,7 +72,6 @@ def modulation_for(cond: str, model):
     ValueError
         On another condition (naming :data:`CONDITIONS`).
     """
-    from emgdz.control import DeadZone, Direct, Scaled, Transparent
 
     if cond == "dza":
         return DeadZone(model.t_dz)
@@ -102,11 +117,15 @@ def assistance_job(job: Job, context: dict) -> dict:
     ValueError
         On an invalid human override or threshold setting, or an unknown condition.
     """
-    import torch
+    import torch  # lazy: torch, tqdm (importing this module does not load it)
 
-    from emgdz.experiments.validate import experiment_settings
+    # lazy: torch, tqdm (importing this module does not load it)
     from emgdz.models import model_config, train_model
+
+    # lazy: numba (importing this module does not load it)
     from emgdz.sim.cohort import cohort_specs
+
+    # lazy: numba (importing this module does not load it)
     from emgdz.sim.subject import SimulatedSubject
 
     torch.set_num_threads(1)
@@ -132,7 +151,6 @@ def assistance_job(job: Job, context: dict) -> dict:
                         random_state=job.seed, envelope=envelope)
     alt = _alternative_threshold(sim, model, th_spec, job)
     # familiarisation in transparent mode
-    from emgdz.sim.tasks import make_task
 
     s_fam_tr, s_fam_cond = s_fam.spawn(2)
     sim.run("ptt", "transparent", np.random.default_rng(s_fam_tr), session="familiarisation")
@@ -181,7 +199,6 @@ def _trial_metrics(res, tr, wrist: np.ndarray, model) -> dict:
     """The metrics of one closed-loop trial over its cropped span: smoothness of the wrist
     path (m), muscle activity, co-contraction, stiffness, online P(M_a), PCI and tracking
     error per joint, and the Theorem-1 bound of the threshold used."""
-    from emgdz.metrics import isj, ldlj, matched_probability, pci
 
     i0, i1 = res.ref.crop
     sl = slice(i0, i1)
@@ -245,8 +262,6 @@ def _alternative_threshold(sim, model, spec: ThresholdSpec | None, job: Job
 
 
 def _dzc(alt):
-    from emgdz.control import DeadZone
-
     if alt is None:
         raise ValueError("condition 'dzc' needs a threshold rule (threshold=...)")
     return DeadZone(alt.t_dz)
@@ -282,8 +297,6 @@ def online_guarantee(res, model, trial) -> dict:
         ``online_bound_holds_<j>``, ``p_ra_<j>``, ``p_ea_<j>``, ``p_ma_bound_<j>``,
         ``frac_zero_<j>``, ``mean_abs_tau_r_<j>`` and ``matched_ratio_<j>``.
     """
-    from emgdz.bound import matched_assistance_bound
-    from emgdz.metrics import assistance_given, excessive_probability, reversed_probability
 
     log_hat = res.pipeline.tau_hat_log
     tps = res.pipeline.ticks_per_sample
@@ -302,7 +315,6 @@ def online_guarantee(res, model, trial) -> dict:
     # whatever the envelopes the model was trained on), aligned to loop samples; evaluated
     # with the pipeline's float64 numpy export, so the two differ only by the streaming
     # envelope (the float32 torch path differs by up to ~1e-6 N·m of rounding)
-    from emgdz.models.windows import make_inputs
 
     model.check_compatible(trial)
     X, first = make_inputs(trial.select_muscles(model.muscles, "causal"), delay=model.delay,
@@ -392,8 +404,6 @@ def run_assistance(out: str | Path, *, n_subjects: int = 5, seed: int = 0,
     ValueError
         On an invalid human override, an unknown envelope kind, or one given twice.
     """
-    from emgdz._core.validation import check_option
-    from emgdz.data.schema import ENVELOPE_KINDS
     if isinstance(human, HumanParams):            # the context's form: fields that differ
         over = overrides_of(human)
     else:

@@ -36,6 +36,9 @@ from typing import TYPE_CHECKING
 import numpy as np
 import pandas as pd
 
+from emgdz._core.io import write_table
+from emgdz.models.delay import measure_lead
+
 if TYPE_CHECKING:
     from emgdz.runs import RunDir
 
@@ -177,7 +180,7 @@ def reference_for(statistic: str, target: str) -> Reference:
 
 # --- validation ---------------------------------------------------------------------------
 def _check_trials(trials, task: str | None) -> list:
-    from emgdz.data.schema import Trial
+    from emgdz.data.schema import Trial  # lazy: scipy (importing this module does not load it)
 
     if isinstance(trials, Trial):
         trials = [trials]
@@ -388,8 +391,8 @@ def input_statistics(trials, *, kind: str = "zero-phase", max_lead: float = 0.5,
         ``emg_lead_fit_s`` (:func:`emgdz.models.delay.measure_lead`), ``n_trials``,
         ``fs_hz``, ``duration_min_s``, ``duration_max_s``.
     """
+    # lazy: scipy (importing this module does not load it)
     from emgdz.data.schema import ENVELOPE_KINDS
-    from emgdz.models.delay import measure_lead
 
     if kind not in ENVELOPE_KINDS:
         raise ValueError(f"kind ({kind!r}) must be one of {list(ENVELOPE_KINDS)}")
@@ -493,6 +496,7 @@ def calibration_table(trials, **kwargs) -> pd.DataFrame:
     TypeError
         When ``trials`` are not :class:`~emgdz.data.Trial` objects.
     """
+    # lazy: scipy (importing this module does not load it)
     from emgdz.data.schema import ENVELOPE_KINDS
 
     kind = kwargs.get("kind", "zero-phase")
@@ -554,7 +558,6 @@ def write_calibration(trials, out_dir: str | Path, **kwargs) -> pd.DataFrame:
 def write_calibration_table(df: pd.DataFrame, out_dir: str | Path | RunDir) -> pd.DataFrame:
     """Write a :func:`calibration_table` to ``<out_dir>/tables/calibration.csv`` (and
     ``.parquet``) atomically; return it (``out_dir``: a folder or a run, its ``path``)."""
-    from emgdz._core.io import write_table
 
     out = Path(out_dir if isinstance(out_dir, str | os.PathLike) else out_dir.path) / "tables"
     out.mkdir(parents=True, exist_ok=True)

@@ -48,8 +48,8 @@ def read_subject(root: str | Path, subject: str, *, raw: bool, mvc: bool | None 
     -------
     Subject
     """
-    from emgdz.data import load_quesada
-    from emgdz.sim.tasks import TEST_TASKS
+    from emgdz.data import load_quesada  # lazy: scipy (importing this module does not load it)
+    from emgdz.sim.tasks import TEST_TASKS  # lazy: scipy (importing this module does not load it)
 
     sdir = Path(root) / subject
     protocols = ["MJ"] + [t.upper() for t in TEST_TASKS if (sdir / t.upper()).is_dir()]
@@ -165,9 +165,12 @@ def guarantee_job(job: Job, context: dict, shared=None) -> dict:
         When ``shared`` is another subject's, the subject has no more random-tracking
         trials than ``n_train``, or the job's kind is not a guarantee kind.
     """
-    import torch
+    import torch  # lazy: torch, tqdm (importing this module does not load it)
 
+    # lazy: scipy, sklearn (importing this module does not load it)
     from emgdz.experiments.offline import joint_rows
+
+    # lazy: scipy, sklearn, torch, tqdm (importing this module does not load it)
     from emgdz.models import model_config, train_model
 
     torch.set_num_threads(int(context.get("threads", 1)))
@@ -187,7 +190,10 @@ def guarantee_job(job: Job, context: dict, shared=None) -> dict:
                          f"need more than {n_train}")
     model = train_model(mj[:n_train], model=model_config(job.model, **overrides),
                         random_state=job.seed, envelope=envelope)
+    # lazy: scipy, sklearn (importing this module does not load it)
     from emgdz.bound.diagnostics import acf
+
+    # lazy: scipy, sklearn (importing this module does not load it)
     from emgdz.experiments.offline import predictions
 
     pred, tau, counts = predicted = predictions(model, mj[n_train:], counts=True)
@@ -244,6 +250,7 @@ def envelope_of(job: Job) -> str:
     ValueError
         When ``job.kind`` is not ``guarantee-<envelope kind>``.
     """
+    # lazy: scipy (importing this module does not load it)
     from emgdz.data.schema import ENVELOPE_KINDS
 
     kind = job.kind[len(JOB_KIND) + 1:]
@@ -313,6 +320,7 @@ def run_guarantee(data: str | Path, out: str | Path, *, models, subjects=None,
         ``(subject, model, envelope) ->`` per joint, the error histogram counts over
         :data:`ERROR_BINS`.
     """
+    # lazy: scipy (importing this module does not load it)
     from emgdz.data.quesada import _subject_dirs
 
     data = Path(data)

@@ -50,6 +50,7 @@ estimate by a sample:
 
 from __future__ import annotations
 
+import difflib
 import hashlib
 import json
 import logging
@@ -62,10 +63,14 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from emgdz._core.validation import filled
-from emgdz.experiments.sweep import Job, run_jobs
+from emgdz import __version__
+from emgdz._core.validation import check_option, filled
+from emgdz.experiments.sweep import EXECUTORS, Job, run_jobs
+from emgdz.experiments.validate import frozen_human
 from emgdz.plots.robustness import driver_heatmap, outcome_distributions
 from emgdz.runs import RunDir
+from emgdz.sim import SIM_VERSION
+from emgdz.sim.human import HumanParams
 
 log = logging.getLogger("emgdz")
 
@@ -195,8 +200,7 @@ class RobustnessConfig:
 
     def check(self) -> RobustnessConfig:
         """Validate the settings (one ``ValueError`` naming the option); return resolved."""
-        from emgdz._core.validation import check_option
-        from emgdz.experiments.sweep import EXECUTORS
+        # lazy: scipy (importing this module does not load it)
         from emgdz.sim.tasks import TEST_TASKS
 
         r = self.resolved()
@@ -221,8 +225,6 @@ class RobustnessConfig:
 
     def key(self) -> str:
         """Run-folder name: the settings that change results, RANGES, and the versions."""
-        from emgdz import __version__
-        from emgdz.sim import SIM_VERSION
 
         d = asdict(self.resolved())
         for k in ("executor", "jobs", "address"):
@@ -292,9 +294,6 @@ def check_fields(names) -> None:
     ValueError
         On a name that is not a field of ``HumanParams``, or a field that is not a scalar.
     """
-    import difflib
-
-    from emgdz.sim.human import HumanParams
 
     defaults = {f.name: getattr(HumanParams(), f.name) for f in fields(HumanParams)}
     for name in names:
@@ -329,7 +328,6 @@ def ranges_table(ranges: dict | None = None) -> pd.DataFrame:
     ValueError
         On an invalid table of ranges (:func:`check_ranges`).
     """
-    from emgdz.experiments.validate import frozen_human
 
     r = check_ranges(RANGES if ranges is None else ranges)
     return pd.DataFrame([{"parameter": k, "low": lo, "high": hi,
@@ -338,7 +336,7 @@ def ranges_table(ranges: dict | None = None) -> pd.DataFrame:
 
 
 def _engine(method: str, d: int, seed: int):
-    from scipy.stats import qmc
+    from scipy.stats import qmc  # lazy: scipy (importing this module does not load it)
 
     cls = qmc.Sobol if method == "sobol" else qmc.LatinHypercube
     # the Latin hypercube is optimised for a low centred discrepancy: with 17 parameters
@@ -371,8 +369,6 @@ def sample_draws(n: int, *, ranges: dict | None = None, seed: int = 0,
     DataFrame of shape (n, 1 + n_parameters)
         ``draw`` (``"d000"``, ...) and one column per parameter, in its units.
     """
-    from emgdz._core.validation import check_option
-    from emgdz.experiments.validate import frozen_human
 
     check_option("method", method, ["sobol", "lhs"])
     if int(n) != n or n < 1:
@@ -418,6 +414,7 @@ def robustness_job(job: Job, context: dict) -> dict:
         :func:`~emgdz.experiments.assistance.assistance_job`'s result less ``arrays``, with
         ``cpu_seconds`` (s).
     """
+    # lazy: scipy, sklearn (importing this module does not load it)
     from emgdz.experiments.assistance import assistance_job
 
     c0 = time.process_time()
@@ -452,6 +449,7 @@ def run_draws(out: str | Path, draws: pd.DataFrame, *, n_subjects: int = 2, seed
         ``attrs["job_seconds"]`` / ``attrs["job_cpu_seconds"]``: the mean wall and CPU
         time of one job when it was computed.
     """
+    # lazy: scipy, sklearn (importing this module does not load it)
     from emgdz.experiments.assistance import normalise_activation
 
     params = [c for c in draws.columns if c != "draw"]
@@ -506,6 +504,7 @@ def draw_outcomes(rows: pd.DataFrame) -> pd.DataFrame:
     ValueError
         When a draw has no rows for one of :data:`CONDITIONS`.
     """
+    # lazy: scipy, sklearn (importing this module does not load it)
     from emgdz.experiments.assistance import orderings
 
     recs = []
@@ -588,7 +587,7 @@ def clopper_pearson(k: int, n: int, level: float = 0.95) -> tuple[float, float]:
     tuple of float
         ``(low, high)`` in [0, 1].
     """
-    from scipy.stats import binomtest
+    from scipy.stats import binomtest  # lazy: scipy (importing this module does not load it)
 
     ci = binomtest(int(k), int(n)).proportion_ci(confidence_level=level, method="exact")
     return float(ci.low), float(ci.high)
@@ -701,6 +700,7 @@ def spearman(x, y, *, n_resamples: int = 9999, seed: int = 0) -> tuple[float, fl
     tuple of float
         ``(rho, p_value)``.
     """
+    # lazy: scipy (importing this module does not load it)
     from scipy.stats import permutation_test, rankdata
 
     rx, ry = rankdata(x), rankdata(y)
@@ -737,6 +737,7 @@ def drivers(outcomes: pd.DataFrame, params, outcome_cols=None) -> pd.DataFrame:
         ``outcome``, ``parameter``, ``n`` (finite pairs), ``rho``, ``p_value``, ``eta2``,
         ``eta2_null`` and ``p_bh``.
     """
+    # lazy: scipy (importing this module does not load it)
     from scipy.stats import false_discovery_control
 
     outcome_cols = list(outcome_cols or OUTCOMES)

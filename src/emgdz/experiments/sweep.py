@@ -44,18 +44,27 @@ from __future__ import annotations
 
 import contextlib
 import hashlib
+import importlib
+import io
 import json
 import logging
+import multiprocessing
 import shutil
 import time
 from collections.abc import Callable, Mapping, Sequence
+from concurrent.futures import FIRST_COMPLETED, Future, wait
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
+import numpy as np
+
+from emgdz import __version__
 from emgdz._core.extras import require
-from emgdz._core.io import atomic_write_text, write_json
+from emgdz._core.io import atomic_write_bytes, atomic_write_text, write_json
 from emgdz._core.io import jsonable as _jsonable
 from emgdz._core.validation import check_option
+from emgdz._core.workers import worker_pool
+from emgdz.sim import SIM_VERSION
 
 log = logging.getLogger("emgdz")
 
@@ -196,8 +205,6 @@ def input_key(fn: Callable, job: Job, context: dict, inputs: Callable | None = N
     FileNotFoundError
         When a listed input does not exist.
     """
-    from emgdz import __version__
-    from emgdz.sim import SIM_VERSION
 
     files = []
     for i, top in enumerate(inputs(job, context) if inputs else ()):
@@ -238,11 +245,6 @@ def _run_one(fn: Callable, job: Job, context: dict, root: str, key: str = "",
     arrays = result.pop("arrays", None)
     extra = {}
     if arrays:
-        import io
-
-        import numpy as np
-
-        from emgdz._core.io import atomic_write_bytes
 
         buf = io.BytesIO()
         # the keys are array names; mypy matches a ** dict against allow_pickle: bool too
@@ -318,7 +320,6 @@ def load_arrays(root: str | Path, job: Job) -> dict:
         When the job's folder is incomplete or its result or arrays do not match their
         checksums.
     """
-    import numpy as np
 
     folder = _job_dir(Path(root), job)
     p = folder / "arrays.npz"
@@ -452,7 +453,7 @@ def run_jobs(fn: Callable[[Job, dict], dict], jobs: Sequence[Job], root: str | P
              executor if isinstance(executor, str) else type(executor).__name__)
     bar = None
     if progress and todo:
-        from tqdm import tqdm
+        from tqdm import tqdm  # lazy: tqdm (importing this module does not load it)
 
         bar = tqdm(total=len(jobs), initial=len(results), desc="jobs", unit="job")
 
@@ -567,10 +568,6 @@ def process_pool(n_jobs: int):
     if _OPEN_POOL.get("n") == n_jobs:
         yield _OPEN_POOL["ex"]
         return
-    import importlib
-    import multiprocessing
-
-    from emgdz._core.workers import worker_pool
 
     ctx = multiprocessing.get_context()
     if ctx.get_start_method() == "fork":
@@ -653,7 +650,6 @@ def _run_futures(ex, fn, tasks, contexts, root, finished, keys, load, window: in
     """Submit ``_run_task`` per task to a futures-style executor, at most ``window`` in
     flight (None: all at once; ``batch``: all in one submitit job array), and collect each
     task's results as it completes; ``then(ex)`` once the last task is submitted."""
-    from concurrent.futures import FIRST_COMPLETED, Future, wait
 
     queue = list(tasks)
     running: list = []
@@ -683,7 +679,7 @@ def _run_futures(ex, fn, tasks, contexts, root, finished, keys, load, window: in
 
 def _run_dask(fn, tasks, contexts, root, finished, keys, load, address) -> None:
     try:
-        from dask.distributed import Client, as_completed
+        from dask.distributed import Client, as_completed  # lazy: optional dependency
     except ImportError as exc:  # pragma: no cover - depends on the optional extra
         raise ImportError("the dask executor needs the 'dask' extra: pip install "
                           "'emgdz[dask]'") from exc

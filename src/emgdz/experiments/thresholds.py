@@ -15,6 +15,8 @@ the mean PCI and the fraction of samples with τ_r = 0.
 
 from __future__ import annotations
 
+import hashlib
+import json
 import logging
 from pathlib import Path
 
@@ -22,7 +24,19 @@ import numpy as np
 import pandas as pd
 
 from emgdz.bound import P_B_STAR, THRESHOLDS, choose_threshold
+from emgdz.control import DeadZone
+from emgdz.data.quesada import _subject_dirs
+from emgdz.experiments.assistance import run_assistance
+from emgdz.experiments.guarantee import (
+    _one_subject,
+    by_subject,
+    guarantee_inputs,
+    read_only,
+    read_subject,
+)
 from emgdz.experiments.sweep import Job, Shared, run_jobs
+from emgdz.metrics import assistance_events, pci
+from emgdz.plots.thresholds import coverage_vs_level, pci_vs_level
 
 log = logging.getLogger("emgdz")
 
@@ -43,9 +57,6 @@ CLOSED_LOOP_CONDITIONS = ("tr", "dza", "dzc")
 
 
 def _case_metrics(t: float, preds: list, taus: list, j: int, level: float) -> dict:
-    from emgdz.control import DeadZone
-    from emgdz.metrics import assistance_events, pci
-
     dz = DeadZone(t)
     matched, zero, contrib, fracs = 0, 0, 0.0, []
     n = 0
@@ -67,7 +78,6 @@ def _case_metrics(t: float, preds: list, taus: list, j: int, level: float) -> di
 def thresholds_data(jobs, context: dict):
     """The subject the given threshold jobs (one subject) read, read once, read-only (what
     each reads alone: every protocol it uses, raw EMG and MVC recordings)."""
-    from emgdz.experiments.guarantee import _one_subject, read_only, read_subject
 
     return read_only(read_subject(context["data"], _one_subject(jobs), raw=True))
 
@@ -105,9 +115,9 @@ def thresholds_job(job: Job, context: dict, shared=None) -> dict:
         When ``shared`` is another subject's, or the subject has too few random-tracking
         trials for training, calibration and a test.
     """
-    import torch
+    import torch  # lazy: torch, tqdm (importing this module does not load it)
 
-    from emgdz.experiments.guarantee import read_subject
+    # lazy: torch, tqdm (importing this module does not load it)
     from emgdz.models import model_config, train_model
 
     torch.set_num_threads(int(context.get("threads", 1)))
@@ -186,7 +196,6 @@ def run_thresholds(data: str | Path, out: str | Path, *, models, subjects=None, 
     pandas.DataFrame
         The ``rows`` of every :func:`thresholds_job`.
     """
-    from emgdz.data.quesada import _subject_dirs
 
     data = Path(data)
     sids = subjects or [p.name for p in _subject_dirs(data)]
@@ -194,7 +203,6 @@ def run_thresholds(data: str | Path, out: str | Path, *, models, subjects=None, 
     ctx = {"data": str(data), "n_train": 3, "n_calibration": N_CALIBRATION, "threads": 1,
            "rules": list(THRESHOLDS), "levels": list(LEVELS),
            "model_overrides": model_overrides or {}}
-    from emgdz.experiments.guarantee import by_subject, guarantee_inputs
 
     # keyed on the subject's files, like experiment 1: data edited in place is recomputed
     results = run_jobs(thresholds_job, jobs, study_root(out, ctx), context=ctx,
@@ -207,8 +215,6 @@ def run_thresholds(data: str | Path, out: str | Path, *, models, subjects=None, 
 def study_root(out: str | Path, ctx: dict) -> Path:
     """Sweep folder keyed by the study's settings (rules, levels, calibration), so a rerun
     after they change does not resume stale jobs."""
-    import hashlib
-    import json
 
     key = {k: v for k, v in ctx.items() if k not in ("threads",)}
     h = hashlib.sha256(json.dumps(key, sort_keys=True, default=str).encode()).hexdigest()
@@ -292,8 +298,6 @@ def run_thresholds_experiment(run, data: Path, cfg, res: dict, progress: bool) -
     progress : bool
         Show progress bars.
     """
-    from emgdz.data.quesada import _subject_dirs
-    from emgdz.plots.thresholds import coverage_vs_level, pci_vs_level
 
     sids = [p.name for p in _subject_dirs(data)][: cfg.subjects]
     df = run_thresholds(data, run.path, models=list(cfg.models), subjects=sids, seed=cfg.seed,
@@ -312,7 +316,6 @@ def run_thresholds_experiment(run, data: Path, cfg, res: dict, progress: bool) -
                      ("thresholds_pci", pci_vs_level)):
         run.figure(name, fn, summary)           # not redrawn when summary is unchanged
     if cfg.assist_subjects and cfg.assist_tasks:
-        from emgdz.experiments.assistance import run_assistance
 
         root = study_root(run.path, {"closed_loop": CLOSED_LOOP_RULE,
                                      "conditions": CLOSED_LOOP_CONDITIONS})

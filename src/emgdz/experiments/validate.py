@@ -35,14 +35,17 @@ from __future__ import annotations
 
 import dataclasses
 import logging
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pandas as pd
 
+from emgdz.control import Scaled
 from emgdz.experiments.sweep import Job, run_jobs
-from emgdz.sim.human import PER_SUBJECT, from_overrides
+from emgdz.plots.validate import validation_figure
+from emgdz.sim.human import PER_SUBJECT, HumanParams, from_overrides
 
 log = logging.getLogger("emgdz")
 
@@ -74,7 +77,6 @@ PUBLISHED = {
 def frozen_human():
     """The frozen human-model parameters every experiment reads (the documented defaults of
     :class:`~emgdz.sim.human.HumanParams`)."""
-    from emgdz.sim.human import HumanParams
 
     return HumanParams()
 
@@ -124,10 +126,10 @@ def experiment_settings(context: dict):
     ValueError
         On an invalid human override (:func:`~emgdz.sim.human.from_overrides`).
     """
-    from dataclasses import replace
 
+    # lazy: numba, scipy (importing this module does not load it)
     from emgdz.sim.subject import SimSettings
-    from emgdz.sim.tasks import TaskSettings
+    from emgdz.sim.tasks import TaskSettings  # lazy: scipy (importing this module does not load it)
 
     human = from_overrides(context.get("human"))        # the job's one check of them
     tasks = replace(TaskSettings(duration=float(context.get("duration", 30.0))),
@@ -204,6 +206,7 @@ class FieldRobot:
 
     def compiled(self):
         """The compiled closed loop's form of :meth:`tick` (:func:`emgdz.sim.loop.field_robot`)."""
+        # lazy: numba, scipy (importing this module does not load it)
         from emgdz.sim.loop import field_robot
 
         if type(self).tick is not FieldRobot.tick:
@@ -284,6 +287,7 @@ class ProportionalSource:
 
 def _trial_stats(sim, res, rng) -> dict:
     """Activation (recorded muscles), co-activation, stiffness and error of one trial."""
+    # lazy: numba, scipy (importing this module does not load it)
     from emgdz.sim.muscles import RECORDED
 
     i0, i1 = res.ref.crop
@@ -321,9 +325,12 @@ def validate_job(job: Job, context: dict) -> dict:
     """
     import torch  # lazy: torch only in the worker that trains the Lenzi model
 
+    # lazy: numba, scipy (importing this module does not load it)
     from emgdz.sim.cohort import cohort_specs
+
+    # lazy: numba, scipy (importing this module does not load it)
     from emgdz.sim.subject import SimulatedSubject
-    from emgdz.sim.tasks import make_task
+    from emgdz.sim.tasks import make_task  # lazy: scipy (importing this module does not load it)
 
     torch.set_num_threads(1)
     idx = int(job.subject[1:]) - 1
@@ -386,9 +393,9 @@ def _gribble(sim, fam, rr_ref, proto: dict, ss) -> list[dict]:
 def _lenzi(sim, settings, proto: dict, ss, seed: int) -> list[dict]:
     """Lenzi 2012: proportional EMG assistance at each gain, from the subject's own drive
     (an ideal estimator) and from a trained MVLR."""
-    from emgdz.control import Scaled
+    # lazy: scipy, sklearn, torch, tqdm (importing this module does not load it)
     from emgdz.models import model_config, train_model
-    from emgdz.sim.tasks import make_task
+    from emgdz.sim.tasks import make_task  # lazy: scipy (importing this module does not load it)
 
     rows = []
     s_train, s_tr, s_gain = ss.spawn(3)
@@ -551,7 +558,7 @@ def summarise(df: pd.DataFrame, per_subject: bool = True) -> pd.DataFrame:
     gb = df[df.protocol == "gribble"]
     if len(gb) > 1:
         g = gb.groupby("tolerance")[["cocontraction", "err_shoulder", "err_elbow"]].mean()
-        from scipy.stats import spearmanr
+        from scipy.stats import spearmanr  # lazy: scipy (importing this module does not load it)
 
         rho = float(spearmanr(g.index, g.cocontraction).statistic)
         add("gribble", "; ".join(f"±{t:g} rad: {v:.3f}" for t, v in g.cocontraction.items())
@@ -582,9 +589,7 @@ def run_validate_experiment(run, cfg, res: dict, progress: bool) -> None:
     progress : bool
         Show a progress bar.
     """
-    import matplotlib.pyplot as plt
-
-    from emgdz.plots.validate import validation_figure
+    import matplotlib.pyplot as plt  # lazy: matplotlib (importing this module does not load it)
 
     n = 1 if cfg.quick else 3
     df = run_validate(run.path, n_subjects=n, seed=cfg.seed, cohort_seed=cfg.seed,

@@ -26,6 +26,8 @@ from pathlib import Path
 import numpy as np
 
 from emgdz._core.extras import require
+from emgdz._core.validation import check_option
+from emgdz.live.runner import LiveRunner
 
 log = logging.getLogger("emgdz")
 
@@ -256,8 +258,6 @@ def run_lsl(model, lsl_in: str, lsl_out: str | None = None, *, duration: float |
     modulation : optional
         Default ``DeadZone(model.t_dz)`` (T_dz = 2 L_B*).
     """
-    from emgdz._core.validation import check_option
-    from emgdz.live.runner import LiveRunner
 
     pylsl = _pylsl()
 

@@ -34,6 +34,7 @@ import math
 
 import numpy as np
 
+from emgdz._core.validation import check_option
 from emgdz.control.modulation import DeadZone
 from emgdz.control.realtime import AssistPipeline
 
@@ -177,7 +178,6 @@ class LiveRunner:
     def __init__(self, model, *, mvc=None, fs_in: float = 2000.0, kind: str = "raw",
                  modulation=None, tick_dt: float = 1e-3, stale_grace: float = 0.05,
                  rate_tolerance: float = 0.02):
-        from emgdz._core.validation import check_option
 
         check_option("kind", kind, ["raw", "envelope"])
         if len(model.joints) != 2:

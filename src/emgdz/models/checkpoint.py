@@ -291,7 +291,7 @@ def _check_bounds(c: _Checker, meta: dict, cfg: ModelConfig, joints: list[str]) 
 def expected_tensors(cfg, n_muscles: int, n_joints: int) -> tuple[dict, int]:
     """Names -> (dtype, shape) of the tensors a checkpoint of ``cfg`` holds, and the number
     of features m, from a network built on torch's ``meta`` device (no memory)."""
-    import torch
+    import torch  # lazy: torch, tqdm (importing this module does not load it)
 
     from emgdz.models.nets import build_net  # lazy: torch, only once the metadata is valid
 
@@ -417,7 +417,7 @@ def read_weights(path: Path, meta: dict, spec: dict) -> tuple[bytes, dict]:
 
 def check_tensors(path: Path, tensors: dict) -> None:
     """Every tensor finite; the input std strictly positive."""
-    import torch
+    import torch  # lazy: torch, tqdm (importing this module does not load it)
 
     for name, t in tensors.items():
         if not bool(torch.isfinite(t).all()):
@@ -451,7 +451,10 @@ def read_checkpoint(folder: str | Path) -> tuple[dict, Any, dict]:
         name or shape, or the normalisation does not match; the weights file cannot be
         read or has non-finite values or a non-positive ``input.std``.
     """
+    # lazy: safetensors (importing this module does not load it)
     from safetensors import SafetensorError
+
+    # lazy: safetensors, torch, tqdm (importing this module does not load it)
     from safetensors.torch import load
 
     folder = Path(folder)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, replace
 
 from emgdz._core.validation import lookup
@@ -66,7 +67,6 @@ class ModelConfig:
     def __post_init__(self) -> None:
         """Validate the values (one message naming the key), so that a bad setting fails
         before anything is trained or written."""
-        import math
 
         def num(key, lo, hi, *, integer=False, lo_open=False):
             v = getattr(self, key)
@@ -106,6 +106,7 @@ class ModelConfig:
                 raise ValueError(f"model.causal_delay ({self.causal_delay!r}) must be 'auto' "
                                  f"or in [min_delay = {self.min_delay}, 0.5] s (the EMG "
                                  "packets must arrive before their estimates are due)")
+        # lazy: pandas, pyarrow, scipy, sklearn (importing this module does not load it)
         from emgdz.bound.retrain import R_RULES
 
         if isinstance(self.R, str):

@@ -36,6 +36,7 @@ from pathlib import Path
 import numpy as np
 
 from emgdz._core.extras import require
+from emgdz._core.io import atomic_write_bytes
 from emgdz._core.validation import lookup
 from emgdz.models.families import FAMILIES
 
@@ -49,8 +50,8 @@ OPSET = 17
 
 def _deployed_module(model, t_dz):
     """A torch module computing (τ̂_h, τ_r) from raw envelopes (normalisation inside)."""
-    import torch
-    from torch import nn
+    import torch  # lazy: torch, tqdm (importing this module does not load it)
+    from torch import nn  # lazy: torch, tqdm (importing this module does not load it)
 
     class Deployed(nn.Module):
         def __init__(self):
@@ -97,6 +98,7 @@ def onnx_metadata(model, t_dz=None) -> dict[str, str]:
         ``t_dz`` has the wrong shape, or is negative or not finite.
     """
     t_dz = _threshold(model, t_dz)
+    # lazy: scipy (importing this module does not load it)
     from emgdz.emg.envelope import EnvelopeParams
 
     cfg = model.config
@@ -174,9 +176,7 @@ def export_onnx(model, path: str | Path, *, opset: int = OPSET, t_dz=None) -> Pa
         The file written.
     """
     onnx = require("onnx", "export")
-    import torch
-
-    from emgdz._core.io import atomic_write_bytes
+    import torch  # lazy: torch, tqdm (importing this module does not load it)
 
     if not model.bounds:
         raise ValueError("the model has no bounded heads (train it with train_model first)")

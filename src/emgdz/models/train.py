@@ -10,18 +10,34 @@ import json
 import logging
 import time
 from collections.abc import Sequence
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
 import torch
+from tqdm import tqdm
 
-from emgdz._core.validation import lookup
-from emgdz.bound import BoundedLinearHead
+from emgdz._core.io import atomic_write_bytes, write_json
+from emgdz._core.io import jsonable as _jsonable
+from emgdz._core.validation import check_option, lookup
+from emgdz.bound import BoundedLinearHead, l_b
+from emgdz.bound.diagnostics import error_diagnostics
 from emgdz.bound.thresholds import Threshold, ThresholdSpec, loss_ess_per_trial
+from emgdz.data.quesada import protocol_folder
+from emgdz.data.schema import ENVELOPE_KINDS
 from emgdz.models.adam import Adam
+from emgdz.models.checkpoint import (
+    _CORE_KEY,
+    FORMAT,
+    CheckpointError,
+    core_of,
+    read_checkpoint,
+    sha256_bytes,
+)
 from emgdz.models.config import ModelConfig, model_config
+from emgdz.models.delay import resolve_delay
+from emgdz.models.export import export_numpy
 from emgdz.models.families import FAMILIES
 from emgdz.models.nets import TorqueModel, build_net
 from emgdz.models.windows import lag_samples, make_inputs, stack_trials
@@ -286,7 +302,6 @@ class TrainedModel:
 
     def numpy_predictor(self):
         """A torch-free predictor (numpy weights) for the real-time loop."""
-        from emgdz.models.export import export_numpy
 
         if self._numpy is None:
             self._numpy = export_numpy(self)
@@ -307,11 +322,8 @@ class TrainedModel:
         Path
             ``folder``.
         """
+        # lazy: safetensors (importing this module does not load it)
         from safetensors.torch import save
-
-        from emgdz._core.io import atomic_write_bytes, write_json
-        from emgdz._core.io import jsonable as _jsonable
-        from emgdz.models.checkpoint import _CORE_KEY, FORMAT, core_of, sha256_bytes
 
         folder = Path(folder)
         folder.mkdir(parents=True, exist_ok=True)
@@ -363,7 +375,6 @@ class TrainedModel:
         CheckpointError
             The checkpoint is invalid (also a threshold with a wrong number of values).
         """
-        from emgdz.models.checkpoint import CheckpointError, read_checkpoint
 
         meta, cfg, tensors = read_checkpoint(folder)
         net = build_net(cfg, len(meta["muscles"]), len(meta["joints"]))
@@ -396,8 +407,6 @@ class TrainedModel:
 
 
 def _trial_id(trial) -> str:
-    from emgdz.data.quesada import protocol_folder
-
     if trial.task == "random_tracking":
         return trial.name
     return f"{protocol_folder(trial.task)}/{trial.name}"
@@ -437,11 +446,6 @@ def train_model(trials: Sequence, *, model: str | ModelConfig = "4hnn",
         processing (``emgFilt.csv``). The delay follows from the kind
         (:func:`emgdz.models.delay.resolve_delay`).
     """
-    from dataclasses import replace
-
-    from emgdz._core.validation import check_option
-    from emgdz.data.schema import ENVELOPE_KINDS
-    from emgdz.models.delay import resolve_delay
 
     check_option("envelope", envelope, list(ENVELOPE_KINDS))
     cfg = model if isinstance(model, ModelConfig) else model_config(model)
@@ -548,8 +552,6 @@ def _bounded_head(H: np.ndarray, y: np.ndarray, cfg: ModelConfig, counts, fs: fl
                   svd=None) -> JointBound:
     """Stage 2 for one joint (Eq. LB), with the premise diagnostics of its training
     residuals and L_B* recomputed with the effective sample size in place of n."""
-    from emgdz.bound import l_b
-    from emgdz.bound.diagnostics import error_diagnostics
 
     R = cfg.R if isinstance(cfg.R, str) else float(cfg.R)
     head = BoundedLinearHead(delta=cfg.delta, max_steps=cfg.max_steps, stop=cfg.stop,
@@ -587,7 +589,6 @@ def _stage1(net, Xn, Yn, n_val, cfg: ModelConfig, gen, progress) -> int:
     best, best_state, wait, epochs_run = float("inf"), None, 0, 0
     bar = None
     if progress:
-        from tqdm import tqdm
 
         bar = tqdm(total=cfg.max_epochs, desc=f"{cfg.family} stage 1", unit="epoch",
                    leave=False)

@@ -5,6 +5,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
+from numpy.lib.stride_tricks import sliding_window_view
 
 
 def lag_samples(seconds: float, fs: float) -> int:
@@ -66,7 +67,6 @@ def make_inputs(emg: np.ndarray, *, delay: int, window: int, sequence: bool,
         raise ValueError(f"a trial of {emg.shape[0]} samples is shorter than the model's "
                          f"history of {need + 1} samples")
     if sequence:
-        from numpy.lib.stride_tricks import sliding_window_view
 
         win = sliding_window_view(emg, window, axis=0)          # (N-w+1, ch, w)
         X = np.ascontiguousarray(win[: n].transpose(0, 2, 1))

@@ -33,7 +33,7 @@ def error_diagnostics(arrays: dict, rows, *, model: str, fs: float = 100.0, ax=N
         Experiment-1 test rows of ``model`` (``subject``, ``joint``, ``diag_n_eff``,
         ``n_test``, ``diag_mean``, ``diag_acf_lag1``).
     """
-    from scipy import stats
+    from scipy import stats  # lazy: scipy (importing this module does not load it)
 
     fig, ax = style.figure(2, 3, height=4.8, ax=ax)
     subjects = [s for s in arrays if arrays[s]]
@@ -113,6 +113,7 @@ def assistance_given(df, ax=None):
     matplotlib.figure.Figure
         The figure (that of ``ax`` when given).
     """
+    # lazy: pandas, pyarrow, scipy, sklearn (importing this module does not load it)
     from emgdz.plots.paper import MODEL_LABEL, _models
 
     fig, ax = style.figure(2, 3, height=4.6, ax=ax)

@@ -16,6 +16,8 @@ from collections.abc import Callable, Mapping
 import numpy as np
 
 from emgdz.bound import P_B_STAR
+from emgdz.control import DeadZone, Direct, Scaled
+from emgdz.metrics import excessive_probability, matched_probability, reversed_probability
 from emgdz.plots import style
 from emgdz.plots.style import (
     CONDITION_COLOR,
@@ -233,12 +235,13 @@ def error_distributions(results: Mapping, ax=None):
 
 
 def _line(color, ls):
-    from matplotlib.lines import Line2D
+    from matplotlib.lines import Line2D  # lazy: matplotlib (importing this module does not load it)
 
     return Line2D([], [], color=color, ls=ls, lw=1.0)
 
 
 def _patch(cond):
+    # lazy: matplotlib (importing this module does not load it)
     from matplotlib.patches import Patch
 
     return Patch(facecolor=CONDITION_COLOR[cond], hatch=CONDITION_HATCH[cond],
@@ -295,7 +298,9 @@ def pci_per_model(df, paper: dict | None = None, ax=None):
     if (df.pci_dza.abs() < 0.005).any():
         a.set_title("≈0: τ_r = 0 on almost every sample (|τ̂_h| rarely exceeds T_dz)",
                     fontsize=6.5, fontweight="normal")
-    from matplotlib.lines import Line2D
+    from matplotlib.lines import Line2D  # lazy: matplotlib (importing this module does not load it)
+
+    # lazy: matplotlib (importing this module does not load it)
     from matplotlib.patches import Patch
 
     handles = [Patch(color=SERIES_COLOR[j], alpha=0.85) for j in JOINTS] + [
@@ -334,8 +339,6 @@ def assistance_types(results: Mapping, ax=None):
     matplotlib.figure.Figure
         The figure (that of ``ax`` when given).
     """
-    from emgdz.control import DeadZone, Direct, Scaled
-    from emgdz.metrics import excessive_probability, matched_probability, reversed_probability
 
     tau_h = np.asarray(results["tau_h"], dtype=float)
     tau_hat = np.asarray(results["tau_hat"], dtype=float)

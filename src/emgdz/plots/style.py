@@ -8,12 +8,15 @@ Figure; :func:`save` writes ``<stem>.pdf`` and ``<stem>.png``.
 
 from __future__ import annotations
 
+import functools
 import io
 from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
+from cycler import cycler
 
+from emgdz._core.io import atomic_write_bytes
 from emgdz.models.families import FAMILIES
 
 #: Widths of an IEEE two-column page (in): one column, and the full text width.
@@ -64,8 +67,6 @@ RC = {
 
 
 def _rc() -> dict:
-    from cycler import cycler
-
     return {**RC, "axes.prop_cycle": cycler(color=CYCLE)}
 
 
@@ -83,11 +84,10 @@ def styled(fn):
     callable
         ``fn`` wrapped (same signature and result) in ``matplotlib.pyplot.rc_context``.
     """
-    import functools
 
     @functools.wraps(fn)
     def wrapper(*args, **kwargs):
-        import matplotlib.pyplot as plt
+        import matplotlib.pyplot as plt  # lazy: matplotlib (importing this module does not load it)
 
         with plt.rc_context(_rc()):
             return fn(*args, **kwargs)
@@ -108,7 +108,7 @@ def figure(nrows: int = 1, ncols: int = 1, *, width: str | float = "page",
     ax : Axes or array of Axes, optional
         Draw into existing axes instead (their figure is returned; nothing is created).
     """
-    import matplotlib.pyplot as plt
+    import matplotlib.pyplot as plt  # lazy: matplotlib (importing this module does not load it)
 
     if ax is not None:
         axes = np.atleast_2d(np.asarray(ax, dtype=object))
@@ -260,7 +260,6 @@ def save(fig, stem: str | Path) -> list[Path]:
     list of Path
         The PDF and PNG files written.
     """
-    from emgdz._core.io import atomic_write_bytes
 
     stem = Path(stem)
     return [atomic_write_bytes(stem.with_name(f"{stem.name}.{fmt}"), render(fig, fmt))

@@ -25,7 +25,7 @@ def to_html(markdown_text: str, run_path=None) -> str:
     str
         The HTML page.
     """
-    from markdown_it import MarkdownIt
+    from markdown_it import MarkdownIt  # lazy: markdown_it (importing this module does not load it)
 
     md = MarkdownIt("commonmark", {"html": True}).enable("table")
     body = md.render(markdown_text)

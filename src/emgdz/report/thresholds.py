@@ -3,6 +3,7 @@ is computed here from :func:`emgdz.experiments.thresholds.summarise`."""
 
 from __future__ import annotations
 
+import numpy as np
 import pandas as pd
 
 from emgdz.bound import P_B_STAR, THRESHOLDS
@@ -86,7 +87,6 @@ def thresholds_section(res: dict, differ: list[str]) -> list[str]:
 
 
 def _closed_loop(res: dict) -> list[str]:
-
     m = res["thresholds_closed_loop"]
     th = res["thresholds_closed_loop_t_dz"]
     paper = [v for k, v in th.items() if "/" not in k]
@@ -101,7 +101,6 @@ def _closed_loop(res: dict) -> list[str]:
            "ran with it (the distribution-free rule whose premise survives dependent "
            "samples, with the exact score for M_a), not picked from closed-loop results.", ""]
     if paper and alt:
-        import numpy as np
 
         p, a = np.asarray(paper), np.asarray(alt)
         out += [f"Mean T_dz: DZA shoulder {p[:, 0].mean():.2f} / elbow {p[:, 1].mean():.2f} "

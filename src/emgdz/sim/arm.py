@@ -215,7 +215,7 @@ def identify_two_link(model, n_postures: int = 24, seed: int = 0, tol: float = 1
     ValueError
         If the model does not have 2 dof, or the fit residual exceeds ``tol``.
     """
-    import pinocchio as pin
+    import pinocchio as pin  # lazy: pinocchio (importing this module does not load it)
 
     if model.nq != 2 or model.nv != 2:
         raise ValueError(f"model must have 2 dof, has nq={model.nq}, nv={model.nv}")
@@ -315,6 +315,7 @@ class PlanarGeometry:
 
 @functools.lru_cache(maxsize=64)
 def _human_full(height: float, weight: float):
+    # lazy: example_robot_data, pinocchio (importing this module does not load it)
     from example_robot_data.robots_loader import HumanLoader
 
     return HumanLoader(height=height, weight=weight).robot.model
@@ -335,7 +336,7 @@ def human_arm_model(height: float = 1.72, weight: float = 70.0):
     weight : float
         Body mass (kg), 30 to 150.
     """
-    import pinocchio as pin
+    import pinocchio as pin  # lazy: pinocchio (importing this module does not load it)
 
     if not 1.2 <= float(height) <= 2.2:
         raise ValueError(f"height ({height}) must be between 1.2 and 2.2 m")
@@ -361,7 +362,7 @@ def model_geometry(model) -> PlanarGeometry:
     PlanarGeometry
         Link lengths (m) in the plane normal to the shoulder axis, zero offsets.
     """
-    import pinocchio as pin
+    import pinocchio as pin  # lazy: pinocchio (importing this module does not load it)
 
     data = model.createData()
     pin.framesForwardKinematics(model, data, np.zeros(2))
@@ -390,7 +391,7 @@ def add_point_mass(model, mass: float, distance: float):
     -------
     pinocchio.Model
     """
-    import pinocchio as pin
+    import pinocchio as pin  # lazy: pinocchio (importing this module does not load it)
 
     m = model.copy()
     data = m.createData()
@@ -435,7 +436,7 @@ def able_model(cfg) -> object:
     -------
     pinocchio.Model
     """
-    import pinocchio as pin
+    import pinocchio as pin  # lazy: pinocchio (importing this module does not load it)
 
     model = pin.Model()
     model.gravity.linear = np.array([0.0, -GRAVITY, 0.0])

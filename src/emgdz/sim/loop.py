@@ -42,8 +42,8 @@ import numpy as np
 
 from emgdz._core import jit as _jit
 from emgdz._core.jit import njit
-from emgdz.control.lowlevel import pi_tick
-from emgdz.control.safety import limit_tick
+from emgdz.control.lowlevel import LowLevelController, pi_tick
+from emgdz.control.safety import CommandLimiter, limit_tick
 from emgdz.sim import human as hm
 from emgdz.sim.arm import TwoLinkParams
 from emgdz.sim.human import N_ADAPT, N_MUSCLES, HumanParams, HumanState
@@ -883,8 +883,6 @@ class InteractionControl:
         :class:`~emgdz.control.lowlevel.LowLevelController` (with a plant's gravity) and
         :class:`~emgdz.control.safety.CommandLimiter`, or a source without ``block`` and
         ``references`` (see :class:`CompiledRobot`)."""
-        from emgdz.control.lowlevel import LowLevelController
-        from emgdz.control.safety import CommandLimiter
 
         ctl, lim, src = self.controller, self.limiter, self.source
         if (type(self).tick is not InteractionControl.tick

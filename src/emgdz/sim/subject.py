@@ -20,6 +20,9 @@ import numpy as np
 from scipy import signal
 
 from emgdz._core.yamlcfg import load_yaml, packaged
+from emgdz.control.lowlevel import LowLevelController
+from emgdz.control.realtime import AssistPipeline
+from emgdz.control.safety import CommandLimiter
 from emgdz.data.schema import PAPER_JOINTS, MVCRecording, Subject, Trial
 from emgdz.emg import envelope, mvc_from_recordings
 from emgdz.sim.arm import (
@@ -27,10 +30,12 @@ from emgdz.sim.arm import (
     able_model,
     add_point_mass,
     human_arm_model,
+    human_segments,
     identify_two_link,
     model_geometry,
     point_mass_params,
 )
+from emgdz.sim.assist import SimulatedAssistSource
 from emgdz.sim.emg_stream import EMGGenerator
 from emgdz.sim.emg_synth import EMGSynth, EMGSynthParams, mvc_excitation, synthesize
 from emgdz.sim.human import HumanParams, HumanState
@@ -129,7 +134,6 @@ class SubjectSpec:
             the body mass), segment ``lengths`` (m, :func:`emgdz.sim.arm.human_segments`)
             and the whole spec under ``simulated``.
         """
-        from emgdz.sim.arm import human_segments
 
         seg = human_segments(self.height, self.weight)
         return {
@@ -280,8 +284,6 @@ class SimulatedSubject:
         ValueError
             If ``mode`` is not one of the three.
         """
-        from emgdz.control.lowlevel import LowLevelController
-        from emgdz.control.safety import CommandLimiter
 
         if mode == "viscous":
             return ViscousMode(plant, self.able.viscous_mode_damping)
@@ -365,8 +367,6 @@ class SimulatedSubject:
             With ``emg_raw``, ``activations``, ``infeasible`` generated online and the
             ``pipeline`` attached.
         """
-        from emgdz.control.realtime import AssistPipeline
-        from emgdz.sim.assist import SimulatedAssistSource
 
         pipeline = AssistPipeline(model, modulation, mvc=self.mvc, fs_raw=self.settings.emg.fs)
         source = SimulatedAssistSource(pipeline, self.emg_generator(rng_emg), block=block)
@@ -481,7 +481,7 @@ class SimulatedSubject:
         ndarray of shape (n, 2)
             Joint torque (N·m).
         """
-        import pinocchio as pin
+        import pinocchio as pin  # lazy: pinocchio (importing this module does not load it)
 
         out = np.empty_like(q)
         m0, d0 = self.model, self.model.createData()

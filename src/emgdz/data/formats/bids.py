@@ -27,12 +27,14 @@ import json
 import logging
 import re
 import warnings
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
 from emgdz._core.errors import EMGFileError, require
+from emgdz._core.io import atomic_write_text
 from emgdz.data.formats.base import Format, LoadRequest, truncated
 from emgdz.data.mapping import Mapping
 from emgdz.data.schema import Dataset, Subject
@@ -46,7 +48,7 @@ TRACKSYS = "emgdz"
 def _quiet():
     """Silence mne/mne-bids' expected warnings (no events.tsv, no electrode positions);
     mne reports them through its own logger on stdout as well as ``warnings``."""
-    import mne
+    import mne  # lazy: optional extra (mne)
 
     with warnings.catch_warnings(), mne.utils.use_log_level("ERROR"):
         warnings.simplefilter("ignore")
@@ -142,7 +144,6 @@ def _task(name: str, mapping: Mapping) -> str:
 
 def _with_speeds(mapping: Mapping, labels) -> Mapping:
     """Use the ``<angle>_speed`` columns emgdz writes when the mapping names no velocity."""
-    from dataclasses import replace
 
     if any(j.velocity for j in mapping.joints):
         return mapping
@@ -280,8 +281,6 @@ def _write_emg(root: Path, sid: str, task: str, run: int, raw, extra: dict) -> P
 
 
 def _write_motion(root: Path, sid: str, task: str, run: int, tr) -> None:
-    from emgdz._core.io import atomic_write_text
-
     stem = f"sub-{sid}_task-{task}_tracksys-{TRACKSYS}_run-{run}"
     mdir = root / f"sub-{sid}" / "motion"
     cols, rows = [], []

@@ -23,6 +23,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from scipy import io
 
 from emgdz._core.errors import EMGFileError, require
 from emgdz.data.formats.base import Format
@@ -32,13 +33,11 @@ _TIME_KEYS = ("time", "t")
 
 
 def _load_v5(path: Path) -> dict:
-    from scipy import io
-
     return io.loadmat(str(path), simplify_cells=True)
 
 
 def _h5_value(f, obj) -> Any:
-    import h5py
+    import h5py  # lazy: optional extra (h5py)
 
     if isinstance(obj, h5py.Group):
         return {k: _h5_value(f, obj[k]) for k in obj if not k.startswith("#")}

@@ -16,6 +16,7 @@ import numpy as np
 import pandas as pd
 
 from emgdz._core.errors import EMGFileError
+from emgdz._core.io import atomic_write_text
 from emgdz.data.formats.base import Format
 from emgdz.data.signals import Signals
 
@@ -148,7 +149,6 @@ def write_opensim(path: str | Path, time: np.ndarray, columns: dict[str, np.ndar
     Path
         ``path``.
     """
-    from emgdz._core.io import atomic_write_text
 
     labels = ["time", *columns]
     data = np.column_stack([time, *[np.asarray(v, float) for v in columns.values()]])
