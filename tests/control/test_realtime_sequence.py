@@ -8,7 +8,7 @@ from emgdz.control import Direct
 from emgdz.control.realtime import AssistPipeline
 from emgdz.emg import envelope
 from emgdz.models import model_config, train_model
-from tests.models.test_models import synthetic_trials
+from tests.models.test_train import synthetic_trials
 
 
 @pytest.fixture(scope="module")
