@@ -100,7 +100,9 @@ def test_paper_full_is_the_paper_protocol_and_the_defaults(captured, tmp_path):
     assert ev["models"] == FIVE and ev["assist_subjects"] == 5 and ev["quick"] is False
     kind, cfg = _run_usage(ROOT / "configs" / "paper-full.yaml", captured, tmp_path)
     assert kind == "all"
-    assert cfg.model_overrides == {} and cfg.human == {}
+    from emgdz.sim.human import overrides_of
+
+    assert cfg.model_overrides == {} and overrides_of(cfg.human) == {}   # the frozen human
     assert cfg.key(kind) == EvalConfig().key(kind)           # the same run folder
 
 

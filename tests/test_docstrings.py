@@ -38,6 +38,8 @@ def _public_callables():
 
 
 def _needs_parameters(fn: ast.FunctionDef) -> bool:
+    if any(getattr(d, "id", getattr(d, "attr", None)) == "overload" for d in fn.decorator_list):
+        return False                     # a typing.overload stub: the implementation documents
     args = [a.arg for a in fn.args.posonlyargs + fn.args.args + fn.args.kwonlyargs]
     return bool([a for a in args if a not in ("self", "cls")] or fn.args.vararg
                 or fn.args.kwarg)

@@ -26,6 +26,8 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+# the simulator version is read when a key is made (tests and studies may change it)
+import emgdz.sim
 from emgdz import __version__
 from emgdz._core.io import atomic_write_text, check_output, remove_stale
 from emgdz._core.validation import check_option, filled, lookup
@@ -35,7 +37,6 @@ from emgdz.experiments.sweep import _OPEN_POOL, Job, SubmititOptions, load_array
 from emgdz.models.config import MODEL_NAMES
 from emgdz.plots import guarantee_online as gfigs
 from emgdz.runs import RunDir
-from emgdz.sim import SIM_VERSION
 from emgdz.sim.human import HumanParams, from_overrides, overrides_of
 
 if TYPE_CHECKING:
@@ -225,7 +226,7 @@ class EvalConfig:
             if not d[k]:                                  # stay what they were
                 d.pop(k)
 
-        digest = hashlib.sha256(json.dumps([kind, d, __version__, SIM_VERSION],
+        digest = hashlib.sha256(json.dumps([kind, d, __version__, emgdz.sim.SIM_VERSION],
                                            sort_keys=True).encode())
         return (f"{kind}-{'quick-' if self.quick else ''}seed{self.seed}-"
                 f"{digest.hexdigest()[:8]}")
@@ -260,7 +261,7 @@ def default_cohort(n_subjects: int, n_trials: int, duration: float, seed: int) -
     from emgdz.sim.cohort import simulate_cohort
     from emgdz.sim.tasks import TEST_TASKS  # lazy: scipy (importing this module does not load it)
 
-    name = (f"cohort-v{__version__}-sim{SIM_VERSION}-seed{seed}-{n_subjects}x{n_trials}-"
+    name = (f"cohort-v{__version__}-sim{emgdz.sim.SIM_VERSION}-seed{seed}-{n_subjects}x{n_trials}-"
             f"{duration:g}s")
     root = cache_dir() / name
     if (root / ".complete").is_file():

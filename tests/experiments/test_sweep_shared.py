@@ -135,7 +135,9 @@ def test_one_pool_serves_nested_sweeps_with_modules_preloaded(tmp_path, monkeypa
     ctx = {"module": "colorsys"}
     made = []
     real = concurrent.futures.ProcessPoolExecutor
-    monkeypatch.setattr(concurrent.futures, "ProcessPoolExecutor",
+    from emgdz._core import workers
+
+    monkeypatch.setattr(workers, "ProcessPoolExecutor",       # where the pool is made
                         lambda *a, **k: made.append(k) or real(*a, **k))
     jobs = [Job("pid", f"S{i}", "m") for i in range(4)]
     with process_pool(2):

@@ -96,7 +96,10 @@ def test_experiment2_and_validation_read_the_same_frozen_human(monkeypatch):
     def spy(context):
         raise Read
 
+    import emgdz.experiments.assistance as assistance
+
     monkeypatch.setattr(va, "experiment_settings", spy)
+    monkeypatch.setattr(assistance, "experiment_settings", spy)   # its own binding
     for job_fn, job in ((va.validate_job, Job("validate", "S1", "human", 0)),
                         (assistance_job, Job("assistance", "S1", "4hnn", 0))):
         with pytest.raises(Read):

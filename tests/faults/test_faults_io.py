@@ -562,7 +562,10 @@ def test_killed_train_is_refused_by_predict(cohort, tmp_path, monkeypatch):
     def killed(*a, **k):
         raise KeyboardInterrupt          # the kill lands here: nothing after runs
 
+    import emgdz.workflows as workflows
+
     monkeypatch.setattr(offline, "joint_rows", killed)
+    monkeypatch.setattr(workflows, "joint_rows", killed)      # where train looks it up
     with pytest.raises(KeyboardInterrupt):
         train_run(cohort, "S1", model="mvlr", out=tmp_path / "runs")
     (run,) = (tmp_path / "runs" / "train").iterdir()

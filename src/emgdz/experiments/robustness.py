@@ -63,13 +63,14 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+# the simulator version is read when a key is made (tests and studies may change it)
+import emgdz.sim
 from emgdz import __version__
 from emgdz._core.validation import check_option, filled
 from emgdz.experiments.sweep import EXECUTORS, Job, run_jobs
 from emgdz.experiments.validate import frozen_human
 from emgdz.plots.robustness import driver_heatmap, outcome_distributions
 from emgdz.runs import RunDir
-from emgdz.sim import SIM_VERSION
 from emgdz.sim.human import HumanParams
 
 log = logging.getLogger("emgdz")
@@ -230,7 +231,7 @@ class RobustnessConfig:
         for k in ("executor", "jobs", "address"):
             d.pop(k)
         doc = [d, {k: list(v[:2]) for k, v in RANGES.items()}, ISJ_TOLERANCE, __version__,
-               SIM_VERSION]
+               emgdz.sim.SIM_VERSION]
         h = hashlib.sha256(json.dumps(doc, sort_keys=True).encode()).hexdigest()[:8]
         return f"robustness-{'quick-' if self.quick else ''}seed{self.seed}-{h}"
 

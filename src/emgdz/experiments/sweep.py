@@ -58,13 +58,14 @@ from pathlib import Path
 
 import numpy as np
 
+# the simulator version is read when a key is made (tests and studies may change it)
+import emgdz.sim
 from emgdz import __version__
 from emgdz._core.extras import require
 from emgdz._core.io import atomic_write_bytes, atomic_write_text, write_json
 from emgdz._core.io import jsonable as _jsonable
 from emgdz._core.validation import check_option
 from emgdz._core.workers import worker_pool
-from emgdz.sim import SIM_VERSION
 
 log = logging.getLogger("emgdz")
 
@@ -227,7 +228,7 @@ def input_key(fn: Callable, job: Job, context: dict, inputs: Callable | None = N
         files += [[i, rel, size, digest] for rel, size, digest in listed]
     ctx = {k: v for k, v in context.items() if k not in set(location_keys)}
     doc = {"job": asdict(job), "fn": f"{fn.__module__}.{fn.__qualname__}",
-           "context": ctx, "emgdz": __version__, "sim_version": SIM_VERSION,
+           "context": ctx, "emgdz": __version__, "sim_version": emgdz.sim.SIM_VERSION,
            "files": files}
     return hashlib.sha256(_canonical(doc)).hexdigest()
 
