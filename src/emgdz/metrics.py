@@ -8,6 +8,11 @@ Events, per sample, between the desired interaction torque τ_r and the human to
 
 P(M_a) = n_{M_a} / n_test (Eq. calculate Pma); PCI (Eq. PCI) is |τ_r| on M_a, −|τ_r| on R_a
 and −|τ_r − τ_h| on E_a; L_test is the mean absolute error.
+
+P(M_a) counts τ_r = 0 as matched, so a robot that never pushes scores 1. The metrics of the
+assistance actually given sit beside it: the assisted fraction P(τ_r ≠ 0), the precision of
+assistance P(M_a | τ_r ≠ 0), the expected wrong torque E[|τ_r|·1(R_a) + |τ_r − τ_h|·1(E_a)]
+(N·m), and :data:`VACUOUS_BELOW`, under which a case's P(M_a) says nothing about assistance.
 """
 
 from __future__ import annotations
@@ -17,6 +22,10 @@ from scipy import stats
 
 MATCHED, REVERSED, EXCESSIVE = 0, 1, 2
 EVENT_NAMES = ("M_a", "R_a", "E_a")
+
+#: A case whose assisted fraction P(τ_r ≠ 0) is below this is *vacuous*: its P(M_a) is
+#: made mostly of τ_r = 0 samples, and it is never counted as "the guarantee holds".
+VACUOUS_BELOW = 0.10
 
 
 def _pair(tau_r, tau_h, names: tuple[str, str] = ("tau_r", "tau_h")
@@ -96,6 +105,191 @@ def assistance_given(tau_r, tau_h) -> dict:
            "matched_ratio": np.where(cnt > 0, ratio.sum(axis=0) / np.maximum(cnt, 1), 0.0),
            "pci": pci(r2, h2, mean=True)}
     return {k: (float(v[0]) if one else [float(x) for x in v]) for k, v in out.items()}
+
+
+def _finite(tau_r, name: str = "tau_r") -> np.ndarray:
+    """One torque array as float, finite (``name`` for the message)."""
+    r = np.asarray(tau_r, dtype=float)
+    if not np.isfinite(r).all():
+        raise ValueError(f"{name} must be finite")
+    return r
+
+
+def assisted_fraction(tau_r, axis=0):
+    """The assisted fraction P(τ_r ≠ 0): the share of samples on which the robot pushes.
+
+    Parameters
+    ----------
+    tau_r : array_like, shape (n,) or (n, n_joints)
+        Desired interaction torque (N·m).
+    axis : int
+        The sample axis.
+
+    Returns
+    -------
+    float or ndarray of shape (n_joints,)
+        In [0, 1]; 1 − the ``frac_zero`` of :func:`assistance_given`.
+    """
+    return (_finite(tau_r) != 0).mean(axis=axis)
+
+
+def assistance_precision(tau_r, tau_h, axis=0):
+    """The precision of assistance P(M_a | τ_r ≠ 0): of the samples where the robot pushes,
+    the share that are matched (M_a of the module's event definitions, paper Sec. II-B).
+
+    Unlike P(M_a), the samples with τ_r = 0 count neither as matched nor at all: a robot
+    that never pushes has no precision (NaN), not precision 1.
+
+    Parameters
+    ----------
+    tau_r, tau_h : array_like, shape (n,) or (n, n_joints)
+        Desired interaction torque and human torque (N·m).
+    axis : int
+        The sample axis.
+
+    Returns
+    -------
+    float or ndarray of shape (n_joints,)
+        In [0, 1]; NaN where τ_r = 0 on every sample.
+    """
+    r, h = _pair(tau_r, tau_h)
+    assisted = r != 0
+    k = ((assistance_events(r, h) == MATCHED) & assisted).sum(axis=axis)
+    n = assisted.sum(axis=axis)
+    return np.where(n > 0, k / np.maximum(n, 1), np.nan)[()]
+
+
+def wrong_torque(tau_r, tau_h, axis=0):
+    """The expected wrong torque E[|τ_r|·1(R_a) + |τ_r − τ_h|·1(E_a)] (N·m): per sample,
+    the whole torque when it is reversed (R_a), the excess over the human's torque when it
+    is excessive (E_a), 0 when matched (M_a; events of paper Sec. II-B). It is the negative
+    part of the PCI (Eq. PCI): ``wrong_torque = mean(max(−PCI, 0))``.
+
+    Parameters
+    ----------
+    tau_r, tau_h : array_like, shape (n,) or (n, n_joints)
+        Desired interaction torque and human torque (N·m).
+    axis : int
+        The sample axis.
+
+    Returns
+    -------
+    float or ndarray of shape (n_joints,)
+        Mean wrong torque (N·m), ≥ 0; 0 when every sample is matched.
+    """
+    r, h = _pair(tau_r, tau_h)
+    ev = assistance_events(r, h)
+    w = np.where(ev == REVERSED, np.abs(r), np.where(ev == EXCESSIVE, np.abs(r - h), 0.0))
+    return w.mean(axis=axis)
+
+
+def is_vacuous(assisted):
+    """Whether a case is *vacuous*: assisted fraction below :data:`VACUOUS_BELOW`.
+
+    Parameters
+    ----------
+    assisted : float or array_like
+        Assisted fraction(s) P(τ_r ≠ 0) (:func:`assisted_fraction`).
+
+    Returns
+    -------
+    bool or ndarray of bool
+    """
+    return (np.asarray(assisted, dtype=float) < VACUOUS_BELOW)[()]
+
+
+def clopper_pearson(k: int, n: int, level: float = 0.95) -> tuple[float, float]:
+    """Exact binomial (Clopper-Pearson) interval of a proportion ``k / n``.
+
+    Parameters
+    ----------
+    k, n : int
+        Successes and trials (``0 <= k <= n``, ``n >= 1``).
+    level : float
+        Confidence level of the two-sided interval.
+
+    Returns
+    -------
+    (float, float)
+        Lower and upper bounds.
+    """
+    ci = stats.binomtest(int(k), int(n)).proportion_ci(confidence_level=level,
+                                                       method="exact")
+    return float(ci.low), float(ci.high)
+
+
+def trial_precision(precisions, level: float, ci: float = 0.95) -> dict:
+    """The precision of assistance over trials, with a Clopper-Pearson interval.
+
+    Samples inside a trial are strongly autocorrelated (tens to hundreds of samples per
+    independent one, see :mod:`emgdz.bound.diagnostics`), so a binomial interval over
+    samples would be far too narrow. Trials are the independent units: the interval is
+    the exact (Clopper-Pearson) interval of the fraction of *assisted* trials (τ_r ≠ 0 on
+    at least one sample, where the precision is defined) whose own precision
+    P(M_a | τ_r ≠ 0) reaches ``level`` -- the per-trial promise a user can check. The
+    per-trial precision's minimum and median describe its distribution.
+
+    Parameters
+    ----------
+    precisions : array_like, shape (n_trials,)
+        Per-trial precision (:func:`assistance_precision` of each trial); NaN for a trial
+        without assistance (left out).
+    level : float
+        The promised level a trial's precision is compared with.
+    ci : float
+        Confidence level of the interval.
+
+    Returns
+    -------
+    dict
+        ``precision_trials`` (assisted trials), ``precise_trials`` (of them, precision
+        ≥ ``level``), ``precise_trials_ci_lo`` / ``_hi`` (the interval of their fraction;
+        NaN without assisted trials), ``precision_trial_min``, ``precision_trial_median``.
+    """
+    p = np.asarray(precisions, dtype=float).ravel()
+    p = p[np.isfinite(p)]
+    n, k = int(p.size), int((p >= level).sum())
+    lo, hi = clopper_pearson(k, n, ci) if n else (float("nan"), float("nan"))
+    return {"precision_trials": n, "precise_trials": k, "precise_trials_ci_lo": lo,
+            "precise_trials_ci_hi": hi,
+            "precision_trial_min": float(p.min()) if n else float("nan"),
+            "precision_trial_median": float(np.median(p)) if n else float("nan")}
+
+
+def assistance_summary(tau_r, tau_h, *, level: float, segments=None) -> dict:
+    """The metrics of the assistance given for one joint, as flat row fields.
+
+    Parameters
+    ----------
+    tau_r, tau_h : array_like, shape (n,)
+        Desired interaction torque and human torque of one joint (N·m), the trials
+        concatenated.
+    level : float
+        Promised level for the per-trial precision (:func:`trial_precision`).
+    segments : sequence of int, optional
+        Samples per trial, in order (summing to n); None: one trial.
+
+    Returns
+    -------
+    dict
+        ``assisted_frac`` (:func:`assisted_fraction`), ``precision``
+        (:func:`assistance_precision`, NaN when nothing is assisted), ``wrong_torque``
+        (:func:`wrong_torque`, N·m), ``vacuous`` (:func:`is_vacuous`) and the keys of
+        :func:`trial_precision`.
+    """
+    r, h = _pair(tau_r, tau_h)
+    if r.ndim != 1:
+        raise ValueError(f"assistance_summary takes one joint, shape (n,), not {r.shape}")
+    sizes = [r.size] if segments is None else [int(c) for c in segments]
+    if sum(sizes) != r.size:
+        raise ValueError(f"segments sum to {sum(sizes)} samples, not {r.size}")
+    edges = np.cumsum([0, *sizes])
+    per = [float(assistance_precision(r[a:b], h[a:b])) if b > a else float("nan")
+           for a, b in zip(edges[:-1], edges[1:], strict=True)]
+    frac = float(assisted_fraction(r))
+    return {"assisted_frac": frac, "precision": float(assistance_precision(r, h)),
+            "wrong_torque": float(wrong_torque(r, h)), "vacuous": bool(is_vacuous(frac)),
+            **trial_precision(per, level)}
 
 
 def l_test(tau_hat, tau_h, axis=0):

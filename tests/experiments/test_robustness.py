@@ -13,6 +13,7 @@ from typer.testing import CliRunner
 from emgdz.cli.app import app
 from emgdz.experiments import robustness as rb
 from emgdz.experiments.sweep import Job, input_key, run_jobs
+from emgdz.metrics import clopper_pearson
 
 runner = CliRunner()
 #: Parameter names only through RANGES (the human model's fields change; the table follows)
@@ -140,7 +141,7 @@ def test_summary_gives_known_fractions_and_exact_intervals(n_a, n_b, n_c):
         assert r.ci_low == pytest.approx(lo, abs=1e-9)
         assert r.ci_high == pytest.approx(hi, abs=1e-9)
         assert r.n_nonfinite == 0
-    assert rb.clopper_pearson(30, 40) == pytest.approx((0.5880, 0.8731), abs=1e-4)
+    assert clopper_pearson(30, 40) == pytest.approx((0.5880, 0.8731), abs=1e-4)
 
 
 def test_orderings_criteria_at_their_edges():

@@ -28,6 +28,7 @@ import pandas as pd
 
 from emgdz.bound.thresholds import DEFAULT_CALIBRATION_TRIALS, Threshold, ThresholdSpec
 from emgdz.experiments.sweep import Job, run_jobs
+from emgdz.metrics import assistance_precision, assisted_fraction, is_vacuous, wrong_torque
 from emgdz.sim.human import HumanParams, from_overrides, overrides_of
 
 log = logging.getLogger("emgdz")
@@ -210,7 +211,12 @@ def online_guarantee(res, model, trial) -> dict:
     Returns, per joint (``_shoulder``, ``_elbow``): the online L_test (N·m) and whether
     it stayed under the model's offline L_B*; P(R_a), P(E_a) of the applied τ_r (1 kHz;
     the caller adds P(M_a)) and the Theorem-1 bound for the threshold used; the assistance
-    given (fraction of τ_r = 0, mean |τ_r|, matched |τ_r|/|τ_h|). Also the largest
+    given (fraction of τ_r = 0, mean |τ_r|, matched |τ_r|/|τ_h|) and its quality: the
+    assisted fraction P(τ_r ≠ 0) (``assisted_frac_``), the precision of assistance
+    P(M_a | τ_r ≠ 0) (``precision_``, NaN when nothing is assisted), the expected wrong
+    torque (``wrong_torque_``, N·m) and ``vacuous_`` (assisted fraction below
+    :data:`emgdz.metrics.VACUOUS_BELOW`); the precision's interval over trials is taken
+    over the rows (one trial each) by the report. Also the largest
     difference between the online estimate and the offline causal prediction on the same
     trial (the identity the real-time pipeline is tested for)."""
     from emgdz.bound import matched_assistance_bound
@@ -228,7 +234,7 @@ def online_guarantee(res, model, trial) -> dict:
     given = assistance_given(tau_r, tau_h)
     p_ra = reversed_probability(tau_r, tau_h)
     p_ea = excessive_probability(tau_r, tau_h)
-    out = {"online_samples": int(ok.sum())}
+    out = {"online_samples": int(ok.sum()), **assistance_quality(tau_r, tau_h)}
     # the model on the recorded trial's causal envelopes (what the pipeline computes,
     # whatever the envelopes the model was trained on), aligned to loop samples; evaluated
     # with the pipeline's float64 numpy export, so the two differ only by the streaming
@@ -259,6 +265,33 @@ def online_guarantee(res, model, trial) -> dict:
         out[f"p_ma_bound_{name}"] = float(matched_assistance_bound(float(model.t_dz[j]), lb))
         for g in ("frac_zero", "mean_abs_tau_r", "matched_ratio"):
             out[f"{g}_{name}"] = given[g][j]
+    return out
+
+
+def assistance_quality(tau_r: np.ndarray, tau_h: np.ndarray) -> dict:
+    """The assistance given in one trial, per joint (suffix ``_shoulder``, ``_elbow``).
+
+    Parameters
+    ----------
+    tau_r, tau_h : ndarray, shape (n, 2)
+        Applied interaction torque and the human's muscle torque (N·m), 1 kHz.
+
+    Returns
+    -------
+    dict
+        ``assisted_frac_<joint>`` (P(τ_r ≠ 0)), ``precision_<joint>`` (P(M_a | τ_r ≠ 0),
+        NaN when nothing is assisted), ``wrong_torque_<joint>`` (N·m) and
+        ``vacuous_<joint>`` (assisted fraction below :data:`emgdz.metrics.VACUOUS_BELOW`).
+    """
+    assisted = assisted_fraction(tau_r)
+    precision = assistance_precision(tau_r, tau_h)
+    wrong = wrong_torque(tau_r, tau_h)
+    out = {}
+    for j, name in enumerate(("shoulder", "elbow")):
+        out[f"assisted_frac_{name}"] = float(assisted[j])
+        out[f"precision_{name}"] = float(precision[j])
+        out[f"wrong_torque_{name}"] = float(wrong[j])
+        out[f"vacuous_{name}"] = bool(is_vacuous(assisted[j]))
     return out
 
 

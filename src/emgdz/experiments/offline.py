@@ -12,6 +12,7 @@ from emgdz.bound.diagnostics import error_diagnostics, premises
 from emgdz.control import DeadZone, Direct, Scaled
 from emgdz.metrics import (
     assistance_given,
+    assistance_summary,
     error_summary,
     excessive_probability,
     l_test,
@@ -49,12 +50,41 @@ def diagnostic_fields(diag: dict, prefix: str = "diag_") -> dict:
     return out
 
 
+def assistance_fields(tau_r, tau_h, condition: str, *, level: float, segments=None
+                      ) -> dict:
+    """The metrics of the assistance given (:func:`emgdz.metrics.assistance_summary`) as
+    row fields suffixed ``_<condition>``: ``assisted_frac``, ``precision``,
+    ``wrong_torque`` (N·m), ``vacuous`` and the per-trial precision (``precision_trials``,
+    ``precise_trials``, ``precise_trials_ci_lo`` / ``_hi``, ``precision_trial_min``,
+    ``precision_trial_median``).
+
+    Parameters
+    ----------
+    tau_r, tau_h : ndarray, shape (n,)
+        Desired interaction torque and human torque of one joint (N·m).
+    condition : str
+        The suffix (``dza``, ``da``, ...).
+    level : float
+        The promised level the per-trial precision is compared with.
+    segments : sequence of int, optional
+        Samples per trial.
+
+    Returns
+    -------
+    dict
+    """
+    s = assistance_summary(tau_r, tau_h, level=level, segments=segments)
+    return {f"{k}_{condition}": v for k, v in s.items()}
+
+
 def joint_rows(model, trials: Sequence, *, split: str, predicted=None
                ) -> tuple[list[dict], np.ndarray]:
     """Per-joint metrics of ``model`` on ``trials``: L_test vs L_B*, P(M_a) and PCI under
     DA, DZA (the model's T_dz: 2 L_B* unless another rule was chosen, see
     :meth:`~emgdz.models.TrainedModel.set_threshold`) and SCA, the bound, and the error
-    distribution. ``guarantee_holds`` compares P(M_a) with the rule's promised level.
+    distribution. ``guarantee_holds`` compares P(M_a) with the rule's promised level;
+    per condition the assistance given (:func:`assistance_fields`: assisted fraction,
+    precision of assistance, wrong torque, ``vacuous``, the precision over trials).
 
     ``predicted``: ``predictions(model, trials, counts=True)`` when the caller already
     has it (it is not recomputed). Returns the rows and the errors τ_h − τ̂_h of shape
@@ -91,6 +121,8 @@ def joint_rows(model, trials: Sequence, *, split: str, predicted=None
             given = assistance_given(out[:, j], tau[:, j])
             for g in ("frac_zero", "mean_abs_tau_r", "matched_ratio"):
                 row[f"{g}_{k}"] = given[g]
+            row.update(assistance_fields(out[:, j], tau[:, j], k, level=promised,
+                                         segments=counts))
         row["p_ra_dza"] = float(reversed_probability(outs["dza"][:, j], tau[:, j]))
         row["p_ea_dza"] = float(excessive_probability(outs["dza"][:, j], tau[:, j]))
         row["guarantee_holds"] = bool(row["p_ma_dza"] >= promised)

@@ -63,6 +63,7 @@ import numpy as np
 import pandas as pd
 
 from emgdz.experiments.sweep import Job, run_jobs
+from emgdz.metrics import clopper_pearson
 from emgdz.plots.robustness import driver_heatmap, outcome_distributions
 from emgdz.runs import RunDir
 
@@ -492,14 +493,6 @@ def add_orderings(df: pd.DataFrame) -> pd.DataFrame:
     return df
 
 
-def clopper_pearson(k: int, n: int, level: float = 0.95) -> tuple[float, float]:
-    """Exact binomial (Clopper-Pearson) interval of a proportion ``k / n``."""
-    from scipy.stats import binomtest
-
-    ci = binomtest(int(k), int(n)).proportion_ci(confidence_level=level, method="exact")
-    return float(ci.low), float(ci.high)
-
-
 def summarise(outcomes: pd.DataFrame, level: float = 0.95) -> pd.DataFrame:
     """Per ordering of :data:`ORDERINGS`: draws, draws where it holds, the fraction and its
     Clopper-Pearson interval at ``level``, the criterion, and ``n_nonfinite`` (draws whose
@@ -667,6 +660,6 @@ def robustness_study(run: RunDir, cfg: RobustnessConfig, progress: bool = False)
 
 
 __all__ = ["CONDITIONS", "ISJ_TOLERANCE", "ORDERINGS", "OUTCOMES", "RANGES",
-           "RobustnessConfig", "add_orderings", "check_fields", "check_ranges", "clopper_pearson",
+           "RobustnessConfig", "add_orderings", "check_fields", "check_ranges",
            "draw_outcomes", "drivers", "first_order_index", "ranges_table", "run_draws",
            "robustness_study", "robustness_job", "sample_draws", "spearman", "summarise"]

@@ -10,7 +10,10 @@ its heads and L_B* are the same for every rule; only T_dz changes.
 A *case* is (subject, model, joint, split). Per case and rule: the empirical P(M_a), its
 shortfall below the promised level (a coverage failure), the fraction of test trials whose
 own matched fraction is below the level (what the trial-level rule bounds by beta), T_dz,
-the mean PCI and the fraction of samples with τ_r = 0.
+the mean PCI and the fraction of samples with τ_r = 0; and the assistance given: the
+assisted fraction, the precision of assistance P(M_a | τ_r ≠ 0) over samples and over
+trials, the wrong torque (N·m), and whether the case is vacuous (assisted fraction below
+:data:`emgdz.metrics.VACUOUS_BELOW`).
 """
 
 from __future__ import annotations
@@ -43,12 +46,35 @@ CLOSED_LOOP_CONDITIONS = ("tr", "dza", "dzc")
 
 
 def _case_metrics(t: float, preds: list, taus: list, j: int, level: float) -> dict:
+    """One case's metrics with the dead-zone at ``t`` (N·m) on joint ``j``.
+
+    Parameters
+    ----------
+    t : float
+        T_dz (N·m).
+    preds, taus : list of ndarray, shape (n_i, n_joints)
+        τ̂_h and τ_h per test trial (N·m).
+    j : int
+        The joint's column.
+    level : float
+        The rule's promised level.
+
+    Returns
+    -------
+    dict
+        ``p_ma``, ``covered``, ``pci``, ``frac_zero``, the per-trial matched fractions
+        (``trials_below``, ``min_trial_p_ma``) and the assistance given
+        (:func:`emgdz.metrics.assistance_summary`: ``assisted_frac``, ``precision``,
+        ``wrong_torque``, ``vacuous``, ``precision_trials``, ``precise_trials``,
+        ``precise_trials_ci_lo`` / ``_hi``, ``precision_trial_min`` / ``_median``).
+    """
     from emgdz.control import DeadZone
-    from emgdz.metrics import assistance_events, pci
+    from emgdz.metrics import assistance_events, assistance_summary, pci
 
     dz = DeadZone(t)
     matched, zero, contrib, fracs = 0, 0, 0.0, []
     n = 0
+    rs, ys = [], []
     for p, y in zip(preds, taus, strict=True):
         r = dz(p[:, j])
         m = assistance_events(r, y[:, j]) == 0
@@ -57,11 +83,16 @@ def _case_metrics(t: float, preds: list, taus: list, j: int, level: float) -> di
         contrib += float(pci(r, y[:, j]).sum())
         fracs.append(float(m.mean()))
         n += r.size
+        rs.append(r)
+        ys.append(y[:, j])
     p_ma = matched / n
     fr = np.asarray(fracs)
+    given = assistance_summary(np.concatenate(rs), np.concatenate(ys), level=level,
+                               segments=[r.size for r in rs])
     return {"t_dz": float(t), "p_ma": p_ma, "covered": bool(p_ma >= level),
             "pci": contrib / n, "frac_zero": zero / n, "n_test": n, "n_trials": fr.size,
-            "trials_below": int((fr < level).sum()), "min_trial_p_ma": float(fr.min())}
+            "trials_below": int((fr < level).sum()), "min_trial_p_ma": float(fr.min()),
+            **given}
 
 
 def thresholds_data(jobs, context: dict):
@@ -163,8 +194,21 @@ def study_root(out: str | Path, ctx: dict) -> Path:
 
 def summarise(df: pd.DataFrame) -> pd.DataFrame:
     """Per group (seen = held-out random tracking, unseen = the test tasks), rule and level:
-    cases, coverage failures, P(M_a), PCI, T_dz, fraction of τ_r = 0, and the fraction of
-    test trials whose matched fraction is below the level."""
+    cases, coverage failures, P(M_a), PCI, T_dz, fraction of τ_r = 0, the fraction of
+    test trials whose matched fraction is below the level, and the assistance given
+    (:func:`_assistance_summary`: vacuous cases, failures among the others, assisted
+    fraction, precision of assistance with its interval over trials, wrong torque).
+
+    Parameters
+    ----------
+    df : DataFrame
+        The rows of :func:`run_thresholds`.
+
+    Returns
+    -------
+    DataFrame
+        One row per group, rule and level.
+    """
     d = df.assign(group=np.where(df.split == "test", "seen", "unseen"))
     g = d.groupby(["group", "rule", "level"], sort=False)
     out = g.agg(cases=("p_ma", "size"), failures=("covered", lambda s: int((~s).sum())),
@@ -175,17 +219,75 @@ def summarise(df: pd.DataFrame) -> pd.DataFrame:
                 trials_below=("trials_below", "sum"), beta=("beta", "first")).reset_index()
     out["failure_rate"] = out.failures / out.cases
     out["frac_trials_below"] = out.trials_below / out.trials
+    if "vacuous" in d:                  # rows of an older run may lack them
+        out = out.merge(_assistance_summary(d), on=["group", "rule", "level"], how="left")
+    return out
+
+
+def _assistance_summary(d: pd.DataFrame) -> pd.DataFrame:
+    """The assistance given per group, rule and level (the columns :func:`summarise` adds).
+
+    Parameters
+    ----------
+    d : DataFrame
+        The rows of :func:`run_thresholds` with a ``group`` column.
+
+    Returns
+    -------
+    DataFrame
+        ``vacuous`` (cases with assisted fraction below
+        :data:`emgdz.metrics.VACUOUS_BELOW`), ``cases_tested`` and ``failures_tested``
+        (the others, and their coverage failures), ``mean_assisted_frac``,
+        ``mean_precision`` (over the cases that assist at all), ``min_precision``,
+        ``mean_wrong_torque`` (N·m) and, over trials, ``precision_trials``,
+        ``precise_trials`` and the Clopper-Pearson interval of their fraction
+        (``precise_trials_ci_lo`` / ``_hi``, 95 %).
+    """
+    from emgdz.metrics import clopper_pearson
+
+    d = d.assign(_tested=~d.vacuous.astype(bool))
+    d = d.assign(_fail=d._tested & ~d.covered.astype(bool))
+    g = d.groupby(["group", "rule", "level"], sort=False)
+    out = g.agg(vacuous=("vacuous", "sum"), cases_tested=("_tested", "sum"),
+                failures_tested=("_fail", "sum"),
+                mean_assisted_frac=("assisted_frac", "mean"),
+                mean_precision=("precision", "mean"), min_precision=("precision", "min"),
+                mean_wrong_torque=("wrong_torque", "mean"),
+                precision_trials=("precision_trials", "sum"),
+                precise_trials=("precise_trials", "sum")).reset_index()
+    ci = [clopper_pearson(k, n) if n else (np.nan, np.nan)
+          for k, n in zip(out.precise_trials, out.precision_trials, strict=True)]
+    out["precise_trials_ci_lo"] = [a for a, _ in ci]
+    out["precise_trials_ci_hi"] = [b for _, b in ci]
+    for c in ("vacuous", "cases_tested", "failures_tested"):
+        out[c] = out[c].astype(int)
     return out
 
 
 def closed_loop_summary(df: pd.DataFrame) -> pd.DataFrame:
-    """Averages over subjects and tasks per closed-loop condition (TR, DZA, DZC)."""
+    """Averages over subjects and tasks per closed-loop condition (TR, DZA, DZC), with the
+    assistance given per joint (assisted fraction, precision, wrong torque) where the rows
+    have it.
+
+    Parameters
+    ----------
+    df : DataFrame
+        Experiment 2's rows (flat: no per-muscle lists).
+
+    Returns
+    -------
+    DataFrame
+        One row per condition.
+    """
     m = df.groupby("condition").agg(
         isj=("isj", "mean"), ldlj=("ldlj", "mean"), activation=("activation", "mean"),
         p_ma_shoulder=("p_ma_shoulder", "mean"), p_ma_elbow=("p_ma_elbow", "mean"),
         min_p_ma_shoulder=("p_ma_shoulder", "min"), min_p_ma_elbow=("p_ma_elbow", "min"),
         pci_shoulder=("pci_shoulder", "mean"), pci_elbow=("pci_elbow", "mean"),
-        n=("isj", "size"))
+        n=("isj", "size"),
+        **{f"{k}_{j}": (f"{k}_{j}", "mean") for k in ("assisted_frac", "precision",
+                                                        "wrong_torque")
+           for j in ("shoulder", "elbow") if f"{k}_{j}" in df})
     return m.reindex([c for c in CLOSED_LOOP_CONDITIONS if c in m.index]).reset_index()
 
 
@@ -206,7 +308,9 @@ def run_thresholds_experiment(run, data: Path, cfg, res: dict, progress: bool) -
     at = summary[summary.level == P_B_STAR]
     res["thresholds_at_p_b_star"] = at[["group", "rule", "cases", "failures", "mean_p_ma",
                                         "mean_pci", "mean_t_dz", "frac_zero",
-                                        "frac_trials_below"]].to_dict("records")
+                                        "frac_trials_below", "vacuous", "failures_tested",
+                                        "mean_assisted_frac", "mean_precision",
+                                        "mean_wrong_torque"]].to_dict("records")
     run.write_table(df, "tables/thresholds_rows")
     run.write_table(summary, "tables/thresholds_summary")
     for name, fn in (("thresholds_coverage", coverage_vs_level),
