@@ -6,6 +6,7 @@ data. Every number is computed from the tables; the paper's values come from
 
 from __future__ import annotations
 
+import numpy as np
 import pandas as pd
 
 from emgdz.bound import P_B_STAR
@@ -14,6 +15,7 @@ from emgdz.plots.style import MODEL_LABEL, MODEL_ORDER
 from emgdz.report.markdown import (
     JOINT_LABEL,
     JOINTS,
+    VACUOUS_NOTE,
     Claim,
     Report,
     Section,
@@ -21,8 +23,12 @@ from emgdz.report.markdown import (
     fmt_count,
     fmt_duration,
     fmt_num,
+    holds_text,
     md_table,
-    within_tolerance,
+    numeric_holds,
+    tested_counts,
+    tested_verdict,
+    tests_claim,
     yes_no,
 )
 
@@ -52,14 +58,19 @@ def headline(res: dict) -> list[str]:
         for joint in ("shoulder_elv", "elbow_flexion"):
             d = test[test.joint == joint]
             if len(d):
+                prec = (f", precision of assistance P(M_a | τ_r ≠ 0) "
+                        f"{np.nanmean(d.precision_dza):.2f}" if "precision_dza" in d
+                        and d.precision_dza.notna().any() else "")
                 parts.append(f"the {JOINT_NAME[joint]} receives assistance (τ_r ≠ 0) on "
                              f"{_pct(1 - d.frac_zero_dza.mean())} of samples (mean |τ_r| "
                              f"{d.mean_abs_tau_r_dza.mean():.2f} N·m, PCI "
-                             f"{d.pci_dza.mean():.2f} N·m)")
-        out.append(f"- Offline ({env} features): P(M_a) ≥ {P_B_STAR:.2f} in "
-                   f"{_frac(n_ok, n)} subject × model × joint cases (minimum "
-                   f"{test.p_ma_dza.min():.3f}); L_test ≤ L_B* in "
-                   f"{_frac(int(test.bound_holds.sum()), n)}; " + "; ".join(parts) + ".")
+                             f"{d.pci_dza.mean():.2f} N·m{prec})")
+        count = (holds_text(test.guarantee_holds, vacuous(test), "cases")
+                 if "vacuous_dza" in test else f"{_frac(n_ok, n)} cases")
+        out.append(f"- Offline ({env} features): P(M_a) ≥ {P_B_STAR:.2f} in {count} "
+                   f"(subject × model × joint); minimum P(M_a) {_envelope_minima(res, env)}; "
+                   f"L_test ≤ L_B* in {_frac(int(test.bound_holds.sum()), n)}; "
+                   + "; ".join(parts) + ".")
         if "diag_zero_mean" in test:
             fails = premise_failures(test)
             out.append("- Theorem 1's premises in these errors: " + "; ".join(
@@ -70,17 +81,72 @@ def headline(res: dict) -> list[str]:
         if len(d) and "online_bound_holds_shoulder" in d:
             n = len(d)
             held = {j: int(d[f"online_bound_holds_{j}"].sum()) for j in ("shoulder", "elbow")}
-            pma = {j: int((d[f"p_ma_{j}"] >= P_B_STAR).sum()) for j in ("shoulder", "elbow")}
+            pma = {j: _online_count(d, j) for j in ("shoulder", "elbow")}
+            prec = ("; precision of assistance " + " and ".join(
+                f"{np.nanmean(d[f'precision_{j}']):.2f} ({j})" for j in ("shoulder", "elbow"))
+                if "precision_shoulder" in d and d.precision_shoulder.notna().any()
+                and d.precision_elbow.notna().any() else "")
             out.append(
                 f"- Online (closed loop, DZA, {n} subject × task trials): P(M_a) ≥ "
-                f"{P_B_STAR:.2f} in {pma['shoulder']}/{n} (shoulder) and {pma['elbow']}/{n} "
+                f"{P_B_STAR:.2f} in {pma['shoulder']} (shoulder) and {pma['elbow']} "
                 f"(elbow); the online error stayed under the offline bound in "
                 f"{held['shoulder']}/{n} and {held['elbow']}/{n}; assistance on "
                 f"{_pct(1 - d.frac_zero_shoulder.mean())} (shoulder) and "
-                f"{_pct(1 - d.frac_zero_elbow.mean())} (elbow) of samples.")
+                f"{_pct(1 - d.frac_zero_elbow.mean())} (elbow) of samples{prec}.")
     if len(out) == 2:
         return []
     return out + [""]
+
+
+def vacuous(d: pd.DataFrame, cond: str = "dza") -> pd.Series:
+    """Per row, whether the case is vacuous under ``cond`` (``vacuous_<cond>``; all False
+    for the rows of a run that predates the column).
+
+    Parameters
+    ----------
+    d : DataFrame
+        Experiment 1's rows.
+    cond : str
+        The condition (``dza``, ``da``, ...).
+
+    Returns
+    -------
+    Series of bool
+    """
+    col = f"vacuous_{cond}"
+    if col in d:
+        return d[col].astype(bool)
+    return pd.Series(False, index=d.index)
+
+
+def _online_count(d: pd.DataFrame, joint: str) -> str:
+    """Closed-loop trials with P(M_a) ≥ P_B* on ``joint``, the vacuous ones not counted
+    as holding (:func:`~emgdz.report.markdown.holds_text`; ``k/n`` for older rows)."""
+    ok = d[f"p_ma_{joint}"] >= P_B_STAR
+    if f"vacuous_{joint}" not in d:
+        return _frac(int(ok.sum()), len(d))
+    return holds_text(ok, d[f"vacuous_{joint}"].astype(bool))
+
+
+def _tested_cells(d: pd.DataFrame) -> dict:
+    """``P(M_a) ≥ 0.89, tested``: the count over the non-vacuous cases only (``{}`` for
+    rows that predate the ``vacuous_dza`` column)."""
+    if "vacuous_dza" not in d:
+        return {}
+    _, _, kt, nt = tested_counts(d.p_ma_dza >= P_B_STAR, vacuous(d))
+    return {"P(M_a) ≥ 0.89, tested": _frac(kt, nt)}
+
+
+def _envelope_minima(res: dict, primary: str) -> str:
+    """The minimum P(M_a) with the dead-zone on held-out random tracking, per envelope kind
+    (the primary first): ``"0.912 (causal), 0.679 (zero-phase)"``."""
+    df = res.get("guarantee_all", res["guarantee"])
+    te = df[df.split == "test"]
+    if "envelope" not in te:
+        return f"{te.p_ma_dza.min():.3f} ({primary})"
+    kinds = [primary] + sorted(k for k in set(te.envelope) if k != primary)
+    return ", ".join(f"{te[te.envelope == k].p_ma_dza.min():.3f} ({k} features)"
+                     for k in kinds if (te.envelope == k).any())
 
 
 def premise_failures(test: pd.DataFrame) -> dict:
@@ -114,7 +180,8 @@ def envelope_section(res: dict) -> list[str]:
                     "mean L_B* (N·m)": d.l_b_star.mean(), "mean L_test (N·m)": d.l_test.mean(),
                     "min P(M_a)": d.p_ma_dza.min(),
                     "τ_r = 0": _pct(d.frac_zero_dza.mean()),
-                    "PCI (N·m)": d.pci_dza.mean(), "delay (s)": d.delay_s.median()})
+                    "PCI (N·m)": d.pci_dza.mean(), "delay (s)": d.delay_s.median(),
+                    **_tested_cells(d), **_given_cells(d)})
     t = pd.DataFrame(rows)
     out = ["## Causal vs zero-phase features", "",
            "The paper trains and tests on zero-phase envelopes, which an online controller "
@@ -217,11 +284,7 @@ def _guarantee_section(res: dict, rep: Report) -> list[str]:
             Claim("L_test ≤ L_B* for every model, subject and joint (Prop. 1)", "all",
                   f"{fmt_count(len(test) - n_bound, len(test))}", yes_no(n_bound == 0),
                   "no violation"),
-            Claim("P(M_a) ≥ P_B* = 0.89 with T_dz = 2 L_B*, always (Thm. 1)", "always",
-                  f"{fmt_count(len(test) - n_pma, len(test))}", yes_no(n_pma == 0),
-                  "no violation"),
-            Claim("Minimum observed P(M_a) with the dead-zone", f"{paper.P_MA_MIN:.2f}",
-                  f"{pmin:.3f}", yes_no(pmin >= paper.P_MA_MIN), "ours ≥ paper")]
+            *_p_ma_claims(test, pmin)]
     gains = {m: float((test[test.model == m].p_ma_dza - test[test.model == m].p_ma_da)
                       .mean()) for m in models}
     if models:
@@ -229,10 +292,10 @@ def _guarantee_section(res: dict, rep: Report) -> list[str]:
             "Mean P(M_a) gain of the dead-zone over none, per model",
             " / ".join(f"{paper.P_MA_GAIN[m]:.2f}" for m in models),
             " / ".join(f"{gains[m]:.2f}" for m in models),
-            yes_no(all(within_tolerance(gains[m], paper.P_MA_GAIN[m]) for m in models)),
-            "each within tolerance (" + " / ".join(MODEL_LABEL[m] for m in models) + ")"))
+            yes_no(all(numeric_holds(gains[m], paper.P_MA_GAIN[m]) for m in models)),
+            "each by the pass rule (" + " / ".join(MODEL_LABEL[m] for m in models) + ")"))
         off = [f"{MODEL_LABEL[m]} {gains[m]:.2f} vs {paper.P_MA_GAIN[m]:.2f}" for m in models
-               if not within_tolerance(gains[m], paper.P_MA_GAIN[m])]
+               if not numeric_holds(gains[m], paper.P_MA_GAIN[m])]
         if off:
             da = float(test.p_ma_da.mean())
             rep.differences.append(
@@ -242,7 +305,7 @@ def _guarantee_section(res: dict, rep: Report) -> list[str]:
                 "and torque distribution of our simulated subjects, not on the method.")
     pci = {(m, j): float(test[(test.model == m) & (test.joint == j)].pci_dza.mean())
            for m in models for j in JOINTS}
-    rep.claims += _pci_claims(models, pci)
+    rep.claims += _pci_claims(models, pci, test)
     _pci_difference(res, models, pci, rep)
     rep.claims += _training_claims(test, models)
     out = ["## Experiment 1: the general performance guarantee", "",
@@ -252,7 +315,9 @@ def _guarantee_section(res: dict, rep: Report) -> list[str]:
            "", md_table(_model_table(test, models)), "",
            f"**Violations**: L_test > L_B* in {fmt_count(n_bound, len(test))} subject × model "
            f"× joint cases; P(M_a) < P_B* = {P_B_STAR:.4f} in {fmt_count(n_pma, len(test))}. "
-           f"Minimum P(M_a) with the dead-zone: {pmin:.3f} (paper {paper.P_MA_MIN}).", "",
+           f"Minimum P(M_a) with the dead-zone: {pmin:.3f} (paper {paper.P_MA_MIN}). "
+           f"P(M_a) ≥ P_B*: {holds_text(test.p_ma_dza >= P_B_STAR, vacuous(test), 'cases')}.",
+           "",
            md_table(_gain_table(test, models)), "",
            fig_ref("guarantee_a", "L_test (circles) and L_B* (triangles) per subject, linked, "
                 "per model and joint"),
@@ -271,6 +336,30 @@ def _guarantee_section(res: dict, rep: Report) -> list[str]:
     return out
 
 
+def _p_ma_claims(test: pd.DataFrame, pmin: float) -> list[Claim]:
+    """Theorem 1's P(M_a) ≥ P_B* and the paper's minimum P(M_a), counted on the tested
+    (non-vacuous) cases only; neither tests the dead-zone where DA (no dead-zone) already
+    passes the same criterion on those cases."""
+    vac = vacuous(test)
+    ok = test.p_ma_dza >= P_B_STAR
+    tested = test[~vac]
+    all_vac = not len(tested)
+    da_ok = bool(len(tested)) and bool((tested.p_ma_da >= P_B_STAR).all())
+    tmin = float(tested.p_ma_dza.min()) if len(tested) else float("nan")
+    da_min = bool(len(tested)) and float(tested.p_ma_da.min()) >= paper.P_MA_MIN
+    return [
+        Claim("P(M_a) ≥ P_B* = 0.89 with T_dz = 2 L_B*, always (Thm. 1)", "always",
+              holds_text(ok, vac), tested_verdict(ok, vac),
+              "no violation among the tested (non-vacuous) cases",
+              tests_claim(all_vacuous=all_vac, da_passes=da_ok)),
+        Claim("Minimum observed P(M_a) with the dead-zone", f"{paper.P_MA_MIN:.2f}",
+              f"{pmin:.3f}" + (f" (tested cases: {tmin:.3f})" if len(tested) < len(test)
+                               and len(tested) else ""),
+              "n/a" if all_vac else yes_no(tmin >= paper.P_MA_MIN),
+              "ours ≥ paper, over the tested cases",
+              tests_claim(all_vacuous=all_vac, da_passes=da_min))]
+
+
 def _model_table(test: pd.DataFrame, models) -> pd.DataFrame:
     rows = []
     for m in models:
@@ -286,8 +375,24 @@ def _model_table(test: pd.DataFrame, models) -> pd.DataFrame:
                 "PCI, DZA (N·m)": fmt_num(d.pci_dza.mean()),
                 "PCI, paper (N·m)": fmt_num(paper.PCI.get((m, j))),
                 "k* (median)": str(int(round(float(d.k_star.median())))),
-                "training (s)": fmt_num(d.train_seconds.mean(), 1)})
+                "training (s)": fmt_num(d.train_seconds.mean(), 1),
+                **_given_cells(d)})
     return pd.DataFrame(rows)
+
+
+def _given_cells(d: pd.DataFrame, cond: str = "dza") -> dict:
+    """Table cells of the assistance given under ``cond`` for a group of cases: mean
+    assisted fraction, mean precision of assistance, mean wrong torque (N·m) and the
+    vacuous cases (``{}`` for rows that predate these columns)."""
+    if f"assisted_frac_{cond}" not in d:
+        return {}
+    c = cond.upper()
+    prec = d[f"precision_{cond}"]
+    return {f"assisted, {c}": _pct(d[f"assisted_frac_{cond}"].mean()),
+            f"precision, {c}": fmt_num(float(np.nanmean(prec)) if prec.notna().any()
+                                       else float("nan")),
+            f"wrong torque, {c} (N·m)": fmt_num(d[f"wrong_torque_{cond}"].mean(), 3),
+            "vacuous": fmt_count(vacuous(d, cond).sum(), len(d))}
 
 
 def _gain_table(test: pd.DataFrame, models) -> pd.DataFrame:
@@ -302,17 +407,54 @@ def _gain_table(test: pd.DataFrame, models) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
-def _pci_claims(models, pci) -> list[Claim]:
+def pci_margin_spread(test: pd.DataFrame, low: str, high: str, joint: str) -> float:
+    """The run-to-run spread of a PCI margin between two models: the standard error over
+    subjects of their per-subject PCI difference with the dead-zone (N·m; NaN with fewer
+    than two subjects). A margin below it would change sign in another cohort of the
+    same size as often as not.
+
+    Parameters
+    ----------
+    test : DataFrame
+        Experiment 1's held-out rows.
+    low, high : str
+        The two models.
+    joint : str
+        The joint.
+
+    Returns
+    -------
+    float
+    """
+    d = test[test.joint == joint].pivot_table(index="subject", columns="model",
+                                              values="pci_dza", aggfunc="mean")
+    if low not in d or high not in d:
+        return float("nan")
+    diff = (d[high] - d[low]).dropna()
+    return float(diff.std(ddof=1) / np.sqrt(diff.size)) if diff.size > 1 else float("nan")
+
+
+def _pci_claims(models, pci, test: pd.DataFrame) -> list[Claim]:
     out = []
     simple = [m for m in ("mvlr", "nlmap") if m in models]
     deep = [m for m in ("4hnn", "lstm", "cnn_lstm") if m in models]
     if simple and deep:
         ok = {j: min(pci[(m, j)] for m in deep) > max(pci[(m, j)] for m in simple)
               for j in JOINTS}
+        margin, spread = {}, {}
+        for j in JOINTS:
+            lo = max(simple, key=lambda m, j=j: pci[(m, j)])
+            hi = min(deep, key=lambda m, j=j: pci[(m, j)])
+            margin[j] = pci[(hi, j)] - pci[(lo, j)]
+            spread[j] = pci_margin_spread(test, lo, hi, j)
+        small = [j for j in JOINTS if np.isfinite(spread[j]) and abs(margin[j]) < spread[j]]
         out.append(Claim(
             "PCI rises from MVLR and NLMap to the deep models", "yes",
-            "; ".join(f"{JOINT_LABEL[j]}: {'yes' if ok[j] else 'no'}" for j in JOINTS),
-            yes_no(all(ok.values())), "every deep model above both simple ones, per joint"))
+            "; ".join(f"{JOINT_LABEL[j]}: {'yes' if ok[j] else 'no'} (margin "
+                      f"{margin[j]:+.3f} N·m, spread {fmt_num(spread[j], 3)})" for j in JOINTS),
+            yes_no(all(ok.values())), "every deep model above both simple ones, per joint; "
+            "spread: standard error over subjects of the closest pair's difference",
+            tests_claim(below_spread=bool(small))))
     for (m, j), ref in paper.PCI.items():
         if m in models and m != "cnn_lstm":            # LSTM and CNN-LSTM share one pair
             ours = pci[(m, j)]
@@ -321,13 +463,13 @@ def _pci_claims(models, pci) -> list[Claim]:
             name = "LSTM / CNN-LSTM" if m == "lstm" else MODEL_LABEL[m]
             out.append(Claim(f"Average PCI with DZA, {name}, {JOINT_LABEL[j]}",
                              fmt_num(ref, 1, "N·m"), fmt_num(ours, 2, "N·m"),
-                             yes_no(within_tolerance(ours, ref)), "within tolerance"))
+                             yes_no(numeric_holds(ours, ref)), "pass rule"))
     return out
 
 
 def _pci_difference(res, models, pci, rep: Report) -> None:
-    pairs = [(m, j) for (m, j) in paper.PCI if m in models and not within_tolerance(pci[(m, j)],
-                                                                           paper.PCI[(m, j)])]
+    pairs = [(m, j) for (m, j) in paper.PCI if m in models and not numeric_holds(pci[(m, j)],
+                                                                         paper.PCI[(m, j)])]
     if not pairs:
         return
     test = res["guarantee"][res["guarantee"].split == "test"]
@@ -390,6 +532,19 @@ def _detail(test) -> list[str]:
         "k*": d.k_star.map(lambda v: str(int(v))), "P(M_a), DA": d.p_ma_da.map(fmt_num),
         "P(M_a), DZA": d.p_ma_dza.map(fmt_num), "PCI, DA (N·m)": d.pci_da.map(fmt_num),
         "PCI, DZA (N·m)": d.pci_dza.map(fmt_num)})
+    if "assisted_frac_dza" in d:
+        rows["assisted, DZA"] = d.assisted_frac_dza.map(_pct)
+        rows["precision, DZA"] = d.precision_dza.map(fmt_num)
+        rows["precision per trial, DZA (min / median)"] = [
+            f"{fmt_num(a)} / {fmt_num(b)}" for a, b in
+            zip(d.precision_trial_min_dza, d.precision_trial_median_dza, strict=True)]
+        rows["trials precision ≥ level (95 % CI)"] = [
+            f"{int(k)}/{int(n)} ({fmt_num(lo)}–{fmt_num(hi)})" if n else "–"
+            for k, n, lo, hi in zip(d.precise_trials_dza, d.precision_trials_dza,
+                                    d.precise_trials_ci_lo_dza, d.precise_trials_ci_hi_dza,
+                                    strict=True)]
+        rows["wrong torque, DZA (N·m)"] = d.wrong_torque_dza.map(lambda v: fmt_num(v, 3))
+        rows["vacuous"] = d.vacuous_dza.map(yes_no)
     return ["<details><summary>Per subject, model and joint</summary>", "", md_table(rows), "",
             "</details>", ""]
 
@@ -406,7 +561,8 @@ def _unseen(df, rep: Report) -> list[str]:
                      "L_test > L_B*": fmt_count((d.l_test > d.l_b_star).sum(), len(d)),
                      "P(M_a), DA": fmt_num(d.p_ma_da.mean()),
                      "P(M_a), DZA": fmt_num(d.p_ma_dza.mean()),
-                     "P(M_a) < 0.89": fmt_count((d.p_ma_dza < P_B_STAR).sum(), len(d))})
+                     "P(M_a) < 0.89": fmt_count((d.p_ma_dza < P_B_STAR).sum(), len(d)),
+                     **_given_cells(d)})
     rank = {**{t: i for i, t in enumerate(("PTT", "LTT", "RR", "PP"))},
             **{MODEL_LABEL[m]: i for i, m in enumerate(MODEL_ORDER)}, "shoulder": 0,
             "elbow": 1}
@@ -424,8 +580,8 @@ def _unseen(df, rep: Report) -> list[str]:
             f"{fmt_count(npm, len(unseen))}. Proposition 1 bounds the error over the "
             "distribution the training samples came from (random tracking in viscous mode); "
             "the test tasks are recorded in transparent mode with other postures, speeds "
-            "and loads, so the i.i.d. premise does not cover them; the dead-zone's margin "
-            "(T_dz = 2 L_B*) still kept P(M_a) above the bound.")
+            "and loads, so the i.i.d. premise does not cover them; "
+            + _unseen_rescue(unseen))
     return ["## The guarantee on unseen tasks", "",
             "Models trained on random tracking, tested on the four test tasks:", "",
             md_table(tab), "",
@@ -433,6 +589,24 @@ def _unseen(df, rep: Report) -> list[str]:
             f"P(M_a) < 0.89 in {fmt_count(npm, len(unseen))}.", "",
             fig_ref("unseen_tasks", "L_test / L_B* and P(M_a) with the dead-zone on unseen "
                  "tasks, a dot per subject")]
+
+
+def _unseen_rescue(unseen: pd.DataFrame) -> str:
+    """Why P(M_a) held on unseen tasks, from the table itself: where DA (no dead-zone)
+    already reaches 0.89 the dead-zone's margin is not what kept it (the errors'
+    direction is); vacuous cases keep it by withholding assistance."""
+    k_da = int((unseen.p_ma_da >= P_B_STAR).sum())
+    n = len(unseen)
+    n_vac = int(vacuous(unseen).sum())
+    vac = (f"; {n_vac} of the {n} cases are vacuous ({VACUOUS_NOTE}): there P(M_a) "
+           "holds by withholding assistance" if n_vac else "")
+    if k_da == n:
+        return (f"DA without any dead-zone already has P(M_a) ≥ 0.89 in {k_da}/{n} of these "
+                "cases, so the dead-zone's margin is not what kept P(M_a) above the bound: "
+                "the matched event counts the underestimates of biased errors as matched"
+                + vac + ".")
+    return (f"the dead-zone's margin (T_dz = 2 L_B*) kept P(M_a) above the bound where DA "
+            f"alone did not ({n - k_da}/{n} cases below 0.89 under DA)" + vac + ".")
 
 
 def _sca(test, models, rep: Report) -> list[str]:

@@ -10,11 +10,27 @@ from dataclasses import dataclass, field
 import numpy as np
 import pandas as pd
 
+from emgdz.metrics import VACUOUS_BELOW
+
 JOINT_LABEL = {"shoulder_elv": "shoulder", "elbow_flexion": "elbow"}
 JOINTS = ("shoulder_elv", "elbow_flexion")
 
 #: Relative tolerance under which a numeric claim of the paper counts as reproduced.
 TOLERANCE = 0.20
+
+#: The one pass rule of every numeric claim (:func:`numeric_holds`), stated once in the
+#: report.
+PASS_RULE = (f"A numeric claim holds when ours has the paper's sign **and** |ours − paper| "
+             f"≤ {TOLERANCE:.0%} of |paper| (or, where both give a confidence interval, the "
+             "two intervals overlap); a bound or an ordering holds when it holds in every "
+             f"tested case. A case is *vacuous* when τ_r = 0 on more than "
+             f"{1 - VACUOUS_BELOW:.0%} of its samples (assisted fraction below "
+             f"{VACUOUS_BELOW:.0%}): it is never counted as holding. *Tests the claim?* is "
+             "no when every counted case is vacuous, when DA (no dead-zone) already passes "
+             "the same criterion, or when the margin is below the run-to-run spread.")
+
+#: What "vacuous" means, for the sentences that count cases.
+VACUOUS_NOTE = f"τ_r = 0 on ≥ {1 - VACUOUS_BELOW:.0%} of samples"
 
 
 @dataclass
@@ -26,6 +42,9 @@ class Claim:
     ours: str
     holds: str            # "yes", "no" or "n/a"
     criterion: str = ""
+    #: Does this verdict test the claim? "" (yes) or "no: <why>"
+    #: (:func:`tests_claim`); shown in the claims table's "tests the claim?" column.
+    tests: str = ""
 
 
 @dataclass
@@ -116,6 +135,116 @@ def within_tolerance(ours: float, ref: float) -> bool:
     return abs(ours - ref) <= TOLERANCE * abs(ref)
 
 
+def numeric_holds(ours: float, ref: float, *, ours_ci: tuple[float, float] | None = None,
+                  ref_ci: tuple[float, float] | None = None) -> bool:
+    """The pass rule of every numeric claim (:data:`PASS_RULE`).
+
+    Parameters
+    ----------
+    ours, ref : float
+        Our value and the paper's.
+    ours_ci, ref_ci : (float, float), optional
+        Confidence intervals; the overlap counts only where both are given.
+
+    Returns
+    -------
+    bool
+        Same sign (both zero counts as the same) and within :data:`TOLERANCE` (relative),
+        or same sign and overlapping intervals. False for a non-finite value.
+    """
+    if not (np.isfinite(ours) and np.isfinite(ref)):
+        return False
+    if np.sign(ours) != np.sign(ref):
+        return False
+    if within_tolerance(ours, ref):
+        return True
+    if ours_ci is not None and ref_ci is not None:
+        return bool(max(ours_ci[0], ref_ci[0]) <= min(ours_ci[1], ref_ci[1]))
+    return False
+
+
+def tested_counts(holds, vacuous) -> tuple[int, int, int, int]:
+    """Cases that hold, of which tested (not vacuous).
+
+    Parameters
+    ----------
+    holds, vacuous : array_like of bool, shape (n_cases,)
+        Whether each case holds, and whether it is vacuous (:data:`VACUOUS_BELOW`).
+
+    Returns
+    -------
+    (int, int, int, int)
+        Cases that hold, cases, cases that hold among the tested ones, tested cases.
+    """
+    h = np.asarray(holds, dtype=bool)
+    v = np.asarray(vacuous, dtype=bool)
+    return int(h.sum()), int(h.size), int((h & ~v).sum()), int((~v).sum())
+
+
+def holds_text(holds, vacuous, what: str = "hold") -> str:
+    """``"169/170 hold; 48 of them vacuous (τ_r = 0 on ≥ 90 % of samples): holds in
+    121/122 tested"``: a count that never counts a vacuous case as holding.
+
+    Parameters
+    ----------
+    holds, vacuous : array_like of bool, shape (n_cases,)
+        Per case.
+    what : str
+        The verb after the first count.
+
+    Returns
+    -------
+    str
+    """
+    k, n, kt, nt = tested_counts(holds, vacuous)
+    if nt == n:
+        return f"{k}/{n} {what} (none vacuous)"
+    return (f"{k}/{n} {what}; {n - nt} of them vacuous ({VACUOUS_NOTE}): holds in "
+            f"{kt}/{nt} tested")
+
+
+def tested_verdict(holds, vacuous) -> str:
+    """The verdict of an "in every case" claim over the tested (non-vacuous) cases: "yes",
+    "no", or "n/a" when every case is vacuous.
+
+    Parameters
+    ----------
+    holds, vacuous : array_like of bool, shape (n_cases,)
+
+    Returns
+    -------
+    str
+    """
+    _, _, kt, nt = tested_counts(holds, vacuous)
+    return "n/a" if nt == 0 else yes_no(kt == nt)
+
+
+def tests_claim(*, all_vacuous: bool = False, da_passes: bool = False,
+                below_spread: bool = False) -> str:
+    """The "tests the claim?" cell: "" (yes) or "no: <the first reason that applies>".
+
+    Parameters
+    ----------
+    all_vacuous : bool
+        Every counted case is vacuous.
+    da_passes : bool
+        DA (no dead-zone) already passes the same criterion.
+    below_spread : bool
+        The margin is below the run-to-run spread.
+
+    Returns
+    -------
+    str
+    """
+    if all_vacuous:
+        return "no: every counted case is vacuous"
+    if da_passes:
+        return "no: DA (no dead-zone) passes too"
+    if below_spread:
+        return "no: margin below the run-to-run spread"
+    return ""
+
+
 def yes_no(b: bool) -> str:
     """"yes" or "no"."""
     return "yes" if b else "no"
@@ -126,6 +255,7 @@ def cond_label(c: str) -> str:
     return c.upper().replace("SCA", "SCA ")
 
 
-__all__ = ["JOINTS", "JOINT_LABEL", "TOLERANCE", "Claim", "Report", "Section", "cond_label",
-           "fig_ref", "fmt_count", "fmt_duration", "fmt_num", "fmt_pct", "md_table",
-           "within_tolerance", "yes_no"]
+__all__ = ["JOINTS", "JOINT_LABEL", "PASS_RULE", "TOLERANCE", "VACUOUS_NOTE", "Claim",
+           "Report", "Section", "cond_label", "fig_ref", "fmt_count", "fmt_duration", "fmt_num",
+           "fmt_pct", "holds_text", "md_table", "numeric_holds", "tested_counts",
+           "tested_verdict", "tests_claim", "within_tolerance", "yes_no"]
