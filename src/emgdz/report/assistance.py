@@ -9,10 +9,10 @@ import pandas as pd
 
 from emgdz.bound import P_B_STAR
 from emgdz.experiments import paper
+from emgdz.metrics import trial_precision
 from emgdz.report.markdown import (
     JOINT_LABEL,
     JOINTS,
-    TOLERANCE,
     Claim,
     Report,
     Section,
@@ -21,7 +21,9 @@ from emgdz.report.markdown import (
     fmt_num,
     fmt_pct,
     md_table,
-    within_tolerance,
+    numeric_holds,
+    tested_counts,
+    tests_claim,
     yes_no,
 )
 
@@ -58,7 +60,7 @@ def _assistance_section(res: dict, rep: Report) -> list[str]:
         ref = paper.T_DZ_MEAN[j]
         rep.claims.append(Claim(f"Mean threshold T_dz, {JOINT_LABEL[j]} (experiment 2)",
                                 fmt_num(ref, 2, "N·m"), fmt_num(th_mean[j], 2, "N·m"),
-                                yes_no(within_tolerance(th_mean[j], ref)), "within tolerance"))
+                                yes_no(numeric_holds(th_mean[j], ref)), "pass rule"))
     table = agg.copy()
     for col in cols:
         table[col] = table[col].map(lambda v, c=col: fmt_num(v, _DIGITS.get(c, 2)))
@@ -102,34 +104,55 @@ def _assistance_section(res: dict, rep: Report) -> list[str]:
             fig_ref("assistance", "ISJ and mean normalised activation per subject and task; "
                  "AVE: average over subjects; dashed: TR's peak activation")]
     if "dza_vs_tr_activation_pct" in o:
-        out += _assist_claims(o, agg, rep)
+        out += _assist_claims(o, agg, rep, pct)
     return out
 
 
-def _assist_claims(o: dict, agg: pd.DataFrame, rep: Report) -> list[str]:
+def _spread(v) -> float:
+    """Standard error over subjects of a per-subject value (NaN with fewer than two)."""
+    x = np.asarray(v, dtype=float)
+    x = x[np.isfinite(x)]
+    return float(x.std(ddof=1) / np.sqrt(x.size)) if x.size > 1 else float("nan")
+
+
+def _activation_claim(name: str, ref: float, ours: float, per_subject) -> Claim:
+    """One activation percentage by the pass rule (sign and tolerance; the paper gives no
+    interval), and whether it tests the claim: not when |ours| is below its spread over
+    subjects (the sign itself is then undecided)."""
+    se = _spread(per_subject) if per_subject is not None else float("nan")
+    small = bool(np.isfinite(se) and abs(ours) < se)
+    return Claim(name, fmt_pct(ref), fmt_pct(ours), yes_no(numeric_holds(ours, ref)),
+                 "pass rule" + (f"; spread (SE over subjects) {se:.1f} %" if np.isfinite(se)
+                                else ""), tests_claim(below_spread=small))
+
+
+def _assist_claims(o: dict, agg: pd.DataFrame, rep: Report, pct: dict | None = None
+                   ) -> list[str]:
     a_tr, a_da = o["dza_vs_tr_activation_pct"], o["dza_vs_da_activation_pct"]
     isj = {c: o[c]["isj"] for c in o if isinstance(o[c], dict)}
     act = {c: o[c]["activation"] for c in o if isinstance(o[c], dict)}
     ratio = isj["dza"] / isj["tr"]
     da_top = isj["da"] >= max(isj["tr"], isj["dza"])
+    pct = pct or {}
     rep.claims += [
         Claim("DZA smoothness (ISJ) comparable to TR", "comparable",
-              f"DZA / TR = {ratio:.2f}", yes_no(abs(ratio - 1) <= TOLERANCE), "within tolerance"),
+              f"DZA / TR = {ratio:.2f}", yes_no(numeric_holds(ratio, 1.0)),
+              "pass rule (DZA / TR against 1)"),
         Claim("DA the least smooth of DZA, DA, TR", "yes",
               f"ISJ DA {isj['da']:.0f}, TR {isj['tr']:.0f}, DZA {isj['dza']:.0f} m²/s⁵",
               yes_no(da_top), "DA has the highest mean ISJ"),
-        Claim("Muscle activation, DZA vs TR", fmt_pct(paper.ACTIVATION_DZA_VS_TR), fmt_pct(a_tr),
-              yes_no(a_tr < 0), "same sign (DZA lower)"),
-        Claim("Muscle activation, DZA vs DA", fmt_pct(paper.ACTIVATION_DZA_VS_DA), fmt_pct(a_da),
-              yes_no(a_da < 0), "same sign (DZA lower)")]
+        _activation_claim("Muscle activation, DZA vs TR", paper.ACTIVATION_DZA_VS_TR, a_tr,
+                          pct.get("activation DZA vs TR")),
+        _activation_claim("Muscle activation, DZA vs DA", paper.ACTIVATION_DZA_VS_DA, a_da,
+                          pct.get("activation DZA vs DA"))]
     # the paper's two percentages imply TR/DA = (1 + DZA vs DA) / (1 + DZA vs TR)
     paper_da_vs_tr = 100 * ((1 + paper.ACTIVATION_DZA_VS_TR / 100)
                             / (1 + paper.ACTIVATION_DZA_VS_DA / 100) - 1)
     ours_da_vs_tr = 100 * (act["da"] / act["tr"] - 1)
     rep.claims.append(Claim("Activation, DA vs TR (implied by the two above)",
                             fmt_pct(paper_da_vs_tr), fmt_pct(ours_da_vs_tr),
-                            yes_no(np.sign(ours_da_vs_tr) == np.sign(paper_da_vs_tr)),
-                            "same sign"))
+                            yes_no(numeric_holds(ours_da_vs_tr, paper_da_vs_tr)),
+                            "pass rule"))
     c = {k: float(agg.loc[k, "cocontraction"]) for k in ("tr", "da", "dza")}
     t = {k: float(agg.loc[k, "tau_h_abs_shoulder"]) for k in ("tr", "da", "dza")}
     if np.sign(ours_da_vs_tr) != np.sign(paper_da_vs_tr) or a_tr > 0:
@@ -168,6 +191,41 @@ def _assist_claims(o: dict, agg: pd.DataFrame, rep: Report) -> list[str]:
             + ".", ""]
 
 
+def online_given(d: pd.DataFrame, joint: str) -> dict:
+    """The assistance given online for one condition and joint (one row per trial): P(M_a)
+    ≥ 0.89 over the non-vacuous trials, the vacuous ones, the mean assisted fraction, the
+    precision of assistance (mean over trials, and the trials whose precision reaches
+    0.89 with their Clopper-Pearson 95 % interval, :func:`emgdz.metrics.trial_precision`)
+    and the mean wrong torque (N·m). ``{}`` for rows that predate these columns.
+
+    Parameters
+    ----------
+    d : DataFrame
+        Experiment 2's rows of one condition.
+    joint : str
+        ``shoulder`` or ``elbow``.
+
+    Returns
+    -------
+    dict
+        Formatted table cells.
+    """
+    if f"vacuous_{joint}" not in d:
+        return {}
+    vac = d[f"vacuous_{joint}"].astype(bool)
+    _, _, kt, nt = tested_counts(d[f"p_ma_{joint}"] >= P_B_STAR, vac)
+    tp = trial_precision(d[f"precision_{joint}"], P_B_STAR)
+    n = tp["precision_trials"]
+    prec = d[f"precision_{joint}"]
+    return {"P(M_a) ≥ 0.89, tested": _frac(kt, nt), "vacuous": _frac(int(vac.sum()), len(d)),
+            "assisted": _pct(d[f"assisted_frac_{joint}"].mean()),
+            "precision": fmt_num(float(prec.mean()) if prec.notna().any() else float("nan")),
+            "trials precision ≥ 0.89 (95 % CI)":
+                f"{tp['precise_trials']}/{n} ({fmt_num(tp['precise_trials_ci_lo'])}–"
+                f"{fmt_num(tp['precise_trials_ci_hi'])})" if n else "–",
+            "wrong torque (N·m)": fmt_num(d[f"wrong_torque_{joint}"].mean(), 3)}
+
+
 def online_section(res: dict) -> list[str]:
     """The offline bound against the online error, per condition (experiment 2)."""
     df = res.get("assistance_flat")
@@ -189,7 +247,7 @@ def online_section(res: dict) -> list[str]:
                 "τ_r = 0": _pct(d[f"frac_zero_{j}"].mean()),
                 "mean |τ_r| (N·m)": d[f"mean_abs_tau_r_{j}"].mean(),
                 "|τ_r|/|τ_h| matched": d[f"matched_ratio_{j}"].mean(),
-                "PCI (N·m)": d[f"pci_{j}"].mean()})
+                "PCI (N·m)": d[f"pci_{j}"].mean(), **online_given(d, j)})
     t = pd.DataFrame(rows)
     n_all = int(len(df))
     held = int(df.online_bound_holds_shoulder.sum() + df.online_bound_holds_elbow.sum())
@@ -211,7 +269,8 @@ def online_section(res: dict) -> list[str]:
                                 int(d[f"online_bound_holds_{j}"].sum()), len(d)),
                             "P(M_a) ≥ 0.89": _frac(int((d[f"p_ma_{j}"] >= P_B_STAR).sum()),
                                                    len(d)),
-                            "τ_r = 0": _pct(d[f"frac_zero_{j}"].mean())})
+                            "τ_r = 0": _pct(d[f"frac_zero_{j}"].mean()),
+                            **online_given(d, j)})
         comp = ["The same loop with a model trained on zero-phase envelopes (the paper's "
                 "offline features; the pipeline still computes causal ones, so its L_B* "
                 "was computed on a signal that never runs):", "",

@@ -7,7 +7,8 @@ import pandas as pd
 
 from emgdz.bound import P_B_STAR, THRESHOLDS
 from emgdz.experiments.thresholds import CLOSED_LOOP_RULE, N_CALIBRATION
-from emgdz.report.markdown import Report, Section, fig_ref, md_table
+from emgdz.metrics import VACUOUS_BELOW
+from emgdz.report.markdown import Report, Section, fig_ref, fmt_num, md_table
 
 
 def _lvl(x: float) -> str:
@@ -53,6 +54,8 @@ def thresholds_section(res: dict, differ: list[str]) -> list[str]:
                 continue
             t = d[list(cols)].rename(columns=cols)
             t["failures"] = [f"{f}/{c}" for f, c in zip(d.failures, d.cases, strict=True)]
+            if "vacuous" in d:
+                t = pd.concat([t, _given_columns(d)], axis=1)
             out += [f"*{g}*:", "", md_table(t), ""]
     out += [fig_ref("thresholds_coverage", "Empirical P(M_a) against the promised level per "
                  "rule (mean; dashed: 10 % quantile of the cases); dotted: the promise"),
@@ -61,6 +64,36 @@ def thresholds_section(res: dict, differ: list[str]) -> list[str]:
     if "thresholds_closed_loop" in res:
         out += _closed_loop(res)
     return out
+
+
+def _given_columns(d: pd.DataFrame) -> pd.DataFrame:
+    """The assistance-given columns of a summary table (:func:`emgdz.experiments.thresholds
+    .summarise`): vacuous cases, coverage failures among the tested ones, assisted
+    fraction, precision of assistance with the trials whose precision reaches the level
+    (Clopper-Pearson 95 %), wrong torque (N·m).
+
+    Parameters
+    ----------
+    d : DataFrame
+        Summary rows of one group and level.
+
+    Returns
+    -------
+    DataFrame
+        Formatted cells, on ``d``'s index.
+    """
+    return pd.DataFrame({
+        "vacuous": [f"{v}/{c}" for v, c in zip(d.vacuous, d.cases, strict=True)],
+        "failures, tested": [f"{f}/{c}" for f, c in zip(d.failures_tested, d.cases_tested,
+                                                          strict=True)],
+        "assisted": [f"{100 * a:.1f} %" for a in d.mean_assisted_frac],
+        "precision": [fmt_num(v) for v in d.mean_precision],
+        "trials precision ≥ level (95 % CI)": [
+            f"{int(k)}/{int(n)} ({fmt_num(lo)}–{fmt_num(hi)})" if n else "–"
+            for k, n, lo, hi in zip(d.precise_trials, d.precision_trials,
+                                    d.precise_trials_ci_lo, d.precise_trials_ci_hi,
+                                    strict=True)],
+        "wrong torque (N·m)": [fmt_num(v, 3) for v in d.mean_wrong_torque]}, index=d.index)
 
 
 def _closed_loop(res: dict) -> list[str]:
@@ -111,8 +144,11 @@ def _closing(s: pd.DataFrame, differ: list[str]) -> list[str]:
         for r in [r for r in THRESHOLDS if (g, r) in d.index]:
             x = d.loc[(g, r)]
             ref = "" if r == "paper" else f" (paper {p.mean_pci:.2f})"
+            given = (f", assisted {100 * x.mean_assisted_frac:.0f} %, precision "
+                     f"{fmt_num(x.mean_precision)}, {int(x.vacuous)} vacuous"
+                     if "vacuous" in x.index else "")
             parts.append(f"{r} {int(x.failures)}/{int(x.cases)}, PCI {x.mean_pci:.2f}{ref} "
-                         "N·m")
+                         f"N·m{given}")
         lines.append(f"- {g}: " + "; ".join(parts) + ".")
     for rule in [r for r, e in THRESHOLDS.items() if e.uses_beta]:
         if ("seen", rule) not in d.index:
@@ -157,6 +193,12 @@ def _best_free(s: pd.DataFrame, lv: float) -> str:
     if not len(ok):
         return ("No distribution-free rule kept its own promise on the seen task at this "
                 "level.")
+    if "mean_assisted_frac" in ok:       # a rule that keeps its promise by not assisting
+        ok = ok[ok.mean_assisted_frac >= VACUOUS_BELOW]
+    if not len(ok):
+        return ("The distribution-free rules that kept their own promise on the seen task "
+                f"at this level assist on fewer than {VACUOUS_BELOW:.0%} of samples: they "
+                "keep it by withholding assistance (vacuous).")
     b = ok.sort_values("mean_pci", ascending=False).iloc[0]
     paper = s[(s.level == lv) & (s.group == "seen") & (s.rule == "paper")]
     ref = f" vs the paper's {float(paper.mean_pci.iloc[0]):.2f} N·m" if len(paper) else ""
