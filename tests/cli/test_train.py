@@ -77,6 +77,16 @@ def test_default_train_is_causal_with_diagnostics_and_assistance(tiny, tmp_path)
                     "diag_independent", "l_b_star_n_eff", "train_diag_n_eff"):
             assert key in j, key
         assert 0 <= j["frac_zero_dza"] <= 1
+        # issue 23: the assistance given, beside P(M_a), under DA and DZA
+        for c in ("da", "dza"):
+            for key in ("assisted_frac", "precision", "wrong_torque", "vacuous",
+                        "precision_trials", "precise_trials", "precise_trials_ci_lo",
+                        "precise_trials_ci_hi", "precision_trial_min",
+                        "precision_trial_median"):
+                assert f"{key}_{c}" in j, f"{key}_{c}"
+        assert j["assisted_frac_dza"] == pytest.approx(1 - j["frac_zero_dza"])
+        assert j["vacuous_dza"] == (j["assisted_frac_dza"] < 0.10)
+        assert j["wrong_torque_dza"] >= 0 and j["wrong_torque_da"] >= 0
         assert 0 < j["diag_n_eff"] <= j["n_test"]
         # fewer effective samples -> a larger bound
         assert j["l_b_star_n_eff"] >= j["l_b_star"]

@@ -139,3 +139,81 @@ def test_extra_sections_extend_the_report(tmp_path):
 @pytest.mark.parametrize("seconds, text", [(376, "6 min 16 s"), (300, "5 min"), (12.34, "12.3 s")])
 def test_duration_format(seconds, text):
     assert fmt_duration(seconds) == text
+
+
+def _claim_row(md: str, claim: str) -> list[str]:
+    """The cells of the claims-table row that starts with ``claim``."""
+    claims = md.split("## The paper's claims, checked")[1].split("\n## ")[0]
+    line = next(ln for ln in claims.splitlines() if ln.startswith(f"| {claim}"))
+    return [c.strip() for c in line.strip("|").split("|")]
+
+
+def _with_assistance(g: pd.DataFrame, assisted, envelope="causal") -> pd.DataFrame:
+    """Experiment 1's rows with the columns of issue 23 (and of the headline)."""
+    a = np.broadcast_to(np.asarray(assisted, dtype=float), (len(g),))
+    return g.assign(assisted_frac_dza=a, frac_zero_dza=1 - a, vacuous_dza=a < 0.10,
+                    precision_dza=0.95, wrong_torque_dza=0.01, mean_abs_tau_r_dza=0.3,
+                    precision_trial_min_dza=0.9, precision_trial_median_dza=0.95,
+                    precision_trials_dza=7, precise_trials_dza=6,
+                    precise_trials_ci_lo_dza=0.42, precise_trials_ci_hi_dza=0.99,
+                    guarantee_holds=g.p_ma_dza >= 0.8895, bound_holds=g.l_test <= g.l_b_star,
+                    envelope=envelope, delay_s=0.1)
+
+
+def test_a_vacuous_case_is_never_counted_as_holding(tmp_path):
+    res = _res(AS_PAPER)
+    g = res["guarantee"].copy()
+    # every case holds P(M_a) >= 0.89, but all are vacuous (τ_r = 0 on 95 % of samples)
+    res["guarantee"] = _with_assistance(g, 0.05)
+    md, _ = _write(tmp_path / "a", res)
+    cells = _claim_row(md, "P(M_a) ≥ P_B* = 0.89")
+    assert "30/30 hold; 30 of them vacuous" in cells[2] and "holds in 0/0 tested" in cells[2]
+    assert cells[3] == "n/a" and cells[4] == "no: every counted case is vacuous"
+    # vacuous cases pass, the one tested case fails: the claim does not hold
+    test = g.split == "test"
+    g.loc[test, "p_ma_dza"] = 0.99
+    first = g.index[test][0]
+    g.loc[first, "p_ma_dza"] = 0.80
+    assisted = np.where(g.index == first, 0.5, 0.05)
+    res["guarantee"] = _with_assistance(g, assisted)
+    md, _ = _write(tmp_path / "b", res)
+    cells = _claim_row(md, "P(M_a) ≥ P_B* = 0.89")
+    assert "29/30 hold; 29 of them vacuous" in cells[2] and "holds in 0/1 tested" in cells[2]
+    assert cells[3] == "no"
+    # where DA (no dead-zone) already passes, the verdict does not test the dead-zone
+    g.loc[first, "p_ma_dza"] = 0.99
+    g["p_ma_da"] = 0.95
+    res["guarantee"] = _with_assistance(g, assisted)
+    md, _ = _write(tmp_path / "c", res)
+    cells = _claim_row(md, "P(M_a) ≥ P_B* = 0.89")
+    assert cells[3] == "yes" and cells[4] == "no: DA (no dead-zone) passes too"
+    assert "tests the claim?" in md and "of these verdicts do not test the claim" in md
+
+
+def test_an_activation_claim_at_eleven_times_the_paper_does_not_hold(tmp_path):
+    # DZA vs TR at 11 × the paper's −8.9 %: the same sign, far outside the tolerance
+    from emgdz.experiments import paper
+
+    ratio = 1 + 11 * paper.ACTIVATION_DZA_VS_TR / 100
+    act = {"tr": 0.60, "da": 0.58, "dza": 0.60 * ratio, "sca0.15": 0.57, "sca0.2": 0.58}
+    md, _ = _write(tmp_path, _res(act))
+    cells = _claim_row(md, "Muscle activation, DZA vs TR")
+    assert cells[2] == f"{11 * paper.ACTIVATION_DZA_VS_TR:+.1f} %"
+    assert cells[3] == "no"
+    assert "same sign (DZA lower)" not in md
+    assert "A numeric claim holds when ours has the paper's sign **and**" in md
+
+
+def test_headline_shows_both_envelope_minima_and_the_assistance(tmp_path):
+    res = _res(AS_PAPER)
+    g = _with_assistance(res["guarantee"], 0.4)
+    z = g.copy()
+    z.loc[z.index[z.split == "test"][3], "p_ma_dza"] = 0.679
+    z = z.assign(envelope="zero-phase")
+    res.update(guarantee=g, guarantee_all=pd.concat([g, z], ignore_index=True),
+               envelope="causal")
+    md, _ = _write(tmp_path, res)
+    line = next(ln for ln in md.splitlines() if ln.startswith("- Offline (causal"))
+    assert "0.990 (causal features), 0.679 (zero-phase features)" in line
+    assert "precision of assistance P(M_a | τ_r ≠ 0) 0.95" in line
+    assert "receives assistance (τ_r ≠ 0) on 40.0 %" in line

@@ -98,6 +98,33 @@ def _model_settings(model: str, envelope: str, r_rule: str | None, config, sets
     return R, changed(cfg, default_sections("train", model)["model"])
 
 
+def _given_line(j: dict, level: float) -> str:
+    """The assistance DZA gives on one joint, for the train summary.
+
+    Parameters
+    ----------
+    j : dict
+        One joint of ``metrics.json``.
+    level : float
+        The threshold rule's promised level.
+
+    Returns
+    -------
+    str
+    """
+    def num(v, digits: int) -> str:           # NaN is None once read back from JSON
+        return "–" if v is None or v != v else f"{v:.{digits}f}"
+
+    n = j["precision_trials_dza"]
+    trials = (f" (trials ≥ {level:.2f}: {j['precise_trials_dza']}/{n}, 95 % CI "
+              f"{num(j['precise_trials_ci_lo_dza'], 2)}–"
+              f"{num(j['precise_trials_ci_hi_dza'], 2)})" if n else "")
+    return (f"assistance (DZA): assisted {100 * j['assisted_frac_dza']:.1f} %, precision "
+            f"P(M_a | τ_r≠0) {num(j['precision_dza'], 3)}{trials}, wrong torque "
+            f"{j['wrong_torque_dza']:.3f} N·m" + ("  VACUOUS (P(M_a) says nothing about "
+                                                   "assistance)" if j["vacuous_dza"] else ""))
+
+
 def _echo_summary(run, summary: dict) -> None:
     """The human-readable summary of a train run: the threshold, then per joint the bound,
     the dead-zone's effect and the premises of Theorem 1 that fail."""
@@ -114,6 +141,8 @@ def _echo_summary(run, summary: dict) -> None:
                    f"{j['p_ma_da']:.3f} -> DZA {j['p_ma_dza']:.3f}  τ_r=0 "
                    f"{100 * j['frac_zero_dza']:.0f} %  mean|τ_r| "
                    f"{j['mean_abs_tau_r_dza']:.2f} N·m")
+        if "assisted_frac_dza" in j:
+            typer.echo(f"  {'':<14} {_given_line(j, th['level'])}")
         fails = [p for p in ("zero_mean", "gaussian", "independent")
                  if j[f"diag_{p}"] is False]
         if j["diag_gaussian"] is None:

@@ -21,16 +21,16 @@ TOLERANCE = 0.20
 #: The one pass rule of every numeric claim (:func:`numeric_holds`), stated once in the
 #: report.
 PASS_RULE = (f"A numeric claim holds when ours has the paper's sign **and** |ours − paper| "
-             f"≤ {TOLERANCE:.0%} of |paper| (or, where both give a confidence interval, the "
-             "two intervals overlap); a bound or an ordering holds when it holds in every "
-             f"tested case. A case is *vacuous* when τ_r = 0 on more than "
-             f"{1 - VACUOUS_BELOW:.0%} of its samples (assisted fraction below "
-             f"{VACUOUS_BELOW:.0%}): it is never counted as holding. *Tests the claim?* is "
-             "no when every counted case is vacuous, when DA (no dead-zone) already passes "
-             "the same criterion, or when the margin is below the run-to-run spread.")
+             f"≤ {100 * TOLERANCE:.0f} % of |paper| (or, where both give a confidence "
+             "interval, the two intervals overlap); a bound or an ordering holds when it holds "
+             "in every tested case. A case is *vacuous* when τ_r = 0 on more than "
+             f"{100 * (1 - VACUOUS_BELOW):.0f} % of its samples (assisted fraction below "
+             f"{100 * VACUOUS_BELOW:.0f} %): it is never counted as holding. *Tests the "
+             "claim?* is no when every counted case is vacuous, when DA (no dead-zone) already "
+             "passes the same criterion, or when the margin is below the run-to-run spread.")
 
 #: What "vacuous" means, for the sentences that count cases.
-VACUOUS_NOTE = f"τ_r = 0 on ≥ {1 - VACUOUS_BELOW:.0%} of samples"
+VACUOUS_NOTE = f"τ_r = 0 on more than {100 * (1 - VACUOUS_BELOW):.0f} % of samples"
 
 
 @dataclass
@@ -182,7 +182,7 @@ def tested_counts(holds, vacuous) -> tuple[int, int, int, int]:
 
 
 def holds_text(holds, vacuous, what: str = "hold") -> str:
-    """``"169/170 hold; 48 of them vacuous (τ_r = 0 on ≥ 90 % of samples): holds in
+    """``"169/170 hold; 48 of them vacuous (τ_r = 0 on more than 90 % of samples): holds in
     121/122 tested"``: a count that never counts a vacuous case as holding.
 
     Parameters
