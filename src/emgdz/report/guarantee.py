@@ -443,8 +443,9 @@ def _pci_claims(models, pci, test: pd.DataFrame) -> list[Claim]:
               for j in JOINTS}
         margin, spread = {}, {}
         for j in JOINTS:
-            lo = max(simple, key=lambda m, j=j: pci[(m, j)])
-            hi = min(deep, key=lambda m, j=j: pci[(m, j)])
+            by = {m: pci[(m, j)] for m in (*simple, *deep)}
+            lo = max(simple, key=by.__getitem__)
+            hi = min(deep, key=by.__getitem__)
             margin[j] = pci[(hi, j)] - pci[(lo, j)]
             spread[j] = pci_margin_spread(test, lo, hi, j)
         small = [j for j in JOINTS if np.isfinite(spread[j]) and abs(margin[j]) < spread[j]]
