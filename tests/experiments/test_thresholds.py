@@ -86,6 +86,33 @@ def test_only_the_threshold_varies(run):
     assert (rows[pac].beta == 0.2).all() and rows[~pac].beta.isna().all()
 
 
+def test_cases_and_summary_carry_the_assistance_given(run):
+    """Issue 23: per case the assisted fraction, precision, wrong torque and vacuous flag;
+    the summary counts vacuous cases and the failures among the others."""
+    doc, _ = run
+    from pathlib import Path
+
+    path = Path(doc["run"])
+    rows = pd.read_csv(path / "tables" / "thresholds_rows.csv")
+    summ = pd.read_csv(path / "tables" / "thresholds_summary.csv")
+    np.testing.assert_allclose(rows.assisted_frac, 1 - rows.frac_zero, atol=1e-12)
+    assert (rows.vacuous == (rows.assisted_frac < 0.10)).all()
+    assert (rows.wrong_torque >= 0).all()
+    assert (rows.precise_trials <= rows.precision_trials).all()
+    assert (rows.precision_trials <= rows.n_trials).all()
+    p = rows.precision.dropna()
+    assert ((p >= 0) & (p <= 1)).all()
+    assert (rows.precision.isna() == (rows.assisted_frac == 0)).all()
+    assert (summ.cases_tested + summ.vacuous == summ.cases).all()
+    assert (summ.failures_tested <= summ.failures).all()
+    # the largest threshold never assists more (per rule, over levels)
+    for _, d in rows[rows.rule == "paper"].groupby(["split", "joint"]):
+        a = d.sort_values("level").assisted_frac.to_numpy()
+        assert np.all(np.diff(a) <= 0)
+    report = (path / "report.md").read_text()
+    assert "| vacuous | failures, tested | assisted | precision |" in report
+
+
 def test_rerun_resumes(cohort, run, caplog):
     from emgdz.evaluate import evaluate
 

@@ -217,3 +217,17 @@ def test_headline_shows_both_envelope_minima_and_the_assistance(tmp_path):
     assert "0.990 (causal features), 0.679 (zero-phase features)" in line
     assert "precision of assistance P(M_a | τ_r ≠ 0) 0.95" in line
     assert "receives assistance (τ_r ≠ 0) on 40.0 %" in line
+
+
+def test_online_counts_leave_out_vacuous_trials():
+    from emgdz.report.assistance import online_given
+
+    d = pd.DataFrame({"p_ma_elbow": [1.0, 1.0, 0.95, 0.5],
+                      "vacuous_elbow": [True, True, False, False],
+                      "assisted_frac_elbow": [0.0, 0.05, 0.5, 0.6],
+                      "precision_elbow": [np.nan, 1.0, 0.9, 0.4],
+                      "wrong_torque_elbow": [0.0, 0.0, 0.1, 0.5]})
+    cells = online_given(d, "elbow")
+    assert cells["P(M_a) ≥ 0.89, tested"] == "1/2" and cells["vacuous"] == "2/4"
+    # over trials: the 3 assisted ones, 2 of them at precision >= 0.89
+    assert cells["trials precision ≥ 0.89 (95 % CI)"].startswith("2/3 (")
