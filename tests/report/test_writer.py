@@ -187,7 +187,7 @@ def test_a_vacuous_case_is_never_counted_as_holding(tmp_path):
     md, _ = _write(tmp_path / "c", res)
     cells = _claim_row(md, "P(M_a) ≥ P_B* = 0.89")
     assert cells[3] == "yes" and cells[4] == "no: DA (no dead-zone) passes too"
-    assert "tests the claim?" in md and "of these verdicts do not test the claim" in md
+    assert "tests the claim?" in md and "claim(s) are not tested by what this run measured" in md
 
 
 def test_an_activation_claim_at_eleven_times_the_paper_does_not_hold(tmp_path):
