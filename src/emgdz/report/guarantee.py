@@ -88,8 +88,8 @@ def headline(res: dict) -> list[str]:
                 and d.precision_elbow.notna().any() else "")
             out.append(
                 f"- Online (closed loop, DZA, {n} subject × task trials): P(M_a) ≥ "
-                f"{P_B_STAR:.2f} in {pma['shoulder']} (shoulder) and {pma['elbow']} "
-                f"(elbow); the online error stayed under the offline bound in "
+                f"{P_B_STAR:.2f}: shoulder {pma['shoulder']}; elbow {pma['elbow']}; "
+                f"the online error stayed under the offline bound in "
                 f"{held['shoulder']}/{n} and {held['elbow']}/{n}; assistance on "
                 f"{_pct(1 - d.frac_zero_shoulder.mean())} (shoulder) and "
                 f"{_pct(1 - d.frac_zero_elbow.mean())} (elbow) of samples{prec}.")
