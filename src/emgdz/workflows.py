@@ -171,6 +171,7 @@ def train_subject(data, subject: str, spec: ThresholdSpec,
 
     check_output(options.out, expect="dir", inputs=[data])
     train, cal, test = _subject_split(data, subject, spec, options)
+    shift = _shift_trials(data, subject, spec, options, train, cal + test)
     over = dict(options.model_overrides or {})
     if options.R is not None:
         over["R"] = options.R
@@ -187,7 +188,8 @@ def train_subject(data, subject: str, spec: ThresholdSpec,
     run = RunDir.create(options.out, "train", config=config, seed=options.seed,
                         command="train", subject=subject, model=cfg.family)
     try:
-        summary = _train_into(run, subject, cfg, (train, cal, test), spec, options)
+        summary = _train_into(run, subject, cfg, (train, cal, test), spec, options,
+                              shift=shift)
         log.info("run written to %s", run.path)
         run.finish()                                # the done marker, last
     finally:
@@ -221,11 +223,40 @@ def _subject_split(data, subject: str, spec: ThresholdSpec, options: TrainOption
     return train, cal, test
 
 
-def _train_into(run: RunDir, subject: str, cfg, split: tuple[list, list, list], spec: ThresholdSpec,
-                options: TrainOptions) -> dict:
-    """Train ``cfg`` on the training trials, set ``spec``'s threshold, test, and write the
-    model, ``metrics.json``, the L_B traces and their figure into ``run``; returns the
-    metrics summary."""
+def _shift_trials(data, subject: str, spec: ThresholdSpec, options: TrainOptions,
+                  train: list, others: list) -> list:
+    """The trials ``spec.shift_trials`` names (``T7`` among the subject's non-training
+    trials, ``LTT/T0`` from another protocol folder): the unlabelled recording of the new
+    task of the shift-aware rule (their torque is never read). One-line ``ValueError`` for
+    a training trial or an unknown name."""
+    names = spec.shift_trials or ()
+    if not names:
+        return []
+    from emgdz.data.quesada import protocol_folder
+
+    need_raw = options.envelope == "causal"
+    protos = sorted({n.split("/")[0].upper() for n in names if "/" in n})
+    extra = (load_quesada(data, subjects=[subject], protocol=protos, raw=need_raw,
+                          mvc=need_raw).subject(subject).trials if protos else [])
+    pool = {t.name.upper(): t for t in others}
+    pool.update({f"{protocol_folder(t.task)}/{t.name}".upper(): t for t in extra})
+    out = []
+    for name in names:
+        if name in {t.name for t in train}:
+            raise ValueError(f"--shift-trials: {name} is a training trial; the shift "
+                             "recording must come from the new task")
+        if name.upper() not in pool:
+            raise ValueError(f"--shift-trials: no trial {name!r}; valid: {sorted(pool)}")
+        out.append(pool[name.upper()])
+    return out
+
+
+def _train_into(run: RunDir, subject: str, cfg, split: tuple[list, list, list],
+                spec: ThresholdSpec, options: TrainOptions, shift: list = ()) -> dict:
+    """Train ``cfg`` on the training trials, set ``spec``'s threshold (``shift``: the
+    unlabelled recording of the shift-aware rule), test, and write the model,
+    ``metrics.json``, the L_B traces and their figure into ``run``; returns the metrics
+    summary."""
     from emgdz.experiments.offline import diagnostic_fields, joint_rows
     from emgdz.models import train_model
     from emgdz.plots.bound import plot_lb_trace
@@ -234,7 +265,7 @@ def _train_into(run: RunDir, subject: str, cfg, split: tuple[list, list, list], 
     tm = train_model(train, model=cfg, random_state=options.seed, n_threads=options.threads,
                      progress=options.progress, envelope=options.envelope)
     if not spec.is_default:
-        tm.set_threshold(spec, calibration_trials=cal)
+        tm.set_threshold(spec, calibration_trials=cal, shift_trials=shift)
     tm.save(run.path)
     log.info("trained %s on %s in %.1f s (%d epochs): L_B* = %s N·m", cfg.family,
              ",".join(t.name for t in train), tm.info["train_seconds"],

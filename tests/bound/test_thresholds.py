@@ -113,10 +113,17 @@ def test_choose_threshold_every_rule():
         assert all(a <= b * (1 + 1e-12) for a, b in zip(m.t_dz, plain.t_dz, strict=True))
     with pytest.raises(ValueError, match="needs the calibration estimates"):
         choose_threshold("trial-pac-matched", 0.9, bounds, calibration_errors=cal)
-    for name in THRESHOLDS:
+    feats = [rng.standard_normal((500, 3)) for _ in range(5)]
+    shift = rng.standard_normal((400, 3)) + 0.2
+    for name, rule in THRESHOLDS.items():
+        # risk-control-trials over 5 trials needs epsilon >= B / 6 (B = max |tau_hat|)
+        eps = 5.0 if rule.uses_epsilon else None
         th = choose_threshold(name, 0.8, bounds, calibration_errors=cal,
-                              calibration_tau_hat=hats)
+                              calibration_tau_hat=hats, epsilon=eps,
+                              calibration_features=feats, shift_features=shift)
         assert th.assumptions and th.promise and len(th.t_dz) == 2
+        assert (th.epsilon == 5.0) if rule.uses_epsilon else (th.epsilon is None)
+        assert Threshold.from_dict(th.to_dict()) == th
 
 
 def test_refusals_name_what_is_needed():
@@ -201,8 +208,8 @@ def test_a_rule_registered_in_a_test_is_selectable_with_no_other_edit(monkeypatc
     assert calibration_trials_needed("test-max", 0.9, beta=0.25) == 4
     # the CLI's refusal of a beta the rule does not use asks the rule too
     assert ThresholdSpec("test-max", beta=0.3, cli=True).beta == 0.3
-    with pytest.raises(ValueError, match="--beta applies to the trial-pac rules only, not to "
-                                         "'test-half'"):
+    with pytest.raises(ValueError, match=r"--beta applies to the trial-level rules only "
+                                         r"\(.*selective, test-max\), not to 'test-half'"):
         ThresholdSpec("test-half", beta=0.3, cli=True)
     with pytest.raises(ValueError, match="valid names are .*'test-half', 'test-max'"):
         ThresholdSpec("test-nope")
@@ -234,16 +241,27 @@ def test_consumers_read_the_registry(monkeypatch):
 def test_the_rules_say_what_they_are():
     """The attributes consumers ask instead of parsing names."""
     calibrate = {n for n, r in THRESHOLDS.items() if r.needs_calibration}
-    assert calibrate == {"conformal", "trial-pac", "conformal-matched", "trial-pac-matched"}
+    assert calibrate == {"conformal", "trial-pac", "conformal-matched", "trial-pac-matched",
+                         "risk-control", "risk-control-trials", "selective", "mondrian",
+                         "weighted-conformal"}
     assert {n for n, r in THRESHOLDS.items() if r.uses_beta} == {"trial-pac",
-                                                                  "trial-pac-matched"}
+                                                                  "trial-pac-matched",
+                                                                  "selective"}
     assert {n for n, r in THRESHOLDS.items() if r.matched} == {"conformal-matched",
-                                                                "trial-pac-matched"}
+                                                                "trial-pac-matched",
+                                                                "weighted-conformal"}
+    assert {n for n, r in THRESHOLDS.items() if r.uses_epsilon} == {"risk-control",
+                                                                     "risk-control-trials"}
+    assert {n for n, r in THRESHOLDS.items() if not r.uses_level} == {
+        "risk-control", "risk-control-trials"}
+    assert {n for n, r in THRESHOLDS.items() if r.needs_shift} == {"weighted-conformal"}
     for name, rule in THRESHOLDS.items():
         assert isinstance(rule, ThresholdRule) and rule.name == name
         assert rule.promise and rule.assumptions and rule.reference
     assert list(THRESHOLDS) == ["paper", "dependent", "dependent-trials", "conformal",
-                                "trial-pac", "conformal-matched", "trial-pac-matched"]
+                                "trial-pac", "conformal-matched", "trial-pac-matched",
+                                "risk-control", "risk-control-trials", "selective",
+                                "mondrian", "weighted-conformal"]
 
 
 def test_the_spec_is_validated_once_with_the_messages_of_its_caller():
@@ -271,7 +289,8 @@ def test_the_spec_is_validated_once_with_the_messages_of_its_caller():
     # the library ignores a beta the rule does not use; the CLI refuses it
     assert choose_threshold("paper", None, _bounds(np.random.default_rng(5)),
                             beta=0.1).beta is None
-    with pytest.raises(ValueError, match="^--beta applies to the trial-pac rules only, not "
+    with pytest.raises(ValueError, match=r"^--beta applies to the trial-level rules only "
+                                         r"\(trial-pac, trial-pac-matched, selective\), not "
                                          "to 'conformal'$"):
         ThresholdSpec("conformal", 0.9, 0.1, cli=True)
     with pytest.raises(ValueError, match="unknown threshold rule 'bogus'"):

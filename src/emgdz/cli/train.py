@@ -40,12 +40,25 @@ def train(
     threshold: str = typer.Option("paper", "--threshold",
                                   help="Dead-zone rule: paper (T_dz = 2 L_B*), dependent, "
                                        "dependent-trials, conformal, trial-pac, "
-                                       "conformal-matched or trial-pac-matched."),
+                                       "conformal-matched, trial-pac-matched, risk-control "
+                                       "(E[wrong torque] <= --epsilon), risk-control-trials, "
+                                       "selective (precision of assistance per trial), "
+                                       "mondrian (per sign of the estimate) or "
+                                       "weighted-conformal (needs --shift-trials)."),
     level: float = typer.Option(None, "--level", help="Promised level 1 - alpha (default: "
                                 "the paper's 0.89 = P_B*)."),
-    beta: float = typer.Option(None, "--beta", help="trial-pac: probability a new trial "
-                               "misses the level (default 0.2; needs ceil(1/beta - 1) "
-                               "calibration trials)."),
+    beta: float = typer.Option(None, "--beta", help="trial-pac, selective: probability a "
+                               "new trial misses the level (default 0.2; needs "
+                               "ceil(1/beta - 1) calibration trials)."),
+    epsilon: float = typer.Option(None, "--epsilon", help="risk-control rules: promised "
+                                  "bound on the expected wrong torque in N·m (default "
+                                  "0.5)."),
+    shift_trials: str = typer.Option(None, "--shift-trials",
+                                     help="weighted-conformal: trials of the new task whose "
+                                          "EMG (not their torque) is the unlabelled "
+                                          "recording the weights learn from, e.g. "
+                                          "LTT/T0,LTT/T1 (test trials allowed: their torque "
+                                          "is never read)."),
     calibration_trials: str = typer.Option(None, "--calibration-trials",
                                            help="Held-out calibration trials: N (the N "
                                                 "after the training ones; default 4 for "
@@ -63,7 +76,8 @@ def train(
     from emgdz.workflows import TrainOptions, train_subject
 
     R, overrides = _model_settings(model, envelope, r_rule, config, sets)
-    spec = ThresholdSpec(threshold, level, beta, _calibration(calibration_trials), cli=True)
+    spec = ThresholdSpec(threshold, level, beta, _calibration(calibration_trials), cli=True,
+                         epsilon=epsilon, shift_trials=_names(shift_trials, "--shift-trials"))
     options = TrainOptions(model=model, n_train=train_trials, protocol=protocol, seed=seed,
                            threads=threads or None, out=out,
                            progress=progress_enabled(json_out), envelope=envelope, R=R,
@@ -104,7 +118,9 @@ def _echo_summary(run, summary: dict) -> None:
     typer.echo(f"run: {run}  ({summary['envelope']} envelopes, delay "
                f"{summary['delay']['delay_s']:.2f} s)")
     th = summary["threshold"]
-    typer.echo(f"  threshold rule {th['rule']} at level {th['level']:.4g}"
+    at = (f"epsilon {th['epsilon']:g} N·m" if th.get("epsilon") is not None
+          else f"level {th['level']:.4g}")
+    typer.echo(f"  threshold rule {th['rule']} at {at}"
                + (f", beta {th['beta']:g}" if th.get("beta") else "")
                + (f", calibrated on {','.join(th['calibration_trials'])}"
                   if th["calibration_trials"] else ""))
@@ -135,6 +151,16 @@ def _calibration(text: str | None):
     names = [t.strip() for t in text.split(",") if t.strip()]
     if not names:
         raise ValueError(f"--calibration-trials ({text!r}) must be a number or trial names")
+    return names
+
+
+def _names(text: str | None, option: str) -> list[str] | None:
+    """A comma-separated list of trial names (None when the option is not given)."""
+    if text is None:
+        return None
+    names = [t.strip() for t in text.split(",") if t.strip()]
+    if not names:
+        raise ValueError(f"{option} ({text!r}) must name trials, e.g. LTT/T0,LTT/T1")
     return names
 
 

@@ -109,7 +109,8 @@ class TrainedModel:
             return self.threshold
         return ThresholdSpec().choose(self.bounds)
 
-    def calibrated_threshold(self, spec: ThresholdSpec, calibration_trials=()) -> Threshold:
+    def calibrated_threshold(self, spec: ThresholdSpec, calibration_trials=(),
+                             shift_trials=()) -> Threshold:
         """The threshold ``spec`` gives this model, calibrated (rules that need it) on
         ``calibration_trials``; the model is left as it is.
 
@@ -120,6 +121,10 @@ class TrainedModel:
         calibration_trials : sequence of Trial
             Held-out trials (none of them a training trial; ignored by rules that do not
             calibrate).
+        shift_trials : sequence of Trial
+            An unlabelled recording of the new task for rules with ``needs_shift`` (only
+            their envelopes are read, never their torque); the features both sides are the
+            model's envelopes at each estimated sample (:meth:`shift_features`).
 
         Returns
         -------
@@ -135,12 +140,27 @@ class TrainedModel:
         pairs = [self.predict(t, pad=False) for t in trials]
         hats = [p for p, _ in pairs]
         errs = [t.tau[f:] - p for t, (p, f) in zip(trials, pairs, strict=True)]
+        feats = shift = None
+        if spec.rule.needs_shift:
+            feats = [self.shift_features(t)[f:] for t, (_, f) in zip(trials, pairs,
+                                                                    strict=True)]
+            shift = (np.vstack([self.shift_features(t) for t in shift_trials])
+                     if len(shift_trials) else None)
         return spec.choose(self.bounds, calibration_errors=errs or None,
                            calibration_tau_hat=hats or None,
-                           calibration_names=[_trial_id(t) for t in trials])
+                           calibration_names=[_trial_id(t) for t in trials],
+                           calibration_features=feats, shift_features=shift)
+
+    def shift_features(self, trial) -> np.ndarray:
+        """The features the shift-aware threshold rule compares across tasks: the model's
+        envelopes of ``trial`` in its channel order, of shape (n_samples, n_muscles)
+        (no torque read)."""
+        self.check_compatible(trial)
+        return np.asarray(trial.select_muscles(self.muscles, self.envelope), dtype=float)
 
     def set_threshold(self, rule: str | ThresholdSpec = "paper", level: float | None = None,
-                      *, calibration_trials=(), beta: float | None = None) -> Threshold:
+                      *, calibration_trials=(), beta: float | None = None,
+                      shift_trials=()) -> Threshold:
         """Choose T_dz by ``rule`` (:data:`emgdz.bound.THRESHOLDS`) at ``level``; rules
         that need it calibrate on ``calibration_trials`` (held out from training). Only the
         threshold changes. ``rule="paper"`` with ``level=None`` restores the default.
@@ -154,6 +174,8 @@ class TrainedModel:
             The promised level and the trial-level miss probability.
         calibration_trials : sequence of Trial
             Held-out trials for the rules that calibrate.
+        shift_trials : sequence of Trial
+            The unlabelled recording of the new task (rules with ``needs_shift``).
 
         Returns
         -------
@@ -165,7 +187,7 @@ class TrainedModel:
             spec = rule
         else:
             spec = ThresholdSpec(rule, level, beta)
-        th = self.calibrated_threshold(spec, calibration_trials)
+        th = self.calibrated_threshold(spec, calibration_trials, shift_trials)
         self.threshold = None if spec.is_default else th
         log.info("threshold rule %s at level %.4g: T_dz = %s N·m", th.rule, th.level,
                  np.round(th.t_dz, 3).tolist())
