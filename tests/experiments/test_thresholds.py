@@ -53,12 +53,13 @@ def test_outputs(run):
         assert needle in report, needle
     rows = pd.read_csv(path / "tables" / "thresholds_rows.csv")
     summ = pd.read_csv(path / "tables" / "thresholds_summary.csv")
-    assert set(rows.rule) == {"paper", "dependent", "dependent-trials", "conformal",
-                              "trial-pac", "conformal-matched", "trial-pac-matched"}
+    from emgdz.bound import THRESHOLDS
+
+    assert set(rows.rule) == set(THRESHOLDS)                # every rule of the registry
     assert set(rows.split) == {"test", "rr"} and set(summ.group) == {"seen", "unseen"}
     assert sorted(set(rows.level.round(4))) == [0.8, 0.8895, 0.95, 0.99]
     # at 0.89 the closing note is in metrics.json, one record per group and rule
-    assert len(doc["thresholds_at_p_b_star"]) == 14
+    assert len(doc["thresholds_at_p_b_star"]) == 2 * len(THRESHOLDS)
 
 
 def test_only_the_threshold_varies(run):
@@ -82,7 +83,7 @@ def test_only_the_threshold_varies(run):
         # a larger threshold never assists more samples
         p = d[d.rule == "paper"].sort_values("level")
         assert np.all(np.diff(p.frac_zero.to_numpy()) >= 0)
-    pac = rows.rule.str.startswith("trial-pac")
+    pac = rows.rule.str.startswith("trial-pac") | (rows.rule == "selective")
     assert (rows[pac].beta == 0.2).all() and rows[~pac].beta.isna().all()
 
 
@@ -161,3 +162,40 @@ def test_edited_data_is_recomputed_not_reused(cohort, tmp_path, caplog):
         again = run_thresholds(data, tmp_path / "out", models=["mvlr"], n_jobs=1)
     assert "0 already done, 1 to run" in caplog.text
     pd.testing.assert_frame_equal(first, again)      # the edit changed no number
+
+
+def test_the_assistance_rules_are_judged_on_their_own_promise(cohort, monkeypatch):
+    """risk-control on the mean wrong torque against epsilon (one epsilon, 0.5 N·m),
+    risk-control-trials uncertifiable with 4 calibration trials (no assistance, as its
+    theorem says), weighted-conformal calibrated per split on that split's EMG only."""
+    import logging
+
+    from emgdz.bound.risk import wrong_torque  # noqa: F401  (the column's definition)
+    from emgdz.experiments.sweep import Job
+    from emgdz.experiments.thresholds import EPSILONS, thresholds_job
+
+    lg = logging.getLogger("emgdz")
+    monkeypatch.setattr(lg, "handlers", [h for h in lg.handlers
+                                         if not getattr(h, "_emgdz_console", False)])
+    ctx = {"data": str(cohort), "n_train": 3, "n_calibration": 4, "threads": 1,
+           "rules": ["conformal-matched", "risk-control", "risk-control-trials", "selective",
+                     "mondrian", "weighted-conformal"], "levels": [0.9],
+           "model_overrides": {"mvlr": {"max_epochs": 5}}}
+    rows = pd.DataFrame(thresholds_job(Job("thresholds", "S1", "mvlr"), ctx)["rows"])
+    assert EPSILONS == (0.5,)
+    rc = rows[rows.rule == "risk-control"]
+    assert (rc.epsilon == 0.5).all() and (rc.covered == (rc.wrong_torque <= 0.5)).all()
+    assert rows[rows.rule != "risk-control"].query("rule != 'risk-control-trials'"
+                                                   ).epsilon.isna().all()
+    rct = rows[rows.rule == "risk-control-trials"]
+    assert np.isinf(rct.t_dz).all() and (rct.frac_zero == 1).all()
+    assert (rct.wrong_torque == 0).all() and rct.detail_uncertified.str.contains(
+        "needs at least").all()
+    wc = rows[rows.rule == "weighted-conformal"]
+    assert wc.detail_ess.notna().all() and set(wc.split) == {"test", "rr"}
+    assert wc.groupby("joint").detail_n_shift.nunique().eq(2).all()    # one recording each
+    mon = rows[rows.rule == "mondrian"]
+    q = [c for c in ("detail_q_neg", "detail_q_pos") if c in mon]   # groups calibrated
+    assert q and (mon.t_dz == mon[q].max(axis=1)).all()
+    for _, d in rows.groupby(["split", "joint"]):       # the T* rules: never above |e|-based
+        assert d.l_b_star.nunique() == 1

@@ -42,6 +42,8 @@ matched, ``M_a(T) <=> T >= T*_i``) and on ``|τ̂_h|`` (sample i is assisted,
   2005, Sec. 4.5; Vovk 2012): per group g the conformal quantile ``q_g`` of the scores of
   its ``n_g`` calibration samples gives ``P(score <= q_g | group g) >= level``; one T_dz
   per joint, ``T = max_g q_g``, keeps every group's coverage because M_a is monotone in T.
+  A group with no calibration sample (e.g. an elbow whose τ̂_h is never negative) has no
+  quantile and so no promise.
 """
 
 from __future__ import annotations

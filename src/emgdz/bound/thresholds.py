@@ -194,6 +194,10 @@ class ThresholdRule:
         Whether the promise is ``E[wrong torque] <= epsilon`` (N·m).
     needs_shift : bool
         Whether the rule needs an unlabelled recording of the new task (features only).
+    promise_kind : str
+        What the promise is about, for consumers that check it: ``"matched"`` (P(M_a)),
+        ``"wrong_torque"`` (its mean, against epsilon) or ``"precision"``
+        (P(M_a | τ_r != 0)).
     """
 
     name: ClassVar[str]
@@ -206,6 +210,7 @@ class ThresholdRule:
     uses_level: ClassVar[bool] = True
     uses_epsilon: ClassVar[bool] = False
     needs_shift: ClassVar[bool] = False
+    promise_kind: ClassVar[str] = "matched"
 
     def trials_needed(self, level: float, beta: float | None = None,
                       samples_per_trial: float | None = None) -> int:
@@ -460,6 +465,7 @@ class RiskControlRule(ThresholdRule):
     needs_calibration = True
     uses_level = False
     uses_epsilon = True
+    promise_kind = "wrong_torque"
 
     def trials_needed(self, level, beta=None, samples_per_trial=None):
         return 1                  # the size needed depends on B; compute() names it
@@ -497,6 +503,7 @@ class SelectiveRule(ThresholdRule):
                  "T from which trial j's precision stays >= level")
     needs_calibration = True
     uses_beta = True
+    promise_kind = "precision"
 
     def trials_needed(self, level, beta=None, samples_per_trial=None):
         return _trials_for_beta(DEFAULT_BETA if beta is None else beta)

@@ -11,6 +11,16 @@ A *case* is (subject, model, joint, split). Per case and rule: the empirical P(M
 shortfall below the promised level (a coverage failure), the fraction of test trials whose
 own matched fraction is below the level (what the trial-level rule bounds by beta), T_dz,
 the mean PCI and the fraction of samples with τ_r = 0.
+
+The rules that promise something else are judged on their own promise (the rule's
+``promise_kind``): the risk-control rules, run at each epsilon of :data:`EPSILONS` (their
+``level`` column is the unused P_B*), on the mean wrong torque (``covered``: mean wrong
+torque <= epsilon; ``trials_below``: trials whose mean wrong torque exceeds it); the
+selective rule on the precision of assistance P(M_a | τ_r != 0). A rule that cannot certify
+its promise with the calibration trials (e.g. ``risk-control-trials`` with 4 trials) gives
+no assistance, as its theorem says (T_dz = inf, ``detail_uncertified``). The
+weighted-conformal rule is calibrated once per split, its unlabelled recording being that
+split's EMG without its torque.
 """
 
 from __future__ import annotations
@@ -22,6 +32,8 @@ import numpy as np
 import pandas as pd
 
 from emgdz.bound import P_B_STAR, THRESHOLDS, choose_threshold
+from emgdz.bound.risk import UncertifiableError, wrong_torque
+from emgdz.bound.thresholds import Threshold
 from emgdz.experiments.sweep import Job, Shared, run_jobs
 
 log = logging.getLogger("emgdz")
@@ -40,28 +52,74 @@ N_CALIBRATION = 4
 CLOSED_LOOP_RULE = {"rule": "trial-pac-matched", "level": None, "beta": 0.2,
                     "n_calibration": N_CALIBRATION}
 CLOSED_LOOP_CONDITIONS = ("tr", "dza", "dzc")
+#: Bounds on the expected wrong torque (N·m) the risk-control rules are run at.
+EPSILONS = (0.5,)
 
 
-def _case_metrics(t: float, preds: list, taus: list, j: int, level: float) -> dict:
+def _case_metrics(t: float, preds: list, taus: list, j: int, level: float,
+                  promise: tuple[str, float | None] = ("matched", None)) -> dict:
+    """One case's metrics at T_dz ``t`` (``inf``: no assistance); ``promise`` = (the rule's
+    ``promise_kind``, its epsilon) decides ``covered`` and ``trials_below``."""
     from emgdz.control import DeadZone
     from emgdz.metrics import assistance_events, pci
 
-    dz = DeadZone(t)
-    matched, zero, contrib, fracs = 0, 0, 0.0, []
-    n = 0
+    dz = DeadZone(t if np.isfinite(t) else np.finfo(float).max)
+    matched, zero, contrib, wrong, fracs, kept = 0, 0, 0.0, 0.0, [], []
+    n, assisted, right = 0, 0, 0
+    kind, eps = promise
     for p, y in zip(preds, taus, strict=True):
         r = dz(p[:, j])
         m = assistance_events(r, y[:, j]) == 0
+        a = r != 0
+        w = float(wrong_torque(p[:, j], y[:, j], t).sum()) if np.isfinite(t) else 0.0
         matched += int(m.sum())
-        zero += int((r == 0).sum())
+        zero += int((~a).sum())
         contrib += float(pci(r, y[:, j]).sum())
+        wrong += w
+        assisted, right = assisted + int(a.sum()), right + int((m & a).sum())
         fracs.append(float(m.mean()))
+        prec = float((m & a).sum() / a.sum()) if a.any() else 1.0
+        kept.append(w / r.size <= eps if kind == "wrong_torque" else
+                    prec >= level if kind == "precision" else fracs[-1] >= level)
         n += r.size
     p_ma = matched / n
+    precision = right / assisted if assisted else 1.0
+    covered = (wrong / n <= eps if kind == "wrong_torque" else
+               precision >= level if kind == "precision" else p_ma >= level)
     fr = np.asarray(fracs)
-    return {"t_dz": float(t), "p_ma": p_ma, "covered": bool(p_ma >= level),
+    return {"t_dz": float(t), "p_ma": p_ma, "covered": bool(covered),
             "pci": contrib / n, "frac_zero": zero / n, "n_test": n, "n_trials": fr.size,
-            "trials_below": int((fr < level).sum()), "min_trial_p_ma": float(fr.min())}
+            "trials_below": int(len(kept) - sum(kept)), "min_trial_p_ma": float(fr.min()),
+            "wrong_torque": wrong / n, "epsilon": np.nan if eps is None else float(eps)}
+
+
+def _choose(rule: str, level: float | None, epsilon: float | None, model, cal: tuple,
+            shift: np.ndarray | None) -> Threshold:
+    """The rule's threshold on the calibration trials ``cal`` = (errors, estimates, names,
+    features); a rule that cannot certify its promise gives no assistance (T_dz = inf)."""
+    err, hat, names, feats = cal
+    try:
+        return choose_threshold(rule, level, model.bounds, calibration_errors=err,
+                                calibration_tau_hat=hat, calibration_names=names,
+                                epsilon=epsilon, calibration_features=feats,
+                                shift_features=shift)
+    except UncertifiableError as exc:
+        log.info("threshold study: %s gives no assistance here (%s)", rule, exc)
+        r = THRESHOLDS[rule]
+        k = len(model.bounds)
+        return Threshold(rule=rule, level=P_B_STAR if level is None else level,
+                         t_dz=[float("inf")] * k, beta=0.2 if r.uses_beta else None,
+                         promise=r.promise, epsilon=epsilon,
+                         details=[{"uncertified": str(exc)}] * k)
+
+
+def _settings(rule: str, context: dict) -> list[tuple[float | None, float | None]]:
+    """(level, epsilon) pairs a rule runs at: the levels, or for the risk-control rules the
+    epsilons (their level unused)."""
+    if THRESHOLDS[rule].uses_epsilon:
+        return [(None, float(e)) for e in context.get("epsilons", EPSILONS)]
+    return [(None if lv == P_B_STAR else float(lv), None)
+            for lv in context.get("levels", LEVELS)]
 
 
 def thresholds_data(jobs, context: dict):
@@ -98,31 +156,34 @@ def thresholds_job(job: Job, context: dict, shared=None) -> dict:
                         random_state=job.seed)
     cal = mj[n_train:n_train + n_cal]
     cal_pairs = [model.predict(tr, pad=False) for tr in cal]
-    cal_hat = [p for p, _ in cal_pairs]
-    cal_err = [tr.tau[f:] - p for tr, (p, f) in zip(cal, cal_pairs, strict=True)]
+    cal_data = ([tr.tau[f:] - p for tr, (p, f) in zip(cal, cal_pairs, strict=True)],
+                [p for p, _ in cal_pairs], [t.name for t in cal],
+                [model.shift_features(tr)[f:] for tr, (_, f) in zip(cal, cal_pairs,
+                                                                   strict=True)])
     splits = {"test": mj[n_train + n_cal:]}
     for task in [t for t in subj.tasks if t != "random_tracking"]:
         splits[task] = subj.select(tasks=task)
-    data = {}
+    data, shift = {}, {}
     for split, trials in splits.items():
         pairs = [model.predict(tr, pad=False) for tr in trials]
         data[split] = ([p for p, _ in pairs], [tr.tau[f:] for tr, (_, f) in
                                                zip(trials, pairs, strict=True)])
+        shift[split] = np.vstack([model.shift_features(tr) for tr in trials])  # no torque
     rows = []
     for rule in context.get("rules", list(THRESHOLDS)):
-        for level in context.get("levels", LEVELS):
-            lvl = None if level == P_B_STAR else float(level)
-            th = choose_threshold(rule, lvl, model.bounds, calibration_errors=cal_err,
-                                  calibration_tau_hat=cal_hat,
-                                  calibration_names=[t.name for t in cal])
+        r = THRESHOLDS[rule]
+        for lvl, eps in _settings(rule, context):
+            th = None if r.needs_shift else _choose(rule, lvl, eps, model, cal_data, None)
             for split, (preds, taus) in data.items():
+                ths = th or _choose(rule, lvl, eps, model, cal_data, shift[split])
                 for j, joint in enumerate(model.joints):
                     rows.append({"subject": job.subject, "model": job.model, "seed": job.seed,
-                                 "rule": rule, "level": th.level, "beta": th.beta,
+                                 "rule": rule, "level": ths.level, "beta": ths.beta,
                                  "split": split, "joint": joint,
                                  "l_b_star": model.bounds[j].l_b_star,
-                                 **{f"detail_{k}": v for k, v in th.details[j].items()},
-                                 **_case_metrics(th.t_dz[j], preds, taus, j, th.level)})
+                                 **{f"detail_{k}": v for k, v in ths.details[j].items()},
+                                 **_case_metrics(ths.t_dz[j], preds, taus, j, ths.level,
+                                                 (r.promise_kind, ths.epsilon))})
     return {"rows": rows, "train_seconds": model.info["train_seconds"]}
 
 
@@ -138,7 +199,7 @@ def run_thresholds(data: str | Path, out: str | Path, *, models, subjects=None, 
     sids = subjects or [p.name for p in _subject_dirs(data)]
     jobs = [Job("thresholds", s, m, seed) for s in sids for m in models]
     ctx = {"data": str(data), "n_train": 3, "n_calibration": N_CALIBRATION, "threads": 1,
-           "rules": list(THRESHOLDS), "levels": list(LEVELS),
+           "rules": list(THRESHOLDS), "levels": list(LEVELS), "epsilons": list(EPSILONS),
            "model_overrides": model_overrides or {}}
     from emgdz.experiments.guarantee import by_subject, guarantee_inputs
 
@@ -230,5 +291,6 @@ def run_thresholds_experiment(run, data: Path, cfg, res: dict, progress: bool) -
         run.write_table(res["thresholds_closed_loop"], "tables/thresholds_closed_loop")
 
 
-__all__ = ["CLOSED_LOOP_RULE", "LEVELS", "N_CALIBRATION", "RULES", "closed_loop_summary",
-           "run_thresholds", "run_thresholds_experiment", "summarise", "thresholds_job"]
+__all__ = ["CLOSED_LOOP_RULE", "EPSILONS", "LEVELS", "N_CALIBRATION", "RULES",
+           "closed_loop_summary", "run_thresholds", "run_thresholds_experiment", "summarise",
+           "thresholds_job"]
