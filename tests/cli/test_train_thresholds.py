@@ -173,3 +173,73 @@ def test_a_rule_registered_in_a_test_runs_end_to_end(sim8, tmp_path, monkeypatch
     with pytest.raises(ValueError, match="also trained the model"):
         tm.calibrated_threshold(spec, load_quesada(sim8, subjects=["S1"]).subject("S1")
                                 .trials[2:6])
+
+
+@pytest.mark.parametrize("extra", [("--threshold", "risk-control", "--epsilon", "0.8"),
+                                   ("--threshold", "selective", "--level", "0.8"),
+                                   ("--threshold", "mondrian", "--level", "0.9"),
+                                   ("--threshold", "weighted-conformal", "--level", "0.9",
+                                    "--shift-trials", "T7")])
+def test_the_assistance_rules_run_end_to_end(sim8, tmp_path, extra):
+    """Each new rule from `emgdz train`: recorded in metrics.json, model.json and
+    config.yaml, restored by the checkpoint reader, applied by predict."""
+    from emgdz.bound import THRESHOLDS
+    from emgdz.models import TrainedModel
+
+    run, metrics, model = _run(_train(sim8, tmp_path, *extra))
+    rule = extra[1]
+    th = metrics["threshold"]
+    assert th == model["threshold"] and th["rule"] == rule
+    assert th["promise"] == THRESHOLDS[rule].promise
+    assert th["calibration_trials"] == ["T3", "T4", "T5", "T6"]
+    if rule == "risk-control":
+        assert th["epsilon"] == 0.8 and th["details"][0]["loss_bound"] > 0
+        assert th["details"][0]["crc_bound"] <= 0.8 + 1e-9
+    else:
+        assert "epsilon" not in th
+    if rule == "weighted-conformal":
+        assert "shift_trials:\n  - T7" in (run / "config.yaml").read_text() or \
+            "- T7" in (run / "config.yaml").read_text()
+        assert {"ess", "weighted", "n_shift"} <= set(th["details"][0])
+    tm = TrainedModel.load(run)
+    assert tm.threshold.rule == rule and tm.t_dz.tolist() == th["t_dz"]
+    assert [j["t_dz"] for j in metrics["joints"]] == th["t_dz"]
+
+
+def test_the_assistance_rules_refuse_in_one_line(sim8, tmp_path):
+    cases = [(("--threshold", "conformal", "--epsilon", "0.5"),
+              "--epsilon applies to the risk-control rules only"),
+             (("--threshold", "risk-control", "--level", "0.9"),
+              "--level does not apply to 'risk-control'"),
+             (("--threshold", "risk-control", "--epsilon", "-1"),
+              "--epsilon (-1.0) must be positive and finite"),
+             (("--threshold", "weighted-conformal"), "needs --shift-trials"),
+             (("--threshold", "weighted-conformal", "--shift-trials", "T1"),
+              "--shift-trials: T1 is a training trial"),
+             (("--threshold", "weighted-conformal", "--shift-trials", "T99"),
+              "--shift-trials: no trial 'T99'"),
+             (("--threshold", "conformal", "--shift-trials", "T7"),
+              "--shift-trials applies to weighted-conformal only")]
+    for extra, needle in cases:
+        res = _train(sim8, tmp_path, *extra)
+        line = res.stderr.strip()
+        assert res.exit_code == 1 and "\n" not in line and needle in line, (extra, line)
+    assert not (tmp_path / "train").exists()
+    # risk control's calibration size depends on B = max |tau_hat|, known only once the
+    # model is trained: it refuses then, and the run folder never gets its done marker
+    from emgdz.runs import RunDir
+
+    res = _train(sim8, tmp_path, "--threshold", "risk-control-trials", "--epsilon", "0.01")
+    line = res.stderr.strip()
+    assert res.exit_code == 1 and "\n" not in line
+    assert "needs at least" in line and "calibration trials; got 4" in line
+    runs = list((tmp_path / "train").iterdir())
+    assert len(runs) == 1 and not RunDir(runs[0]).complete
+
+
+def test_train_summary_says_epsilon_for_risk_control(sim8, tmp_path):
+    res = runner.invoke(app, ["-q", "train", "--data", str(sim8), "--subject", "S1",
+                              "--model", "mvlr", "--out", str(tmp_path), "--threshold",
+                              "risk-control"])
+    assert res.exit_code == 0, res.output
+    assert "threshold rule risk-control at epsilon 0.5 N·m" in res.stdout
