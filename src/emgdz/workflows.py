@@ -252,7 +252,8 @@ def _shift_trials(data, subject: str, spec: ThresholdSpec, options: TrainOptions
 
 
 def _train_into(run: RunDir, subject: str, cfg, split: tuple[list, list, list],
-                spec: ThresholdSpec, options: TrainOptions, shift: list = ()) -> dict:
+                spec: ThresholdSpec, options: TrainOptions, shift: list | None = None
+                ) -> dict:
     """Train ``cfg`` on the training trials, set ``spec``'s threshold (``shift``: the
     unlabelled recording of the shift-aware rule), test, and write the model,
     ``metrics.json``, the L_B traces and their figure into ``run``; returns the metrics
@@ -265,7 +266,7 @@ def _train_into(run: RunDir, subject: str, cfg, split: tuple[list, list, list],
     tm = train_model(train, model=cfg, random_state=options.seed, n_threads=options.threads,
                      progress=options.progress, envelope=options.envelope)
     if not spec.is_default:
-        tm.set_threshold(spec, calibration_trials=cal, shift_trials=shift)
+        tm.set_threshold(spec, calibration_trials=cal, shift_trials=shift or [])
     tm.save(run.path)
     log.info("trained %s on %s in %.1f s (%d epochs): L_B* = %s N·m", cfg.family,
              ",".join(t.name for t in train), tm.info["train_seconds"],

@@ -537,7 +537,7 @@ class MondrianRule(ThresholdRule):
                                   1.0 - spec.resolved_level)
 
 
-class WeightedConformalRule(ConformalRule):
+class WeightedConformalRule(ThresholdRule):
     """``weighted-conformal``: weighted split conformal on T* under covariate shift, the
     weights from :class:`emgdz.bound.shift.ShiftClassifier` (calibration vs an unlabelled
     recording of the new task); unweighted split conformal when the weights' effective
@@ -556,8 +556,10 @@ class WeightedConformalRule(ConformalRule):
                    "calibration trials not used for training")
     reference = ("weighted split conformal: Tibshirani, Foygel Barber, Candès & Ramdas "
                  "2019 NeurIPS, Cor. 1")
+    needs_calibration = True
     matched = True
     needs_shift = True
+    trials_needed = ConformalRule.trials_needed
 
     def joint_threshold(self, spec, bound, cal):
         if cal is None or cal.features is None or cal.shift_features is None:
@@ -844,10 +846,11 @@ def _joint_calibration(scores: list[np.ndarray], errors: Sequence | None,
     if tau_hat is not None and errors is not None and len(tau_hat) == len(errors):
         es = [np.asarray(e, dtype=float) for e in errors]
         es = [e[:, None] if e.ndim == 1 else e for e in es]
-        hs = [np.asarray(h, dtype=float).reshape(e.shape) for h, e in zip(tau_hat, es,
-                                                                          strict=True)]
-        hats = [h[:, j] for h in hs]
-        taus = [h[:, j] + e[:, j] for h, e in zip(hs, es, strict=True)]
+        hs = [np.asarray(h, dtype=float) for h in tau_hat]
+        if all(h.size == e.size for h, e in zip(hs, es, strict=True)):  # else: not given
+            hs = [h.reshape(e.shape) for h, e in zip(hs, es, strict=True)]
+            hats = [h[:, j] for h in hs]
+            taus = [h[:, j] + e[:, j] for h, e in zip(hs, es, strict=True)]
     feats = None if features is None else [np.asarray(f, dtype=float) for f in features]
     shift = None if shift_features is None else np.asarray(shift_features, dtype=float)
     return JointCalibration(scores=scores, tau_hat=hats, tau_h=taus, features=feats,

@@ -67,6 +67,7 @@ def _case_metrics(t: float, preds: list, taus: list, j: int, level: float,
     matched, zero, contrib, wrong, fracs, kept = 0, 0, 0.0, 0.0, [], []
     n, assisted, right = 0, 0, 0
     kind, eps = promise
+    lim = np.inf if eps is None else float(eps)          # only the wrong-torque promise
     for p, y in zip(preds, taus, strict=True):
         r = dz(p[:, j])
         m = assistance_events(r, y[:, j]) == 0
@@ -79,12 +80,12 @@ def _case_metrics(t: float, preds: list, taus: list, j: int, level: float,
         assisted, right = assisted + int(a.sum()), right + int((m & a).sum())
         fracs.append(float(m.mean()))
         prec = float((m & a).sum() / a.sum()) if a.any() else 1.0
-        kept.append(w / r.size <= eps if kind == "wrong_torque" else
+        kept.append(w / r.size <= lim if kind == "wrong_torque" else
                     prec >= level if kind == "precision" else fracs[-1] >= level)
         n += r.size
     p_ma = matched / n
     precision = right / assisted if assisted else 1.0
-    covered = (wrong / n <= eps if kind == "wrong_torque" else
+    covered = (wrong / n <= lim if kind == "wrong_torque" else
                precision >= level if kind == "precision" else p_ma >= level)
     fr = np.asarray(fracs)
     return {"t_dz": float(t), "p_ma": p_ma, "covered": bool(covered),
@@ -208,7 +209,9 @@ def run_thresholds(data: str | Path, out: str | Path, *, models, subjects=None, 
                        executor=executor, n_jobs=n_jobs, address=address, progress=progress,
                        inputs=guarantee_inputs, location_keys=("data",),
                        shared=Shared(by_subject, thresholds_data))
-    return pd.DataFrame([r for res in results for r in res["rows"]])
+    df = pd.DataFrame([r for res in results for r in res["rows"]])
+    # a rule that cannot certify gives T_dz = inf, which the job's JSON stores as "inf"
+    return df.assign(t_dz=df.t_dz.astype(float)) if "t_dz" in df else df
 
 
 def study_root(out: str | Path, ctx: dict) -> Path:
