@@ -375,3 +375,45 @@ def test_the_rules_record_epsilon_and_their_details():
     assert "epsilon" not in mon.to_dict()
     with pytest.raises(ValueError, match="selective needs the calibration estimates"):
         choose_threshold("selective", 0.8, bounds, calibration_errors=errs)
+
+
+def test_a_rule_with_the_joint_threshold_hook_registered_in_a_test(monkeypatch):
+    """A new rule that needs τ̂_h and τ_h (not only the scores) overrides
+    joint_threshold; registered, it runs through the spec with nothing else edited."""
+    from emgdz.bound.thresholds import THRESHOLDS, JointCalibration, ThresholdRule
+
+    seen: list[JointCalibration] = []
+
+    class _MaxHat(ThresholdRule):
+        name = "test-max-hat"
+        promise = "none (a test rule)"
+        assumptions = ("a test",)
+        reference = "tests/bound/test_risk.py"
+        needs_calibration = True
+        uses_epsilon = True
+
+        def trials_needed(self, level, beta=None, samples_per_trial=None):
+            return 2
+
+        def joint_threshold(self, spec, bound, cal):
+            seen.append(cal)
+            return float(max(np.abs(h).max() for h in cal.tau_hat)), {
+                "eps": spec.resolved_epsilon}
+
+    monkeypatch.setitem(THRESHOLDS, _MaxHat.name, _MaxHat())
+    rng = np.random.default_rng(12)
+    hats = [rng.normal(0, 2, (50, 2)) for _ in range(3)]
+    errs = [rng.normal(0, 1, (50, 2)) for _ in range(3)]
+    th = ThresholdSpec("test-max-hat", epsilon=0.7).choose(
+        [SimpleNamespace(), SimpleNamespace()], calibration_errors=errs,
+        calibration_tau_hat=hats)
+    assert th.t_dz == [max(np.abs(h[:, j]).max() for h in hats) for j in (0, 1)]
+    assert th.epsilon == 0.7 and th.details[0] == {"eps": 0.7}
+    np.testing.assert_array_equal(seen[1].tau_h[2], hats[2][:, 1] + errs[2][:, 1])
+    with pytest.raises(ValueError, match="cannot certify .* it needs at least 2"):
+        ThresholdSpec("test-max-hat").choose([SimpleNamespace()] * 2,
+                                             calibration_errors=errs[:1],
+                                             calibration_tau_hat=hats[:1])
+    with pytest.raises(ValueError, match=r"--epsilon applies to the risk-control rules only "
+                                         r"\(.*test-max-hat\)"):
+        ThresholdSpec("paper", epsilon=0.5, cli=True)
