@@ -330,8 +330,18 @@ def mondrian_threshold(scores, groups, alpha: float) -> tuple[float, dict]:
 
 
 def sign_groups(tau_hat) -> np.ndarray:
-    """The Mondrian groups of :data:`mondrian_threshold` by the sign of τ̂_h (observable at
-    test time): ``"neg"`` for ``τ̂_h < 0``, ``"pos"`` for ``τ̂_h >= 0``."""
+    """The Mondrian groups of :func:`mondrian_threshold` by the sign of τ̂_h (observable at
+    test time): ``"neg"`` for ``τ̂_h < 0``, ``"pos"`` for ``τ̂_h >= 0``.
+
+    Parameters
+    ----------
+    tau_hat : array_like
+        Estimated human torque (N·m).
+
+    Returns
+    -------
+    ndarray of str, of its shape
+    """
     return np.where(np.asarray(tau_hat, dtype=float) < 0, "neg", "pos")
 
 

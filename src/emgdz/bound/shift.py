@@ -114,7 +114,22 @@ class ShiftClassifier:
         return self
 
     def weights(self, features) -> np.ndarray:
-        """Likelihood-ratio weights ``w(x) = p(1|x)/p(0|x) · n_0/n_1`` of shape (n,)."""
+        """Likelihood-ratio weights ``w(x) = p(1|x)/p(0|x) · n_0/n_1``.
+
+        Parameters
+        ----------
+        features : array of shape (n, d)
+            Features in the columns the classifier was fitted on.
+
+        Returns
+        -------
+        ndarray of shape (n,)
+
+        Raises
+        ------
+        RuntimeError
+            Before :meth:`fit`.
+        """
         if not hasattr(self, "model_"):
             raise RuntimeError("ShiftClassifier is not fitted: call fit first")
         x = _features(features, "features")
@@ -142,7 +157,22 @@ def shift_score(classifier: ShiftClassifier, recent_features) -> float:
 
 
 def weights_ess(weights) -> float:
-    """Effective sample size ``(sum w)^2 / sum w^2`` of non-negative weights."""
+    """Effective sample size ``(sum w)^2 / sum w^2`` of non-negative weights.
+
+    Parameters
+    ----------
+    weights : array_like
+        Non-negative, finite, not all 0.
+
+    Returns
+    -------
+    float
+
+    Raises
+    ------
+    ValueError
+        For empty, negative, non-finite or all-zero weights.
+    """
     w = np.asarray(weights, dtype=float).reshape(-1)
     if w.size == 0 or np.any(w < 0) or not np.isfinite(w).all() or w.sum() <= 0:
         raise ValueError("weights must be non-empty, finite, non-negative, not all 0")
@@ -152,7 +182,17 @@ def weights_ess(weights) -> float:
 def min_ess(alpha: float) -> float:
     """The effective sample size below which the weighted rule falls back:
     ``max(100, 2 · ceil(1/alpha − 1))`` (twice what an unweighted quantile at this level
-    needs, and at least 100)."""
+    needs, and at least 100).
+
+    Parameters
+    ----------
+    alpha : float
+        The miss probability ``1 − level`` in (0, 1).
+
+    Returns
+    -------
+    float
+    """
     return float(max(100, 2 * samples_needed(alpha)))
 
 

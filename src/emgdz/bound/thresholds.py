@@ -624,9 +624,47 @@ class RiskControlRule(ThresholdRule):
     promise_kind = "wrong_torque"
 
     def trials_needed(self, level, beta=None, samples_per_trial=None):
+        """One trial: the calibration size needed depends on the loss bound B, which only
+        the trained model gives; the threshold then names the size it needs.
+
+        Parameters
+        ----------
+        level : float
+            The promised level in (0, 1) (unused: the promise is on epsilon).
+        beta : float, optional
+            Unused.
+        samples_per_trial : float, optional
+            Unused.
+
+        Returns
+        -------
+        int
+        """
         return 1                  # the size needed depends on B; compute() names it
 
     def joint_threshold(self, spec, bound, cal):
+        """Conformal risk control of the wrong torque over the calibration samples.
+
+        Parameters
+        ----------
+        spec : ThresholdSpec
+            The validated settings (``epsilon``, N·m).
+        bound : JointBound-like
+            The joint's stage-2 results (unused).
+        cal : JointCalibration
+            The joint's calibration data: τ̂_h and τ_h per trial.
+
+        Returns
+        -------
+        (float, dict)
+            T_dz (N·m) and the quantities behind it.
+
+        Raises
+        ------
+        ValueError
+            Without τ̂_h and τ_h; :class:`~emgdz.bound.risk.UncertifiableError` when
+            B/(n+1) > epsilon.
+        """
         hats, taus = _pairs(self, cal)
         return risk_control_threshold(hats, taus, spec.resolved_epsilon)
 
@@ -643,6 +681,28 @@ class RiskControlTrialsRule(RiskControlRule):
                  "trials as the exchangeable units")
 
     def joint_threshold(self, spec, bound, cal):
+        """Conformal risk control with each calibration trial's mean wrong torque as one loss.
+
+        Parameters
+        ----------
+        spec : ThresholdSpec
+            The validated settings (``epsilon``, N·m).
+        bound : JointBound-like
+            The joint's stage-2 results (unused).
+        cal : JointCalibration
+            The joint's calibration data: τ̂_h and τ_h per trial.
+
+        Returns
+        -------
+        (float, dict)
+            T_dz (N·m) and the quantities behind it.
+
+        Raises
+        ------
+        ValueError
+            Without τ̂_h and τ_h; :class:`~emgdz.bound.risk.UncertifiableError` when
+            B/(m+1) > epsilon for m trials.
+        """
         hats, taus = _pairs(self, cal)
         return risk_control_trials_threshold(hats, taus, spec.resolved_epsilon)
 
@@ -662,9 +722,45 @@ class SelectiveRule(ThresholdRule):
     promise_kind = "precision"
 
     def trials_needed(self, level, beta=None, samples_per_trial=None):
+        """The trials a (1 − beta) conformal bound over trials needs.
+
+        Parameters
+        ----------
+        level : float
+            The promised level in (0, 1).
+        beta : float, optional
+            Trial-level miss probability (default :data:`DEFAULT_BETA`).
+        samples_per_trial : float, optional
+            Unused.
+
+        Returns
+        -------
+        int
+        """
         return _trials_for_beta(DEFAULT_BETA if beta is None else beta)
 
     def joint_threshold(self, spec, bound, cal):
+        """The (1 − beta) conformal bound over the calibration trials' precision scores.
+
+        Parameters
+        ----------
+        spec : ThresholdSpec
+            The validated settings (``level``, ``beta``).
+        bound : JointBound-like
+            The joint's stage-2 results (unused).
+        cal : JointCalibration
+            The joint's calibration data: τ̂_h and τ_h per trial.
+
+        Returns
+        -------
+        (float, dict)
+            T_dz (N·m) and the quantities behind it.
+
+        Raises
+        ------
+        ValueError
+            Without τ̂_h and τ_h, or with too few trials for beta.
+        """
         hats, taus = _pairs(self, cal)
         return selective_threshold(hats, taus, spec.resolved_level, spec.resolved_beta)
 
@@ -683,10 +779,46 @@ class MondrianRule(ThresholdRule):
     needs_calibration = True
 
     def trials_needed(self, level, beta=None, samples_per_trial=None):
+        """Trials holding the samples split conformal needs in each of the two sign groups.
+
+        Parameters
+        ----------
+        level : float
+            The promised level in (0, 1).
+        beta : float, optional
+            Unused.
+        samples_per_trial : float, optional
+            Mean samples per calibration trial (default, and at least, 1).
+
+        Returns
+        -------
+        int
+        """
         n = 2 * samples_needed(1.0 - level)       # at least this many in each of 2 groups
         return int(np.ceil(n / max(float(samples_per_trial or 1.0), 1.0)))
 
     def joint_threshold(self, spec, bound, cal):
+        """The larger of the two sign groups' split-conformal quantiles of T*.
+
+        Parameters
+        ----------
+        spec : ThresholdSpec
+            The validated settings (``level``).
+        bound : JointBound-like
+            The joint's stage-2 results (unused).
+        cal : JointCalibration
+            The joint's calibration data: τ̂_h and τ_h per trial.
+
+        Returns
+        -------
+        (float, dict)
+            T_dz (N·m) and the quantities behind it.
+
+        Raises
+        ------
+        ValueError
+            Without τ̂_h and τ_h, or with too few samples in a group.
+        """
         hats, taus = _pairs(self, cal)
         h, y = np.concatenate(hats), np.concatenate(taus)
         return mondrian_threshold(matched_scores(h, y), sign_groups(h),
@@ -718,6 +850,28 @@ class WeightedConformalRule(ThresholdRule):
     trials_needed = ConformalRule.trials_needed
 
     def joint_threshold(self, spec, bound, cal):
+        """Weighted split conformal on T*, or the unweighted fallback (the class docstring).
+
+        Parameters
+        ----------
+        spec : ThresholdSpec
+            The validated settings (``level``).
+        bound : JointBound-like
+            The joint's stage-2 results (unused).
+        cal : JointCalibration
+            The joint's calibration data: the scores T*, the calibration features and
+            the unlabelled recording's features (``shift_features``).
+
+        Returns
+        -------
+        (float, dict)
+            T_dz (N·m) and the quantities behind it.
+
+        Raises
+        ------
+        ValueError
+            Without the features or the recording.
+        """
         if cal is None or cal.features is None or cal.shift_features is None:
             raise ValueError(f"--threshold {self.name} needs the calibration features and "
                              "an unlabelled recording of the new task (--shift-trials)")

@@ -174,8 +174,17 @@ class TrainedModel:
 
     def shift_features(self, trial) -> np.ndarray:
         """The features the shift-aware threshold rule compares across tasks: the model's
-        envelopes of ``trial`` in its channel order, of shape (n_samples, n_muscles)
-        (no torque read)."""
+        envelopes of ``trial`` in its channel order (no torque read).
+
+        Parameters
+        ----------
+        trial : Trial
+            A trial with the model's muscles and envelope kind.
+
+        Returns
+        -------
+        ndarray of shape (n_samples, n_muscles)
+        """
         self.check_compatible(trial)
         return np.asarray(trial.select_muscles(self.muscles, self.envelope), dtype=float)
 
