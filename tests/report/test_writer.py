@@ -231,3 +231,16 @@ def test_online_counts_leave_out_vacuous_trials():
     assert cells["P(M_a) ≥ 0.89, tested"] == "1/2" and cells["vacuous"] == "2/4"
     # over trials: the 3 assisted ones, 2 of them at precision >= 0.89
     assert cells["trials precision ≥ 0.89 (95 % CI)"].startswith("2/3 (")
+
+
+def test_risk_control_rules_are_judged_on_their_wrong_torque():
+    """A risk-control rule's promise is a mean wrong torque <= epsilon, not P(M_a) >= level:
+    a row with a high P(M_a) but too much wrong torque breaks it, and the reverse keeps it."""
+    from types import SimpleNamespace
+
+    from emgdz.report.thresholds import kept_promise
+
+    base = {"rule": "risk-control", "level": 0.8895, "beta": None, "failures": 0,
+            "frac_trials_below": 0.0, "epsilon": 0.5}
+    assert not kept_promise(SimpleNamespace(**base, mean_p_ma=0.99, mean_wrong_torque=0.8))
+    assert kept_promise(SimpleNamespace(**base, mean_p_ma=0.40, mean_wrong_torque=0.3))

@@ -7,6 +7,7 @@ import numpy as np
 import pandas as pd
 
 from emgdz.bound import P_B_STAR, THRESHOLDS
+from emgdz.bound.thresholds import DEFAULT_EPSILON
 from emgdz.experiments.thresholds import CLOSED_LOOP_RULE, N_CALIBRATION
 from emgdz.metrics import VACUOUS_BELOW
 from emgdz.report.markdown import Report, Section, fig_ref, fmt_num, md_table
@@ -194,22 +195,29 @@ def _closing(s: pd.DataFrame, differ: list[str]) -> list[str]:
 
 
 def kept_promise(row) -> bool:
-    """Whether a summary row kept its rule's own promise: trial-pac, at most a fraction beta
-    of test trials below the level; conformal (a marginal promise), mean P(M_a) >= level;
-    the Gaussian rules (promised for every case), no case below the level.
+    """Whether a summary row kept its rule's own promise: the risk-control rules, a mean
+    wrong torque <= epsilon (N·m); the trial-level rules (trial-pac, selective), at most a
+    fraction beta of test trials below their level; the other calibrated rules (marginal
+    promises), mean P(M_a) >= level; the Gaussian rules (promised for every case), no case
+    below the level.
 
     Parameters
     ----------
     row : namedtuple
         A row of :func:`emgdz.experiments.thresholds.summarise`'s table (from
-        ``itertuples``), with ``rule``, ``level``, ``beta``, ``failures``, ``mean_p_ma`` and
-        ``frac_trials_below``.
+        ``itertuples``), with ``rule``, ``level``, ``beta``, ``failures``, ``mean_p_ma``,
+        ``frac_trials_below`` and, for the risk-control rules, ``mean_wrong_torque`` and
+        ``epsilon`` (default :data:`emgdz.bound.thresholds.DEFAULT_EPSILON`).
 
     Returns
     -------
     bool
     """
     rule = THRESHOLDS.get(row.rule)
+    if rule is not None and rule.uses_epsilon:
+        eps = getattr(row, "epsilon", None)
+        eps = DEFAULT_EPSILON if eps is None or not np.isfinite(eps) else float(eps)
+        return bool(row.mean_wrong_torque <= eps)
     if rule is not None and rule.uses_beta:
         return bool(row.frac_trials_below <= row.beta)
     if rule is not None and rule.needs_calibration:
