@@ -92,3 +92,30 @@ def test_function_level_imports_say_why():
     ``# lazy:`` comment on the import or on the line above its block."""
     bare = [f"{p.relative_to(ROOT)}:{ln}" for p, ln, ok in _function_level_imports() if not ok]
     assert not bare, "function-level imports without a '# lazy:' reason:\n" + "\n".join(bare)
+
+
+#: Functions allowed over the limit, each with a comment in its source saying why: the
+#: compiled closed-loop tick and its statement-by-statement Python twin.
+LONG_KERNELS = {"src/emgdz/sim/loop.py:_ticks", "src/emgdz/sim/loop.py:run_python"}
+MAX_LINES = 80
+
+
+def test_functions_are_short():
+    """No function has more than 80 lines of code (its docstring not counted), except the
+    documented kernels of :data:`LONG_KERNELS`."""
+    import ast
+
+    long = []
+    for p in sorted((ROOT / "src" / "emgdz").rglob("*.py")):
+        for n in ast.walk(ast.parse(p.read_text())):
+            if not isinstance(n, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                continue
+            lines = n.end_lineno - n.lineno + 1
+            first = n.body[0]
+            if isinstance(first, ast.Expr) and isinstance(getattr(first, "value", None),
+                                                          ast.Constant):
+                lines -= first.end_lineno - first.lineno + 1
+            name = f"{p.relative_to(ROOT)}:{n.name}"
+            if lines > MAX_LINES and name not in LONG_KERNELS:
+                long.append(f"{name} ({lines} lines)")
+    assert not long, "functions over 80 lines of code:\n" + "\n".join(long)
