@@ -186,7 +186,7 @@ def test_a_vacuous_case_is_never_counted_as_holding(tmp_path):
     res["guarantee"] = _with_assistance(g, assisted)
     md, _ = _write(tmp_path / "c", res)
     cells = _claim_row(md, "P(M_a) ≥ P_B* = 0.89")
-    assert cells[3] == "yes" and cells[4] == "no: DA (no dead-zone) passes too"
+    assert cells[3] == "n/a" and cells[4] == "no: DA (no dead-zone) passes too"  # untested
     assert "tests the claim?" in md and "claim(s) are not tested by what this run measured" in md
 
 
@@ -244,3 +244,19 @@ def test_risk_control_rules_are_judged_on_their_wrong_torque():
             "frac_trials_below": 0.0, "epsilon": 0.5}
     assert not kept_promise(SimpleNamespace(**base, mean_p_ma=0.99, mean_wrong_torque=0.8))
     assert kept_promise(SimpleNamespace(**base, mean_p_ma=0.40, mean_wrong_torque=0.3))
+
+
+def test_an_untested_claim_is_neither_held_nor_failed(tmp_path):
+    """A claim whose verdict does not test it (here: a margin below the spread) is shown as
+    n/a and not counted among the claims that hold."""
+    def extra(res, report):
+        report.claims.append(Claim("An ordering inside the noise", "yes", "margin 0.002",
+                                   "yes", "ordering", tests="no: margin below the spread"))
+        return []
+
+    md, _ = _write(tmp_path, _res(REVERSED), extra=[Section("noise", extra)])
+    row = [ln for ln in md.splitlines() if ln.startswith("| An ordering inside the noise")][0]
+    assert "| n/a | no: margin below the spread |" in row
+    md0, _ = _write(tmp_path / "b", _res(REVERSED))
+    held = [int(re.search(r"\*\*(\d+) hold\*\*", m).group(1)) for m in (md, md0)]
+    assert held[0] == held[1]                       # the untested claim counts for nothing

@@ -27,7 +27,8 @@ PASS_RULE = (f"A numeric claim holds when ours has the paper's sign **and** |our
              f"{100 * (1 - VACUOUS_BELOW):.0f} % of its samples (assisted fraction below "
              f"{100 * VACUOUS_BELOW:.0f} %): it is never counted as holding. *Tests the "
              "claim?* is no when every counted case is vacuous, when DA (no dead-zone) already "
-             "passes the same criterion, or when the margin is below the run-to-run spread.")
+             "passes the same criterion, or when the margin is below the run-to-run spread; "
+             "such a claim is neither held nor failed (n/a).")
 
 #: What "vacuous" means, for the sentences that count cases.
 VACUOUS_NOTE = f"τ_r = 0 on more than {100 * (1 - VACUOUS_BELOW):.0f} % of samples"

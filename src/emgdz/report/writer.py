@@ -59,6 +59,7 @@ def write_report(run, res: dict, sections: Sequence[Section], title: str) -> Non
     rep = Report()
     for s in sections:
         rep.body += list(s.body(res, rep) or [])
+    _untested_are_not_verdicts(rep)
     rep.differences.append(
         "Every result here comes from simulated subjects unless `--data` names the public "
         "dataset: a simulated human (motor control of `emgdz.sim.human`) with the ABLE "
@@ -80,6 +81,15 @@ def write_report(run, res: dict, sections: Sequence[Section], title: str) -> Non
     text = "\n".join(out) + "\n"
     atomic_write_text(run.file("report.md"), text)
     atomic_write_text(run.file("report.html"), to_html(text, run.path))
+
+
+def _untested_are_not_verdicts(rep: Report) -> None:
+    """A claim whose verdict does not test it (:attr:`Claim.tests` says why: every case
+    vacuous, DA already passing, a margin below the spread) is neither held nor failed:
+    its verdict becomes "n/a", and the abstract counts it among the untested."""
+    for c in rep.claims:
+        if c.tests.startswith("no") and c.holds in ("yes", "no"):
+            c.holds = "n/a"
 
 
 def _abstract(res: dict, rep: Report) -> list[str]:
