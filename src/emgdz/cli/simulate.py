@@ -22,7 +22,8 @@ def cohort(
     trials: int = typer.Option(10, "--trials", min=0, help="Random-tracking trials each."),
     seed: int = typer.Option(0, "--seed", min=0, help="The same seed gives identical files."),
     tasks: str = typer.Option("", "--tasks", help="Test tasks to add, comma-separated "
-                              "(ptt,ltt,rr,pp), or 'all'."),
+                              "(ptt,ltt,rr,pp), or 'all'; a task listed k times gets "
+                              "k trials (T0..)."),
     raw: bool = typer.Option(False, "--raw", help="Also write raw 2 kHz EMG (emgRaw.csv)."),
     duration: float = typer.Option(None, "--duration", help="Seconds per random-tracking "
                                    "trial (default: sim.tasks.duration, 30 s as in the "

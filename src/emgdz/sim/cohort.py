@@ -86,8 +86,9 @@ def simulate_cohort(n_subjects: int = 17, n_trials: int = 10, *, seed: int = 0,
     seed : int
         The same seed gives identical files.
     tasks : sequence of str
-        Test tasks (``ptt``, ``ltt``, ``rr``, ``pp``), one trial each in transparent mode,
-        written to protocol folders ``PTT/``...
+        Test tasks (``ptt``, ``ltt``, ``rr``, ``pp``), one trial per entry in transparent
+        mode, written to protocol folders ``PTT/``...; a task listed k times gets trials
+        ``T0`` .. ``T<k − 1>`` (appending entries leaves the earlier trials unchanged).
     raw : bool
         Keep raw 2 kHz EMG (``emgRaw.csv``).
     jobs : int, optional

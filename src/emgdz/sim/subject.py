@@ -514,7 +514,7 @@ def simulate_subject(spec: SubjectSpec, *, n_trials: int = 10, tasks=(), raw: bo
                      able: AbleConfig | None = None, settings: SimSettings | None = None
                      ) -> Subject:
     """Simulate one subject: ``n_trials`` random-tracking trials in viscous mode (protocol
-    MJ) and one trial of each test task in ``tasks`` in transparent mode.
+    MJ) and one trial per entry of ``tasks`` (test tasks) in transparent mode.
 
     Parameters
     ----------
@@ -523,7 +523,10 @@ def simulate_subject(spec: SubjectSpec, *, n_trials: int = 10, tasks=(), raw: bo
     n_trials : int
         Random-tracking trials in viscous mode (``T0`` .. ``T<n_trials − 1>``).
     tasks : sequence of str
-        Test tasks of :func:`emgdz.sim.tasks.make_task`, one transparent-mode trial each.
+        Test tasks of :func:`emgdz.sim.tasks.make_task`, one transparent-mode trial per
+        entry; a task listed k times gives trials ``T0`` .. ``T<k − 1>`` of its protocol.
+        Each trial's seed depends only on its position (``n_trials + j``), so appending
+        entries leaves the earlier trials unchanged.
     raw : bool
         Whether the trials keep their raw EMG.
     able : AbleConfig, optional
@@ -544,10 +547,12 @@ def simulate_subject(spec: SubjectSpec, *, n_trials: int = 10, tasks=(), raw: bo
         res = sim.run("random_tracking", "viscous", rng)
         trials.append(sim.to_trial(res, f"T{k}", rng, condition="viscous",
                                    keep_raw=raw).trial)
+    repeat: dict[str, int] = {}
     for j, task in enumerate(tasks):
         rng = np.random.default_rng(seeds[n_trials + j])
         res = sim.run(task, "transparent", rng)
-        trials.append(sim.to_trial(res, "T0", rng, condition="transparent",
+        k = repeat[task] = repeat.get(task, -1) + 1
+        trials.append(sim.to_trial(res, f"T{k}", rng, condition="transparent",
                                    keep_raw=raw).trial)
     log.info("simulated subject %s: %d trial(s)", spec.id, len(trials))
     return sim.subject_record(trials)
