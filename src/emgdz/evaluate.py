@@ -108,7 +108,8 @@ EXPERIMENTS: tuple[Experiment, ...] = (
                "Beyond the paper: the dead-zone threshold rules (paper, dependent, conformal, "
                "trial-pac) at levels 0.80/0.89/0.95/0.99 on seen and unseen tasks: coverage, "
                "PCI, T_dz.",
-               "emgdz.evaluate:_run_thresholds", ("emgdz.report.thresholds:SECTION",)),
+               "emgdz.evaluate:_run_thresholds", ("emgdz.report.thresholds:SECTION",
+                                                  "emgdz.report.thresholds_shift:SECTION")),
     Experiment("validate", "validation of the simulated human",
                "The simulated human against published experiments (Lenzi 2012, Franklin "
                "2003 / Burdet 2001, Gribble 2003), with the frozen parameters experiment 2 "
@@ -233,7 +234,8 @@ def cache_dir() -> Path:
     return Path(os.environ.get("EMGDZ_CACHE_DIR") or Path.home() / ".cache" / "emgdz")
 
 
-def default_cohort(n_subjects: int, n_trials: int, duration: float, seed: int) -> Path:
+def default_cohort(n_subjects: int, n_trials: int, duration: float, seed: int,
+                   tasks: tuple[str, ...] | None = None) -> Path:
     """The embedded default cohort (with the four test tasks), simulated once and cached.
 
     Parameters
@@ -246,6 +248,9 @@ def default_cohort(n_subjects: int, n_trials: int, duration: float, seed: int) -
         Seconds per random-tracking trial.
     seed : int
         The cohort's seed.
+    tasks : tuple of str, optional
+        Its test-task trials (:func:`emgdz.sim.cohort.simulate_cohort`; default
+        :data:`emgdz.sim.tasks.TEST_TASKS`, once each); other tasks name another folder.
 
     Returns
     -------
@@ -258,8 +263,11 @@ def default_cohort(n_subjects: int, n_trials: int, duration: float, seed: int) -
     from emgdz.sim.cohort import simulate_cohort
     from emgdz.sim.tasks import TEST_TASKS
 
+    tasks = TEST_TASKS if tasks is None else tuple(tasks)
     name = (f"cohort-v{__version__}-sim{SIM_VERSION}-seed{seed}-{n_subjects}x{n_trials}-"
             f"{duration:g}s")
+    if tasks != tuple(TEST_TASKS):
+        name += "-tasks" + hashlib.sha256(",".join(tasks).encode()).hexdigest()[:8]
     root = cache_dir() / name
     if (root / ".complete").is_file():
         return root
@@ -269,7 +277,7 @@ def default_cohort(n_subjects: int, n_trials: int, duration: float, seed: int) -
     log.info("simulating the default cohort (%d subjects x %d trials, cached in %s)",
              n_subjects, n_trials, root)
     tmp = root.with_name(root.name + f".tmp{os.getpid()}")
-    simulate_cohort(n_subjects, n_trials, seed=seed, tasks=TEST_TASKS, out=tmp,
+    simulate_cohort(n_subjects, n_trials, seed=seed, tasks=tasks, out=tmp,
                     duration=duration, overwrite=True)
     atomic_write_text(tmp / ".complete", "ok\n")
     import shutil
@@ -334,11 +342,12 @@ def evaluate(kind: str = "all", config: EvalConfig = EvalConfig(), out: str | Pa
     return run.path
 
 
-def _dataset(cfg: EvalConfig, res: dict) -> Path:
-    """Experiment 1's dataset: ``--data`` or the default cohort (simulated once)."""
+def _dataset(cfg: EvalConfig, res: dict, tasks: tuple[str, ...] | None = None) -> Path:
+    """Experiment 1's dataset: ``--data`` or the default cohort (simulated once; ``tasks``:
+    its test-task trials, see :func:`default_cohort`)."""
     data = Path(cfg.data) if cfg.data else default_cohort(
         filled("subjects", cfg.subjects), cfg.trials, filled("duration", cfg.duration),
-        cfg.seed)
+        cfg.seed, tasks)
     res["data"] = str(data)
     return data
 
@@ -352,9 +361,10 @@ def _run_sca(run: RunDir, cfg: EvalConfig, res: dict, progress: bool) -> None:
 
 
 def _run_thresholds(run: RunDir, cfg: EvalConfig, res: dict, progress: bool) -> None:
-    from emgdz.experiments.thresholds import run_thresholds_experiment
+    from emgdz.experiments.thresholds import COHORT_TASKS, run_thresholds_experiment
 
-    run_thresholds_experiment(run, _dataset(cfg, res), cfg, res, progress)
+    # its own default cohort: experiment 1's plus repeats of the test tasks (task shift)
+    run_thresholds_experiment(run, _dataset(cfg, res, COHORT_TASKS), cfg, res, progress)
 
 
 def _check_data(data: Path, n_subjects: int) -> None:

@@ -1,0 +1,144 @@
+"""The report section of the threshold study's task shift ("Task shift: load added vs load
+removed"): every number is computed here from
+:func:`emgdz.experiments.thresholds.shift_summary`."""
+
+from __future__ import annotations
+
+import pandas as pd
+
+from emgdz.bound import P_B_STAR, THRESHOLDS
+from emgdz.experiments.thresholds import DA_RULE, N_CALIBRATION, SHIFTS
+from emgdz.report.markdown import Report, Section, md_table
+
+#: Shifts in report order (the seen task first).
+_ORDER = ("seen", *SHIFTS)
+#: Summary columns shown, with their headers.
+_COLS = {"rule": "rule", "kept": "promise kept", "frac_trials_kept": "trials kept",
+         "frac_cases_kept": "cases kept", "mean_p_ma": "P(M_a)", "min_p_ma": "min P(M_a)",
+         "mean_pci": "PCI (N·m)", "mean_t_dz": "T_dz (N·m)", "frac_zero": "τ_r = 0",
+         "does_not_test": "does not test"}
+#: Words that mark the assistance metrics a summary may carry (assisted fraction, precision
+#: of assistance, wrong torque, vacuous): shown when present, whatever their exact names.
+_ASSIST_WORDS = ("assist", "precision", "wrong", "vacuous")
+
+
+def _assist_columns(s: pd.DataFrame) -> list[str]:
+    return [c for c in s.columns if any(w in c for w in _ASSIST_WORDS)]
+
+
+def _rules(s: pd.DataFrame) -> list[str]:
+    present = set(s.rule)
+    return [r for r in THRESHOLDS if r in present] + [DA_RULE] * (DA_RULE in present)
+
+
+def _table(d: pd.DataFrame, rules: list[str], extra: list[str]) -> str:
+    d = d.set_index("rule").reindex([r for r in rules if r in set(d.rule)]).reset_index()
+    t = d[list(_COLS) + extra].rename(columns=_COLS)
+    t["rule"] = [f"{r} (T_dz = 0)" if r == DA_RULE else r for r in d.rule]
+    t["cases kept"] = [f"{round(f * c)}/{c}" for f, c in zip(d.frac_cases_kept, d.cases,
+                                                            strict=True)]
+    return md_table(t)
+
+
+def shift_section(res: dict) -> list[str]:
+    """Markdown lines of the task-shift section.
+
+    Parameters
+    ----------
+    res : dict
+        The run's results; reads ``res["thresholds_shift_summary"]`` (the table of
+        :func:`emgdz.experiments.thresholds.shift_summary`) and
+        ``res["thresholds_shift_rows"]`` (its rows, for the counts).
+
+    Returns
+    -------
+    list of str
+        The section's lines (``[]`` without the summary).
+    """
+    s: pd.DataFrame | None = res.get("thresholds_shift_summary")
+    if s is None or not len(s):
+        return []
+    rows: pd.DataFrame = res["thresholds_shift_rows"]
+    lv = P_B_STAR if P_B_STAR in set(s.level) else sorted(set(s.level))[0]
+    lvl = "0.89" if lv == P_B_STAR else f"{lv:.2f}"
+    rules, extra = _rules(s), _assist_columns(s)
+    out = ["### Task shift: load added vs load removed", "",
+           "Per subject and model, beside the seen task (the model above, tested on held-out "
+           "random tracking), one more model per shift, trained on 3 trials and calibrated "
+           f"on {N_CALIBRATION} of one side of the load, tested on every trial of the "
+           "other: "
+           + "; ".join(f"*{k}*: {'+'.join(a).upper()} → {'+'.join(b).upper()}"
+                       for k, (a, b) in SHIFTS.items())
+           + ". Both sides are the same paths in transparent mode, the same number and "
+           "length of trials; they differ by the 1.5 kg load only. DA (T_dz = 0) is the "
+           "reference: where DA already keeps a rule's promise, keeping it says nothing of "
+           "the rule, and the row is marked *does not test*. *Excessive* samples are those "
+           "where τ̂_h·(τ̂_h − τ_h) > 0 (the estimate over-shoots or has the wrong sign): "
+           "DA is never matched there, only the dead-zone can help.", ""]
+    present = [k for k in _ORDER if k in set(s["shift"])]
+    missing = [k for k in _ORDER if k not in present]
+    if missing:
+        out += [f"Not run (the dataset lacks the trials): {', '.join(missing)}.", ""]
+    n = rows.groupby("shift").subject.nunique()
+    for samples in ("all", "excessive"):
+        for k in present:
+            d = s[(s["shift"] == k) & (s.samples == samples) & (s.level == lv)]
+            if not len(d):
+                continue
+            out += [f"*{k}, {samples} samples, level {lvl}* ({int(n.get(k, 0))} subject(s), "
+                    f"{int(d.trials.iloc[0] / max(d.cases.iloc[0], 1))} test trial(s) per "
+                    "case):", "", _table(d, rules, extra), ""]
+    return out + _verdicts(s, lv, lvl, present, rules)
+
+
+def _verdicts(s: pd.DataFrame, lv: float, lvl: str, present: list[str],
+              rules: list[str]) -> list[str]:
+    """The plain statements: per shift, whether it tests the promise and which rules keep
+    it (all samples, at level ``lv``)."""
+    out = [f"**At level {lvl}, all samples:**", ""]
+    for k in present:
+        d = s[(s["shift"] == k) & (s.samples == "all") & (s.level == lv)].set_index("rule")
+        real = [r for r in rules if r != DA_RULE and r in d.index]
+        if DA_RULE in d.index:
+            da = d.loc[DA_RULE]
+            out.append(f"- {k}: DA has P(M_a) {da.mean_p_ma:.3f} (minimum {da.min_p_ma:.3f}) "
+                       f"and keeps the level on {da.frac_trials_kept:.0%} of trials.")
+        untested = [r for r in real if bool(d.loc[r, "does_not_test"])]
+        tested = [r for r in real if r not in untested]
+        if untested and not tested:
+            out.append(f"  This shift **does not test** any rule's promise: DA keeps each "
+                       "without a dead-zone.")
+        else:
+            kept = [r for r in tested if bool(d.loc[r, "kept"])]
+            broke = [r for r in tested if r not in kept]
+            out.append(f"  Tested ({len(tested)} rule(s)): kept by "
+                       f"{', '.join(kept) or 'none'}; broken by {', '.join(broke) or 'none'}"
+                       + (f"; not tested (DA keeps it too): {', '.join(untested)}"
+                          if untested else "") + ".")
+    shifts = [k for k in present if k != "seen"]
+    if shifts:
+        verdicts = {r: [_verdict(s, k, r, lv) for k in shifts] for r in rules if r != DA_RULE}
+        both = [r for r, v in verdicts.items() if "broken" not in v and "kept" in v]
+        out += ["", f"Rules that keep their promise under every shift that tests it "
+                f"({', '.join(shifts)}; at least one does): {', '.join(both) or 'none'}."]
+        if not any("untested" != x for v in verdicts.values() for x in v):
+            out.append("No shift tests any rule's promise.")
+    return out + [""]
+
+
+def _verdict(s: pd.DataFrame, shift: str, rule: str, lv: float) -> str:
+    """``kept``, ``broken`` or ``untested`` (DA keeps it too, or the rule is absent)."""
+    d = s[(s["shift"] == shift) & (s.samples == "all") & (s.level == lv) & (s.rule == rule)]
+    if not len(d) or bool(d.does_not_test.iloc[0]):
+        return "untested"
+    return "kept" if bool(d.kept.iloc[0]) else "broken"
+
+
+def section(res: dict, rep: Report) -> list[str]:
+    """The task-shift section (``[]`` without its table)."""
+    return shift_section(res)
+
+
+SECTION = Section("thresholds-shift", section)
+
+__all__ = ["SECTION", "shift_section"]
