@@ -161,3 +161,150 @@ def test_edited_data_is_recomputed_not_reused(cohort, tmp_path, caplog):
         again = run_thresholds(data, tmp_path / "out", models=["mvlr"], n_jobs=1)
     assert "0 already done, 1 to run" in caplog.text
     pd.testing.assert_frame_equal(first, again)      # the edit changed no number
+
+
+# --- task shift: load added vs load removed -------------------------------------------------
+
+_SHIFT_CTX = {"n_train": 3, "n_calibration": 4, "threads": 1,
+              "rules": ["paper", "conformal", "trial-pac"], "levels": [P_B_STAR],
+              "model_overrides": {"mvlr": {"max_epochs": 5}}}
+
+
+@pytest.fixture(scope="module")
+def shift_cohorts(tmp_path_factory):
+    """One subject twice: experiment 1's test tasks once each, and the threshold study's
+    own cohort (each test task four times, the first four trials the same)."""
+    from emgdz.experiments.thresholds import COHORT_TASKS
+
+    base = tmp_path_factory.mktemp("shift")
+    common = ("--subjects", "1", "--trials", "8", "--duration", "6", "--seed", "5")
+    once = simulate_cli(base / "once", *common, "--tasks", "ptt,ltt,rr,pp")
+    four = simulate_cli(base / "four", *common, "--tasks", ",".join(COHORT_TASKS))
+    return once, four
+
+
+@pytest.fixture(scope="module")
+def shift_results(shift_cohorts):
+    from emgdz.experiments.sweep import Job
+    from emgdz.experiments.thresholds import thresholds_job
+
+    job = Job("thresholds", "S1", "mvlr")
+    return [thresholds_job(job, {**_SHIFT_CTX, "data": str(c)}) for c in shift_cohorts]
+
+
+def test_shift_splits_have_the_right_tasks(shift_cohorts):
+    from emgdz.experiments.guarantee import read_subject
+    from emgdz.experiments.thresholds import LOAD_TASKS, NO_LOAD_TASKS, _shift_trials
+
+    subj = read_subject(shift_cohorts[1], "S1", raw=False)
+    splits = _shift_trials(subj, _SHIFT_CTX, 7)
+    assert set(splits) == {"load-added", "load-removed"}
+    for shift, (train, test) in (("load-added", (NO_LOAD_TASKS, LOAD_TASKS)),
+                                 ("load-removed", (LOAD_TASKS, NO_LOAD_TASKS))):
+        fit, cal, tst = splits[shift]
+        assert len(fit) == 3 and len(cal) == 4 and len(tst) == 8
+        assert {t.task for t in fit} == {t.task for t in cal} == set(train)
+        assert {t.task for t in tst} == set(test)
+        assert len({(t.task, t.name) for t in fit + cal + tst}) == 15     # no trial twice
+    # the same amount of training data on both sides (paired tasks, same lengths)
+    n = {k: sum(len(t.tau) for t in v[0]) for k, v in splits.items()}
+    assert n["load-added"] == n["load-removed"]
+    # experiment 1's cohort lacks the repeats: no shift split
+    assert _shift_trials(read_subject(shift_cohorts[0], "S1", raw=False), _SHIFT_CTX, 7) == {}
+
+
+def test_shift_rows_and_da_reference(shift_results):
+    once, four = shift_results
+    rows = pd.DataFrame(four["shift_rows"])
+    assert set(rows["shift"]) == {"seen", "load-added", "load-removed"}
+    assert set(pd.DataFrame(once["shift_rows"])["shift"]) == {"seen"}
+    got = rows.groupby("shift")[["train_tasks", "test_tasks"]].first().to_dict("index")
+    assert got["load-added"] == {"train_tasks": "ptt,rr", "test_tasks": "ltt,pp"}
+    assert got["load-removed"] == {"train_tasks": "ltt,pp", "test_tasks": "ptt,rr"}
+    assert got["seen"] == {"train_tasks": "random_tracking", "test_tasks": "random_tracking"}
+    for shift, d in rows[rows.samples == "all"].groupby("shift"):
+        assert set(d.rule) == {"paper", "conformal", "trial-pac", "da"}, shift
+        assert (d[d.rule == "da"].t_dz == 0).all()
+        assert d.n_test.nunique() == 1                          # one test set per shift
+    assert (rows[rows["shift"] != "seen"].n_trials[rows.samples == "all"] == 8).all()
+    # DA is never matched on the excessive samples
+    exc = rows[(rows.samples == "excessive") & (rows.rule == "da")]
+    assert len(exc) and (exc.p_ma == 0).all()
+    from emgdz.experiments.thresholds import shift_summary
+
+    s = shift_summary(rows)
+    assert {"kept", "frac_trials_kept", "frac_cases_kept", "does_not_test"} <= set(s.columns)
+    assert not s[s.samples == "excessive"].does_not_test.any()
+
+
+def test_repeated_task_trials_leave_the_existing_splits_unchanged(shift_results):
+    """The study's own cohort (test tasks repeated) gives the seen and unseen rows of
+    experiment 1's cohort, bit for bit."""
+    once, four = shift_results
+    a, b = pd.DataFrame(once["rows"]), pd.DataFrame(four["rows"])
+    assert set(a.split) == {"test", "ptt", "ltt", "rr", "pp"}
+    pd.testing.assert_frame_equal(a, b)
+    sa = pd.DataFrame(once["shift_rows"])
+    sb = pd.DataFrame(four["shift_rows"])
+    pd.testing.assert_frame_equal(sa, sb[sb["shift"] == "seen"].reset_index(drop=True))
+
+
+class _Bound:
+    l_b_star = 1.0
+
+
+class _Model:
+    joints = ("shoulder", "elbow")
+    bounds = (_Bound(), _Bound())
+
+
+class _Th:
+    def __init__(self, t):
+        self.t_dz, self.level, self.beta, self.details = np.array([t, t]), P_B_STAR, None, [{}, {}]
+
+
+def _synthetic(gain: float) -> pd.DataFrame:
+    from emgdz.experiments.thresholds import shift_rows, shift_summary
+
+    t = np.linspace(0, 20, 2000)
+    taus = [np.column_stack([10 * np.sin(t + k), 6 * np.cos(t + k)]) for k in range(5)]
+    preds = [gain * y for y in taus]
+    rows = shift_rows({"subject": "S1", "model": "m", "seed": 0, "shift": "synthetic",
+                       "train_tasks": "a", "test_tasks": "b"}, _Model(),
+                      {("paper", P_B_STAR): _Th(1.0)}, preds, taus)
+    return shift_summary(pd.DataFrame(rows))
+
+
+def test_does_not_test_marks_under_estimation_only():
+    """Under-estimation (|τ̂| < |τ|, same sign) is matched without a dead-zone: DA keeps
+    the promise and the shift does not test it. Over-estimation is never matched by DA:
+    the shift tests the promise, and only the dead-zone can keep it."""
+    under = _synthetic(0.5)
+    over = _synthetic(1.5)
+    u = under[under.samples == "all"].set_index("rule")
+    o = over[over.samples == "all"].set_index("rule")
+    assert u.loc["da", "mean_p_ma"] == 1.0 and u.loc["da", "kept"]
+    assert u.loc["paper", "does_not_test"] and u.loc["da", "does_not_test"]
+    assert o.loc["da", "mean_p_ma"] < 0.05 and not o.loc["da", "kept"]
+    assert not o.loc["paper", "does_not_test"] and not o.loc["da", "does_not_test"]
+    # a 1 N·m dead-zone rescues the over-estimates below 1 N·m only: broken here
+    assert not o.loc["paper", "kept"] and o.loc["paper", "mean_p_ma"] > o.loc["da", "mean_p_ma"]
+    assert set(under.samples) == {"all"}          # no excessive sample when under-estimating
+    assert set(over.samples) == {"all", "excessive"}
+
+
+def test_evaluate_writes_the_shift_table_and_section(run):
+    """On a cohort without the repeated load tasks the shift table has the seen task only,
+    with DA; the section says which shifts did not run."""
+    from pathlib import Path
+
+    doc, _ = run
+    path = Path(doc["run"])
+    s = pd.read_csv(path / "tables" / "thresholds_shift_summary.csv")
+    assert (path / "tables" / "thresholds_shift_summary.parquet").is_file()
+    assert set(s["shift"]) == {"seen"} and "da" in set(s.rule)
+    assert set(s.samples) == {"all", "excessive"}
+    report = (path / "report.md").read_text()
+    assert "### Task shift: load added vs load removed" in report
+    assert "Not run (the dataset lacks the trials): load-added, load-removed." in report
+    assert {r["shift"] for r in doc["thresholds_shift_at_p_b_star"]} == {"seen"}

@@ -106,7 +106,7 @@ def _verdicts(s: pd.DataFrame, lv: float, lvl: str, present: list[str],
         untested = [r for r in real if bool(d.loc[r, "does_not_test"])]
         tested = [r for r in real if r not in untested]
         if untested and not tested:
-            out.append(f"  This shift **does not test** any rule's promise: DA keeps each "
+            out.append("  This shift **does not test** any rule's promise: DA keeps each "
                        "without a dead-zone.")
         else:
             kept = [r for r in tested if bool(d.loc[r, "kept"])]
