@@ -166,30 +166,39 @@ def thresholds_job(job: Job, context: dict, shared=None) -> dict:
         # (the study's own cohort, COHORT_TASKS) feed the task-shift splits only
         splits[task] = subj.select(tasks=task)[:1]
     data = {split: _predict(model, trials) for split, trials in splits.items()}
+    key = {"subject": job.subject, "model": job.model, "seed": job.seed}
     rows = []
     for (rule, _), th in ths.items():
         for split, (preds, taus) in data.items():
             for j, joint in enumerate(model.joints):
-                rows.append({"subject": job.subject, "model": job.model, "seed": job.seed,
-                             "rule": rule, "level": th.level, "beta": th.beta,
+                rows.append({**key, "rule": rule, "level": th.level, "beta": th.beta,
                              "split": split, "joint": joint,
                              "l_b_star": model.bounds[j].l_b_star,
                              **{f"detail_{k}": v for k, v in th.details[j].items()},
                              **_case_metrics(th.t_dz[j], preds, taus, j, th.level)})
+    seen = shift_rows({**key, "shift": "seen", "train_tasks": "random_tracking",
+                       "test_tasks": "random_tracking"}, model, ths, *data["test"])
+    shifted, seconds = _shift_job(job, context, subj, n_train + n_cal)
+    return {"rows": rows, "shift_rows": seen + shifted,
+            "train_seconds": model.info["train_seconds"], "shift_train_seconds": seconds}
+
+
+def _shift_job(job: Job, context: dict, subj, n_fit: int) -> tuple[list[dict], dict]:
+    """The task-shift part of :func:`thresholds_job`: per shift the subject has the trials
+    for (:func:`_shift_trials`), a model trained and calibrated on its training tasks and
+    tested on its test tasks. Returns the :func:`shift_rows` of every shift and the
+    training time per shift (s)."""
     key = {"subject": job.subject, "model": job.model, "seed": job.seed}
-    out = shift_rows({**key, "shift": "seen", "train_tasks": "random_tracking",
-                      "test_tasks": "random_tracking"}, model, ths, *data["test"])
+    rows: list[dict] = []
     seconds = {}
-    for shift, trials in _shift_trials(subj, context, n_train + n_cal).items():
-        train_tr, cal_tr, test_tr = trials
+    for shift, (train_tr, cal_tr, test_tr) in _shift_trials(subj, context, n_fit).items():
         m = _train(job, context, train_tr)
-        th_s = _thresholds(context, m, cal_tr, [f"{t.task}/{t.name}" for t in cal_tr])
+        ths = _thresholds(context, m, cal_tr, [f"{t.task}/{t.name}" for t in cal_tr])
         tasks = context.get("shifts", SHIFTS)[shift]
-        out += shift_rows({**key, "shift": shift, "train_tasks": ",".join(tasks[0]),
-                           "test_tasks": ",".join(tasks[1])}, m, th_s, *_predict(m, test_tr))
+        rows += shift_rows({**key, "shift": shift, "train_tasks": ",".join(tasks[0]),
+                            "test_tasks": ",".join(tasks[1])}, m, ths, *_predict(m, test_tr))
         seconds[shift] = m.info["train_seconds"]
-    return {"rows": rows, "shift_rows": out, "train_seconds": model.info["train_seconds"],
-            "shift_train_seconds": seconds}
+    return rows, seconds
 
 
 def _train(job: Job, context: dict, trials: list):
