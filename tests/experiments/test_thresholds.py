@@ -308,3 +308,26 @@ def test_evaluate_writes_the_shift_table_and_section(run):
     assert "### Task shift: load added vs load removed" in report
     assert "Not run (the dataset lacks the trials): load-added, load-removed." in report
     assert {r["shift"] for r in doc["thresholds_shift_at_p_b_star"]} == {"seen"}
+
+
+def test_shift_summary_carries_the_case_metrics_it_does_not_know(monkeypatch):
+    """A column the case metrics add (e.g. the assisted fraction) is averaged into the
+    summary, per joint too, and shown by the report section."""
+    from emgdz.experiments import thresholds as thr
+    from emgdz.report.thresholds_shift import shift_section
+
+    plain = thr._case_metrics
+
+    def more(t, preds, taus, j, level):
+        m = plain(t, preds, taus, j, level)
+        return {**m, "assisted_fraction": 1.0 - m["frac_zero"]}
+
+    monkeypatch.setattr(thr, "_case_metrics", more)
+    s = _synthetic(1.5)
+    assert {"assisted_fraction", "assisted_fraction_elbow", "frac_zero_elbow"} <= set(s.columns)
+    assert np.allclose(s.assisted_fraction, 1.0 - s.frac_zero)
+    rows = pd.DataFrame({"shift": ["synthetic"], "subject": ["S1"]})
+    lines = "\n".join(shift_section({"thresholds_shift_summary": s.assign(shift="seen"),
+                                     "thresholds_shift_rows": rows.assign(shift="seen")}))
+    assert "assisted_fraction" in lines and "τ_r = 0 elbow" in lines
+    assert "Not run (the dataset lacks the trials): load-added, load-removed." in lines

@@ -512,7 +512,8 @@ def shift_summary(rows: pd.DataFrame) -> pd.DataFrame:
         level judged by this rule's promise) and ``does_not_test`` (= ``da_kept``: DA,
         without any dead-zone, already keeps the promise, so keeping it says nothing of
         the rule); then the mean of every other numeric column of ``rows`` (the
-        assistance metrics, when the case metrics carry them).
+        assistance metrics, when the case metrics carry them); then per joint the mean of
+        ``frac_zero`` and of those columns, named ``<column>_<joint>``.
     """
     extra = [c for c in rows.columns if c not in _SHIFT_KEYS
              and pd.api.types.is_numeric_dtype(rows[c])]
@@ -539,7 +540,18 @@ def shift_summary(rows: pd.DataFrame) -> pd.DataFrame:
     out["da_kept"] = da_kept
     out["does_not_test"] = out.da_kept
     first = [c for c in out.columns if c not in extra]
-    return out[first + extra]
+    return _per_joint(out[first + extra], rows, ["frac_zero", *extra])
+
+
+def _per_joint(out: pd.DataFrame, rows: pd.DataFrame, cols: list[str]) -> pd.DataFrame:
+    """``out`` with ``<col>_<joint>``: the mean of each of ``cols`` over the cases of each
+    joint (e.g. ``frac_zero_elbow``; NaN where a joint has no case)."""
+    keys = ["shift", "samples", "rule", "level"]
+    for joint, d in rows.groupby("joint", sort=False):
+        m = d.groupby(keys, sort=False)[cols].mean()
+        m.columns = [f"{c}_{joint}" for c in cols]
+        out = out.merge(m, left_on=keys, right_index=True, how="left")
+    return out
 
 
 def closed_loop_summary(df: pd.DataFrame) -> pd.DataFrame:

@@ -23,7 +23,11 @@ _ASSIST_WORDS = ("assist", "precision", "wrong", "vacuous")
 
 
 def _assist_columns(s: pd.DataFrame) -> list[str]:
-    return [c for c in s.columns if any(w in c for w in _ASSIST_WORDS)]
+    """τ_r = 0 per joint, then the assistance metrics' columns (means over the joints)."""
+    joints = [c for c in s.columns if c.startswith("frac_zero_")]
+    assist = [c for c in s.columns if any(w in c for w in _ASSIST_WORDS)
+              and not any(c.endswith(j.removeprefix("frac_zero")) for j in joints)]
+    return joints + assist
 
 
 def _rules(s: pd.DataFrame) -> list[str]:
@@ -33,7 +37,9 @@ def _rules(s: pd.DataFrame) -> list[str]:
 
 def _table(d: pd.DataFrame, rules: list[str], extra: list[str]) -> str:
     d = d.set_index("rule").reindex([r for r in rules if r in set(d.rule)]).reset_index()
-    t = d[list(_COLS) + extra].rename(columns=_COLS)
+    t = d[list(_COLS) + extra].rename(
+        columns={**_COLS, **{c: f"τ_r = 0 {c.removeprefix('frac_zero_')}" for c in extra
+                             if c.startswith("frac_zero_")}})
     t["rule"] = [f"{r} (T_dz = 0)" if r == DA_RULE else r for r in d.rule]
     t["cases kept"] = [f"{round(f * c)}/{c}" for f, c in zip(d.frac_cases_kept, d.cases,
                                                             strict=True)]
@@ -74,7 +80,12 @@ def shift_section(res: dict) -> list[str]:
            "reference: where DA already keeps a rule's promise, keeping it says nothing of "
            "the rule, and the row is marked *does not test*. *Excessive* samples are those "
            "where τ̂_h·(τ̂_h − τ_h) > 0 (the estimate over-shoots or has the wrong sign): "
-           "DA is never matched there, only the dead-zone can help.", ""]
+           "DA is never matched there, only the dead-zone can help. *Promise kept*: the "
+           "rule's own promise (trial-level rules: at most beta of the test trials below "
+           "the level; conformal rules: mean P(M_a) ≥ level; the Gaussian rules and DA: no "
+           "case below it); *trials kept*: the fraction of test trials whose own matched "
+           "fraction meets the level; *cases kept*: cases (subject × model × joint) with "
+           "P(M_a) ≥ level.", ""]
     present = [k for k in _ORDER if k in set(s["shift"])]
     missing = [k for k in _ORDER if k not in present]
     if missing:
