@@ -177,7 +177,9 @@ def thresholds_job(job: Job, context: dict, shared=None) -> dict:
                              **{f"detail_{k}": v for k, v in th.details[j].items()},
                              **_case_metrics(th.t_dz[j], preds, taus, j, th.level)})
     seen = shift_rows({**key, "shift": "seen", "train_tasks": "random_tracking",
-                       "test_tasks": "random_tracking"}, model, ths, *data["test"])
+                       "test_tasks": "random_tracking",
+                       "n_train_samples": sum(len(t.tau) for t in mj[:n_train])},
+                      model, ths, *data["test"])
     shifted, seconds = _shift_job(job, context, subj, n_train + n_cal)
     return {"rows": rows, "shift_rows": seen + shifted,
             "train_seconds": model.info["train_seconds"], "shift_train_seconds": seconds}
@@ -196,7 +198,9 @@ def _shift_job(job: Job, context: dict, subj, n_fit: int) -> tuple[list[dict], d
         ths = _thresholds(context, m, cal_tr, [f"{t.task}/{t.name}" for t in cal_tr])
         tasks = context.get("shifts", SHIFTS)[shift]
         rows += shift_rows({**key, "shift": shift, "train_tasks": ",".join(tasks[0]),
-                            "test_tasks": ",".join(tasks[1])}, m, ths, *_predict(m, test_tr))
+                            "test_tasks": ",".join(tasks[1]),
+                            "n_train_samples": sum(len(t.tau) for t in train_tr)},
+                           m, ths, *_predict(m, test_tr))
         seconds[shift] = m.info["train_seconds"]
     return rows, seconds
 
@@ -291,7 +295,8 @@ def shift_rows(key: dict, model, ths: dict, preds: list, taus: list) -> list[dic
     ----------
     key : dict
         Columns every row starts with (``subject``, ``model``, ``seed``, ``shift``,
-        ``train_tasks``, ``test_tasks``).
+        ``train_tasks``, ``test_tasks``, ``n_train_samples``: the model's training
+        samples).
     model : object
         With ``joints`` and ``bounds`` (per joint, ``l_b_star``).
     ths : dict
@@ -450,9 +455,10 @@ def summarise(df: pd.DataFrame) -> pd.DataFrame:
 #: Columns of the shift rows that identify a case or are summarised explicitly; any other
 #: numeric column (what :func:`_case_metrics` adds, e.g. the assistance metrics) is
 #: averaged over cases by :func:`shift_summary` under its own name.
-_SHIFT_KEYS = ("subject", "model", "seed", "shift", "train_tasks", "test_tasks", "rule",
-               "level", "beta", "samples", "joint", "l_b_star", "t_dz", "p_ma", "covered",
-               "pci", "frac_zero", "n_test", "n_trials", "trials_below", "min_trial_p_ma")
+_SHIFT_KEYS = ("subject", "model", "seed", "shift", "train_tasks", "test_tasks",
+               "n_train_samples", "rule", "level", "beta", "samples", "joint", "l_b_star",
+               "t_dz", "p_ma", "covered", "pci", "frac_zero", "n_test", "n_trials",
+               "trials_below", "min_trial_p_ma")
 
 
 def promise_kept(rule: str, level: float, beta: float | None, failures: int,
@@ -505,7 +511,8 @@ def shift_summary(rows: pd.DataFrame) -> pd.DataFrame:
         ``shift``, ``samples``, ``rule``, ``level``, ``beta``, ``train_tasks``,
         ``test_tasks``, ``cases``, ``failures`` (cases below the level), ``trials``,
         ``trials_below``, ``mean_p_ma``, ``min_p_ma``, ``mean_pci`` (N·m), ``mean_t_dz``
-        (N·m), ``frac_zero``, ``n_test`` (samples), ``frac_trials_kept`` (promise kept per
+        (N·m), ``frac_zero``, ``n_test`` (samples), ``train_samples`` (mean per model,
+        when the rows have ``n_train_samples``), ``frac_trials_kept`` (promise kept per
         trial: the fraction of test trials whose own matched fraction meets the level),
         ``frac_cases_kept`` (cases with P(M_a) >= level), ``kept`` (the rule's own promise,
         :func:`promise_kept`), ``da_kept`` (DA's numbers of the same shift, subset and
@@ -525,6 +532,8 @@ def shift_summary(rows: pd.DataFrame) -> pd.DataFrame:
                 mean_p_ma=("p_ma", "mean"), min_p_ma=("p_ma", "min"),
                 mean_pci=("pci", "mean"), mean_t_dz=("t_dz", "mean"),
                 frac_zero=("frac_zero", "mean"), n_test=("n_test", "sum"),
+                **({"train_samples": ("n_train_samples", "mean")}
+                   if "n_train_samples" in rows else {}),
                 **{c: (c, "mean") for c in extra}).reset_index()
     out["frac_trials_kept"] = 1.0 - out.trials_below / out.trials
     out["frac_cases_kept"] = 1.0 - out.failures / out.cases

@@ -20,6 +20,9 @@ _COLS = {"rule": "rule", "kept": "promise kept", "frac_trials_kept": "trials kep
 #: Words that mark the assistance metrics a summary may carry (assisted fraction, precision
 #: of assistance, wrong torque, vacuous): shown when present, whatever their exact names.
 _ASSIST_WORDS = ("assist", "precision", "wrong", "vacuous")
+#: Below this assisted fraction P(τ_r ≠ 0) a kept promise is said to be kept by withholding
+#: assistance (issue 23's "vacuous" limit, 10 %).
+_MIN_ASSISTED = 0.10
 
 
 def _assist_columns(s: pd.DataFrame) -> list[str]:
@@ -88,6 +91,10 @@ def shift_section(res: dict) -> list[str]:
            "P(M_a) ≥ level.", ""]
     present = [k for k in _ORDER if k in set(s["shift"])]
     missing = [k for k in _ORDER if k not in present]
+    if "train_samples" in s:
+        n_fit = s.groupby("shift").train_samples.mean()
+        out += ["Training samples per model (mean): " + ", ".join(
+            f"{k} {n_fit[k]:.0f}" for k in present if k in n_fit.index) + ".", ""]
     if missing:
         out += [f"Not run (the dataset lacks the trials): {', '.join(missing)}.", ""]
     n = rows.groupby("shift").subject.nunique()
@@ -122,19 +129,34 @@ def _verdicts(s: pd.DataFrame, lv: float, lvl: str, present: list[str],
         else:
             kept = [r for r in tested if bool(d.loc[r, "kept"])]
             broke = [r for r in tested if r not in kept]
+            silent = [r for r in kept if d.loc[r, "frac_zero"] > 1 - _MIN_ASSISTED]
             out.append(f"  Tested ({len(tested)} rule(s)): kept by "
                        f"{', '.join(kept) or 'none'}; broken by {', '.join(broke) or 'none'}"
                        + (f"; not tested (DA keeps it too): {', '.join(untested)}"
                           if untested else "") + ".")
+            if silent:
+                out.append(f"  Of those that kept it, {', '.join(silent)} gave no assistance "
+                           f"on more than {1 - _MIN_ASSISTED:.0%} of samples (τ_r = 0): "
+                           "kept by withholding assistance.")
     shifts = [k for k in present if k != "seen"]
     if shifts:
         verdicts = {r: [_verdict(s, k, r, lv) for k in shifts] for r in rules if r != DA_RULE}
         both = [r for r, v in verdicts.items() if "broken" not in v and "kept" in v]
+        assisting = [r for r in both if all(_assists(s, k, r, lv) for k in shifts)]
         out += ["", f"Rules that keep their promise under every shift that tests it "
-                f"({', '.join(shifts)}; at least one does): {', '.join(both) or 'none'}."]
+                f"({', '.join(shifts)}; at least one does): {', '.join(both) or 'none'}; "
+                f"of those, assisting on at least {_MIN_ASSISTED:.0%} of samples under each "
+                f"shift: {', '.join(assisting) or 'none'}."]
         if not any("untested" != x for v in verdicts.values() for x in v):
             out.append("No shift tests any rule's promise.")
     return out + [""]
+
+
+def _assists(s: pd.DataFrame, shift: str, rule: str, lv: float) -> bool:
+    """Whether ``rule`` assists (τ_r ≠ 0) on at least :data:`_MIN_ASSISTED` of the samples
+    of ``shift`` (all samples, level ``lv``)."""
+    d = s[(s["shift"] == shift) & (s.samples == "all") & (s.level == lv) & (s.rule == rule)]
+    return bool(len(d)) and float(d.frac_zero.iloc[0]) <= 1 - _MIN_ASSISTED
 
 
 def _verdict(s: pd.DataFrame, shift: str, rule: str, lv: float) -> str:
