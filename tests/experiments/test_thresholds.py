@@ -227,6 +227,8 @@ def test_shift_rows_and_da_reference(shift_results):
         assert (d[d.rule == "da"].t_dz == 0).all()
         assert d.n_test.nunique() == 1                          # one test set per shift
     assert (rows[rows["shift"] != "seen"].n_trials[rows.samples == "all"] == 8).all()
+    n_fit = rows.groupby("shift").n_train_samples.unique()
+    assert list(n_fit["load-added"]) == list(n_fit["load-removed"])     # same training size
     # DA is never matched on the excessive samples
     exc = rows[(rows.samples == "excessive") & (rows.rule == "da")]
     assert len(exc) and (exc.p_ma == 0).all()
@@ -331,3 +333,21 @@ def test_shift_summary_carries_the_case_metrics_it_does_not_know(monkeypatch):
                                      "thresholds_shift_rows": rows.assign(shift="seen")}))
     assert "assisted_fraction" in lines and "τ_r = 0 elbow" in lines
     assert "Not run (the dataset lacks the trials): load-added, load-removed." in lines
+
+
+def test_shift_section_says_which_rules_break():
+    """Over-estimation under a shift: the paper's 1 N·m rule is tested and broken, and no
+    rule is listed as keeping its promise under every shift."""
+    from emgdz.report.thresholds_shift import shift_section
+
+    s = _synthetic(1.5).assign(shift="load-removed")
+    rows = pd.DataFrame({"shift": ["load-removed"], "subject": ["S1"]})
+    text = "\n".join(shift_section({"thresholds_shift_summary": s,
+                                    "thresholds_shift_rows": rows}))
+    assert "Tested (1 rule(s)): kept by none; broken by paper." in text
+    assert "(load-removed; at least one does): none" in text
+    u = _synthetic(0.5).assign(shift="load-added")
+    text = "\n".join(shift_section({"thresholds_shift_summary": u,
+                                    "thresholds_shift_rows": rows.assign(shift="load-added")}))
+    assert "This shift **does not test** any rule's promise" in text
+    assert "No shift tests any rule's promise." in text
