@@ -106,8 +106,8 @@ EXPERIMENTS: tuple[Experiment, ...] = (
                "emgdz.evaluate:_run_sca", _EXP1, checks_data=True),
     Experiment("thresholds", "thresholds",
                "Beyond the paper: the dead-zone threshold rules (paper, dependent, conformal, "
-               "trial-pac) at levels 0.80/0.89/0.95/0.99 on seen and unseen tasks: coverage, "
-               "PCI, T_dz.",
+               "trial-pac) at levels 0.80/0.89/0.95/0.99 on seen and unseen tasks and under task "
+               "shift (load added / removed): coverage, PCI, T_dz.",
                "emgdz.evaluate:_run_thresholds", ("emgdz.report.thresholds:SECTION",
                                                   "emgdz.report.thresholds_shift:SECTION")),
     Experiment("validate", "validation of the simulated human",
