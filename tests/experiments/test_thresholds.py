@@ -226,3 +226,219 @@ def test_the_assistance_rules_are_judged_on_their_own_promise(cohort, monkeypatc
     assert q and (mon.t_dz == mon[q].max(axis=1)).all()
     for _, d in rows.groupby(["split", "joint"]):       # the T* rules: never above |e|-based
         assert d.l_b_star.nunique() == 1
+
+
+# --- task shift: load added vs load removed -------------------------------------------------
+
+_SHIFT_CTX = {"n_train": 3, "n_calibration": 4, "threads": 1,
+              "rules": ["paper", "conformal", "trial-pac"], "levels": [P_B_STAR],
+              "model_overrides": {"mvlr": {"max_epochs": 5}}}
+
+
+@pytest.fixture(scope="module")
+def shift_cohorts(tmp_path_factory):
+    """One subject twice: experiment 1's test tasks once each, and the threshold study's
+    own cohort (each test task four times, the first four trials the same)."""
+    from emgdz.experiments.thresholds import COHORT_TASKS
+
+    base = tmp_path_factory.mktemp("shift")
+    common = ("--subjects", "1", "--trials", "8", "--duration", "6", "--seed", "5")
+    once = simulate_cli(base / "once", *common, "--tasks", "ptt,ltt,rr,pp")
+    four = simulate_cli(base / "four", *common, "--tasks", ",".join(COHORT_TASKS))
+    return once, four
+
+
+@pytest.fixture(scope="module")
+def shift_results(shift_cohorts):
+    from emgdz.experiments.sweep import Job
+    from emgdz.experiments.thresholds import thresholds_job
+
+    job = Job("thresholds", "S1", "mvlr")
+    return [thresholds_job(job, {**_SHIFT_CTX, "data": str(c)}) for c in shift_cohorts]
+
+
+def test_shift_splits_have_the_right_tasks(shift_cohorts):
+    from emgdz.experiments.guarantee import read_subject
+    from emgdz.experiments.thresholds import LOAD_TASKS, NO_LOAD_TASKS, _shift_trials
+
+    subj = read_subject(shift_cohorts[1], "S1", raw=False)
+    splits = _shift_trials(subj, _SHIFT_CTX, 7)
+    assert set(splits) == {"load-added", "load-removed"}
+    for shift, (train, test) in (("load-added", (NO_LOAD_TASKS, LOAD_TASKS)),
+                                 ("load-removed", (LOAD_TASKS, NO_LOAD_TASKS))):
+        fit, cal, tst = splits[shift]
+        assert len(fit) == 3 and len(cal) == 4 and len(tst) == 8
+        assert {t.task for t in fit} == {t.task for t in cal} == set(train)
+        assert {t.task for t in tst} == set(test)
+        assert len({(t.task, t.name) for t in fit + cal + tst}) == 15     # no trial twice
+    # the same amount of training data on both sides (paired tasks, same lengths)
+    n = {k: sum(len(t.tau) for t in v[0]) for k, v in splits.items()}
+    assert n["load-added"] == n["load-removed"]
+    # experiment 1's cohort lacks the repeats: no shift split
+    assert _shift_trials(read_subject(shift_cohorts[0], "S1", raw=False), _SHIFT_CTX, 7) == {}
+
+
+def test_shift_rows_and_da_reference(shift_results):
+    once, four = shift_results
+    rows = pd.DataFrame(four["shift_rows"])
+    assert set(rows["shift"]) == {"seen", "load-added", "load-removed"}
+    assert set(pd.DataFrame(once["shift_rows"])["shift"]) == {"seen"}
+    got = rows.groupby("shift")[["train_tasks", "test_tasks"]].first().to_dict("index")
+    assert got["load-added"] == {"train_tasks": "ptt,rr", "test_tasks": "ltt,pp"}
+    assert got["load-removed"] == {"train_tasks": "ltt,pp", "test_tasks": "ptt,rr"}
+    assert got["seen"] == {"train_tasks": "random_tracking", "test_tasks": "random_tracking"}
+    for shift, d in rows[rows.samples == "all"].groupby("shift"):
+        assert set(d.rule) == {"paper", "conformal", "trial-pac", "da"}, shift
+        assert (d[d.rule == "da"].t_dz == 0).all()
+        assert d.n_test.nunique() == 1                          # one test set per shift
+    assert (rows[rows["shift"] != "seen"].n_trials[rows.samples == "all"] == 8).all()
+    n_fit = rows.groupby("shift").n_train_samples.unique()
+    assert list(n_fit["load-added"]) == list(n_fit["load-removed"])     # same training size
+    # DA is never matched on the excessive samples
+    exc = rows[(rows.samples == "excessive") & (rows.rule == "da")]
+    assert len(exc) and (exc.p_ma == 0).all()
+    from emgdz.experiments.thresholds import shift_summary
+
+    s = shift_summary(rows)
+    assert {"kept", "frac_trials_kept", "frac_cases_kept", "does_not_test"} <= set(s.columns)
+    assert not s[s.samples == "excessive"].does_not_test.any()
+
+
+def test_repeated_task_trials_leave_the_existing_splits_unchanged(shift_results):
+    """The study's own cohort (test tasks repeated) gives the seen and unseen rows of
+    experiment 1's cohort, bit for bit."""
+    once, four = shift_results
+    a, b = pd.DataFrame(once["rows"]), pd.DataFrame(four["rows"])
+    assert set(a.split) == {"test", "ptt", "ltt", "rr", "pp"}
+    pd.testing.assert_frame_equal(a, b)
+    sa = pd.DataFrame(once["shift_rows"])
+    sb = pd.DataFrame(four["shift_rows"])
+    pd.testing.assert_frame_equal(sa, sb[sb["shift"] == "seen"].reset_index(drop=True))
+
+
+class _Bound:
+    l_b_star = 1.0
+
+
+class _Model:
+    joints = ("shoulder", "elbow")
+    bounds = (_Bound(), _Bound())
+
+
+class _Th:
+    def __init__(self, t, epsilon=None, beta=None):
+        self.t_dz, self.level, self.beta, self.details = np.array([t, t]), P_B_STAR, beta, [{}, {}]
+        self.epsilon = epsilon
+
+
+def _synthetic(gain: float, ths: dict | None = None) -> pd.DataFrame:
+    from emgdz.experiments.thresholds import shift_rows, shift_summary
+
+    t = np.linspace(0, 20, 2000)
+    taus = [np.column_stack([10 * np.sin(t + k), 6 * np.cos(t + k)]) for k in range(5)]
+    preds = [gain * y for y in taus]
+    rows = shift_rows({"subject": "S1", "model": "m", "seed": 0, "shift": "synthetic",
+                       "train_tasks": "a", "test_tasks": "b"}, _Model(),
+                      ths or {("paper", P_B_STAR): _Th(1.0)}, preds, taus)
+    return shift_summary(pd.DataFrame(rows))
+
+
+def test_shift_rows_judge_each_rule_and_da_on_that_rules_promise():
+    """A 2 % over-estimate: DA is never matched (P(M_a) ~ 0, the paper's promise is tested)
+    and its trials are imprecise (the selective rule's promise is tested), but its mean
+    wrong torque is ~0.1 N·m, so DA keeps risk control's promise at epsilon = 0.5 N·m: that
+    shift does not test it. Each rule's own ``kept`` follows its own promise."""
+    ths = {("paper", None, None): _Th(1.0), ("risk-control", None, 0.5): _Th(1.0, 0.5),
+           ("risk-control", None, 0.05): _Th(1.0, 0.05),
+           ("selective", None, None): _Th(1.0, beta=0.2)}
+    s = _synthetic(1.02, ths)
+    a = s[s.samples == "all"]
+    da = a[a.rule == "da"].iloc[0]
+    assert da.mean_p_ma < 0.05 and 0.05 < da.wrong_torque < 0.5
+    assert len(a[a.rule == "da"]) == 1                 # one DA row per level
+    rc = a[a.rule == "risk-control"].set_index("epsilon")
+    assert set(rc.index) == {0.5, 0.05}                # one row per epsilon
+    assert rc.loc[0.5, "does_not_test"] and not rc.loc[0.05, "does_not_test"]
+    assert (rc.kept == (rc.wrong_torque <= rc.index.to_numpy())).all()
+    assert not a[a.rule == "paper"].does_not_test.iloc[0]
+    sel = a[a.rule == "selective"].iloc[0]
+    assert not sel.does_not_test
+    assert sel.kept == (sel.trials_below / sel.trials <= 0.2)
+    # the risk-control rows carry their epsilon, the others none
+    assert a[a.rule != "risk-control"].epsilon.isna().all()
+
+
+def test_does_not_test_marks_under_estimation_only():
+    """Under-estimation (|τ̂| < |τ|, same sign) is matched without a dead-zone: DA keeps
+    the promise and the shift does not test it. Over-estimation is never matched by DA:
+    the shift tests the promise, and only the dead-zone can keep it."""
+    under = _synthetic(0.5)
+    over = _synthetic(1.5)
+    u = under[under.samples == "all"].set_index("rule")
+    o = over[over.samples == "all"].set_index("rule")
+    assert u.loc["da", "mean_p_ma"] == 1.0 and u.loc["da", "kept"]
+    assert u.loc["paper", "does_not_test"] and u.loc["da", "does_not_test"]
+    assert o.loc["da", "mean_p_ma"] < 0.05 and not o.loc["da", "kept"]
+    assert not o.loc["paper", "does_not_test"] and not o.loc["da", "does_not_test"]
+    # a 1 N·m dead-zone rescues the over-estimates below 1 N·m only: broken here
+    assert not o.loc["paper", "kept"] and o.loc["paper", "mean_p_ma"] > o.loc["da", "mean_p_ma"]
+    assert set(under.samples) == {"all"}          # no excessive sample when under-estimating
+    assert set(over.samples) == {"all", "excessive"}
+
+
+def test_evaluate_writes_the_shift_table_and_section(run):
+    """On a cohort without the repeated load tasks the shift table has the seen task only,
+    with DA; the section says which shifts did not run."""
+    from pathlib import Path
+
+    doc, _ = run
+    path = Path(doc["run"])
+    s = pd.read_csv(path / "tables" / "thresholds_shift_summary.csv")
+    assert (path / "tables" / "thresholds_shift_summary.parquet").is_file()
+    assert set(s["shift"]) == {"seen"} and "da" in set(s.rule)
+    assert set(s.samples) == {"all", "excessive"}
+    report = (path / "report.md").read_text()
+    assert "### Task shift: load added vs load removed" in report
+    assert "Not run (the dataset lacks the trials): load-added, load-removed." in report
+    assert {r["shift"] for r in doc["thresholds_shift_at_p_b_star"]} == {"seen"}
+
+
+def test_shift_summary_carries_the_case_metrics_it_does_not_know(monkeypatch):
+    """A column the case metrics add (e.g. the assisted fraction) is averaged into the
+    summary, per joint too, and shown by the report section."""
+    from emgdz.experiments import thresholds as thr
+    from emgdz.report.thresholds_shift import shift_section
+
+    plain = thr._case_metrics
+
+    def more(t, preds, taus, j, level, promise=("matched", None)):
+        m = plain(t, preds, taus, j, level, promise)
+        return {**m, "assisted_fraction": 1.0 - m["frac_zero"]}
+
+    monkeypatch.setattr(thr, "_case_metrics", more)
+    s = _synthetic(1.5)
+    assert {"assisted_fraction", "assisted_fraction_elbow", "frac_zero_elbow"} <= set(s.columns)
+    assert np.allclose(s.assisted_fraction, 1.0 - s.frac_zero)
+    rows = pd.DataFrame({"shift": ["synthetic"], "subject": ["S1"]})
+    lines = "\n".join(shift_section({"thresholds_shift_summary": s.assign(shift="seen"),
+                                     "thresholds_shift_rows": rows.assign(shift="seen")}))
+    assert "assisted_fraction" in lines and "τ_r = 0 elbow" in lines
+    assert "Not run (the dataset lacks the trials): load-added, load-removed." in lines
+
+
+def test_shift_section_says_which_rules_break():
+    """Over-estimation under a shift: the paper's 1 N·m rule is tested and broken, and no
+    rule is listed as keeping its promise under every shift."""
+    from emgdz.report.thresholds_shift import shift_section
+
+    s = _synthetic(1.5).assign(shift="load-removed")
+    rows = pd.DataFrame({"shift": ["load-removed"], "subject": ["S1"]})
+    text = "\n".join(shift_section({"thresholds_shift_summary": s,
+                                    "thresholds_shift_rows": rows}))
+    assert "Tested (1 rule(s)): kept by none; broken by paper." in text
+    assert "(load-removed; at least one does): none" in text
+    u = _synthetic(0.5).assign(shift="load-added")
+    text = "\n".join(shift_section({"thresholds_shift_summary": u,
+                                    "thresholds_shift_rows": rows.assign(shift="load-added")}))
+    assert "This shift **does not test** any rule's promise" in text
+    assert "No shift tests any rule's promise." in text
