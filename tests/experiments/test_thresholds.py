@@ -364,8 +364,9 @@ def test_shift_rows_judge_each_rule_and_da_on_that_rules_promise():
     sel = a[a.rule == "selective"].iloc[0]
     assert not sel.does_not_test
     assert sel.kept == (sel.trials_below / sel.trials <= 0.2)
-    # the risk-control rows carry their epsilon, the others none
+    # the risk-control rows carry their epsilon, the others none; per joint columns for all
     assert a[a.rule != "risk-control"].epsilon.isna().all()
+    assert a.assisted_frac_elbow.notna().all() and a.wrong_torque_shoulder.notna().all()
 
 
 def test_does_not_test_marks_under_estimation_only():
@@ -419,6 +420,8 @@ def test_shift_summary_carries_the_case_metrics_it_does_not_know(monkeypatch):
     s = _synthetic(1.5)
     assert {"assisted_fraction", "assisted_fraction_elbow", "frac_zero_elbow"} <= set(s.columns)
     assert np.allclose(s.assisted_fraction, 1.0 - s.frac_zero)
+    assert s.assisted_fraction_elbow.notna().all() and s.frac_zero_shoulder.notna().all()
+    assert np.allclose(s.assisted_frac_elbow, 1.0 - s.frac_zero_elbow)   # _case_metrics' own
     rows = pd.DataFrame({"shift": ["synthetic"], "subject": ["S1"]})
     lines = "\n".join(shift_section({"thresholds_shift_summary": s.assign(shift="seen"),
                                      "thresholds_shift_rows": rows.assign(shift="seen")}))

@@ -799,12 +799,15 @@ def _da_kept(out: pd.DataFrame) -> list[bool]:
 def _per_joint(out: pd.DataFrame, rows: pd.DataFrame, cols: list[str]) -> pd.DataFrame:
     """``out`` with ``<col>_<joint>``: the mean of each of ``cols`` over the cases of each
     joint (e.g. ``frac_zero_elbow``; NaN where a joint has no case)."""
-    keys = _SHIFT_GROUP
+    # a rule without epsilon has NaN there, which a merge does not match: -1 meanwhile
+    na = -1.0
+    out = out.assign(epsilon=out.epsilon.fillna(na))
+    rows = rows.assign(epsilon=rows.epsilon.fillna(na))
     for joint, d in rows.groupby("joint", sort=False):
-        m = d.groupby(keys, sort=False, dropna=False)[cols].mean()
+        m = d.groupby(_SHIFT_GROUP, sort=False)[cols].mean()
         m.columns = [f"{c}_{joint}" for c in cols]
-        out = out.merge(m, left_on=keys, right_index=True, how="left")
-    return out
+        out = out.merge(m, left_on=_SHIFT_GROUP, right_index=True, how="left")
+    return out.assign(epsilon=out.epsilon.where(out.epsilon != na))
 
 
 #: The shift summary's columns kept in ``metrics.json`` (level 0.89, all samples).
