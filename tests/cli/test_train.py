@@ -132,7 +132,7 @@ def test_causal_training_without_raw_emg_is_one_line_and_writes_nothing(tmp_path
     (["--R", "0"], "model.R (0.0)"),
     (["--R", "nan"], "model.R (nan)"),
     (["--threshold", "conformal", "--level", "1.5"], "--level (1.5) must be in (0, 1)"),
-    (["--beta", "0.2"], "--beta applies to the trial-pac rules only"),
+    (["--beta", "0.2"], "--beta applies to the trial-level rules only"),
     (["--threshold", "conformal", "--calibration-trials", "T3,T3"], "named more than once"),
 ])
 def test_bad_settings_are_one_line_before_anything_is_written(tiny, tmp_path, args, needle):

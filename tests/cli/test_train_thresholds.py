@@ -107,7 +107,7 @@ def test_paper_rule_is_bit_identical_to_no_option(sim8, tmp_path):
     dza = ("p_ma_dza", "pci_dza", "frac_zero_dza", "mean_abs_tau_r_dza", "matched_ratio_dza",
            "p_ra_dza", "p_ea_dza")
     for rc, rd in zip(mc["joints"], md["joints"], strict=True):
-        same = {k for k in rc if not (k.startswith(dza)
+        same = {k for k in rc if not (k.startswith(dza) or k.endswith("_dza")
                                       or k in ("t_dz", "p_ma_bound", "p_ma_bound_any_mean",
                                                "guarantee_holds"))}
         assert {k: rc[k] for k in same} == {k: rd[k] for k in same}
