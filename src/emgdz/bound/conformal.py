@@ -144,13 +144,19 @@ def trials_needed(beta: float) -> int:
     return samples_needed(beta)
 
 
-def _abs_errors(errors, name: str) -> np.ndarray:
-    e = np.asarray(errors, dtype=float).reshape(-1)
-    if e.size == 0:
+def finite_1d(x, name: str) -> np.ndarray:
+    """``x`` flattened to float, refused (one line naming ``name``) when empty or not
+    finite: the check of every calibration array of the conformal and risk rules."""
+    a = np.asarray(x, dtype=float).reshape(-1)
+    if a.size == 0:
         raise ValueError(f"{name} is empty")
-    if not np.isfinite(e).all():
-        raise ValueError(f"{name} has {int((~np.isfinite(e)).sum())} non-finite value(s)")
-    return np.abs(e)
+    if not np.isfinite(a).all():
+        raise ValueError(f"{name} has {int((~np.isfinite(a)).sum())} non-finite value(s)")
+    return a
+
+
+def _abs_errors(errors, name: str) -> np.ndarray:
+    return np.abs(finite_1d(errors, name))
 
 
 def conformal_threshold(errors_cal, alpha: float) -> float:

@@ -54,20 +54,12 @@ from collections.abc import Sequence
 import numpy as np
 
 from emgdz.bound.conformal import conformal_rank, matched_scores, samples_needed
+from emgdz.bound.conformal import finite_1d as _finite_1d
 
 
 class UncertifiableError(ValueError):
     """A rule cannot certify its promise with the calibration data given (one line; the
     message says how much calibration data it needs)."""
-
-
-def _finite_1d(x, name: str) -> np.ndarray:
-    a = np.asarray(x, dtype=float).reshape(-1)
-    if a.size == 0:
-        raise ValueError(f"{name} is empty")
-    if not np.isfinite(a).all():
-        raise ValueError(f"{name} has {int((~np.isfinite(a)).sum())} non-finite value(s)")
-    return a
 
 
 def _check_epsilon(epsilon) -> float:
