@@ -47,7 +47,7 @@ def main() -> None:
     torch.set_num_threads(1)
     from emgdz.live.lsl import publish_emg, run_lsl
     from emgdz.models import model_config, train_model
-    from tests.models.test_models import synthetic_trials
+    from tests.models.test_train import synthetic_trials
 
     model = train_model(synthetic_trials()[:2], model=model_config("4hnn", max_epochs=5))
     rng = np.random.default_rng(0)
