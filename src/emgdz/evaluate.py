@@ -111,9 +111,10 @@ EXPERIMENTS: tuple[Experiment, ...] = (
     Experiment("sca", "SCA vs DZA offline", "SCA vs DZA offline (P(M_a) and PCI per subject).",
                "emgdz.evaluate:_run_sca", _EXP1, checks_data=True),
     Experiment("thresholds", "thresholds",
-               "Beyond the paper: the dead-zone threshold rules (paper, dependent, conformal, "
-               "trial-pac) at levels 0.80/0.89/0.95/0.99 on seen and unseen tasks and under task "
-               "shift (load added / removed): coverage, PCI, T_dz.",
+               "Beyond the paper: every dead-zone threshold rule (emgdz.bound.THRESHOLDS) at "
+               "levels 0.80/0.89/0.95/0.99 (the risk-control rules at epsilon = 0.5 N·m) on "
+               "seen and unseen tasks and under task shift (load added / removed): promise "
+               "kept, P(M_a), the assistance given, PCI, T_dz.",
                "emgdz.evaluate:_run_thresholds", ("emgdz.report.thresholds:SECTION",
                                                   "emgdz.report.thresholds_shift:SECTION")),
     Experiment("validate", "validation of the simulated human",
