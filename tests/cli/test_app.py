@@ -148,3 +148,19 @@ def test_a_pending_count_for_a_closed_stream_is_dropped_quietly(capsys):
     buf.close()
     h._summary()
     assert h._repeats == 0 and "Logging error" not in capsys.readouterr().err
+
+
+def test_version_and_help_import_no_heavy_library():
+    """`emgdz --version` and `emgdz --help` parse before importing the library: neither
+    loads scipy, pandas, torch or matplotlib (each costs seconds at start-up)."""
+    import subprocess
+    import sys
+
+    for arg in ("--version", "--help"):
+        code = (f"import sys\nsys.argv = ['emgdz', {arg!r}]\nfrom emgdz.cli.app import main\n"
+                "try:\n    main()\nexcept SystemExit:\n    pass\n"
+                "heavy = ('scipy', 'pandas', 'torch', 'matplotlib')\n"
+                "print(sorted(m for m in heavy if m in sys.modules))")
+        out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                             check=True).stdout.strip().splitlines()[-1]
+        assert out == "[]", (arg, out)
