@@ -17,6 +17,7 @@ import hashlib
 import importlib
 import json
 import logging
+import math
 import os
 import re
 import shutil
@@ -33,7 +34,14 @@ from emgdz._core.io import atomic_write_text, check_output, remove_stale
 from emgdz._core.validation import check_option, filled, lookup
 from emgdz._core.workers import cores
 from emgdz.experiments import paper
-from emgdz.experiments.sweep import _OPEN_POOL, Job, SubmititOptions, load_arrays, process_pool
+from emgdz.experiments.sweep import (
+    _OPEN_POOL,
+    EXECUTORS,
+    Job,
+    SubmititOptions,
+    load_arrays,
+    process_pool,
+)
 from emgdz.models.config import MODEL_NAMES
 from emgdz.plots import guarantee_online as gfigs
 from emgdz.runs import RunDir
@@ -178,6 +186,26 @@ class EvalConfig:
     #: the simulated human of experiment 2: a HumanParams (the CLI's ``human`` section), or
     #: a mapping of fields that differ from the documented model ({}: none)
     human: HumanParams | dict = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        """Check the ranges of the settings (the one place: flags, ``--config`` and
+        ``--set`` all build an EvalConfig); each error names ``evaluate.KEY``, the value
+        and the allowed range."""
+        for name, lo in (("seed", 0), ("jobs", 1), ("trials", 1), ("subjects", 1),
+                         ("assist_subjects", 1)):
+            v = getattr(self, name)
+            if v is None and name in ("subjects", "assist_subjects"):
+                continue
+            if isinstance(v, bool) or not isinstance(v, int) or v < lo:
+                raise ValueError(f"evaluate.{name} = {v!r} must be an integer >= {lo}")
+        if self.duration is not None and not (isinstance(self.duration, (int, float))
+                                              and 0 < self.duration < math.inf):
+            raise ValueError(f"evaluate.duration = {self.duration!r} must be a finite "
+                             f"number of seconds > 0")
+        check_option("evaluate.executor", self.executor, EXECUTORS)
+        if not self.models:
+            raise ValueError(f"evaluate.models is empty: give at least one of "
+                             f"{list(MODEL_NAMES)}")
 
     def resolved(self) -> EvalConfig:
         h = self.human

@@ -28,9 +28,8 @@ from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any
 
-import yaml
-
 from emgdz._core.io import jsonable as _jsonable
+from emgdz._core.yamlcfg import YAMLInputError, read_yaml, safe_load
 
 
 def _fields(obj: Any) -> dict[str, dataclasses.Field]:
@@ -201,8 +200,10 @@ def parse_set(items: Iterable[str]) -> dict[str, Any]:
         if not sep or not key or any(not p for p in key.split(".")):
             raise ValueError(f"--set {item!r}: expected KEY.SUB=VALUE, e.g. model.hidden=64")
         try:
-            value = yaml.safe_load(raw) if raw.strip() else None
-        except yaml.YAMLError:
+            value = safe_load(raw, f"--set {key}") if raw.strip() else None
+        except YAMLInputError as exc:
+            if "invalid YAML" not in exc.reason:    # too large an alias expansion
+                raise
             value = raw
         node = out
         parts = key.split(".")
@@ -233,15 +234,11 @@ def read_file(path: str | Path) -> dict[str, Any]:
     FileNotFoundError
         When the file does not exist.
     ValueError
-        On invalid YAML or a top level that is not a mapping.
+        On invalid YAML, a file that is not regular or is over the size or alias caps
+        (:func:`emgdz._core.yamlcfg.read_yaml`), or a top level that is not a mapping.
     """
     path = Path(path)
-    try:
-        data = yaml.safe_load(path.read_text())
-    except FileNotFoundError:
-        raise FileNotFoundError(f"config file {path} does not exist") from None
-    except yaml.YAMLError as exc:
-        raise ValueError(f"{path}: invalid YAML ({exc})") from None
+    data = read_yaml(path, "config file")
     if data is None:
         return {}
     if not isinstance(data, dict):

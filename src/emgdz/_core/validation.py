@@ -68,6 +68,36 @@ def check_positive(name: str, value: float) -> float:
     return v
 
 
+def check_range(key: str, value: Any, *, gt: float | None = None,
+                ge: float | None = None) -> None:
+    """Refuse ``value`` (a number, or a tuple of numbers) unless every entry is finite and
+    above the bound; the message names ``key``, the value and the allowed range.
+
+    Parameters
+    ----------
+    key : str
+        The setting's dotted key (``robot.upper_mass``), for the message.
+    value : float or tuple of float
+        The value to check.
+    gt, ge : float, optional
+        The exclusive / inclusive lower bound (none: any finite number).
+
+    Raises
+    ------
+    ValueError
+        When an entry is not a finite number above the bound.
+    """
+    items = value if isinstance(value, (tuple, list)) else (value,)
+    bound = (f" > {gt:g}" if gt is not None else f" >= {ge:g}" if ge is not None else "")
+    for v in items:
+        ok = isinstance(v, (int, float)) and not isinstance(v, bool) and bool(np.isfinite(v))
+        if ok and ((gt is not None and not v > gt) or (ge is not None and not v >= ge)):
+            ok = False
+        if not ok:
+            raise ValueError(f"{key} = {value!r} must be a finite number{bound}"
+                             + (" (each entry)" if items is value else ""))
+
+
 def filled(name: str, value: _T | None) -> _T:
     """A field of a resolved config, whose ``resolved()`` fills every None default.
 

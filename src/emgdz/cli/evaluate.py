@@ -54,23 +54,27 @@ def _run(kind, out, seed, quick, data, subjects, models, executor, jobs, address
     # lazy: the CLI parses its arguments before importing the library
     from emgdz.overrides import resolve
 
-    kw = {}
-    if kind == "assistance":
-        kw["assist_subjects"] = subjects
-    else:
-        kw["subjects"] = subjects
-    cfg = EvalConfig(quick=quick, seed=seed, data=str(data) if data else None,
-                     models=tuple(m.strip() for m in models.split(",") if m.strip()),
-                     executor=executor, jobs=jobs, address=address,
-                     submitit=(("partition", partition), ("time_min", time_min),
-                               ("mem_gb", mem_gb)), **kw)
     # lazy: the CLI parses its arguments before importing the library
     from emgdz._core.validation import check_option
 
     # lazy: the CLI parses its arguments before importing the library
     from emgdz.experiments.sweep import EXECUTORS
 
-    check_option("--executor", executor, list(EXECUTORS))
+    check_option("--executor", executor, list(EXECUTORS))   # the flag's own message first
+    names = tuple(m.strip() for m in models.split(",") if m.strip())
+    if not names:
+        raise ValueError(f"--models {models!r} names no model: give a comma-separated list "
+                         f"of {list(FAMILIES)}")
+    kw = {}
+    if kind == "assistance":
+        kw["assist_subjects"] = subjects
+    else:
+        kw["subjects"] = subjects
+    cfg = EvalConfig(quick=quick, seed=seed, data=str(data) if data else None,
+                     models=names,
+                     executor=executor, jobs=jobs, address=address,
+                     submitit=(("partition", partition), ("time_min", time_min),
+                               ("mem_gb", mem_gb)), **kw)
     cfg.submitit_options()                                # bad resources fail fast
     # lazy: the CLI parses its arguments before importing the library
     from emgdz.models.config import model_config

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 import time
 from pathlib import Path
 
@@ -12,6 +13,33 @@ from emgdz.cli.config import ConfigFile, Sets
 
 app = typer.Typer(help="Simulate subjects (ABLE arm + 8-muscle human arm) in the public "
                        "dataset layout.", no_args_is_help=True)
+
+
+def _check_out(out: Path, overwrite: bool) -> None:
+    """Refuse a non-empty ``--out`` without ``--overwrite``, and one holding anything but
+    subject folders (``S1``, ...) in any case, naming the CLI's options.
+
+    Parameters
+    ----------
+    out : Path
+        The ``--out`` folder.
+    overwrite : bool
+        ``--overwrite`` was given.
+
+    Raises
+    ------
+    ValueError
+        On a folder that cannot be replaced (the library checks again under its lock).
+    """
+    if not out.is_dir():
+        return
+    entries = sorted(p.name for p in out.iterdir() if not p.name.startswith("."))
+    foreign = [n for n in entries if not ((out / n).is_dir() and re.fullmatch(r"S\d+", n))]
+    if foreign:
+        raise ValueError(f"--out {out} holds {foreign[:3]}, which a simulated cohort does "
+                         "not (is it a subject or trial folder?); choose another folder")
+    if entries and not overwrite:
+        raise ValueError(f"--out {out} is not empty; pass --overwrite to replace it")
 
 
 @app.command("cohort")
@@ -53,6 +81,7 @@ def cohort(
     from emgdz.sim.tasks import TEST_TASKS
 
     sections = resolve("simulate", config, sets)
+    _check_out(out, overwrite)
     task_list = list(TEST_TASKS) if tasks == "all" else [t for t in tasks.split(",") if t]
     bar = None
     if progress_enabled(json_out):

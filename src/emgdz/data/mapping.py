@@ -36,9 +36,8 @@ from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
 
-import yaml
-
 from emgdz._core.errors import EMGFileError
+from emgdz._core.yamlcfg import YAMLInputError, read_yaml
 from emgdz.data.schema import PAPER_JOINTS, PAPER_MUSCLES
 
 EMG_KINDS = ("auto", "raw", "envelope")
@@ -293,19 +292,21 @@ def load_mapping(path: str | Path | None) -> Mapping:
     Raises
     ------
     EMGFileError
-        The file does not exist, is not valid YAML, or fails :func:`parse_mapping`.
+        The file does not exist, is not a regular file, is over the size or alias caps
+        (:func:`emgdz._core.yamlcfg.read_yaml`), is not valid YAML, or fails
+        :func:`parse_mapping`.
     """
     if path is None:
         return Mapping()
     if isinstance(path, Mapping):
         return path
     path = Path(path)
-    if not path.is_file():
+    if not path.exists():
         raise EMGFileError(path, "mapping file does not exist")
     try:
-        data = yaml.safe_load(path.read_text())
-    except yaml.YAMLError as exc:
-        raise EMGFileError(path, f"invalid YAML ({str(exc).splitlines()[0]})") from None
+        data = read_yaml(path, "mapping file")
+    except YAMLInputError as exc:
+        raise EMGFileError(exc.path, exc.reason) from None
     return parse_mapping(data, str(path))
 
 

@@ -19,6 +19,7 @@ from dataclasses import asdict, dataclass, field, replace
 import numpy as np
 from scipy import signal
 
+from emgdz._core.validation import check_range
 from emgdz._core.yamlcfg import load_yaml, packaged
 from emgdz.control.lowlevel import LowLevelController
 from emgdz.control.realtime import AssistPipeline
@@ -75,6 +76,23 @@ class AbleConfig:
     viscous_mode_damping: tuple[float, float]
     torque_sensor_noise: float
     torque_sensor_cutoff: float
+
+    def __post_init__(self) -> None:
+        """Every value finite; lengths, masses, inertias, limits and rates > 0, friction,
+        damping and noise >= 0, ``q_min < q_max`` (each error names ``robot.KEY``)."""
+        for name in ("upper_length", "upper_mass", "upper_inertia", "fore_mass",
+                     "fore_inertia", "coulomb_velocity", "torque_limit", "slew_limit",
+                     "torque_sensor_cutoff"):
+            check_range(f"robot.{name}", getattr(self, name), gt=0)
+        for name in ("upper_com", "fore_com", "viscous", "coulomb", "viscous_mode_damping",
+                     "torque_sensor_noise"):
+            check_range(f"robot.{name}", getattr(self, name), ge=0)
+        check_range("robot.q_min", self.q_min)
+        check_range("robot.q_max", self.q_max)
+        if len(self.q_min) != len(self.q_max) or not all(
+                lo < hi for lo, hi in zip(self.q_min, self.q_max, strict=True)):
+            raise ValueError(f"robot.q_min = {self.q_min!r} must be below robot.q_max = "
+                             f"{self.q_max!r}, joint by joint")
 
 
 def load_able_config(path=None, **overrides) -> AbleConfig:

@@ -20,7 +20,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy import signal
 
-from emgdz._core.validation import lookup
+from emgdz._core.validation import check_range, lookup
 from emgdz.sim.arm import PlanarGeometry
 
 
@@ -119,6 +119,15 @@ class TaskSettings:
     star_period: float = 8.0            # s per star
     reach_time: float = 1.6             # s per reach
     hold_time: float = 0.8              # s
+
+    def __post_init__(self) -> None:
+        """Every value finite; rates, durations and periods > 0 (each error names
+        ``sim.tasks.KEY``)."""
+        for name in ("fs", "duration", "cutoff", "star_period", "reach_time"):
+            check_range(f"sim.tasks.{name}", getattr(self, name), gt=0)
+        for name in ("q_lo", "q_hi", "load_mass", "star_radius", "hold_time"):
+            check_range(f"sim.tasks.{name}", getattr(self, name),
+                        ge=None if name.startswith("q_") else 0)
 
 
 def random_tracking(geom: PlanarGeometry, rng: np.random.Generator,
