@@ -27,9 +27,10 @@ def export(
     from emgdz.models import TrainedModel
 
     # lazy: the CLI parses its arguments before importing the library
-    from emgdz.models.onnx_export import export_onnx, onnx_metadata
+    from emgdz.models.onnx_export import check_opset, export_onnx, onnx_metadata
 
     check_option("--format", fmt, ["onnx"])
+    check_opset(opset, "--opset")
     model = TrainedModel.load(run)
     path = export_onnx(model, out, opset=opset)
     if json_out:

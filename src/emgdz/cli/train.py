@@ -78,7 +78,8 @@ def train(
     R, overrides = _model_settings(model, envelope, r_rule, config, sets)
     spec = ThresholdSpec(threshold, level, beta, _calibration(calibration_trials), cli=True,
                          epsilon=epsilon, shift_trials=_names(shift_trials, "--shift-trials"))
-    options = TrainOptions(model=model, n_train=train_trials, protocol=protocol, seed=seed,
+    options = TrainOptions(model=model, n_train=train_trials, protocol=_protocol(protocol),
+                           seed=seed,
                            threads=threads or None, out=out,
                            progress=progress_enabled(json_out), envelope=envelope, R=R,
                            fmt=fmt, mapping=mapping, model_overrides=overrides)
@@ -200,6 +201,30 @@ def _names(text: str | None, option: str) -> list[str] | None:
     return names
 
 
+def _protocol(text: str) -> str:
+    """``--protocol`` as given, refusing one that names no protocol folder.
+
+    Parameters
+    ----------
+    text : str
+        The option's value.
+
+    Returns
+    -------
+    str
+        ``text`` unchanged.
+
+    Raises
+    ------
+    ValueError
+        When it is empty (or only commas and spaces).
+    """
+    if not [p for p in text.split(",") if p.strip()]:
+        raise ValueError(f"--protocol {text!r} names no protocol folder: give one (e.g. MJ), "
+                         "a comma-separated list, or 'all'")
+    return text
+
+
 @handle_errors
 def predict(
     run: Path = typer.Option(..., "--run", help="A run folder written by 'emgdz train'."),
@@ -214,6 +239,6 @@ def predict(
     # lazy: the CLI parses its arguments before importing the library
     from emgdz.workflows import predict_run
 
-    n = predict_run(run, data, out, subject=subject, protocol=protocol, fmt=fmt,
+    n = predict_run(run, data, out, subject=subject, protocol=_protocol(protocol), fmt=fmt,
                     mapping=mapping)
     typer.echo(f"wrote {n} samples to {out}")

@@ -48,6 +48,54 @@ OUTPUTS = ("tau_hat_h", "tau_r")
 OPSET = 17
 
 
+#: the oldest opset the exported graph needs
+MIN_OPSET = 13
+
+
+def opset_range() -> tuple[int, int]:
+    """The ONNX opsets :func:`export_onnx` can write with the installed torch.
+
+    Returns
+    -------
+    tuple of int
+        ``(lowest, highest)``, both included: :data:`MIN_OPSET` and the highest opset of
+        torch's TorchScript exporter (20 when torch does not say).
+    """
+    try:
+        # lazy: torch (importing this module does not load it); a private constant
+        from torch.onnx import _constants
+    except ImportError:                     # pragma: no cover - a torch without it
+        return MIN_OPSET, 20
+    return MIN_OPSET, int(getattr(_constants, "ONNX_TORCHSCRIPT_EXPORTER_MAX_OPSET", 20))
+
+
+def check_opset(opset: int, name: str = "opset") -> int:
+    """``opset`` if :func:`export_onnx` can write it, else a one-line ``ValueError``.
+
+    Parameters
+    ----------
+    opset : int
+        The requested ONNX opset.
+    name : str
+        How the caller calls it (``"--opset"``), for the message.
+
+    Returns
+    -------
+    int
+        ``opset``.
+
+    Raises
+    ------
+    ValueError
+        When it is outside :func:`opset_range`.
+    """
+    lo, hi = opset_range()
+    if isinstance(opset, bool) or not isinstance(opset, int) or not lo <= opset <= hi:
+        raise ValueError(f"{name} ({opset!r}) must be an ONNX opset from {lo} to {hi} "
+                         "(the range the installed torch exporter supports)")
+    return opset
+
+
 def _deployed_module(model, t_dz):
     """A torch module computing (τ̂_h, τ_r) from raw envelopes (normalisation inside)."""
     import torch  # lazy: torch, tqdm (importing this module does not load it)
@@ -174,10 +222,17 @@ def export_onnx(model, path: str | Path, *, opset: int = OPSET, t_dz=None) -> Pa
     -------
     Path
         The file written.
+
+    Raises
+    ------
+    ValueError
+        On an opset outside :func:`opset_range`, a model without bounded heads or bad
+        thresholds.
     """
     onnx = require("onnx", "export")
     import torch  # lazy: torch, tqdm (importing this module does not load it)
 
+    check_opset(opset)
     if not model.bounds:
         raise ValueError("the model has no bounded heads (train it with train_model first)")
     t_dz = _threshold(model, t_dz)
@@ -271,4 +326,5 @@ class OnnxPredictor:
         return tau_hat, tau_r
 
 
-__all__ = ["FORMAT", "INPUT", "OUTPUTS", "OnnxPredictor", "export_onnx", "onnx_metadata"]
+__all__ = ["FORMAT", "INPUT", "MIN_OPSET", "OUTPUTS", "OnnxPredictor", "check_opset",
+           "export_onnx", "onnx_metadata", "opset_range"]
