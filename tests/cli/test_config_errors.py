@@ -40,6 +40,7 @@ def _files(tmp: Path) -> None:
 
 
 # (case, argv with {tmp}, words the one-line message must contain)
+EVAL = ["evaluate", "--out", "{tmp}/runs", "--data", "{tmp}/nodata"]
 CASES = [
     ("config-600MB", ["train", "--data", "{tmp}/nodata", "--subject", "S1", "--out",
                       "{tmp}/runs", "--config", "{tmp}/big.yaml"],
@@ -52,15 +53,15 @@ CASES = [
     ("config-dev-zero", ["train", "--data", "{tmp}/nodata", "--subject", "S1", "--out",
                          "{tmp}/runs", "--config", "/dev/zero"],
      ["/dev/zero", "not a regular file"]),
-    ("set-executor", ["evaluate", "--out", "{tmp}/runs", "--data", "{tmp}/nodata", "--set",
+    ("set-executor", [*EVAL, "--set",
                       "evaluate.executor=foo"], ["evaluate.executor", "foo", "process"]),
-    ("set-seed", ["evaluate", "--out", "{tmp}/runs", "--data", "{tmp}/nodata", "--set", "evaluate.seed=-1"],
+    ("set-seed", [*EVAL, "--set", "evaluate.seed=-1"],
      ["evaluate.seed", "-1", ">= 0"]),
-    ("set-jobs", ["evaluate", "--out", "{tmp}/runs", "--data", "{tmp}/nodata", "--set", "evaluate.jobs=0"],
+    ("set-jobs", [*EVAL, "--set", "evaluate.jobs=0"],
      ["evaluate.jobs", "0", ">= 1"]),
     ("set-duration-inf", ["simulate", "cohort", "--out", "{tmp}/runs", "--set",
                           "sim.tasks.duration=.inf"], ["sim.tasks.duration", "inf", "> 0"]),
-    ("models-empty", ["evaluate", "--out", "{tmp}/runs", "--data", "{tmp}/nodata", "--models", ""],
+    ("models-empty", [*EVAL, "--models", ""],
      ["--models", "mvlr"]),
     ("opset-99", ["export", "{tmp}/runs/m.onnx", "--run", "{tmp}/norun", "--opset", "99"],
      ["--opset", "99", "13"]),

@@ -46,19 +46,19 @@ def _run(kind, out, seed, quick, data, subjects, models, executor, jobs, address
          partition=None, time_min=60, mem_gb=4.0, config=None, sets=None):
 
     # lazy: the CLI parses its arguments before importing the library
+    from emgdz._core.validation import check_option
+
+    # lazy: the CLI parses its arguments before importing the library
     from emgdz.cli.config import changed, default_sections
 
     # lazy: the CLI parses its arguments before importing the library
     from emgdz.evaluate import EvalConfig, evaluate
 
     # lazy: the CLI parses its arguments before importing the library
-    from emgdz.overrides import resolve
-
-    # lazy: the CLI parses its arguments before importing the library
-    from emgdz._core.validation import check_option
-
-    # lazy: the CLI parses its arguments before importing the library
     from emgdz.experiments.sweep import EXECUTORS
+
+    # lazy: the CLI parses its arguments before importing the library
+    from emgdz.overrides import resolve
 
     check_option("--executor", executor, list(EXECUTORS))   # the flag's own message first
     names = tuple(m.strip() for m in models.split(",") if m.strip())
