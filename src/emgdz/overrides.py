@@ -14,7 +14,7 @@ same shape as the tree ``emgdz config show`` prints::
       tasks:
         duration: 20
 
-and ``--set model.hidden=64`` sets one key (the value is read as YAML: ``64``, ``0.5``,
+and ``--set model.hidden=64`` sets one key (the value is read as YAML 1.2: ``64``, ``1e-3``,
 ``true``, ``[1.0, 2.0]``). Overrides apply in order: the packaged defaults, then the file,
 then each ``--set``. An unknown key is a ``ValueError`` naming the closest valid key; a
 value of the wrong type is a ``ValueError`` naming the key, the value and the expected type.
