@@ -128,6 +128,8 @@ def _read_json(path: Path, limits: ReadLimits) -> dict:
         obj = json.loads(path.read_text(encoding="utf-8-sig"))
     except json.JSONDecodeError as exc:
         raise EMGFileError(path, f"invalid JSON ({exc.msg} at line {exc.lineno})") from None
+    except RecursionError:
+        raise EMGFileError(path, "invalid JSON (nested too deeply)") from None
     except (OSError, UnicodeDecodeError) as exc:
         raise EMGFileError(path, f"cannot be read ({exc})") from None
     if not isinstance(obj, dict):

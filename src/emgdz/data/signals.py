@@ -27,6 +27,7 @@ import numpy as np
 from scipy import signal
 
 from emgdz._core.errors import EMGFileError
+from emgdz.data.csvio import ReadLimits
 from emgdz.data.mapping import Mapping
 from emgdz.data.schema import MVCRecording, Trial
 from emgdz.emg import EnvelopeParams, envelope, mvc_from_recordings
@@ -150,6 +151,9 @@ class Signals:
                                f"{self.data.shape} does not match {len(self.labels)} labels")
         if not self.units:
             self.units = (None,) * len(self.labels)
+        if self.fs is not None and not (np.isfinite(self.fs) and self.fs > 0):
+            raise EMGFileError(self.path, f"{self.group or 'signals'}: sampling rate fs = "
+                               f"{self.fs!r} Hz must be finite and > 0")
         if self.time is not None:
             self.time = np.asarray(self.time, dtype=float).reshape(-1)
             if self.time.size != self.data.shape[0]:
@@ -324,7 +328,25 @@ def _kin_stream(groups: list[Signals], path: Path, stream: str, cols: list[str],
     scale = unit_scale(kind, unit, str(grp.path))
     data = grp.data[:, idx] * scale
     _finite(grp.path, stream, cols, data)
+    if kind == "angle":
+        _plausible_angle(grp.path, stream, cols, data, unit)
     return _Stream(grp.path, t, fs, data)
+
+
+def _plausible_angle(path: Path, stream: str, cols, data: np.ndarray, unit: str) -> None:
+    """Refuse angles (rad) beyond ``ReadLimits().angle`` (±2π), whatever the file declares."""
+    lo, hi = ReadLimits().range("angle")
+    out_of = (data < lo) | (data > hi)
+    if out_of.any():
+        c = int(np.flatnonzero(out_of.any(axis=0))[0])
+        i = int(np.flatnonzero(out_of[:, c])[0])
+        hint = ("the file may be in degrees: declare it (OpenSim inDegrees=yes, or "
+                "angle.unit: deg in the mapping)" if norm_unit(unit) in ("rad", "radian",
+                                                                         "radians")
+                else "check the declared angle unit")
+        raise EMGFileError(path, f"{stream} channel {cols[c]!r} sample {i}: {data[i, c]:.6g} "
+                           f"rad (declared unit {unit!r}) is outside the plausible range "
+                           f"[{lo:.4g}, {hi:.4g}] rad; {hint}")
 
 
 def _finite(path: Path, stream: str, cols, data: np.ndarray) -> None:

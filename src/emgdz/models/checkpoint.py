@@ -334,6 +334,9 @@ def read_meta(path: Path) -> dict:
     except json.JSONDecodeError as exc:
         raise CheckpointError(path, "(document)", f"is not valid JSON: {exc.msg} at line "
                                                   f"{exc.lineno} column {exc.colno}") from None
+    except RecursionError:
+        raise CheckpointError(path, "(document)", "is not valid JSON: nested too deeply"
+                              ) from None
 
 
 def read_weights(path: Path, meta: dict, spec: dict) -> tuple[bytes, dict]:
@@ -363,7 +366,7 @@ def read_weights(path: Path, meta: dict, spec: dict) -> tuple[bytes, dict]:
                                                 f"safetensors file, or truncated)")
     try:
         header = json.loads(raw[8:8 + n_header].decode("utf-8"))
-    except (UnicodeDecodeError, json.JSONDecodeError):
+    except (UnicodeDecodeError, json.JSONDecodeError, RecursionError):
         raise CheckpointError(path, "(header)", "is not a safetensors header (not a "
                                                 "safetensors file?)") from None
     if not isinstance(header, dict):
@@ -404,7 +407,7 @@ def read_weights(path: Path, meta: dict, spec: dict) -> tuple[bytes, dict]:
         raise CheckpointError(path, _CORE_KEY, "is missing from the header metadata")
     try:
         core = json.loads(core_txt)
-    except json.JSONDecodeError:
+    except (json.JSONDecodeError, RecursionError):
         raise CheckpointError(path, _CORE_KEY, "is not valid JSON") from None
     mine = core_of(meta)
     for key in _CORE_FIELDS:

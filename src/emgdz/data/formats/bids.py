@@ -35,6 +35,7 @@ import pandas as pd
 
 from emgdz._core.errors import EMGFileError, require
 from emgdz._core.io import atomic_write_text
+from emgdz.data.csvio import ReadLimits, check_size
 from emgdz.data.formats.base import Format, LoadRequest, truncated
 from emgdz.data.mapping import Mapping
 from emgdz.data.schema import Dataset, Subject
@@ -80,10 +81,13 @@ def _read_tsv(path: Path) -> pd.DataFrame:
 def _read_json(path: Path) -> dict:
     if not path.is_file():
         return {}
+    check_size(path, ReadLimits())
     try:
         return json.loads(path.read_text())
     except json.JSONDecodeError as exc:
         raise EMGFileError(path, f"invalid JSON ({exc.msg})") from None
+    except RecursionError:
+        raise EMGFileError(path, "invalid JSON (nested too deeply)") from None
 
 
 def _emg_signals(bp, fpath: Path) -> tuple[list[Signals], dict]:

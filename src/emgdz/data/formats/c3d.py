@@ -9,11 +9,13 @@ as three columns ``LABEL.x``, ``LABEL.y``, ``LABEL.z``. Points listed in ``POINT
 
 from __future__ import annotations
 
+import struct
 from pathlib import Path
 
 import numpy as np
 
 from emgdz._core.errors import EMGFileError, require
+from emgdz.data.csvio import ReadLimits, check_size
 from emgdz.data.formats.base import Format
 from emgdz.data.signals import Signals
 
@@ -34,6 +36,49 @@ def _first(v, default=None):
     return v
 
 
+_BLOCK = 512
+
+
+def _expected_bytes(path: Path) -> int | None:
+    """The file size the C3D header promises (parameter blocks + every frame), in bytes.
+
+    From the 512-byte header: the data start block (word 9), points and analog samples per
+    frame (words 2, 3), first and last frame (words 4, 5) and the sign of the scale factor
+    (words 7-8: negative means 4-byte floats, else 2-byte integers); the byte order is the
+    parameter section's processor type (86: MIPS, big-endian). None when the header cannot
+    say (too short, or a frame count beyond the 16-bit header field, 65535).
+    """
+    with open(path, "rb") as fh:
+        head = fh.read(_BLOCK)
+        if len(head) < 24 or head[1] != 0x50:
+            return None
+        fh.seek((max(head[0], 1) - 1) * _BLOCK + 3)
+        proc = fh.read(1)
+    order = ">" if proc == b"\x56" else "<"
+    n_pts, n_an, first, last = struct.unpack(order + "4H", head[2:10])
+    if proc == b"\x55":  # DEC (VAX) float: only its sign bit is needed, in byte 1
+        floats = bool(head[13] & 0x80)
+    else:
+        floats = struct.unpack(order + "f", head[12:16])[0] < 0
+    (start,) = struct.unpack(order + "H", head[16:18])
+    if last >= 0xFFFF or last < first or start < 1:
+        return None
+    width = 4 if floats else 2
+    return (start - 1) * _BLOCK + (last - first + 1) * (4 * n_pts + n_an) * width
+
+
+def _check_complete(path: Path) -> None:
+    """Refuse a C3D file shorter than its header's frame count requires (truncated)."""
+    try:
+        need = _expected_bytes(path)
+        size = path.stat().st_size
+    except OSError as exc:
+        raise EMGFileError(path, f"cannot be read ({exc})") from None
+    if need is not None and size < need:
+        raise EMGFileError(path, f"is truncated: {size} bytes, but its header's frames "
+                           f"need {need} (an incomplete copy or download?)")
+
+
 def read_c3d(path: str | Path) -> list[Signals]:
     """Read a C3D file into an analog group and a point group (when present).
 
@@ -51,7 +96,8 @@ def read_c3d(path: str | Path) -> list[Signals]:
     Raises
     ------
     EMGFileError
-        Missing or unreadable file, or one with neither analogs nor points.
+        Missing or unreadable file, one above the size limit, one shorter than its
+        header's frame count requires (truncated), or one with neither analogs nor points.
     MissingExtraError
         ``ezc3d`` is not installed (the ``io`` extra).
     """
@@ -59,6 +105,8 @@ def read_c3d(path: str | Path) -> list[Signals]:
     path = Path(path)
     if not path.is_file():
         raise EMGFileError(path, "file does not exist")
+    check_size(path, ReadLimits())
+    _check_complete(path)
     try:
         c = ezc3d.c3d(str(path))
     except Exception as exc:  # ezc3d raises RuntimeError on a garbled file

@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from emgdz._core.errors import EMGFileError, require
+from emgdz.data.csvio import ReadLimits, check_size
 from emgdz.data.formats.base import Format
 from emgdz.data.signals import Signals
 
@@ -42,6 +43,7 @@ def read_edf(path: str | Path) -> list[Signals]:
     path = Path(path)
     if not path.is_file():
         raise EMGFileError(path, "file does not exist")
+    check_size(path, ReadLimits())
     reader = edfio.read_bdf if path.suffix.lower() == ".bdf" else edfio.read_edf
     try:
         edf = reader(path)

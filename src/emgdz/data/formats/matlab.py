@@ -26,6 +26,7 @@ import numpy as np
 from scipy import io
 
 from emgdz._core.errors import EMGFileError, require
+from emgdz.data.csvio import ReadLimits, check_size
 from emgdz.data.formats.base import Format
 from emgdz.data.signals import Signals
 
@@ -88,6 +89,7 @@ def load_mat(path: str | Path) -> dict:
     path = Path(path)
     if not path.is_file():
         raise EMGFileError(path, "file does not exist")
+    check_size(path, ReadLimits())
     with open(path, "rb") as fh:
         head = fh.read(128)
     if b"MATLAB 7.3" in head[:116] or head[:8] == b"\x89HDF\r\n\x1a\n":
@@ -120,8 +122,32 @@ def _numeric(v: Any) -> bool:
         and v.size > 1
 
 
+def _real_array(v: Any, what: str, path: Path) -> np.ndarray:
+    """``v`` as a float array; complex, text, cell or struct arrays refused."""
+    arr = np.asarray(v) if not isinstance(v, (dict, list, str)) else None
+    if arr is None or arr.dtype.kind not in "fiub":
+        kind = "complex" if arr is not None and arr.dtype.kind == "c" else "non-numeric"
+        raise EMGFileError(path, f"{what} is {kind} ({type(v).__name__}"
+                           f"{'' if arr is None else ' of ' + str(arr.dtype)}); only real "
+                           "numeric arrays can be read")
+    return arr.astype(float)
+
+
+def _rate(v: Any, where: str, path: Path) -> float | None:
+    """A scalar ``fs`` field as a float (finite and > 0), or None when absent."""
+    if v is None:
+        return None
+    arr = _real_array(v, f"{where}.fs", path)
+    if arr.size != 1:
+        raise EMGFileError(path, f"{where}.fs must be one number, got shape {arr.shape}")
+    fs = float(arr.reshape(-1)[0])
+    if not (np.isfinite(fs) and fs > 0):
+        raise EMGFileError(path, f"{where}.fs = {fs!r} Hz must be finite and > 0")
+    return fs
+
+
 def _struct_group(d: dict, where: str, path: Path) -> Signals:
-    data = np.asarray(d["data"], dtype=float)
+    data = _real_array(d["data"], f"{where}.data", path)
     if data.ndim == 1:
         data = data[:, None]
     n, k = data.shape
@@ -133,11 +159,11 @@ def _struct_group(d: dict, where: str, path: Path) -> Signals:
         units_t = (units,) * k
     else:
         units_t = tuple(_strings(units, k, "units", path, where))
-    fs = d.get("fs")
+    fs = _rate(d.get("fs"), where, path)
     time = next((d[t] for t in _TIME_KEYS if t in d), None)
-    return Signals(path, tuple(labels), data, fs=None if fs is None else float(fs),
-                   time=None if time is None else np.asarray(time, float), units=units_t,
-                   group=where)
+    return Signals(path, tuple(labels), data, fs=fs,
+                   time=None if time is None else _real_array(time, f"{where}.time", path),
+                   units=units_t, group=where)
 
 
 def _walk(d: dict, prefix: str, path: Path, out: list[Signals]) -> None:
@@ -153,13 +179,16 @@ def _walk(d: dict, prefix: str, path: Path, out: list[Signals]) -> None:
                 out.append(_struct_group(v, where, path))
             else:
                 _walk(v, where + ".", path, out)
+        elif isinstance(v, np.ndarray) and v.dtype.kind == "c":
+            _real_array(v, where, path)  # refuses: the imaginary part would be dropped
         elif _numeric(v) and key not in _TIME_KEYS:
             arr = np.asarray(v, dtype=float)
             labels = (where,) if arr.ndim == 1 else tuple(f"{where}({i + 1})"
                                                           for i in range(arr.shape[1]))
             t = siblings_time if siblings_time is not None and \
                 np.size(siblings_time) == arr.shape[0] else None
-            out.append(Signals(path, labels, arr, fs=None if sib_fs is None else float(sib_fs),
+            out.append(Signals(path, labels, arr, fs=_rate(sib_fs, prefix.rstrip(".") or "(top level)",
+                                                           path),
                                time=t, group=where))
 
 

@@ -17,6 +17,7 @@ import pandas as pd
 
 from emgdz._core.errors import EMGFileError
 from emgdz._core.io import atomic_write_text
+from emgdz.data.csvio import ReadLimits, check_size
 from emgdz.data.formats.base import Format
 from emgdz.data.signals import Signals
 
@@ -84,6 +85,7 @@ def read_opensim(path: str | Path) -> list[Signals]:
     """
     path = Path(path)
     try:
+        check_size(path, ReadLimits())
         lines = path.read_text().splitlines()
     except (OSError, UnicodeDecodeError) as exc:
         raise EMGFileError(path, f"cannot be read ({exc})") from None
