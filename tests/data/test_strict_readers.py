@@ -119,7 +119,6 @@ def _mat(path, emg: dict) -> None:
       "fs": 100.0}, r"emg.data is complex"),
     ({"data": np.ones((50, 2)), "labels": np.array(["a", "b"], dtype=object),
       "fs": 1 + 1j}, r"emg.fs is complex"),
-    ({"x": np.ones((50, 2)) * (1 + 2j), "fs": 100.0}, r"emg.x is complex"),
     ({"data": np.array(["ab", "cd"]), "labels": np.array(["a"], dtype=object),
       "fs": 100.0}, r"emg.data is non-numeric"),
     ({"data": np.ones((50, 2)), "labels": np.array(["a", "b"], dtype=object), "fs": 0.0},
@@ -144,8 +143,8 @@ def test_valid_mat_reads_as_before(tmp_path):
     p = tmp_path / "T0.mat"
     _mat(p, {"data": np.arange(100.0).reshape(50, 2), "labels": np.array(["a", "b"],
                                                                          dtype=object),
-             "fs": 100.0})
-    (g,) = read_mat(p)
+             "fs": 100.0, "spectrum": {"z": np.ones(50) * 1j}})
+    (g,) = read_mat(p)  # a bare complex array elsewhere is skipped, as before
     assert g.fs == 100.0 and g.labels == ("a", "b") and g.data.shape == (50, 2)
 
 

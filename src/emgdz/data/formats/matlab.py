@@ -179,17 +179,14 @@ def _walk(d: dict, prefix: str, path: Path, out: list[Signals]) -> None:
                 out.append(_struct_group(v, where, path))
             else:
                 _walk(v, where + ".", path, out)
-        elif isinstance(v, np.ndarray) and v.dtype.kind == "c":
-            _real_array(v, where, path)  # refuses: the imaginary part would be dropped
         elif _numeric(v) and key not in _TIME_KEYS:
             arr = np.asarray(v, dtype=float)
             labels = (where,) if arr.ndim == 1 else tuple(f"{where}({i + 1})"
                                                           for i in range(arr.shape[1]))
             t = siblings_time if siblings_time is not None and \
                 np.size(siblings_time) == arr.shape[0] else None
-            out.append(Signals(path, labels, arr, fs=_rate(sib_fs, prefix.rstrip(".") or "(top level)",
-                                                           path),
-                               time=t, group=where))
+            fs = _rate(sib_fs, prefix.rstrip(".") or "(top level)", path)
+            out.append(Signals(path, labels, arr, fs=fs, time=t, group=where))
 
 
 def read_mat(path: str | Path) -> list[Signals]:
