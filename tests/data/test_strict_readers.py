@@ -110,6 +110,29 @@ def test_truncated_c3d_is_refused(tmp_path, keep):
         read_c3d(cut)
 
 
+@pytest.mark.parametrize("suffix", [".edf", ".bdf"])
+@pytest.mark.parametrize("keep", [0.5, 0.9])
+def test_truncated_edf_is_refused(tmp_path, keep, suffix):
+    edfio = pytest.importorskip("edfio")
+    sig_cls, file_cls = ((edfio.BdfSignal, edfio.Bdf) if suffix == ".bdf"
+                         else (edfio.EdfSignal, edfio.Edf))
+    sig = [sig_cls(np.random.default_rng(0).standard_normal(6000), 1000.0, label="a",
+                   physical_dimension="uV")]
+    edf = file_cls(sig, data_record_duration=1.0)
+    full = tmp_path / f"full{suffix}"
+    edf.write(full)
+    (g,) = read_edf(full)
+    assert g.data.shape == (6000, 1)  # 6 s
+    raw = full.read_bytes()
+    cut = tmp_path / f"cut{suffix}"
+    cut.write_bytes(raw[:int(len(raw) * keep)])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        with pytest.raises(EMGFileError, match=rf"cut{suffix}: is truncated: its header "
+                                               r"declares 6 data records, the file holds \d"):
+            read_edf(cut)
+
+
 def _mat(path, emg: dict) -> None:
     io.savemat(path, {"emg": emg})
 
@@ -141,9 +164,9 @@ def test_bad_mat_arrays_and_rates_are_refused(tmp_path, emg, error):
 
 def test_valid_mat_reads_as_before(tmp_path):
     p = tmp_path / "T0.mat"
-    _mat(p, {"data": np.arange(100.0).reshape(50, 2), "labels": np.array(["a", "b"],
-                                                                         dtype=object),
-             "fs": 100.0, "spectrum": {"z": np.ones(50) * 1j}})
+    io.savemat(p, {"emg": {"data": np.arange(100.0).reshape(50, 2),
+                           "labels": np.array(["a", "b"], dtype=object), "fs": 100.0},
+                   "spectrum": np.ones(50) * 1j})
     (g,) = read_mat(p)  # a bare complex array elsewhere is skipped, as before
     assert g.fs == 100.0 and g.labels == ("a", "b") and g.data.shape == (50, 2)
 

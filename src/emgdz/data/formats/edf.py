@@ -8,6 +8,7 @@ Annotations are ignored; discontinuous (EDF+D) files are refused.
 
 from __future__ import annotations
 
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -16,6 +17,18 @@ from emgdz._core.errors import EMGFileError, require
 from emgdz.data.csvio import ReadLimits, check_size
 from emgdz.data.formats.base import Format
 from emgdz.data.signals import Signals
+
+
+def _declared_records(path: Path) -> int | None:
+    """The header's number of data records (bytes 236-244), None when unknown (-1)."""
+    with open(path, "rb") as fh:
+        fh.seek(236)
+        field = fh.read(8).decode("ascii", "replace").strip()
+    try:
+        n = int(field)
+    except ValueError:
+        return None  # edfio reports the garbled header
+    return n if n >= 0 else None
 
 
 def read_edf(path: str | Path) -> list[Signals]:
@@ -35,7 +48,8 @@ def read_edf(path: str | Path) -> list[Signals]:
     Raises
     ------
     EMGFileError
-        Missing, unreadable, discontinuous or signal-less file.
+        Missing, unreadable, discontinuous or signal-less file, one above the size limit,
+        or one holding fewer data records than its header declares (truncated).
     MissingExtraError
         ``edfio`` is not installed (the ``io`` extra).
     """
@@ -46,10 +60,18 @@ def read_edf(path: str | Path) -> list[Signals]:
     check_size(path, ReadLimits())
     reader = edfio.read_bdf if path.suffix.lower() == ".bdf" else edfio.read_edf
     try:
-        edf = reader(path)
+        declared = _declared_records(path)
+        with warnings.catch_warnings():  # edfio warns, then shortens a truncated file
+            warnings.filterwarnings("ignore", message=r"(?i).*(incomplete data record|"
+                                    r"header indicates)")
+            edf = reader(path)
     except Exception as exc:  # edfio raises ValueError/struct errors on a garbled header
         raise EMGFileError(path, f"cannot be read as {path.suffix[1:].upper()} ({exc})"
                            ) from None
+    if declared is not None and edf.num_data_records < declared:
+        raise EMGFileError(path, f"is truncated: its header declares {declared} data "
+                           f"records, the file holds {edf.num_data_records} (an incomplete "
+                           "copy or download?)")
     if not getattr(edf, "is_continuous", True):
         raise EMGFileError(path, "is a discontinuous EDF+D/BDF+D file; only continuous "
                            "recordings can be read")
