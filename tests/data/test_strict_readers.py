@@ -14,6 +14,7 @@ from typer.testing import CliRunner
 from emgdz._core.errors import EMGFileError
 from emgdz.cli.app import app
 from emgdz.data import load
+from emgdz.data.formats.bids import _read_json as read_bids_json
 from emgdz.data.formats.c3d import read_c3d
 from emgdz.data.formats.edf import read_edf
 from emgdz.data.formats.matlab import read_mat
@@ -190,6 +191,7 @@ def test_mat_fs_zero_is_one_line_in_data_check(tmp_path):
 @pytest.mark.parametrize(("name", "reader"), [
     ("big.sto", read_opensim), ("big.mot", read_opensim), ("big.edf", read_edf),
     ("big.bdf", read_edf), ("big.c3d", read_c3d), ("big.mat", read_mat),
+    ("sub-S1_emg.json", read_bids_json),
 ])
 def test_600_mb_inputs_are_refused_fast_with_the_size(tmp_path, name, reader):
     p = tmp_path / name
@@ -211,6 +213,34 @@ def test_deeply_nested_model_json_is_one_line(tmp_path):
     p.write_text(_deep())
     with pytest.raises(CheckpointError, match=r"model.json.*nested too deeply"):
         read_meta(p)
+
+
+def test_deeply_nested_bids_sidecar_is_one_line(tmp_path):
+    p = tmp_path / "sub-S1_emg.json"
+    p.write_text(_deep())
+    with pytest.raises(EMGFileError, match=r"sub-S1_emg.json: invalid JSON \(nested too "):
+        read_bids_json(p)
+
+
+@pytest.mark.parametrize("version", ["5", "7.3"])
+def test_truncated_mat_is_refused(tmp_path, version):
+    """A guard (scipy and h5py already fail on a cut file): one line naming the file."""
+    p = tmp_path / "T0.mat"
+    data = {"data": np.ones((5000, 2)), "labels": np.array(["a", "b"], dtype=object),
+            "fs": 100.0}
+    if version == "5":
+        _mat(p, data)
+    else:
+        h5py = pytest.importorskip("h5py")
+        with h5py.File(p, "w", userblock_size=512) as f:
+            f.create_dataset("x", data=np.ones((2, 5000)))
+        with open(p, "r+b") as fh:
+            fh.write(b"MATLAB 7.3 MAT-file".ljust(116))
+    raw = p.read_bytes()
+    p.write_bytes(raw[:len(raw) // 2])
+    with pytest.raises(EMGFileError, match=r"T0.mat: cannot be read as (a MATLAB file|"
+                                           r"MATLAB v7.3)"):
+        read_mat(p)
 
 
 def test_deeply_nested_subject_json_is_one_line(tmp_path):
