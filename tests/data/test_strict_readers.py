@@ -20,6 +20,7 @@ from emgdz.data.formats.edf import read_edf
 from emgdz.data.formats.matlab import read_mat
 from emgdz.data.formats.opensim import read_opensim
 from emgdz.data.mapping import parse_mapping
+from emgdz.data.signals import Signals
 from emgdz.models.checkpoint import CheckpointError, read_meta
 from tests.conftest import make_public_layout
 
@@ -161,6 +162,13 @@ def test_bad_mat_arrays_and_rates_are_refused(tmp_path, emg, error):
         warnings.simplefilter("error")  # no ComplexWarning: refused, not dropped
         with pytest.raises(EMGFileError, match=r"T0.mat: " + error):
             read_mat(p)
+
+
+@pytest.mark.parametrize("fs", [0.0, -1.0, np.inf, np.nan, np.float64(0.0)])
+def test_every_reader_s_rate_must_be_finite_and_positive(tmp_path, fs):
+    with pytest.raises(EMGFileError, match=r"rec.c3d: analog: sampling rate fs = \S+ Hz "
+                                           r"must be finite and > 0"):
+        Signals(tmp_path / "rec.c3d", ("a",), np.ones(10), fs=fs, group="analog")
 
 
 def test_valid_mat_reads_as_before(tmp_path):

@@ -153,7 +153,7 @@ class Signals:
             self.units = (None,) * len(self.labels)
         if self.fs is not None and not (np.isfinite(self.fs) and self.fs > 0):
             raise EMGFileError(self.path, f"{self.group or 'signals'}: sampling rate fs = "
-                               f"{self.fs!r} Hz must be finite and > 0")
+                               f"{float(self.fs):g} Hz must be finite and > 0")
         if self.time is not None:
             self.time = np.asarray(self.time, dtype=float).reshape(-1)
             if self.time.size != self.data.shape[0]:
