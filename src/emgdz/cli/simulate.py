@@ -36,10 +36,10 @@ def _check_out(out: Path, overwrite: bool) -> None:
     entries = sorted(p.name for p in out.iterdir() if not p.name.startswith("."))
     foreign = [n for n in entries if not ((out / n).is_dir() and re.fullmatch(r"S\d+", n))]
     if foreign:
-        raise ValueError(f"--out {out} holds {foreign[:3]}, which a simulated cohort does "
+        raise ValueError(f"--out ({out}) holds {foreign[:3]}, which a simulated cohort does "
                          "not (is it a subject or trial folder?); choose another folder")
     if entries and not overwrite:
-        raise ValueError(f"--out {out} is not empty; pass --overwrite to replace it")
+        raise ValueError(f"--out ({out}) is not empty; pass --overwrite to replace it")
 
 
 @app.command("cohort")
