@@ -33,7 +33,14 @@ from emgdz._core.io import atomic_write_text, check_output, remove_stale
 from emgdz._core.validation import check_option, filled, lookup
 from emgdz._core.workers import cores
 from emgdz.experiments import paper
-from emgdz.experiments.sweep import _OPEN_POOL, Job, SubmititOptions, load_arrays, process_pool
+from emgdz.experiments.sweep import (
+    _OPEN_POOL,
+    Job,
+    SubmititOptions,
+    check_executor,
+    load_arrays,
+    process_pool,
+)
 from emgdz.models.config import MODEL_NAMES
 from emgdz.plots import guarantee_online as gfigs
 from emgdz.runs import RunDir
@@ -319,6 +326,7 @@ def evaluate(kind: str = "all", config: EvalConfig = EvalConfig(), out: str | Pa
     exps = _experiments(kind)
     cfg = config.resolved()
     check_output(out, expect="dir", inputs=[cfg.data])
+    check_executor(cfg.executor, cfg.address)        # dask without a scheduler: no folder
     if cfg.data and any(e.checks_data for e in exps):
         # a bad file fails before any output
         _check_data(Path(cfg.data), filled("subjects", cfg.subjects))
@@ -339,6 +347,9 @@ def evaluate(kind: str = "all", config: EvalConfig = EvalConfig(), out: str | Pa
         log.info("evaluation %s finished in %.1f s: %s", kind, res["seconds"],
                  run.path / "report.md")
         run.finish()                                # the done marker, last
+    except BaseException as exc:
+        run.fail(exc)                               # never a folder like an unfinished run
+        raise
     finally:
         pool.close()
         run.close()
@@ -618,6 +629,9 @@ def run_robustness(config: RobustnessConfig | None = None, out: str | Path = "ru
         log.info("robustness study finished in %.1f s: %s", res["seconds"],
                  run.path / "report.md")
         run.finish()
+    except BaseException as exc:
+        run.fail(exc)                               # never a folder like an unfinished run
+        raise
     finally:
         run.close()
     return run.path

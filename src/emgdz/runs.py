@@ -21,6 +21,7 @@ import logging
 import os
 import platform
 import re
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -30,7 +31,9 @@ import emgdz.plots
 from emgdz import __version__
 from emgdz._core.io import (
     DONE,
+    FAILED,
     atomic_write_bytes,
+    atomic_write_text,
     check_output,
     fsync_dir,
     write_json,
@@ -167,6 +170,7 @@ class RunDir:
         self.path = Path(path)
         self.path.mkdir(parents=True, exist_ok=True)
         self._handler: logging.Handler | None = None
+        self._fresh = False             # made by create() for this run alone
 
     @classmethod
     def create(cls, root: str | Path, experiment: str, *, run_id: str | None = None,
@@ -227,13 +231,19 @@ class RunDir:
         else:
             path = parent / _slug(run_id)
             path.mkdir(exist_ok=True)
-            with contextlib.suppress(FileNotFoundError):
-                (path / DONE).unlink()
+            for marker in (DONE, FAILED):
+                with contextlib.suppress(FileNotFoundError):
+                    (path / marker).unlink()
         run = cls(path)
-        if config is not None:
-            write_yaml(run.path / "config.yaml", config)
-        write_json(run.path / "env.json", environment(seed))
-        run.start_log()
+        run._fresh = run_id is None
+        try:
+            if config is not None:
+                write_yaml(run.path / "config.yaml", config)
+            write_json(run.path / "env.json", environment(seed))
+            run.start_log()
+        except BaseException as exc:            # e.g. a full disk: never an unmarked run
+            run.fail(exc)
+            raise
         return run
 
     def finish(self) -> Path:
@@ -241,6 +251,42 @@ class RunDir:
         self.close()
         return write_json(self.path / DONE, {
             "finished": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")})
+
+    def fail(self, reason: str | BaseException) -> Path | None:
+        """Close the log and mark the run visibly failed: a ``failed`` marker holding the
+        one-line ``reason`` (:data:`emgdz._core.io.FAILED`), so a folder left by an error
+        never looks like an unfinished run. Best effort: when even the marker cannot be
+        written (a full disk), the folder is left as it is, without ``done``.
+
+        Parameters
+        ----------
+        reason : str or BaseException
+            Why the run failed (one line; whitespace is collapsed; an exception gives its
+            message, or its class name when it has none). On a full disk, where the
+            reason cannot be written, an empty marker is tried; a fresh folder of
+            :meth:`create` where even that fails is removed.
+
+        Returns
+        -------
+        pathlib.Path or None
+            The marker written, or ``None`` when none could be written.
+        """
+        self.close()
+        if isinstance(reason, BaseException):
+            reason = str(reason) or type(reason).__name__
+        line = " ".join(str(reason).split()) or "failed"
+        marker = self.path / FAILED
+        try:
+            return atomic_write_text(marker, line + "\n")
+        except OSError:
+            pass
+        try:                    # an empty file needs an inode, no data block
+            marker.touch()
+            return marker
+        except OSError:
+            if self._fresh:
+                shutil.rmtree(self.path, ignore_errors=True)
+            return None
 
     @property
     def complete(self) -> bool:
@@ -419,7 +465,9 @@ class RunDir:
     def __enter__(self) -> RunDir:
         return self
 
-    def __exit__(self, *exc) -> None:
+    def __exit__(self, exc_type, exc, tb) -> None:
+        if exc is not None and not self.complete:
+            self.fail(exc)
         self.close()
 
     def __repr__(self) -> str:

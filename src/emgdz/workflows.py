@@ -228,8 +228,10 @@ def train_subject(data, subject: str, spec: ThresholdSpec,
         The run folder and the metrics summary (``metrics.json``).
     """
 
-    check_output(options.out, expect="dir", inputs=[data])
+    _check_seed(options.seed)
+    check_output(options.out, expect="dir", inputs=[data, options.mapping])
     train, cal, test = _subject_split(data, subject, spec, options)
+    _check_same_fs(train)
     shift = _shift_trials(data, subject, spec, options, train, cal + test)
     over = dict(options.model_overrides or {})
     if options.R is not None:
@@ -246,14 +248,32 @@ def train_subject(data, subject: str, spec: ThresholdSpec,
               "threads": options.threads, "model": cfg, "threshold": spec.to_config()}
     run = RunDir.create(options.out, "train", config=config, seed=options.seed,
                         command="train", subject=subject, model=cfg.family)
-    try:
+    with run:                       # an error marks the folder failed (RunDir.fail)
         summary = _train_into(run, subject, cfg, (train, cal, test), spec, options,
                               shift=shift)
         log.info("run written to %s", run.path)
         run.finish()                                # the done marker, last
-    finally:
-        run.close()
     return run.path, summary
+
+
+#: The seeds every generator the training seeds accepts (numpy's legacy one: < 2**32).
+SEED_MAX = 2**32 - 1
+
+
+def _check_seed(seed) -> None:
+    """One-line ``ValueError`` naming ``--seed`` unless ``0 <= seed <= SEED_MAX``."""
+    if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or not (
+            0 <= seed <= SEED_MAX):
+        raise ValueError(f"--seed ({seed}) must be an integer in [0, {SEED_MAX}]")
+
+
+def _check_same_fs(trials: list) -> None:
+    """The training trials share one sampling rate (what :func:`train_model` requires),
+    checked before the run folder exists."""
+    fs = trials[0].fs if trials else None
+    for tr in trials:
+        if abs(tr.fs - fs) > 1e-9:
+            raise ValueError(f"trial {tr.name} has fs {tr.fs} Hz, expected {fs} Hz")
 
 
 def _subject_split(data, subject: str, spec: ThresholdSpec, options: TrainOptions
@@ -417,7 +437,7 @@ def predict_run(run, data, out, *, subject: str | None = None, protocol: str = "
         raise EMGFileError(run, "model.json is missing (not a train run, or one that was "
                            "interrupted before the model was saved)")
     require_complete(run)
-    check_output(out, expect="file", inputs=[data, *sorted(run.iterdir())])
+    check_output(out, expect="file", inputs=[data, mapping, *sorted(run.iterdir())])
     model = TrainedModel.load(run)
     cfg = json.loads((run / "model.json").read_text())
     subject = subject or cfg.get("info", {}).get("subject")

@@ -31,6 +31,8 @@ log = logging.getLogger("emgdz")
 
 #: The marker a run folder gets last, once everything in it is written.
 DONE = "done"
+#: The marker a run folder gets when it failed after it was created (its one-line reason).
+FAILED = "failed"
 
 
 def jsonable(obj: Any) -> Any:
@@ -88,8 +90,11 @@ def atomic_write_bytes(path: str | Path, data: bytes) -> Path:
     the umask), is written and fsynced, renamed over ``path``, and the folder is fsynced.
     """
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    except OSError as exc:
+        raise _named(exc, path) from None
     try:
         with os.fdopen(fd, "wb") as fh:
             if hasattr(os, "fchmod"):              # not on Windows
@@ -98,12 +103,22 @@ def atomic_write_bytes(path: str | Path, data: bytes) -> Path:
             fh.flush()
             os.fsync(fh.fileno())
         os.replace(tmp, path)
-    except BaseException:
-        with contextlib.suppress(FileNotFoundError):
+    except BaseException as exc:
+        with contextlib.suppress(OSError):
             os.unlink(tmp)
+        if isinstance(exc, OSError):
+            raise _named(exc, path) from None
         raise
     fsync_dir(path.parent)
     return path
+
+
+def _named(exc: OSError, path: Path) -> OSError:
+    """``exc`` as an ``OSError`` of the same class and errno naming ``path``, the file the
+    caller asked for (not the temp file beside it, nor none: ``os.write`` names no file)."""
+    if exc.errno is None:
+        return exc
+    return type(exc)(exc.errno, exc.strerror or os.strerror(exc.errno), str(path))
 
 
 def atomic_write_text(path: str | Path, text: str) -> Path:

@@ -121,12 +121,30 @@ def handle_errors(fn: Callable) -> Callable:
         except OSError as exc:            # missing, unreadable, full disk, a file for a folder
             if STATE["verbosity"] > 0:
                 raise
-            where = f"{exc.filename}: " if exc.filename else ""
-            fail(f"{where}{exc.strerror or exc}")
+            fail(os_error_line(exc))
         except MemoryError:
             fail("out of memory (a file or a setting too large for this machine)")
 
     return wrapper
+
+
+def os_error_line(exc: OSError) -> str:
+    """The one line of an ``OSError``: ``PATH: no space left on device`` (the file that
+    failed, the OS's reason in lower case), or the reason alone when no file is named.
+
+    Parameters
+    ----------
+    exc : OSError
+        The error (``ENOSPC``, ``EACCES``, ``EROFS``...).
+
+    Returns
+    -------
+    str
+    """
+    reason = exc.strerror or str(exc)
+    if exc.strerror and reason[:1].isupper() and not reason[1:2].isupper():
+        reason = reason[0].lower() + reason[1:]
+    return f"{exc.filename}: {reason}" if exc.filename else reason
 
 
 def echo_json(obj: Any) -> None:

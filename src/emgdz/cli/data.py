@@ -69,6 +69,6 @@ def convert(
     # lazy: the CLI parses its arguments before importing the library
     from emgdz.data import convert as convert_data
 
-    check_output(out, expect="dir", inputs=[src])      # never inside or onto the input
+    check_output(out, expect="dir", inputs=[src, mapping])  # never inside or onto an input
     path = convert_data(src, to, out, format=fmt, mapping=mapping, protocol=protocol)
     typer.echo(f"wrote {to} dataset to {path}")

@@ -30,6 +30,7 @@ def export(
     from emgdz.models.onnx_export import export_onnx, onnx_metadata
 
     check_option("--format", fmt, ["onnx"])
+    _check_run_and_out(run, out)
     model = TrainedModel.load(run)
     path = export_onnx(model, out, opset=opset)
     if json_out:
@@ -39,3 +40,22 @@ def export(
     else:
         typer.echo(f"wrote {path} ({model.config.family}; T_dz "
                    f"{', '.join(f'{t:.3f}' for t in model.t_dz)} N·m)")
+
+
+def _check_run_and_out(run: Path, out: Path) -> None:
+    """As ``predict`` does: the run must be complete (its ``done`` marker) and ``out`` a
+    file that is none of the run's files (``RUN/model.onnx`` is fine, ``RUN/model.json``
+    or the checkpoint is refused).
+
+    Parameters
+    ----------
+    run : Path
+        The train run's folder.
+    out : Path
+        The file to write.
+    """
+    # lazy: the CLI parses its arguments before importing the library
+    from emgdz._core.io import check_output, require_complete
+
+    require_complete(run)
+    check_output(out, expect="file", inputs=sorted(run.iterdir()), option="OUT")

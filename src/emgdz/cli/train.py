@@ -22,7 +22,8 @@ def train(
     protocol: str = typer.Option("MJ", "--protocol", help="Protocol folder of the trials."),
     fmt: str = typer.Option("auto", "--format", help=FORMAT_HELP),
     mapping: Path = typer.Option(None, "--mapping", help="Mapping file (YAML) for --data."),
-    seed: int = typer.Option(0, "--seed", min=0, help="Random seed (recorded in env.json)."),
+    seed: int = typer.Option(0, "--seed", min=0, max=2**32 - 1,
+                             help="Random seed (recorded in env.json)."),
     threads: int = typer.Option(1, "--threads", min=0, max=256, metavar="N",
                                 help="torch threads for this process. Default 1: one thread "
                                      "per process, measured faster than torch's default for "

@@ -67,7 +67,7 @@ import pandas as pd
 import emgdz.sim
 from emgdz import __version__
 from emgdz._core.validation import check_option, filled
-from emgdz.experiments.sweep import EXECUTORS, Job, run_jobs
+from emgdz.experiments.sweep import EXECUTORS, Job, check_executor, run_jobs
 from emgdz.experiments.validate import frozen_human
 from emgdz.metrics import clopper_pearson
 from emgdz.plots.robustness import driver_heatmap, outcome_distributions
@@ -223,6 +223,7 @@ class RobustnessConfig:
             check_option("tasks", t, list(TEST_TASKS))
         check_option("method", r.method, ["sobol", "lhs"])
         check_option("executor", r.executor, list(EXECUTORS))
+        check_executor(r.executor, r.address)           # dask needs its scheduler
         return r
 
     def key(self) -> str:

@@ -477,6 +477,28 @@ def run_jobs(fn: Callable[[Job, dict], dict], jobs: Sequence[Job], root: str | P
         bar.close()
     return [results[j.key] for j in jobs]
 
+def check_executor(executor, address: str | None = None) -> None:
+    """Refuse, before any output, an executor :func:`run_jobs` would refuse later: a name
+    not in :data:`EXECUTORS` (or an object without ``submit``), or ``dask`` without the
+    address of a scheduler.
+
+    Parameters
+    ----------
+    executor : str or object
+        The executor's name or a futures-style executor.
+    address : str, optional
+        The dask scheduler's address.
+
+    Raises
+    ------
+    ValueError
+        One line naming the setting.
+    """
+    _check_executor(executor)
+    if executor == "dask" and not address:
+        raise ValueError("--executor dask needs --address tcp://HOST:PORT of a scheduler")
+
+
 def _check_executor(executor) -> None:
     """Refuse an executor that is neither a name of :data:`EXECUTORS` nor an object with
     ``submit(fn, *args)``."""
@@ -693,5 +715,6 @@ def _run_dask(fn, tasks, contexts, root, finished, keys, load, address) -> None:
             finished(f.result())
 
 
-__all__ = ["EXECUTORS", "PRELOAD", "Job", "Shared", "SubmititOptions", "input_key",
+__all__ = ["EXECUTORS", "PRELOAD", "Job", "Shared", "SubmititOptions", "check_executor",
+           "input_key",
            "load_arrays", "load_done", "process_pool", "run_jobs", "submitit_executor"]
