@@ -242,8 +242,10 @@ def test_full_disk(case: Full, cohort, trained, tmp_path, monkeypatch):
     if out.is_dir():
         assert not _unmarked_runs(out), _tree(out)
         assert not list(out.rglob(DONE)), _tree(out)
-    leftovers = [k for k in _tree(tmp_path) if k not in before and k.endswith(".tmp")]
-    assert not leftovers, leftovers
+    rel = str(out.relative_to(tmp_path))
+    leftovers = [k for k in _tree(tmp_path) if k not in before
+                 and not (k == rel or k.startswith(rel + "/"))]
+    assert not leftovers, leftovers                 # no temp files or folders beside it
     for k in ("data/", "run/"):            # the inputs are untouched
         assert {p: h for p, h in before.items() if p.startswith(k)} == {
             p: h for p, h in _tree(tmp_path).items() if p.startswith(k)}
