@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
+from emgdz._core.io import DONE
 from emgdz.control import DeadZone
 from emgdz.models import MODEL_NAMES, model_config, train_model
 from emgdz.models.windows import make_inputs
@@ -67,6 +68,9 @@ def test_cli_export(tmp_path):
     m = train_model(synthetic_trials()[:2], model=model_config("mvlr", **FAST))
     m.save(tmp_path / "run")
     runner = CliRunner()
+    res = runner.invoke(app, ["export", "--run", str(tmp_path / "run"), str(tmp_path / "m.onnx")])
+    assert res.exit_code == 1 and "no 'done' marker" in res.stderr   # predict refuses it too
+    (tmp_path / "run" / DONE).write_text("{}\n")                     # a complete run
     res = runner.invoke(app, ["export", "--run", str(tmp_path / "run"), "--format", "onnx",
                               str(tmp_path / "m.onnx"), "--json"])
     assert res.exit_code == 0, res.output

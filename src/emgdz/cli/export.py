@@ -45,7 +45,8 @@ def export(
 def _check_run_and_out(run: Path, out: Path) -> None:
     """As ``predict`` does: the run must be complete (its ``done`` marker) and ``out`` a
     file that is none of the run's files (``RUN/model.onnx`` is fine, ``RUN/model.json``
-    or the checkpoint is refused).
+    or the checkpoint is refused). A folder without ``model.json`` is left to
+    :meth:`~emgdz.models.TrainedModel.load`, whose message names what is missing.
 
     Parameters
     ----------
@@ -57,5 +58,7 @@ def _check_run_and_out(run: Path, out: Path) -> None:
     # lazy: the CLI parses its arguments before importing the library
     from emgdz._core.io import check_output, require_complete
 
+    if not (run / "model.json").is_file():
+        return              # not a run folder: TrainedModel.load names what is missing
     require_complete(run)
     check_output(out, expect="file", inputs=sorted(run.iterdir()), option="OUT")
