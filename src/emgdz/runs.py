@@ -7,7 +7,8 @@ then an fsync of the folder; files get the mode the umask gives (0644 under umas
 A run folder is created with ``mkdir`` (never shared: a collision retries with a suffix)
 and gets a ``done`` marker last; :func:`emgdz._core.io.require_complete` refuses a run
 without it. An error after the folder is made (bad data found late, a full disk, an
-interrupt) leaves a ``failed`` marker with its one-line reason instead (:meth:`RunDir.fail`). The write mechanics are in :mod:`emgdz._core.io`.
+interrupt) leaves a ``failed`` marker with its one-line reason instead (:meth:`RunDir.fail`).
+The write mechanics are in :mod:`emgdz._core.io`.
 """
 
 from __future__ import annotations
