@@ -39,6 +39,7 @@ from emgdz.experiments.sweep import (
     EXECUTORS,
     Job,
     SubmititOptions,
+    check_executor,
     load_arrays,
     process_pool,
 )
@@ -347,6 +348,7 @@ def evaluate(kind: str = "all", config: EvalConfig = EvalConfig(), out: str | Pa
     exps = _experiments(kind)
     cfg = config.resolved()
     check_output(out, expect="dir", inputs=[cfg.data])
+    check_executor(cfg.executor, cfg.address)        # dask without a scheduler: no folder
     if cfg.data and any(e.checks_data for e in exps):
         # a bad file fails before any output
         _check_data(Path(cfg.data), filled("subjects", cfg.subjects))
@@ -367,6 +369,9 @@ def evaluate(kind: str = "all", config: EvalConfig = EvalConfig(), out: str | Pa
         log.info("evaluation %s finished in %.1f s: %s", kind, res["seconds"],
                  run.path / "report.md")
         run.finish()                                # the done marker, last
+    except BaseException as exc:
+        run.fail(exc)                               # never a folder like an unfinished run
+        raise
     finally:
         pool.close()
         run.close()
@@ -646,6 +651,9 @@ def run_robustness(config: RobustnessConfig | None = None, out: str | Path = "ru
         log.info("robustness study finished in %.1f s: %s", res["seconds"],
                  run.path / "report.md")
         run.finish()
+    except BaseException as exc:
+        run.fail(exc)                               # never a folder like an unfinished run
+        raise
     finally:
         run.close()
     return run.path

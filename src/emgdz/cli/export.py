@@ -31,6 +31,7 @@ def export(
 
     check_option("--format", fmt, ["onnx"])
     check_opset(opset, "--opset")
+    _check_run_and_out(run, out)
     model = TrainedModel.load(run)
     path = export_onnx(model, out, opset=opset)
     if json_out:
@@ -40,3 +41,25 @@ def export(
     else:
         typer.echo(f"wrote {path} ({model.config.family}; T_dz "
                    f"{', '.join(f'{t:.3f}' for t in model.t_dz)} N·m)")
+
+
+def _check_run_and_out(run: Path, out: Path) -> None:
+    """As ``predict`` does: the run must be complete (its ``done`` marker) and ``out`` a
+    file that is none of the run's files (``RUN/model.onnx`` is fine, ``RUN/model.json``
+    or the checkpoint is refused). A folder without ``model.json`` is left to
+    :meth:`~emgdz.models.TrainedModel.load`, whose message names what is missing.
+
+    Parameters
+    ----------
+    run : Path
+        The train run's folder.
+    out : Path
+        The file to write.
+    """
+    # lazy: the CLI parses its arguments before importing the library
+    from emgdz._core.io import check_output, require_complete
+
+    if not (run / "model.json").is_file():
+        return              # not a run folder: TrainedModel.load names what is missing
+    require_complete(run)
+    check_output(out, expect="file", inputs=sorted(run.iterdir()), option="OUT")
