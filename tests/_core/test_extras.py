@@ -39,6 +39,7 @@ def test_cli_missing_extra_is_one_line(args, module, extra, monkeypatch, tmp_pat
 
         train_model(synthetic_trials()[:2], model=model_config("mvlr", max_epochs=2)).save(
             tmp_path / "run")
+        (tmp_path / "run" / "done").write_text("ok\n")      # a finished run (export checks)
         args = ["export", "--run", str(tmp_path / "run"), str(tmp_path / "out.onnx")]
     res = CliRunner().invoke(app, args)
     assert res.exit_code == 1
