@@ -30,30 +30,12 @@ from emgdz.cli.app import app
 from emgdz.data import EMGFileError, load_quesada
 from emgdz.data.csvio import ReadLimits, read_numeric_csv
 from emgdz.runs import RunDir
-from tests.conftest import simulate_cli
 
 runner = CliRunner()
 T0 = Path("S1") / "MJ" / "T0"
 
 
 # ----------------------------------------------------------------------------- fixtures
-@pytest.fixture(scope="module")
-def cohort(tmp_path_factory) -> Path:
-    root = tmp_path_factory.mktemp("faults") / "cohort"
-    simulate_cli(root, "--subjects", "1", "--trials", "4", "--duration", "2", "--seed", "1",
-                 "--jobs", "1")
-    return root
-
-
-@pytest.fixture(scope="module")
-def trained(cohort, tmp_path_factory) -> Path:
-    from emgdz.workflows import train_run
-
-    run, _ = train_run(cohort, "S1", model="mvlr", n_train=3,
-                       out=tmp_path_factory.mktemp("runs"))
-    return run
-
-
 @dataclass
 class Ctx:
     tmp: Path

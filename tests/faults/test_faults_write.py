@@ -31,26 +31,8 @@ from emgdz._core.io import DONE, FAILED
 from emgdz.cli.app import app
 from emgdz.cli.common import handle_errors, os_error_line
 from emgdz.runs import RunDir
-from tests.conftest import simulate_cli
 
 runner = CliRunner()
-
-
-@pytest.fixture(scope="module")
-def cohort(tmp_path_factory) -> Path:
-    root = tmp_path_factory.mktemp("write26") / "cohort"
-    simulate_cli(root, "--subjects", "1", "--trials", "4", "--duration", "2", "--seed", "1",
-                 "--jobs", "1")
-    return root
-
-
-@pytest.fixture(scope="module")
-def trained(cohort, tmp_path_factory) -> Path:
-    from emgdz.workflows import train_run
-
-    run, _ = train_run(cohort, "S1", model="mvlr", n_train=3,
-                       out=tmp_path_factory.mktemp("runs"))
-    return Path(run)
 
 
 def _tree(root: Path) -> dict[str, str]:
