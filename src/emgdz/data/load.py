@@ -25,9 +25,9 @@ import tempfile
 from collections.abc import Sequence
 from pathlib import Path
 
+import emgdz.data.formats as formats
 from emgdz._core.errors import EMGFileError
 from emgdz._core.validation import check_option
-from emgdz.data import formats
 from emgdz.data.formats.base import Format, LoadRequest, truncated
 from emgdz.data.mapping import Mapping, load_mapping
 from emgdz.data.schema import Dataset, Subject

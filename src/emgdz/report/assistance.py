@@ -18,23 +18,16 @@ from emgdz.report.markdown import (
     Section,
     cond_label,
     fig_ref,
+    fmt_count,
     fmt_num,
     fmt_pct,
+    fmt_share,
     md_table,
     numeric_holds,
     tested_counts,
     tests_claim,
     yes_no,
 )
-
-
-def _pct(x: float) -> str:
-    return f"{100 * x:.1f} %"
-
-
-def _frac(k: int, n: int) -> str:
-    return f"{k}/{n}"
-
 
 _ASSIST_COLS = {"isj": "ISJ (m²/s⁵)", "ldlj": "LDLJ", "activation": "activation (1 = TR peak)",
                 "cocontraction": "co-contraction c", "tau_h_abs_shoulder":
@@ -217,8 +210,9 @@ def online_given(d: pd.DataFrame, joint: str) -> dict:
     tp = trial_precision(d[f"precision_{joint}"], P_B_STAR)
     n = tp["precision_trials"]
     prec = d[f"precision_{joint}"]
-    return {"P(M_a) ≥ 0.89, tested": _frac(kt, nt), "vacuous": _frac(int(vac.sum()), len(d)),
-            "assisted": _pct(d[f"assisted_frac_{joint}"].mean()),
+    return {"P(M_a) ≥ 0.89, tested": fmt_count(kt, nt),
+            "vacuous": fmt_count(int(vac.sum()), len(d)),
+            "assisted": fmt_share(d[f"assisted_frac_{joint}"].mean()),
             "precision": fmt_num(float(prec.mean()) if prec.notna().any() else float("nan")),
             "trials precision ≥ 0.89 (95 % CI)":
                 f"{tp['precise_trials']}/{n} ({fmt_num(tp['precise_trials_ci_lo'])}–"
@@ -258,11 +252,11 @@ def online_section(res: dict) -> list[str]:
                 "condition": c.upper(), "joint": j, "trials": len(d),
                 "L_B* (N·m)": d[f"l_b_star_{j}"].mean(),
                 "online L_test (N·m)": d[f"online_l_test_{j}"].mean(),
-                "online L_test ≤ L_B*": _frac(int(d[f"online_bound_holds_{j}"].sum()), len(d)),
+                "online L_test ≤ L_B*": fmt_count(int(d[f"online_bound_holds_{j}"].sum()), len(d)),
                 "P(M_a)": d[f"p_ma_{j}"].mean(),
-                "P(M_a) ≥ 0.89": _frac(int((d[f"p_ma_{j}"] >= P_B_STAR).sum()), len(d)),
+                "P(M_a) ≥ 0.89": fmt_count(int((d[f"p_ma_{j}"] >= P_B_STAR).sum()), len(d)),
                 "P(R_a)": d[f"p_ra_{j}"].mean(), "P(E_a)": d[f"p_ea_{j}"].mean(),
-                "τ_r = 0": _pct(d[f"frac_zero_{j}"].mean()),
+                "τ_r = 0": fmt_share(d[f"frac_zero_{j}"].mean()),
                 "mean |τ_r| (N·m)": d[f"mean_abs_tau_r_{j}"].mean(),
                 "|τ_r|/|τ_h| matched": d[f"matched_ratio_{j}"].mean(),
                 "PCI (N·m)": d[f"pci_{j}"].mean(), **online_given(d, j)})
@@ -283,11 +277,11 @@ def online_section(res: dict) -> list[str]:
                             "model trained on": label, "condition": c.upper(), "joint": j,
                             "L_B* (N·m)": d[f"l_b_star_{j}"].mean(),
                             "online L_test (N·m)": d[f"online_l_test_{j}"].mean(),
-                            "online L_test ≤ L_B*": _frac(
+                            "online L_test ≤ L_B*": fmt_count(
                                 int(d[f"online_bound_holds_{j}"].sum()), len(d)),
-                            "P(M_a) ≥ 0.89": _frac(int((d[f"p_ma_{j}"] >= P_B_STAR).sum()),
+                            "P(M_a) ≥ 0.89": fmt_count(int((d[f"p_ma_{j}"] >= P_B_STAR).sum()),
                                                    len(d)),
-                            "τ_r = 0": _pct(d[f"frac_zero_{j}"].mean()),
+                            "τ_r = 0": fmt_share(d[f"frac_zero_{j}"].mean()),
                             **online_given(d, j)})
         comp = ["The same loop with a model trained on zero-phase envelopes (the paper's "
                 "offline features; the pipeline still computes causal ones, so its L_B* "

@@ -23,6 +23,7 @@ from emgdz.report.markdown import (
     fmt_count,
     fmt_duration,
     fmt_num,
+    fmt_share,
     holds_text,
     md_table,
     numeric_holds,
@@ -33,14 +34,6 @@ from emgdz.report.markdown import (
 )
 
 JOINT_NAME = {"shoulder_elv": "shoulder", "elbow_flexion": "elbow"}
-
-
-def _pct(x: float) -> str:
-    return f"{100 * x:.1f} %"
-
-
-def _frac(k: int, n: int) -> str:
-    return f"{k}/{n}"
 
 
 def headline(res: dict) -> list[str]:
@@ -79,19 +72,19 @@ def headline(res: dict) -> list[str]:
                         f"{np.nanmean(d.precision_dza):.2f}" if "precision_dza" in d
                         and d.precision_dza.notna().any() else "")
                 parts.append(f"the {JOINT_NAME[joint]} receives assistance (τ_r ≠ 0) on "
-                             f"{_pct(1 - d.frac_zero_dza.mean())} of samples (mean |τ_r| "
+                             f"{fmt_share(1 - d.frac_zero_dza.mean())} of samples (mean |τ_r| "
                              f"{d.mean_abs_tau_r_dza.mean():.2f} N·m, PCI "
                              f"{d.pci_dza.mean():.2f} N·m{prec})")
         count = (holds_text(test.guarantee_holds, vacuous(test), "cases")
-                 if "vacuous_dza" in test else f"{_frac(n_ok, n)} cases")
+                 if "vacuous_dza" in test else f"{fmt_count(n_ok, n)} cases")
         out.append(f"- Offline ({env} features): P(M_a) ≥ {P_B_STAR:.2f} in {count} "
                    f"(subject × model × joint); minimum P(M_a) {_envelope_minima(res, env)}; "
-                   f"L_test ≤ L_B* in {_frac(int(test.bound_holds.sum()), n)}; "
+                   f"L_test ≤ L_B* in {fmt_count(int(test.bound_holds.sum()), n)}; "
                    + "; ".join(parts) + ".")
         if "diag_zero_mean" in test:
             fails = premise_failures(test)
             out.append("- Theorem 1's premises in these errors: " + "; ".join(
-                f"{name}: holds in {_frac(k, n)}" for name, k in fails.items()) + ".")
+                f"{name}: holds in {fmt_count(k, n)}" for name, k in fails.items()) + ".")
     if "assistance_flat" in res:
         df = res["assistance_flat"]
         d = df[df.condition == "dza"]
@@ -108,8 +101,8 @@ def headline(res: dict) -> list[str]:
                 f"{P_B_STAR:.2f}: shoulder {pma['shoulder']}; elbow {pma['elbow']}; "
                 f"the online error stayed under the offline bound in "
                 f"{held['shoulder']}/{n} and {held['elbow']}/{n}; assistance on "
-                f"{_pct(1 - d.frac_zero_shoulder.mean())} (shoulder) and "
-                f"{_pct(1 - d.frac_zero_elbow.mean())} (elbow) of samples{prec}.")
+                f"{fmt_share(1 - d.frac_zero_shoulder.mean())} (shoulder) and "
+                f"{fmt_share(1 - d.frac_zero_elbow.mean())} (elbow) of samples{prec}.")
     if len(out) == 2:
         return []
     return out + [""]
@@ -141,7 +134,7 @@ def _online_count(d: pd.DataFrame, joint: str) -> str:
     as holding (:func:`~emgdz.report.markdown.holds_text`; ``k/n`` for older rows)."""
     ok = d[f"p_ma_{joint}"] >= P_B_STAR
     if f"vacuous_{joint}" not in d:
-        return _frac(int(ok.sum()), len(d))
+        return fmt_count(int(ok.sum()), len(d))
     return holds_text(ok, d[f"vacuous_{joint}"].astype(bool))
 
 
@@ -151,7 +144,7 @@ def _tested_cells(d: pd.DataFrame) -> dict:
     if "vacuous_dza" not in d:
         return {}
     _, _, kt, nt = tested_counts(d.p_ma_dza >= P_B_STAR, vacuous(d))
-    return {"P(M_a) ≥ 0.89, tested": _frac(kt, nt)}
+    return {"P(M_a) ≥ 0.89, tested": fmt_count(kt, nt)}
 
 
 def _envelope_minima(res: dict, primary: str) -> str:
@@ -220,11 +213,11 @@ def envelope_section(res: dict) -> list[str]:
                 rows.append({
                     "split": "held-out random tracking" if split == "test" else "unseen tasks",
                     "features": env, "joint": JOINT_NAME[joint],
-                    "L_test ≤ L_B*": _frac(int(d.bound_holds.sum()), len(d)),
-                    "P(M_a) ≥ 0.89": _frac(int(d.guarantee_holds.sum()), len(d)),
+                    "L_test ≤ L_B*": fmt_count(int(d.bound_holds.sum()), len(d)),
+                    "P(M_a) ≥ 0.89": fmt_count(int(d.guarantee_holds.sum()), len(d)),
                     "mean L_B* (N·m)": d.l_b_star.mean(), "mean L_test (N·m)": d.l_test.mean(),
                     "min P(M_a)": d.p_ma_dza.min(),
-                    "τ_r = 0": _pct(d.frac_zero_dza.mean()),
+                    "τ_r = 0": fmt_share(d.frac_zero_dza.mean()),
                     "PCI (N·m)": d.pci_dza.mean(), "delay (s)": d.delay_s.median(),
                     **_tested_cells(d), **_given_cells(d)})
     t = pd.DataFrame(rows)
@@ -279,9 +272,9 @@ def premises_section(res: dict) -> list[str]:
     t = pd.DataFrame({
         "model": g.model.map(MODEL_LABEL), "joint": g.joint.map(JOINT_NAME),
         "mean error (N·m)": g["mean"],
-        "CI ∋ 0": [_frac(int(a), int(b)) for a, b in zip(g.zero_mean, g.n, strict=True)],
+        "CI ∋ 0": [fmt_count(int(a), int(b)) for a, b in zip(g.zero_mean, g.n, strict=True)],
         "skew": g["skew"], "excess kurtosis": g["kurt"],
-        "Gaussian (thinned DP test)": [_frac(int(a), int(b))
+        "Gaussian (thinned DP test)": [fmt_count(int(a), int(b))
                                        for a, b in zip(g.gaussian, g.tested, strict=True)],
         "lag-1 ACF": g.lag1, "ACF first zero (s)": g.zero_s,
         "n_eff / n": [f"{a:.0f}/{b:.0f}" for a, b in zip(g.n_eff, g.n_test, strict=True)],
@@ -297,11 +290,11 @@ def premises_section(res: dict) -> list[str]:
            "the effective sample size by Geyer's initial monotone sequence estimator. "
            "`figures/error_diagnostics` shows the ACF, a QQ plot and the histogram with the "
            "fitted Gaussian.", "", md_table(t), "",
-           f"**Which premises hold**: zero-mean in {_frac(f['zero-mean'], n)} cases, "
-           f"Gaussian in {_frac(f['Gaussian'], n)} (tested in "
+           f"**Which premises hold**: zero-mean in {fmt_count(f['zero-mean'], n)} cases, "
+           f"Gaussian in {fmt_count(f['Gaussian'], n)} (tested in "
            f"{int(test.diag_gaussian.notna().sum())}; too few independent samples for the "
            f"others), independent samples in "
-           f"{_frac(f['independent samples'], n)} (median lag-1 autocorrelation "
+           f"{fmt_count(f['independent samples'], n)} (median lag-1 autocorrelation "
            f"{test.diag_acf_lag1.median():.3f}; median n_eff "
            f"{test.diag_n_eff.median():.0f} of {test.n_test.median():.0f} samples). With "
            f"the training set's n_eff in place of n, L_B* would be {ratio:.1f}× larger "
@@ -317,7 +310,7 @@ def premises_section(res: dict) -> list[str]:
                                         holds=("guarantee_holds", "sum"))
         out += ["On unseen tasks the errors are biased: " + "; ".join(
             f"{t.upper()} mean error {r['mean']:+.2f} N·m, interval ∋ 0 in "
-            f"{_frac(int(r.zero_mean), int(r.n))}" for t, r in u.iterrows()) + ". A "
+            f"{fmt_count(int(r.zero_mean), int(r.n))}" for t, r in u.iterrows()) + ". A "
                 "positive mean where τ_h is mostly positive (lifting against gravity) is an "
                 "underestimate, and the matched event counts underestimates as matched: "
                 "P(M_a) can hold on these tasks while the zero-mean premise fails.", ""]
@@ -447,7 +440,7 @@ def _given_cells(d: pd.DataFrame, cond: str = "dza") -> dict:
         return {}
     c = cond.upper()
     prec = d[f"precision_{cond}"]
-    return {f"assisted, {c}": _pct(d[f"assisted_frac_{cond}"].mean()),
+    return {f"assisted, {c}": fmt_share(d[f"assisted_frac_{cond}"].mean()),
             f"precision, {c}": fmt_num(float(np.nanmean(prec)) if prec.notna().any()
                                        else float("nan")),
             f"wrong torque, {c} (N·m)": fmt_num(d[f"wrong_torque_{cond}"].mean(), 3),
@@ -593,7 +586,7 @@ def _detail(test) -> list[str]:
         "P(M_a), DZA": d.p_ma_dza.map(fmt_num), "PCI, DA (N·m)": d.pci_da.map(fmt_num),
         "PCI, DZA (N·m)": d.pci_dza.map(fmt_num)})
     if "assisted_frac_dza" in d:
-        rows["assisted, DZA"] = d.assisted_frac_dza.map(_pct)
+        rows["assisted, DZA"] = d.assisted_frac_dza.map(fmt_share)
         rows["precision, DZA"] = d.precision_dza.map(fmt_num)
         rows["precision per trial, DZA (min / median)"] = [
             f"{fmt_num(a)} / {fmt_num(b)}" for a, b in

@@ -134,6 +134,21 @@ def fmt_pct(v: float) -> str:
     return f"{v:+.1f} %"
 
 
+def fmt_share(x: float) -> str:
+    """A fraction as an unsigned percentage, ``12.3 %``.
+
+    Parameters
+    ----------
+    x : float
+        A fraction in [0, 1].
+
+    Returns
+    -------
+    str
+    """
+    return f"{100 * x:.1f} %"
+
+
 def fmt_duration(seconds: float) -> str:
     """``12.3 s`` or ``3 min 05 s``.
 
@@ -358,6 +373,6 @@ def cond_label(c: str) -> str:
 
 
 __all__ = ["JOINTS", "JOINT_LABEL", "PASS_RULE", "TOLERANCE", "VACUOUS_NOTE", "Claim",
-           "Report", "Section", "cond_label", "fig_ref", "fmt_count", "fmt_duration", "fmt_num",
-           "fmt_pct", "holds_text", "md_table", "numeric_holds", "tested_counts",
-           "tested_verdict", "tests_claim", "within_tolerance", "yes_no"]
+           "Report", "Section", "cond_label", "fig_ref", "fmt_count", "fmt_duration",
+           "fmt_num", "fmt_pct", "fmt_share", "holds_text", "md_table", "numeric_holds",
+           "tested_counts", "tested_verdict", "tests_claim", "within_tolerance", "yes_no"]
