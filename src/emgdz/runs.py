@@ -42,7 +42,7 @@ from emgdz._core.io import (
     write_table,
     write_yaml,
 )
-from emgdz.plots.style import render
+from emgdz.plots.style import render_all
 
 log = logging.getLogger("emgdz")
 
@@ -105,7 +105,7 @@ def _sha256(path: Path) -> str:
 
 def render_figure(folder, name: str, draw, args=(), kwargs=None) -> None:
     """Draw ``draw(*args, **kwargs)`` and write ``<folder>/figures/<name>.png`` (300 dpi)
-    and ``.pdf`` atomically (:func:`emgdz.plots.style.render`); used by
+    and ``.pdf`` atomically (:func:`emgdz.plots.style.render_all`: laid out once); used by
     :meth:`RunDir.figures`, in this process or in a worker.
 
     Parameters
@@ -125,10 +125,11 @@ def render_figure(folder, name: str, draw, args=(), kwargs=None) -> None:
 
     fig = draw(*args, **(kwargs or {}))
     try:
-        for ext in ("png", "pdf"):
+        exts = ("png", "pdf")
+        for ext, data in zip(exts, render_all(fig, exts), strict=True):
             path = Path(folder) / "figures" / f"{name}.{ext}"
             path.parent.mkdir(parents=True, exist_ok=True)
-            atomic_write_bytes(path, render(fig, ext))
+            atomic_write_bytes(path, data)
     finally:
         plt.close(fig)
 
@@ -347,7 +348,7 @@ class RunDir:
 
     def save_figure(self, fig, name: str) -> list[Path]:
         """Save a matplotlib figure as ``figures/<name>.pdf`` (vector) and ``.png`` (300 dpi,
-        :func:`emgdz.plots.style.render`).
+        :func:`emgdz.plots.style.render_all`).
 
         Parameters
         ----------
@@ -362,8 +363,9 @@ class RunDir:
             The PNG and the PDF.
         """
 
-        return [atomic_write_bytes(self.file(f"figures/{name}.{ext}"), render(fig, ext))
-                for ext in ("png", "pdf")]
+        exts = ("png", "pdf")
+        return [atomic_write_bytes(self.file(f"figures/{name}.{ext}"), data)
+                for ext, data in zip(exts, render_all(fig, exts), strict=True)]
 
     def figure(self, name: str, draw, *args, **kwargs) -> bool:
         """Save ``draw(*args, **kwargs)`` as :meth:`save_figure` does, unless this run

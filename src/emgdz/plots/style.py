@@ -254,8 +254,64 @@ def render(fig, fmt: str) -> bytes:
     """
     buf = io.BytesIO()
     fig.savefig(buf, format=fmt, dpi=PNG_DPI if fmt == "png" else "figure",
-                bbox_inches="tight", pad_inches=0.02)
+                bbox_inches="tight", pad_inches=PAD_INCHES)
     return buf.getvalue()
+
+
+#: Padding around the tight bounding box of a saved figure (inches).
+PAD_INCHES = 0.02
+
+
+def render_all(fig, fmts=("png", "pdf")) -> list[bytes]:
+    """The figure in each format of ``fmts`` (as :func:`render`), laid out once.
+
+    ``Figure.savefig`` with ``bbox_inches="tight"`` and constrained layout runs the layout
+    in a full draw without output before every file, then measures the tight box: for a
+    PNG and a PDF, two layout draws for two real ones (half of the drawing time measured
+    on the figures of ``emgdz evaluate --quick``). Here the layout runs once
+    (``Figure.draw_without_rendering``) and the tight box is measured once, both at the
+    PNG's dpi, and each format is printed with that box and the layout kept: the PNG is
+    the one :func:`render` writes; the PDF's layout is the PNG's (the PDF's own, measured
+    at 72 dpi, differs by a fraction of a point). A figure with an axes locator
+    (inset axes: the box then depends on the renderer) is rendered by :func:`render`.
+
+    Parameters
+    ----------
+    fig : Figure
+        The figure.
+    fmts : sequence of str
+        Formats (``"png"`` at :data:`PNG_DPI`, ``"pdf"``, or any ``Figure.savefig`` writes).
+
+    Returns
+    -------
+    list of bytes
+        One per format, in order.
+    """
+    if (len(fmts) < 2 or not hasattr(fig, "_layout_engine")
+            or any(ax.get_axes_locator() is not None for ax in fig.axes)):
+        return [render(fig, fmt) for fmt in fmts]
+    dpi = fig.dpi
+    fig.dpi = PNG_DPI                   # the layout and box of the PNG, as savefig gets them
+    try:
+        fig.draw_without_rendering()                    # the (constrained) layout, once
+        box = fig.get_tightbbox(fig.canvas.get_renderer()).padded(PAD_INCHES)
+    finally:
+        fig.dpi = dpi
+    engine = fig.get_layout_engine()
+    # no engine at all, so that savefig keeps the positions just computed without its
+    # layout draw (set_layout_engine("none") leaves a placeholder engine, which savefig
+    # still lays out for); matplotlib's private attribute, checked above
+    fig._layout_engine = None
+    try:
+        out = []
+        for fmt in fmts:
+            buf = io.BytesIO()
+            fig.savefig(buf, format=fmt, dpi=PNG_DPI if fmt == "png" else "figure",
+                        bbox_inches=box)
+            out.append(buf.getvalue())
+        return out
+    finally:
+        fig._layout_engine = engine
 
 
 def save(fig, stem: str | Path) -> list[Path]:
@@ -275,10 +331,11 @@ def save(fig, stem: str | Path) -> list[Path]:
     """
 
     stem = Path(stem)
-    return [atomic_write_bytes(stem.with_name(f"{stem.name}.{fmt}"), render(fig, fmt))
-            for fmt in ("pdf", "png")]
+    fmts = ("pdf", "png")
+    return [atomic_write_bytes(stem.with_name(f"{stem.name}.{fmt}"), data)
+            for fmt, data in zip(fmts, render_all(fig, fmts), strict=True)]
 
 
 __all__ = ["CONDITION_COLOR", "COLUMN_WIDTH", "JOINT_TITLE", "MODEL_LABEL", "OKABE_ITO",
-           "PAGE_WIDTH", "PNG_DPI", "figure", "legend_outside", "note", "panel_labels",
-           "render", "save", "styled"]
+           "PAD_INCHES", "PAGE_WIDTH", "PNG_DPI", "figure", "legend_outside", "note",
+           "panel_labels", "render", "render_all", "save", "styled"]
