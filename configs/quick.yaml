@@ -5,7 +5,8 @@
 evaluate:
   # The reduced protocol: names the run folder `...-quick-...`, marks the report as reduced,
   # and the validation of the simulated human (`emgdz evaluate validate`) simulates 1 subject
-  # instead of 3.
+  # instead of 3; the threshold study (`emgdz evaluate thresholds --quick`) trains its
+  # task-shift models for MVLR, NLMap and 4HNN only (its report says so).
   quick: true
   subjects: 4                  # experiment 1 (the paper: 17)
   trials: 10                   # per subject, 3 train / 7 test, as in the full run

@@ -37,8 +37,10 @@ from emgdz.experiments import paper
 from emgdz.experiments.sweep import (
     _OPEN_POOL,
     EXECUTORS,
+    Background,
     Job,
     SubmititOptions,
+    after_submitted,
     check_executor,
     load_arrays,
     process_pool,
@@ -82,6 +84,13 @@ class Experiment:
         report, in order.
     checks_data : bool
         Whether ``--data`` is read (and so validated) before any output is written.
+    sweep : str or None
+        ``"module:function"`` of ``function(run, cfg)``: the experiment's jobs alone (its
+        sweep; no tables, figures or report), returning what :attr:`run` needs of them.
+        When a run has several experiments and one shared process pool, :func:`evaluate`
+        starts it beside the earlier experiments' sweeps (:class:`~emgdz.experiments.
+        sweep.Background`) and gives :attr:`run` ``sweep=`` a callable returning its
+        result. None: the run function runs its jobs itself.
     """
 
     name: str
@@ -90,12 +99,17 @@ class Experiment:
     run: str | None
     sections: tuple[str, ...]
     checks_data: bool = False
+    sweep: str | None = None
 
     def run_function(self) -> Callable:
         """The resolved :attr:`run` function."""
         if self.run is None:
             raise ValueError(f"experiment {self.name!r} has a command of its own")
         return _resolve(self.run)
+
+    def sweep_function(self) -> Callable | None:
+        """The resolved :attr:`sweep` function (None without one)."""
+        return _resolve(self.sweep) if self.sweep else None
 
     def report_sections(self) -> list[Section]:
         """The resolved :attr:`sections`."""
@@ -120,7 +134,8 @@ EXPERIMENTS: tuple[Experiment, ...] = (
     Experiment("assistance", "experiment 2 (closed-loop assistance)",
                "Experiment 2: closed-loop DZA, DA, TR and SCA with the simulated human on "
                "PTT, LTT, RR and PP (ISJ, muscle activation).",
-               "emgdz.evaluate:_experiment2", ("emgdz.report.assistance:SECTION",)),
+               "emgdz.evaluate:_experiment2", ("emgdz.report.assistance:SECTION",),
+               sweep="emgdz.evaluate:_experiment2_sweep"),
     Experiment("sca", "SCA vs DZA offline", "SCA vs DZA offline (P(M_a) and PCI per subject).",
                "emgdz.evaluate:_run_sca", _EXP1, checks_data=True),
     Experiment("thresholds", "thresholds",
@@ -382,11 +397,21 @@ def evaluate(kind: str = "all", config: EvalConfig = EvalConfig(), out: str | Pa
     pool = contextlib.ExitStack()
     try:
         pool.enter_context(_pool(cfg))          # shared by every sweep of this run
+        later = _later_sweeps(exps, run, cfg)
+        if later:   # their jobs queue behind the first sweep's, not after its figures
+            def start_later(ex) -> None:
+                for b in later.values():
+                    b.start(ex)
+
+            pool.enter_context(after_submitted(start_later))
         for i, e in enumerate(exps, 1):
             if len(exps) > 1:                       # where a long run stands (issue 27)
-                log.info("experiment %d/%d: %s (%.0f s elapsed)", i, len(exps), e.name,
-                         time.perf_counter() - t0)
-            e.run_function()(run, cfg, res, progress)
+                log.info("experiment %d/%d: %s (%.0f s elapsed)%s", i, len(exps), e.name,
+                         time.perf_counter() - t0,
+                         "; its jobs run beside the earlier ones" if
+                         e.name in later and later[e.name].started else "")
+            kw = {"sweep": later[e.name].result} if e.name in later else {}
+            e.run_function()(run, cfg, res, progress, **kw)
         res["seconds"] = round(time.perf_counter() - t0, 1)
         from emgdz.report.writer import write_report  # lazy: optional dependency
 
@@ -402,6 +427,18 @@ def evaluate(kind: str = "all", config: EvalConfig = EvalConfig(), out: str | Pa
         pool.close()
         run.close()
     return run.path
+
+
+def _later_sweeps(exps: list[Experiment], run: RunDir, cfg: EvalConfig
+                  ) -> dict[str, Background]:
+    """The sweeps of the experiments after the first that have one
+    (:attr:`Experiment.sweep`), to start beside the first experiment's on the run's shared
+    pool; none without a shared pool (one job, or another executor: each experiment
+    then runs its jobs in turn)."""
+    if len(exps) < 2 or _open_pool() is None:
+        return {}
+    return {e.name: Background(fn, run, cfg) for e in exps[1:]
+            if (fn := e.sweep_function()) is not None}
 
 
 def _dataset(cfg: EvalConfig, res: dict, tasks: tuple[str, ...] | None = None) -> Path:
@@ -600,26 +637,43 @@ def _experiment1_figures(run: RunDir, df, test, hists: dict, cfg: EvalConfig, ki
     return specs
 
 
-def _experiment2(run: RunDir, cfg: EvalConfig, res: dict, progress: bool) -> None:
+def _other_envelope(cfg: EvalConfig) -> str | None:
+    """Experiment 2's second envelope kind (the model trained on zero-phase envelopes in
+    the same closed loop), or None."""
+    kinds = filled("envelopes", cfg.envelopes)
+    return kinds[1] if len(kinds) > 1 and kinds[1] != "causal" else None
+
+
+def _experiment2_sweep(run: RunDir, cfg: EvalConfig, progress: bool = False):
+    """Experiment 2's jobs (:func:`~emgdz.experiments.assistance.run_assistance`): with two
+    envelope kinds, the same closed loop with a model trained on the other one
+    (zero-phase), what the paper's offline bound says about the online error
+    (experiment-2 tables only); both variants in one sweep."""
     # lazy: pandas, pyarrow, scipy, sklearn (importing this module does not load it)
-    from emgdz.experiments.assistance import orderings, run_assistance
+    from emgdz.experiments.assistance import run_assistance
+
+    other = _other_envelope(cfg)
+    return run_assistance(run.path,
+                          n_subjects=filled("assist_subjects", cfg.assist_subjects),
+                          seed=cfg.seed, cohort_seed=cfg.seed,
+                          duration=filled("duration", cfg.duration),
+                          tasks=cfg.assist_tasks, executor=cfg.executor,
+                          n_jobs=cfg.jobs, address=cfg.address, progress=progress,
+                          submitit=cfg.submitit_options(), human=cfg.human, body=cfg.body,
+                          model_overrides=cfg.model_overrides,
+                          also=[(other, ("dza", "da", "tr"))] if other else ())
+
+
+def _experiment2(run: RunDir, cfg: EvalConfig, res: dict, progress: bool,
+                 sweep: Callable | None = None) -> None:
+    # lazy: pandas, pyarrow, scipy, sklearn (importing this module does not load it)
+    from emgdz.experiments.assistance import orderings
 
     # lazy: pandas, pyarrow, scipy, sklearn (importing this module does not load it)
     from emgdz.plots import paper as figs
 
-    # with two envelope kinds, the same closed loop with a model trained on the other one
-    # (zero-phase): what the paper's offline bound says about the online error
-    # (experiment-2 tables only); both variants run in one sweep
-    kinds = filled("envelopes", cfg.envelopes)
-    other = kinds[1] if len(kinds) > 1 and kinds[1] != "causal" else None
-    out = run_assistance(run.path, n_subjects=filled("assist_subjects", cfg.assist_subjects),
-                         seed=cfg.seed, cohort_seed=cfg.seed,
-                         duration=filled("duration", cfg.duration),
-                         tasks=cfg.assist_tasks, executor=cfg.executor,
-                         n_jobs=cfg.jobs, address=cfg.address, progress=progress,
-                         submitit=cfg.submitit_options(), human=cfg.human, body=cfg.body,
-                         model_overrides=cfg.model_overrides,
-                         also=[(other, ("dza", "da", "tr"))] if other else ())
+    other = _other_envelope(cfg)
+    out = sweep() if sweep is not None else _experiment2_sweep(run, cfg, progress)
     (df, thresholds), *rest = out if isinstance(out, list) else [out]   # a list with also
     res["assistance"] = df
     res["body"] = cfg.body                      # in metrics.json and the report

@@ -445,3 +445,67 @@ def test_shift_section_says_which_rules_break():
                                     "thresholds_shift_rows": rows.assign(shift="load-added")}))
     assert "This shift **does not test** any rule's promise" in text
     assert "No shift tests any rule's promise." in text
+
+
+def test_shift_models_restrict_the_task_shift_to_those_families(shift_cohorts, shift_results):
+    """``shift_models`` (the reduced run: QUICK_SHIFT_MODELS) leaves a family out of the
+    task shift only: its seen rows are those of the full study, it trains no shift model;
+    a family in the list gets its shift rows as before."""
+    from emgdz.experiments.sweep import Job
+    from emgdz.experiments.thresholds import QUICK_SHIFT_MODELS, thresholds_job
+
+    assert "lstm" not in QUICK_SHIFT_MODELS and "cnn_lstm" not in QUICK_SHIFT_MODELS
+    ctx = {**_SHIFT_CTX, "data": str(shift_cohorts[1])}
+    job = Job("thresholds", "S1", "mvlr")
+    out = thresholds_job(job, {**ctx, "shift_models": ["4hnn"]})
+    full = shift_results[1]
+
+    def frame(rows):
+        return pd.DataFrame(rows).reset_index(drop=True)
+
+    pd.testing.assert_frame_equal(frame(out["rows"]), frame(full["rows"]))
+    seen = [r for r in full["shift_rows"] if r["shift"] == "seen"]
+    assert len(seen) < len(full["shift_rows"])
+    pd.testing.assert_frame_equal(frame(out["shift_rows"]), frame(seen))
+    assert out["shift_train_seconds"] == {}
+    kept = thresholds_job(job, {**ctx, "shift_models": ["mvlr"]})
+    pd.testing.assert_frame_equal(frame(kept["shift_rows"]), frame(full["shift_rows"]))
+
+
+class _Recorded(Exception):
+    pass
+
+
+def test_quick_run_says_which_families_the_shift_trains(monkeypatch, tmp_path,
+                                                         shift_results):
+    """The reduced run passes QUICK_SHIFT_MODELS (of its models) and the section says so;
+    the full run passes none, so its jobs' keys do not change."""
+    from emgdz.evaluate import EvalConfig
+    from emgdz.experiments import thresholds as thr
+    from emgdz.report.thresholds_shift import shift_section
+
+    got = {}
+
+    def record(*a, **k):
+        got[cfg.quick] = k["shift_models"]
+        raise _Recorded
+
+    monkeypatch.setattr(thr, "thresholds_results", record)
+    monkeypatch.setattr(thr, "_subject_dirs", lambda data: [])
+    for quick in (True, False):
+        cfg = EvalConfig(quick=quick, assist_tasks=("rr",)).resolved()
+        res: dict = {}
+        with pytest.raises(_Recorded):
+            thr.run_thresholds_experiment(type("Run", (), {"path": tmp_path})(), tmp_path,
+                                          cfg, res, False)
+        assert ("thresholds_shift_models" in res) is quick
+    assert got == {True: list(thr.QUICK_SHIFT_MODELS), False: None}
+
+    rows = pd.DataFrame(shift_results[1]["shift_rows"])
+    lstm = rows[rows["shift"] == "seen"].assign(model="lstm")
+    rows = pd.concat([rows, lstm], ignore_index=True)
+    res = {"thresholds_shift_rows": rows, "thresholds_shift_summary": thr.shift_summary(rows)}
+    assert not any("Reduced run" in ln for ln in shift_section(res))        # the full run
+    lines = shift_section({**res, "thresholds_shift_models": ["mvlr"]})
+    line = next(ln for ln in lines if "Reduced run" in ln)
+    assert "models of MVLR only" in line and "seen task has MVLR, LSTM" in line

@@ -58,6 +58,7 @@ import json
 import logging
 import multiprocessing
 import shutil
+import threading
 import time
 from collections.abc import Callable, Mapping, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, wait
@@ -645,7 +646,7 @@ def _dispatch(executor, run: _Run, *, n_jobs: int, address: str | None,
             finished(_run_task(fn, task, _of(contexts, task), str(root),
                                [keys[j.key] for j in task], load, lock_wait))
     else:
-        with process_pool(n_jobs) as ex:
+        with process_pool(n_jobs, _own=True) as ex:     # the run's, or one of its own
             _run_futures(ex, *run, window=None, then=then, lock_wait=lw)
 
 
@@ -661,11 +662,12 @@ PRELOAD = ("torch", "emgdz.data", "emgdz.models.train", "emgdz.bound.diagnostics
            "emgdz.experiments.offline", "matplotlib.pyplot", "emgdz.plots.paper",
            "emgdz.plots.guarantee_online")
 
-_OPEN_POOL: dict = {}          # the pool of the innermost process_pool(): {"n", "ex"}
+#: the pool of the innermost process_pool(): {"n", "ex", "shared"}
+_OPEN_POOL: dict = {}
 
 
 @contextlib.contextmanager
-def process_pool(n_jobs: int):
+def process_pool(n_jobs: int, _own: bool = False):
     """A local process pool of ``n_jobs`` workers whose workers start with :data:`PRELOAD`
     imported and their BLAS / OpenMP threads lowered to their share of the cores
     (:func:`emgdz._core.workers.limit_threads`: unlimited, each worker's idle OpenBLAS threads
@@ -680,6 +682,9 @@ def process_pool(n_jobs: int):
     ----------
     n_jobs : int
         Worker processes.
+    _own : bool
+        A sweep's own pool (:func:`run_jobs` outside an open one): not a shared pool for
+        :func:`after_submitted` and :class:`Background`.
 
     Yields
     ------
@@ -702,12 +707,125 @@ def process_pool(n_jobs: int):
         ctx.set_forkserver_preload(list(PRELOAD))
     outer = dict(_OPEN_POOL)
     with worker_pool(n_jobs, mp_context=ctx) as ex:
-        _OPEN_POOL.update(n=n_jobs, ex=ex)
+        _OPEN_POOL.update(n=n_jobs, ex=ex, shared=not _own)
         try:
             yield ex
         finally:
             _OPEN_POOL.clear()
             _OPEN_POOL.update(outer)
+
+
+#: Callbacks of :func:`after_submitted` waiting for the next sweep on the shared pool.
+_AFTER_SUBMIT: list[Callable] = []
+_AFTER_LOCK = threading.Lock()
+
+
+@contextlib.contextmanager
+def after_submitted(callback: Callable[[object], None]):
+    """Within the block, call ``callback(pool)`` once, when the next sweep on the open
+    :func:`process_pool` (the run's shared pool) has queued all its tasks.
+
+    What the callback submits waits behind that sweep's tasks (the pool runs them in
+    order) and so fills the workers its last tasks leave idle; :class:`Background` starts
+    an independent sweep this way. Not called for other executors, or when no sweep on the
+    pool runs in the block; removed on leaving the block.
+
+    Parameters
+    ----------
+    callback : callable
+        Called with the pool, in the thread that submitted the sweep.
+    """
+    with _AFTER_LOCK:
+        _AFTER_SUBMIT.append(callback)
+    try:
+        yield
+    finally:
+        with _AFTER_LOCK:
+            if callback in _AFTER_SUBMIT:
+                _AFTER_SUBMIT.remove(callback)
+
+
+def _submitted(ex) -> None:
+    """A sweep has queued its last task on ``ex``: run (once) the :func:`after_submitted`
+    callbacks when ``ex`` is the shared pool."""
+    if ex is not _OPEN_POOL.get("ex") or not _OPEN_POOL.get("shared"):
+        return
+    with _AFTER_LOCK:
+        todo = list(_AFTER_SUBMIT)
+        _AFTER_SUBMIT.clear()
+    for cb in todo:
+        cb(ex)
+
+
+class Background:
+    """``fn(*args, **kwargs)`` (a sweep: it submits its jobs and waits) run beside the
+    caller's own sweep on the run's shared process pool, in a daemon thread.
+
+    Two experiments whose jobs are independent (``emgdz evaluate``'s experiments 1 and 2;
+    the threshold study and its closed loop) would otherwise run one after the other, and
+    the workers idle while the first one's last tasks finish and while its tables and
+    figures are made in the parent. :meth:`start` (for :func:`after_submitted`) starts the
+    thread when a shared pool is open; :meth:`result` waits for it, or runs ``fn`` here
+    when it was never started (no shared pool, another executor, or nothing queued
+    before). The jobs are the same either way, so are their keys, folders and results;
+    only the order the pool runs them in changes.
+
+    Parameters
+    ----------
+    fn : callable
+        The sweep.
+    *args, **kwargs
+        Its arguments.
+    """
+
+    def __init__(self, fn: Callable, /, *args, **kwargs) -> None:
+        self._call = (fn, args, kwargs)
+        self._future: Future | None = None
+        self._lock = threading.Lock()
+
+    def start(self, _pool=None) -> None:
+        """Start the sweep in its thread (once; only while a shared pool is open).
+
+        Parameters
+        ----------
+        _pool : Executor, optional
+            Ignored (what :func:`after_submitted` passes).
+        """
+        with self._lock:
+            if self._future is not None or not _OPEN_POOL.get("shared"):
+                return
+            self._future = fut = Future[object]()
+        fn, args, kwargs = self._call
+
+        def run() -> None:
+            try:
+                fut.set_result(fn(*args, **kwargs))
+            except BaseException as exc:  # noqa: BLE001 - re-raised by result()
+                fut.set_exception(exc)
+
+        threading.Thread(target=run, name=f"emgdz-{getattr(fn, '__name__', 'sweep')}",
+                         daemon=True).start()
+
+    @property
+    def started(self) -> bool:
+        """Whether the sweep runs (or ran) in its thread."""
+        return self._future is not None
+
+    def result(self):
+        """The sweep's return value (its exception re-raised here); runs it in this thread
+        when it was not started.
+
+        Returns
+        -------
+        object
+            What ``fn`` returned.
+        """
+        with self._lock:
+            fut = self._future
+        if fut is None:
+            fn, args, kwargs = self._call
+            return fn(*args, **kwargs)
+        return fut.result()
 
 
 def submitit_executor(kind: str, root: str | Path, opts: SubmititOptions, *,
@@ -785,8 +903,10 @@ def _run_futures(ex, fn, tasks, contexts, root, finished, keys, load, window: in
         while queue and (window is None or len(running) < window):
             running.append(_submit(ex, fn, queue.pop(0), contexts, root, keys, load,
                                    lock_wait=lock_wait))
-            if not queue and then is not None:
-                then(ex)
+            if not queue:
+                if then is not None:
+                    then(ex)
+                _submitted(ex)
         if all(isinstance(f, Future) for f in running):
             done_set, _ = wait(running, return_when=FIRST_COMPLETED)
             done = list(done_set)
@@ -818,6 +938,6 @@ def _run_dask(fn, tasks, contexts, root, finished, keys, load, address,
             finished(f.result())
 
 
-__all__ = ["EXECUTORS", "LOCK_WAIT_S", "PRELOAD", "Job", "Shared", "SubmititOptions",
-           "check_executor", "input_key", "load_arrays", "load_done", "process_pool",
-           "run_jobs", "submitit_executor"]
+__all__ = ["EXECUTORS", "LOCK_WAIT_S", "PRELOAD", "Background", "Job", "Shared",
+           "SubmititOptions", "after_submitted", "check_executor", "input_key", "load_arrays",
+           "load_done", "process_pool", "run_jobs", "submitit_executor"]

@@ -38,6 +38,7 @@ trials this needs; a dataset without them gets the seen task only.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
 import logging
@@ -59,7 +60,7 @@ from emgdz.experiments.guarantee import (
     read_only,
     read_subject,
 )
-from emgdz.experiments.sweep import Job, Shared, run_jobs
+from emgdz.experiments.sweep import Background, Job, Shared, after_submitted, run_jobs
 from emgdz.metrics import assistance_events, assistance_summary, clopper_pearson, pci
 from emgdz.plots.thresholds import coverage_vs_level, pci_vs_level
 from emgdz.sim.tasks import TEST_TASKS
@@ -95,6 +96,12 @@ SHIFTS = {"load-added": (NO_LOAD_TASKS, LOAD_TASKS),
           "load-removed": (LOAD_TASKS, NO_LOAD_TASKS)}
 #: The shift table's reference rule: DA, the estimate passed on (T_dz = 0).
 DA_RULE = "da"
+#: The families a reduced run (``--quick``) trains task-shift models for. Each shift
+#: trains one more model per (subject, family) on 3 test-task trials (26 s each, against 15
+#: s of random tracking); in ``emgdz evaluate thresholds --quick`` these trainings were 61 %
+#: of the CPU time (py-spy, 4 subjects), the LSTM and CNN-LSTM ones 85 % of that. The seen
+#: and unseen splits keep every family; the full run trains shift models for every family.
+QUICK_SHIFT_MODELS = ("mvlr", "nlmap", "4hnn")
 #: Trials of each test task in the study's own default cohort: each shift needs
 #: 3 training + :data:`N_CALIBRATION` calibration trials of its training tasks (2 tasks x 4
 #: trials = 8, the 8th unused), the same count and length on both sides.
@@ -224,8 +231,9 @@ def thresholds_job(job: Job, context: dict, shared=None) -> dict:
         default 1), ``rules`` (default every rule of :data:`emgdz.bound.THRESHOLDS`),
         ``levels`` (default :data:`LEVELS`; P_B* is the paper's rule level), ``epsilons``
         (default :data:`EPSILONS`: the risk-control rules' bounds, N·m),
-        ``model_overrides`` (per family, fields of its ``ModelConfig``) and ``shifts``
-        (default :data:`SHIFTS`; ``{}``: none).
+        ``model_overrides`` (per family, fields of its ``ModelConfig``), ``shifts``
+        (default :data:`SHIFTS`; ``{}``: none) and ``shift_models`` (the families that get
+        task-shift models; default every one).
     shared : Subject, optional
         See above.
 
@@ -290,7 +298,9 @@ def thresholds_job(job: Job, context: dict, shared=None) -> dict:
                        "test_tasks": "random_tracking",
                        "n_train_samples": sum(len(t.tau) for t in mj[:n_train])},
                       model, {k: v["test"] for k, v in ths.items()}, *data["test"])
-    shifted, seconds = _shift_job(job, context, subj, n_train + n_cal)
+    shift_models = context.get("shift_models")
+    shifted, seconds = (_shift_job(job, context, subj, n_train + n_cal)
+                        if shift_models is None or job.model in shift_models else ([], {}))
     return {"rows": rows, "shift_rows": seen + shifted,
             "train_seconds": model.info["train_seconds"], "shift_train_seconds": seconds}
 
@@ -508,7 +518,8 @@ def _frame(results: list[dict], key: str) -> pd.DataFrame:
 def thresholds_results(data: str | Path, out: str | Path, *, models, subjects=None,
                        seed: int = 0, executor: str = "process", n_jobs: int = 2,
                        address: str | None = None, progress: bool = False,
-                       model_overrides: dict | None = None) -> list[dict]:
+                       model_overrides: dict | None = None,
+                       shift_models: list[str] | None = None) -> list[dict]:
     """Run the threshold study as a resumable sweep; return every job's result.
 
     Parameters
@@ -529,6 +540,9 @@ def thresholds_results(data: str | Path, out: str | Path, *, models, subjects=No
         Show a progress bar.
     model_overrides : dict, optional
         Per family, fields of its ``ModelConfig``.
+    shift_models : list of str, optional
+        The families that get task-shift models (default: every one; the reduced run:
+        :data:`QUICK_SHIFT_MODELS`).
 
     Returns
     -------
@@ -543,6 +557,8 @@ def thresholds_results(data: str | Path, out: str | Path, *, models, subjects=No
            "rules": list(THRESHOLDS), "levels": list(LEVELS), "epsilons": list(EPSILONS),
            "model_overrides": model_overrides or {},
            "shifts": {k: [list(a), list(b)] for k, (a, b) in SHIFTS.items()}}
+    if shift_models is not None:          # only then: the full run's keys are unchanged
+        ctx["shift_models"] = list(shift_models)
 
     # keyed on the subject's files, like experiment 1: data edited in place is recomputed
     return run_jobs(thresholds_job, jobs, study_root(out, ctx), context=ctx,
@@ -860,9 +876,19 @@ def run_thresholds_experiment(run, data: Path, cfg, res: dict, progress: bool) -
         Show progress bars.
     """
     sids = [p.name for p in _subject_dirs(data)][: cfg.subjects]
-    results = thresholds_results(data, run.path, models=list(cfg.models), subjects=sids,
-                                 seed=cfg.seed, executor=cfg.executor, n_jobs=cfg.jobs,
-                                 address=cfg.address, progress=progress)
+    # the closed loop's jobs are independent of the study's: on a shared pool they queue
+    # behind the study's (sweep.Background), else they run after it
+    closed = (Background(_closed_loop_sweep, run.path, cfg, False)
+              if cfg.assist_subjects and cfg.assist_tasks else None)
+    shift_models = ([m for m in cfg.models if m in QUICK_SHIFT_MODELS] if cfg.quick
+                    else None)
+    if shift_models is not None:
+        res["thresholds_shift_models"] = shift_models
+    with after_submitted(closed.start) if closed else contextlib.nullcontext():
+        results = thresholds_results(data, run.path, models=list(cfg.models),
+                                     subjects=sids, seed=cfg.seed, executor=cfg.executor,
+                                     n_jobs=cfg.jobs, address=cfg.address,
+                                     progress=progress, shift_models=shift_models)
     df = _frame(results, "rows")
     summary = summarise(df)
     res["thresholds_rows"] = df
@@ -879,16 +905,8 @@ def run_thresholds_experiment(run, data: Path, cfg, res: dict, progress: bool) -
                      ("thresholds_pci", pci_vs_level)):
         run.figure(name, fn, summary)           # not redrawn when summary is unchanged
     _shift_tables(run, results, res)
-    if cfg.assist_subjects and cfg.assist_tasks:
-        root = study_root(run.path, {"closed_loop": CLOSED_LOOP_RULE,
-                                     "conditions": CLOSED_LOOP_CONDITIONS})
-        pair = run_assistance(root, n_subjects=cfg.assist_subjects, seed=cfg.seed,
-                              cohort_seed=cfg.seed, duration=cfg.duration,
-                              tasks=cfg.assist_tasks, conditions=CLOSED_LOOP_CONDITIONS,
-                              executor=cfg.executor, n_jobs=cfg.jobs, address=cfg.address,
-                              progress=progress, threshold=CLOSED_LOOP_RULE)
-        assert isinstance(pair, tuple)  # internal: without ``also``, one (df, t_dz) pair
-        cl, th = pair
+    if closed is not None:
+        cl, th = closed.result()
         flat = cl.drop(columns=["emg_mean", "emg_max", "tau_h_abs_mean"])
         res["thresholds_closed_loop"] = closed_loop_summary(flat)
         res["thresholds_closed_loop_rows"] = flat
@@ -897,8 +915,24 @@ def run_thresholds_experiment(run, data: Path, cfg, res: dict, progress: bool) -
         run.write_table(res["thresholds_closed_loop"], "tables/thresholds_closed_loop")
 
 
+def _closed_loop_sweep(out: Path, cfg, progress: bool) -> tuple[pd.DataFrame, dict]:
+    """The closed-loop comparison's jobs: DZA (paper) vs DZC (:data:`CLOSED_LOOP_RULE`)
+    and TR with the simulated human (:func:`~emgdz.experiments.assistance.run_assistance`
+    on ``cfg.assist_subjects`` subjects and ``cfg.assist_tasks``), in a sweep folder of
+    its own under ``out``. Returns the rows and T_dz per subject."""
+    root = study_root(out, {"closed_loop": CLOSED_LOOP_RULE,
+                            "conditions": CLOSED_LOOP_CONDITIONS})
+    pair = run_assistance(root, n_subjects=cfg.assist_subjects, seed=cfg.seed,
+                          cohort_seed=cfg.seed, duration=cfg.duration,
+                          tasks=cfg.assist_tasks, conditions=CLOSED_LOOP_CONDITIONS,
+                          executor=cfg.executor, n_jobs=cfg.jobs, address=cfg.address,
+                          progress=progress, threshold=CLOSED_LOOP_RULE)
+    assert isinstance(pair, tuple)  # internal: without ``also``, one (df, t_dz) pair
+    return pair
+
+
 __all__ = ["CLOSED_LOOP_RULE", "COHORT_TASKS", "DA_RULE", "EPSILONS", "LEVELS", "LOAD_TASKS",
-           "N_CALIBRATION", "NO_LOAD_TASKS", "RULES", "SHIFTS", "closed_loop_summary",
-           "excessive_mask", "promise_kept", "run_thresholds", "run_thresholds_experiment",
-           "shift_rows", "shift_summary", "summarise", "thresholds_job",
-           "thresholds_results"]
+           "N_CALIBRATION", "NO_LOAD_TASKS", "QUICK_SHIFT_MODELS", "RULES", "SHIFTS",
+           "closed_loop_summary", "excessive_mask", "promise_kept", "run_thresholds",
+           "run_thresholds_experiment", "shift_rows", "shift_summary", "summarise",
+           "thresholds_job", "thresholds_results"]

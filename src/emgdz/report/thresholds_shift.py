@@ -8,6 +8,7 @@ import pandas as pd
 
 from emgdz.bound import P_B_STAR, THRESHOLDS
 from emgdz.experiments.thresholds import DA_RULE, N_CALIBRATION, SHIFTS
+from emgdz.models.families import FAMILIES
 from emgdz.report.markdown import Report, Section, md_table
 
 #: Shifts in report order (the seen task first).
@@ -111,6 +112,17 @@ def shift_section(res: dict) -> list[str]:
             f"{k} {n_fit[k]:.0f}" for k in present if k in n_fit.index) + ".", ""]
     if missing:
         out += [f"Not run (the dataset lacks the trials): {', '.join(missing)}.", ""]
+    if res.get("thresholds_shift_models") is not None:
+        models = rows.groupby("shift").model.unique()
+
+        def label(m: str) -> str:
+            return FAMILIES[m].label if m in FAMILIES else m
+
+        out += ["Reduced run: the task shifts train models of "
+                + ", ".join(label(m) for m in res["thresholds_shift_models"])
+                + " only (the sequence models' shift trainings were most of its time); the "
+                "seen task has " + ", ".join(label(m) for m in models.get("seen", []))
+                + ". The full run trains shift models for every family.", ""]
     n = rows.groupby("shift").subject.nunique()
     for samples in ("all", "excessive"):
         for k in present:
