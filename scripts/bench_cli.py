@@ -13,6 +13,10 @@ Timed, each as a fresh ``python -m emgdz.cli.app`` subprocess of the source tree
 * tests (once, only with ``--tests``): ``python -m pytest -q``, what ``make test`` runs
   after ruff, lint-imports and mypy.
 
+Each tree's modules are byte-compiled first (``compileall``), as an installed package
+is; without it, where ``PYTHONDONTWRITEBYTECODE`` is set, every command compiles again
+the modules whose ``.pyc`` is missing or stale.
+
 CPU-seconds are the user + system time of the command and every process it waited for
 (``resource.getrusage(RUSAGE_CHILDREN)`` before and after, so pool workers count): unlike
 wall time they hardly change when other work shares the machine, so they are the number
@@ -136,6 +140,18 @@ def _trees(baseline: str | None, stack: contextlib.ExitStack) -> list[tuple[str,
     return trees
 
 
+def _compile(src: Path) -> None:
+    """Write the bytecode of every module of the tree (``compileall``), as ``pip install``
+    does for an installed package and as a first run does where Python may write it.
+    Without it a tree whose ``.pyc`` files are missing or stale (a fresh baseline
+    worktree; any edited module) is compiled again by every command when
+    ``PYTHONDONTWRITEBYTECODE`` is set, as in this project's sandbox: measured here, 0.05
+    to 0.1 s more per start-up of the working tree and more for a baseline worktree,
+    which is not what a user waits for."""
+    subprocess.run([sys.executable, "-m", "compileall", "-q", str(src)], check=True,
+                   capture_output=True)
+
+
 def _time_set(commands: dict, trees, repeats: int, tmp: Path, env: dict,
               results: dict) -> None:
     for name, (argv, code, target) in commands.items():
@@ -210,6 +226,8 @@ def main() -> None:
     started = datetime.now(UTC).isoformat(timespec="seconds")
     with contextlib.ExitStack() as stack:
         trees = _trees(args.baseline, stack)
+        for _, src in trees:    # bytecode as an installed package has it (see _compile)
+            _compile(src)
         tmp = Path(stack.enter_context(tempfile.TemporaryDirectory(prefix="emgdz-bench-")))
         def chosen(commands: dict) -> dict:
             return {k: v for k, v in commands.items() if not args.only or k in args.only}
