@@ -22,9 +22,6 @@ app = typer.Typer(
     no_args_is_help=True,
     pretty_exceptions_enable=False,
     add_completion=False,
-    # plain help and usage errors: rich's formatting costs ~0.1 s of start-up (typer's
-    # rich_utils) on every `--help` and argument error, a third of the 0.5 s budget
-    rich_markup_mode=None,
 )
 
 

@@ -25,8 +25,7 @@ Sets = Annotated[list[str] | None, typer.Option(
 
 COMMANDS = ("train", "evaluate", "simulate")
 
-app = typer.Typer(rich_markup_mode=None,  # plain help: app.py
-                  help="The effective configuration of a command (defaults + overrides).",
+app = typer.Typer(help="The effective configuration of a command (defaults + overrides).",
                   no_args_is_help=True)
 
 

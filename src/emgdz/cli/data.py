@@ -9,8 +9,7 @@ import typer
 
 from emgdz.cli.common import FORMAT_HELP, check_given_paths, echo_json, handle_errors
 
-app = typer.Typer(rich_markup_mode=None,  # plain help: app.py
-                  help="Inspect and convert datasets (public layout, BIDS, EDF, C3D, OpenSim, "
+app = typer.Typer(help="Inspect and convert datasets (public layout, BIDS, EDF, C3D, OpenSim, "
                        ".mat).",
                   no_args_is_help=True)
 

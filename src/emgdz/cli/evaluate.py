@@ -15,8 +15,7 @@ from emgdz.cli.config import ConfigFile, Sets
 from emgdz.models.families import FAMILIES, family
 from emgdz.registry import EXPERIMENTS, experiment
 
-app = typer.Typer(rich_markup_mode=None,  # plain help: app.py
-                  help="Reproduce the paper: `emgdz evaluate` runs everything; the "
+app = typer.Typer(help="Reproduce the paper: `emgdz evaluate` runs everything; the "
                        "subcommands run one experiment.", invoke_without_command=True)
 
 Out = Annotated[Path, typer.Option("--out", help="Root of run directories.")]

@@ -11,8 +11,7 @@ import typer
 from emgdz.cli.common import echo_json, handle_errors, progress_enabled
 from emgdz.cli.config import ConfigFile, Sets
 
-app = typer.Typer(rich_markup_mode=None,  # plain help: app.py
-                  help="Simulate subjects (ABLE arm + 8-muscle human arm) in the public "
+app = typer.Typer(help="Simulate subjects (ABLE arm + 8-muscle human arm) in the public "
                        "dataset layout.", no_args_is_help=True)
 
 
