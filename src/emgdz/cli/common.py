@@ -204,8 +204,9 @@ def _plain_metavars() -> None:
             return shown
 
         display._emgdz = True  # type: ignore[attr-defined]
-        # deliberate monkeypatch of typer's help rendering (mypy forbids assigning methods)
-        cls.display_type_rich = display  # type: ignore[method-assign]
+        # deliberate monkeypatch of typer's help rendering (typer >= 0.27 prints "<str>";
+        # setattr: the attribute exists in those versions only, 0.26 prints TEXT itself)
+        setattr(cls, "display_type_rich", display)  # noqa: B010
 
 
 _plain_metavars()
