@@ -119,13 +119,37 @@ KINDS = ("all", *(e.name for e in EXPERIMENTS if e.run is not None))
 
 
 def experiment(name: str) -> Experiment:
-    """The entry of ``name`` in :data:`EXPERIMENTS` (unknown names raise with the valid
-    ones)."""
+    """The entry of ``name`` in :data:`EXPERIMENTS`.
+
+    Parameters
+    ----------
+    name : str
+        The experiment's name (its subcommand).
+
+    Returns
+    -------
+    Experiment
+
+    Raises
+    ------
+    ValueError
+        For an unknown name, with the valid ones.
+    """
     return lookup({e.name: e for e in EXPERIMENTS}, name, "experiment")
 
 
 def report_title(kind: str) -> str:
-    """What a run of ``kind`` reproduces, for its report's heading."""
+    """What a run of ``kind`` reproduces, for its report's heading.
+
+    Parameters
+    ----------
+    kind : str
+        ``"all"`` or an experiment's name.
+
+    Returns
+    -------
+    str
+    """
     return "both experiments" if kind == "all" else experiment(kind).title
 
 
@@ -134,7 +158,17 @@ def _experiments(kind: str) -> list[Experiment]:
 
 
 def report_sections(kind: str) -> list[Section]:
-    """The report sections of a run of ``kind``, in order, each once."""
+    """The report sections of a run of ``kind``, in order, each once.
+
+    Parameters
+    ----------
+    kind : str
+        ``"all"`` or an experiment's name.
+
+    Returns
+    -------
+    list of Section
+    """
     return list(dict.fromkeys(s for e in _experiments(kind) for s in e.report_sections()))
 
 
