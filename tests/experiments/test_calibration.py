@@ -228,9 +228,10 @@ def test_read_calibration_rejects_bad_files(tmp_path):
         cal.read_calibration(tmp_path / "missing.csv")
 
 
-def test_per_subject_spread_of_the_lead():
+def test_per_subject_spread_of_the_lead(caplog):
     """Two subjects whose EMG leads by 20 ms and 90 ms: the spread shows both, and only the
-    second lies in the published band."""
+    second lies in the published band; the summary line is logged once, for all trials
+    (the per-subject tables log theirs at DEBUG, not once per subject)."""
     trials = []
     for k, (subject, lag) in enumerate((("S1", 2), ("S2", 9))):
         for i in range(2):
@@ -239,7 +240,12 @@ def test_per_subject_spread_of_the_lead():
                               name=f"T{i}")
             tr.subject = subject
             trials.append(tr)
-    df = cal.calibration_table(trials).set_index(["statistic", "target"])
+    with caplog.at_level("DEBUG", logger="emgdz"):
+        df = cal.calibration_table(trials).set_index(["statistic", "target"])
+    lines = [(r.levelname, r.getMessage()) for r in caplog.records
+             if r.getMessage().startswith("calibration: ") and "statistics" in r.getMessage()]
+    assert [lv for lv, _ in lines] == ["INFO", "DEBUG", "DEBUG"]
+    assert lines[0][1].startswith("calibration: 4 trial(s)")
     row = df.loc[("emg_lead_xcorr_s", "elbow_flexion")]
     assert row.subject_min == pytest.approx(0.02, abs=1e-3)
     assert row.subject_max == pytest.approx(0.09, abs=1e-3)

@@ -386,7 +386,8 @@ def _row(statistic: str, target: str, value: float) -> dict:
 
 
 def input_statistics(trials, *, kind: str = "zero-phase", max_lead: float = 0.5,
-                     task: str | None = "random_tracking") -> pd.DataFrame:
+                     task: str | None = "random_tracking", verbose: bool = True
+                     ) -> pd.DataFrame:
     """The input statistics of a set of trials, pooled over all their samples.
 
     Parameters
@@ -400,6 +401,9 @@ def input_statistics(trials, *, kind: str = "zero-phase", max_lead: float = 0.5,
         Largest EMG-to-torque shift searched (s); a peak on the edge gives NaN.
     task : str or None
         Every trial must have this task (None: no check).
+    verbose : bool
+        Log the one-line summary at INFO (False: at DEBUG; the per-subject tables of
+        :func:`calibration_table`, which would repeat it once per subject).
 
     Returns
     -------
@@ -455,8 +459,9 @@ def input_statistics(trials, *, kind: str = "zero-phase", max_lead: float = 0.5,
                     "identified (raise max_lead)", max_lead)
         lead_fit = float("nan")
     rows.append(_row("emg_lead_fit_s", "both", lead_fit))
-    log.info("calibration: %d trial(s), %d statistics (%s envelopes)", len(trials), len(rows),
-             kind)
+    log.log(logging.INFO if verbose else logging.DEBUG,
+            "calibration: %d trial(s), %d statistics (%s envelopes)", len(trials), len(rows),
+            kind)
     return pd.DataFrame(rows)
 
 
@@ -593,8 +598,8 @@ def calibration_table(trials, isometric=(), damping=None, **kwargs) -> pd.DataFr
     trials = _check_trials(trials, kwargs.get("task", "random_tracking"))
     stats = input_statistics(trials, **kwargs)
     groups = _by_subject(trials)
-    per = [input_statistics(g, **kwargs).set_index(["statistic", "target"]).simulated
-           for g in groups.values()]
+    per = [input_statistics(g, **kwargs, verbose=False).set_index(
+        ["statistic", "target"]).simulated for g in groups.values()]
     iso = list(isometric)
     if iso:
         lead_kw = {k: v for k, v in kwargs.items() if k in ("kind", "max_lead")}
