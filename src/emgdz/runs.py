@@ -34,7 +34,6 @@ from emgdz import __version__
 from emgdz._core.io import (
     DONE,
     FAILED,
-    atomic_write_bytes,
     atomic_write_text,
     check_output,
     fsync_dir,
@@ -42,7 +41,7 @@ from emgdz._core.io import (
     write_table,
     write_yaml,
 )
-from emgdz.plots.style import render_all
+from emgdz.plots.style import save
 
 log = logging.getLogger("emgdz")
 
@@ -105,7 +104,7 @@ def _sha256(path: Path) -> str:
 
 def render_figure(folder, name: str, draw, args=(), kwargs=None) -> None:
     """Draw ``draw(*args, **kwargs)`` and write ``<folder>/figures/<name>.png`` (300 dpi)
-    and ``.pdf`` atomically (:func:`emgdz.plots.style.render_all`: laid out once); used by
+    and ``.pdf`` atomically (:func:`emgdz.plots.style.save`: laid out once); used by
     :meth:`RunDir.figures`, in this process or in a worker.
 
     Parameters
@@ -125,11 +124,7 @@ def render_figure(folder, name: str, draw, args=(), kwargs=None) -> None:
 
     fig = draw(*args, **(kwargs or {}))
     try:
-        exts = ("png", "pdf")
-        for ext, data in zip(exts, render_all(fig, exts), strict=True):
-            path = Path(folder) / "figures" / f"{name}.{ext}"
-            path.parent.mkdir(parents=True, exist_ok=True)
-            atomic_write_bytes(path, data)
+        save(fig, Path(folder) / "figures" / name, ("png", "pdf"))
     finally:
         plt.close(fig)
 
@@ -348,7 +343,7 @@ class RunDir:
 
     def save_figure(self, fig, name: str) -> list[Path]:
         """Save a matplotlib figure as ``figures/<name>.pdf`` (vector) and ``.png`` (300 dpi,
-        :func:`emgdz.plots.style.render_all`).
+        :func:`emgdz.plots.style.save`).
 
         Parameters
         ----------
@@ -363,9 +358,7 @@ class RunDir:
             The PNG and the PDF.
         """
 
-        exts = ("png", "pdf")
-        return [atomic_write_bytes(self.file(f"figures/{name}.{ext}"), data)
-                for ext, data in zip(exts, render_all(fig, exts), strict=True)]
+        return save(fig, self.path / "figures" / name, ("png", "pdf"))
 
     def figure(self, name: str, draw, *args, **kwargs) -> bool:
         """Save ``draw(*args, **kwargs)`` as :meth:`save_figure` does, unless this run

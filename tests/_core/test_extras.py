@@ -15,13 +15,11 @@ def test_require_names_the_extra():
     assert set(EXTRAS) >= {"export", "sklearn", "slurm", "live"}
 
 
-@pytest.mark.parametrize("args, module, extra", [
-    (["simulate", "stream", "--duration", "1"], "pylsl", "live"),
-    (["export", "--run", "RUN", "out.onnx"], "onnx", "export"),
-])
-def test_cli_missing_extra_is_one_line(args, module, extra, monkeypatch, tmp_path):
+def _hide(monkeypatch, module: str) -> None:
+    """Make ``module`` look uninstalled to :func:`emgdz._core.extras.require`."""
+    import types
+
     import emgdz._core.extras as ex
-    from emgdz.cli.app import app
 
     real = ex.importlib.import_module
 
@@ -30,9 +28,17 @@ def test_cli_missing_extra_is_one_line(args, module, extra, monkeypatch, tmp_pat
             raise ImportError(f"No module named {name!r}")
         return real(name, *a)
 
-    import types
-
     monkeypatch.setattr(ex, "importlib", types.SimpleNamespace(import_module=fake))
+
+
+@pytest.mark.parametrize("args, module, extra", [
+    (["simulate", "stream", "--duration", "1"], "pylsl", "live"),
+    (["export", "--run", "RUN", "out.onnx"], "onnx", "export"),
+])
+def test_cli_missing_extra_is_one_line(args, module, extra, monkeypatch, tmp_path):
+    from emgdz.cli.app import app
+
+    _hide(monkeypatch, module)
     if args[0] == "export":
         from emgdz.models import model_config, train_model
         from tests.models.test_train import synthetic_trials
@@ -49,19 +55,9 @@ def test_cli_missing_extra_is_one_line(args, module, extra, monkeypatch, tmp_pat
 
 @pytest.mark.parametrize("module, shown", [("mujoco", "mujoco"), ("myo_sim", "myo-sim")])
 def test_cli_body_without_the_mujoco_extra_is_one_line(module, shown, monkeypatch, tmp_path):
-    import types
-
-    import emgdz._core.extras as ex
     from emgdz.cli.app import app
 
-    real = ex.importlib.import_module
-
-    def fake(name, *a):
-        if name == module:
-            raise ImportError(f"No module named {name!r}")
-        return real(name, *a)
-
-    monkeypatch.setattr(ex, "importlib", types.SimpleNamespace(import_module=fake))
+    _hide(monkeypatch, module)
     res = CliRunner().invoke(app, ["evaluate", "assistance", "--quick", "--body", "myoarm",
                                    "--out", str(tmp_path)])
     assert res.exit_code == 1

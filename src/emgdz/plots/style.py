@@ -314,8 +314,9 @@ def render_all(fig, fmts=("png", "pdf")) -> list[bytes]:
         fig._layout_engine = engine
 
 
-def save(fig, stem: str | Path) -> list[Path]:
-    """Write ``<stem>.pdf`` (vector) and ``<stem>.png`` (300 dpi) atomically.
+def save(fig, stem: str | Path, fmts=("pdf", "png")) -> list[Path]:
+    """Write ``<stem>.pdf`` (vector) and ``<stem>.png`` (300 dpi) atomically, laid out once
+    (:func:`render_all`).
 
     Parameters
     ----------
@@ -323,15 +324,16 @@ def save(fig, stem: str | Path) -> list[Path]:
         The figure.
     stem : str or Path
         The path without suffix (its folder is created if missing).
+    fmts : sequence of str
+        The formats, in the order written and returned (default PDF, PNG).
 
     Returns
     -------
     list of Path
-        The PDF and PNG files written.
+        The files written, in the order of ``fmts``.
     """
 
     stem = Path(stem)
-    fmts = ("pdf", "png")
     return [atomic_write_bytes(stem.with_name(f"{stem.name}.{fmt}"), data)
             for fmt, data in zip(fmts, render_all(fig, fmts), strict=True)]
 

@@ -8,7 +8,7 @@ import pandas as pd
 
 from emgdz.bound import P_B_STAR, THRESHOLDS
 from emgdz.experiments.thresholds import DA_RULE, N_CALIBRATION, SHIFTS
-from emgdz.models.families import FAMILIES
+from emgdz.models.families import family
 from emgdz.report.markdown import Report, Section, md_table
 
 #: Shifts in report order (the seen task first).
@@ -113,15 +113,11 @@ def shift_section(res: dict) -> list[str]:
     if missing:
         out += [f"Not run (the dataset lacks the trials): {', '.join(missing)}.", ""]
     if res.get("thresholds_shift_models") is not None:
-        models = rows.groupby("shift").model.unique()
-
-        def label(m: str) -> str:
-            return FAMILIES[m].label if m in FAMILIES else m
-
+        seen = rows[rows["shift"] == "seen"].model.unique()
         out += ["Reduced run: the task shifts train models of "
-                + ", ".join(label(m) for m in res["thresholds_shift_models"])
+                + ", ".join(family(m).label for m in res["thresholds_shift_models"])
                 + " only (the sequence models' shift trainings were most of its time); the "
-                "seen task has " + ", ".join(label(m) for m in models.get("seen", []))
+                "seen task has " + ", ".join(family(m).label for m in seen)
                 + ". The full run trains shift models for every family.", ""]
     n = rows.groupby("shift").subject.nunique()
     for samples in ("all", "excessive"):
