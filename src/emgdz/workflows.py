@@ -403,6 +403,7 @@ def _train_into(run: RunDir, subject: str, cfg, split: tuple[list, list, list],
     summary = {"subject": subject, "model": cfg.family, "joints": rows,
                "envelope": options.envelope, "delay": tm.info["delay"],
                "train_seconds": tm.info["train_seconds"], "epochs": tm.info["epochs"],
+               "best_epoch": tm.info["best_epoch"],
                "threshold": tm.threshold_info.to_dict()}
     run.write_json("metrics.json", summary)
     for j, b in zip(tm.joints, tm.bounds, strict=True):

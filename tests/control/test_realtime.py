@@ -108,3 +108,20 @@ def test_envelope_packets_give_the_offline_estimate_and_count_replays(model):
     assert pipe.fault_counts["replay"] == 1 and pipe.watchdog.armed
     with pytest.raises(ValueError, match="envelope chunk must have shape"):
         pipe.push_envelope(np.zeros((3, 7)), 0)
+
+
+
+def test_a_zero_phase_model_warns_unless_asked_not_to(model, caplog):
+    import copy
+    import logging
+
+    assert model.envelope == "causal"
+    zp = copy.copy(model)
+    zp.envelope = "zero-phase"
+    with caplog.at_level(logging.WARNING, logger="emgdz"):
+        AssistPipeline(model, DeadZone(0.0), mvc=np.ones(8))
+        assert not caplog.records
+        AssistPipeline(zp, DeadZone(0.0), mvc=np.ones(8))
+        assert "trained on zero-phase envelopes" in caplog.records[-1].getMessage()
+        AssistPipeline(zp, DeadZone(0.0), mvc=np.ones(8), warn_envelope=False)
+    assert len(caplog.records) == 1

@@ -59,6 +59,9 @@ TRAIN_METRICS = {
     "envelope": "Features: ``causal`` (what runs online) or ``zero-phase`` (offline).",
     "train_seconds": "Wall time of the training (s).",
     "epochs": "Stage-1 epochs run (0 for a closed-form model).",
+    "best_epoch": "The stage-1 epoch whose weights the model keeps (lowest validation loss; "
+                  "0 for a closed-form model). ``model.json``'s ``info.val_loss`` has the "
+                  "validation loss of every epoch.",
     "joints": "One record per joint, on the test trials (keys below, ``joints[].``).",
     "delay.rule": "How the EMG-to-torque delay was chosen.",
     "delay.lead_s": "The lag of the best linear fit of EMG to torque (s).",

@@ -104,14 +104,18 @@ class AssistPipeline:
     settle_tol : float
         After a filter restart, estimates are held back until the envelope low-pass' step
         response is within this fraction of its final value (0.05: 0.41 s at 3 Hz).
+    warn_envelope : bool
+        Log a warning when the model was not trained on causal envelopes (default True;
+        False where running one online is the point, as in experiment 2's zero-phase
+        comparison, whose report says so once).
     """
 
     def __init__(self, model, modulation, *, mvc, fs_raw: float = 2000.0,
                  tick_dt: float = 1e-3, watchdog: Watchdog | None = None,
                  raw_limit=None, env_limits=ENV_LIMITS, tau_limit: float = TAU_LIMIT,
-                 settle_tol: float = 0.05):
+                 settle_tol: float = 0.05, warn_envelope: bool = True):
         self.model = model
-        if getattr(model, "envelope", "zero-phase") != "causal":
+        if warn_envelope and getattr(model, "envelope", "zero-phase") != "causal":
             log.warning("the model was trained on %s envelopes but the real-time pipeline "
                         "computes causal ones: its bound L_B* and T_dz do not cover the "
                         "online estimate", getattr(model, "envelope", "zero-phase"))

@@ -192,7 +192,7 @@ def load_quesada(root: str | Path, *, muscles: Sequence[str] = PAPER_MUSCLES,
                  joints: Sequence[str] = PAPER_JOINTS, protocol: str | Sequence[str] = "MJ",
                  n_samples: int | None = None, subjects: Sequence[str] | None = None,
                  raw: bool = True, mvc: bool = True,
-                 limits: ReadLimits | None = None) -> Dataset:
+                 limits: ReadLimits | None = None, verbose: bool = True) -> Dataset:
     """Read a dataset in the public layout.
 
     Parameters
@@ -217,6 +217,10 @@ def load_quesada(root: str | Path, *, muscles: Sequence[str] = PAPER_MUSCLES,
         Read the ``MVC/`` recordings (raw, 2 kHz). When False, as for ``raw``.
     limits : ReadLimits, optional
         Plausibility ranges per channel kind and the file-size limit.
+    verbose : bool
+        Log the one-line summary (``read 17 subject(s), 170 trial(s) from ...``) at INFO
+        (False: at DEBUG; the sweeps' workers, which read one subject per task and would
+        repeat it once per subject).
 
     Returns
     -------
@@ -258,8 +262,9 @@ def load_quesada(root: str | Path, *, muscles: Sequence[str] = PAPER_MUSCLES,
     opts = {"muscles": tuple(muscles), "joints": tuple(joints), "n_samples": n_samples,
             "raw": raw, "mvc": mvc, "limits": limits}
     out = [_load_subject(p, protocol, **opts) for p in sdirs]
-    log.info("read %d subject(s), %d trial(s) from %s", len(out),
-             sum(len(s.trials) for s in out), root)
+    log.log(logging.INFO if verbose else logging.DEBUG,
+            "read %d subject(s), %d trial(s) from %s", len(out),
+            sum(len(s.trials) for s in out), root)
     return Dataset(out, root=str(root))
 
 

@@ -208,9 +208,11 @@ def _blocks(sim, model, alt, order, first_task, fam, fam_trial, refs, task_seeds
         if task == first_task:      # the block's start: familiarised state + one trial
             mod = modulation_for(cond, model) if cond != "dzc" else _dzc(alt)
             sim.states[key] = fam.copy()
+            # a zero-phase model online is the comparison this envelope asks for (the
+            # report says so once): no warning per block
             prev = sim.run_assist("ptt", model, mod, np.random.default_rng(fam_seeds[0]),
                                   np.random.default_rng(fam_seeds[1]), session=key,
-                                  ref=fam_ref)
+                                  ref=fam_ref, warn_envelope=False)
         ref = lead_in(refs[task], prev.ref.q[-1], float(prev.ref.load[-1]))
         res = sim.run_assist(task, model, mod,
                              np.random.default_rng(s_loop), np.random.default_rng(s_emg),

@@ -54,7 +54,7 @@ def read_subject(root: str | Path, subject: str, *, raw: bool, mvc: bool | None 
     sdir = Path(root) / subject
     protocols = ["MJ"] + [t.upper() for t in TEST_TASKS if (sdir / t.upper()).is_dir()]
     ds = load_quesada(root, subjects=[subject], protocol=protocols, raw=raw,
-                      mvc=raw if mvc is None else mvc)
+                      mvc=raw if mvc is None else mvc, verbose=False)
     return ds.subject(subject)
 
 

@@ -523,21 +523,20 @@ def run_jobs(fn: Callable[[Job, dict], dict], jobs: Sequence[Job], root: str | P
 
         bar = tqdm(total=len(jobs), initial=len(results), desc="jobs", unit="job")
 
-    eta = _Eta(root, len(todo)) if todo and not bar else None
+    if executor == "slurm":
+        shared = None       # one array job per sweep job: SubmititOptions.time_min stays
+    workers = (n_jobs if isinstance(executor, str)               # a per-job limit
+               else int(getattr(executor, "_max_workers", 1) or 1))
+    tasks = _tasks(todo, shared, workers)
+    eta = _Eta(root, len(todo), len(tasks), workers) if todo and not bar else None
 
     def finished(task_results: list[dict]) -> None:
         for res in task_results:
             results[Job(**res["job"]).key] = res
             if bar:
                 bar.update(1)
-            elif eta:
-                eta.step()
-
-    if executor == "slurm":
-        shared = None       # one array job per sweep job: SubmititOptions.time_min stays
-    workers = (n_jobs if isinstance(executor, str)               # a per-job limit
-               else int(getattr(executor, "_max_workers", 1) or 1))
-    tasks = _tasks(todo, shared, workers)
+        if eta:
+            eta.step(len(task_results))
     load = shared.load if shared is not None else None
     if todo:
         _dispatch(executor, (fn, tasks, contexts, root, finished, keys, load), n_jobs=n_jobs,
@@ -548,26 +547,39 @@ def run_jobs(fn: Callable[[Job, dict], dict], jobs: Sequence[Job], root: str | P
 
 class _Eta:
     """Progress of a sweep in the log when no bar is shown (stderr not a terminal): every
-    finished job at most each :attr:`EVERY` seconds, and the last, with the time left at
-    the rate so far (``sweep ROOT: 3/12 jobs done, 41 s elapsed, about 2 min 3 s left``)."""
+    finished task at most each :attr:`EVERY` seconds, and the last, with the time left at
+    the rate so far (``sweep ROOT: 3/12 jobs done, 41 s elapsed, about 2 min 3 s left``).
+
+    The time left is given once as many tasks have finished as there are workers: before,
+    the rate counts one worker's first task and none of the others' work in progress (the
+    17-subject experiment 1 said "about 58 min left" after 21 s, and took 4 min)."""
 
     EVERY = 10.0
 
-    def __init__(self, root: Path, total: int) -> None:
+    def __init__(self, root: Path, total: int, n_tasks: int = 0, workers: int = 1) -> None:
         self.root, self.total, self.done = root, total, 0
+        self.tasks_done = 0
+        self.warmup = min(max(1, int(workers)), max(1, int(n_tasks)))
         self.t0 = self.last = time.perf_counter()
 
-    def step(self) -> None:
-        self.done += 1
+    def step(self, n: int = 1) -> None:
+        """Count ``n`` more finished jobs (one task's) and log at most every
+        :attr:`EVERY` seconds, and when all are done."""
+        self.done += n
+        self.tasks_done += 1
         now = time.perf_counter()
         if now - self.last < self.EVERY and self.done < self.total:
             return
         self.last = now
         spent = now - self.t0
-        left = spent / self.done * (self.total - self.done)
+        if self.done >= self.total:
+            tail = "finished"
+        elif self.tasks_done < self.warmup:
+            tail = "time left estimated once each worker has finished a task"
+        else:
+            tail = f"about {_span(spent / self.done * (self.total - self.done))} left"
         log.info("sweep %s: %d/%d jobs done, %s elapsed, %s", self.root.name, self.done,
-                 self.total, _span(spent),
-                 f"about {_span(left)} left" if self.done < self.total else "finished")
+                 self.total, _span(spent), tail)
 
 
 def _span(seconds: float) -> str:

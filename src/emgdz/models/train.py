@@ -563,18 +563,20 @@ def fit_arrays(X: np.ndarray, Y: np.ndarray, *, model: ModelConfig, muscles: Seq
         Xn = ((X - x_mean) / x_std).astype(np.float32)
         Yn = (Y / y_scale).astype(np.float32)
         if fam.stage1:
-            epochs = _stage1(net, Xn, Yn, n_val, cfg, gen, progress)
+            val_loss = _stage1(net, Xn, Yn, n_val, cfg, gen, progress)
         else:
             # h has no parameters (MVLR: h(x) = [x, 1]): stage 1 could only fit the head,
             # which stage 2 refits from a = 0 on the same features, so it is skipped
-            epochs = 0
+            val_loss = []
         trained = TrainedModel(cfg, net, muscles, joints, fs, x_mean, x_std, [],
                                envelope=envelope)
         H = trained.features(X)
         svd = np.linalg.svd(H, full_matrices=False)         # shared by the joints' heads
         trained.bounds = [_bounded_head(H, Y[:, j], cfg, counts, fs, svd)
                           for j in range(Y.shape[1])]
-        trained.info = {"epochs": epochs, "random_state": int(random_state),
+        best_epoch = stopping_epoch(val_loss, len(val_loss) + 1)[1]
+        trained.info = {"epochs": len(val_loss), "best_epoch": best_epoch,
+                        "val_loss": val_loss, "random_state": int(random_state),
                         "n_train": int(X.shape[0])}
         return trained
     finally:
@@ -614,7 +616,46 @@ def _bounded_head(H: np.ndarray, y: np.ndarray, cfg: ModelConfig, counts, fs: fl
 OPTIMIZER = Adam
 
 
-def _stage1(net, Xn, Yn, n_val, cfg: ModelConfig, gen, progress) -> int:
+#: A validation loss counts as better than the best so far when lower by more than this
+#: (normalised MSE units).
+IMPROVEMENT = 1e-6
+
+
+def stopping_epoch(val_loss: Sequence[float], patience: int) -> tuple[int, int]:
+    """Where stage 1 would have stopped on the same run with another ``patience``.
+
+    Stage 1 is deterministic for a seed and its weights up to an epoch do not depend on the
+    patience, so a run's validation losses (``info["val_loss"]``) tell what any smaller
+    patience gives: the epoch it stops at, and the best epoch it keeps. Equal best epochs
+    mean the same weights, hence the same model (``scripts/patience_study.py``).
+
+    Parameters
+    ----------
+    val_loss : sequence of float
+        Validation loss after each epoch (1-based order), as stage 1 recorded it.
+    patience : int
+        Epochs without a better loss before stopping (at most the run's own, for the
+        answer to be the run's).
+
+    Returns
+    -------
+    stop, best : int
+        The last epoch run and the best epoch kept.
+    """
+    best, at, wait = float("inf"), 0, 0
+    for epoch, v in enumerate(val_loss, 1):
+        if v < best - IMPROVEMENT:
+            best, at, wait = v, epoch, 0
+        else:
+            wait += 1
+            if wait >= patience:
+                return epoch, at
+    return len(val_loss), at
+
+
+def _stage1(net, Xn, Yn, n_val, cfg: ModelConfig, gen, progress) -> list[float]:
+    """Adam on the MSE in mini-batches, early stopping on the validation rows; leaves the
+    best epoch's weights in ``net`` and returns the validation loss of every epoch run."""
     n = Xn.shape[0]
     if n_val:
         Xtr, Ytr = torch.from_numpy(Xn[: n - n_val]), torch.from_numpy(Yn[: n - n_val])
@@ -624,14 +665,13 @@ def _stage1(net, Xn, Yn, n_val, cfg: ModelConfig, gen, progress) -> int:
         Xva, Yva = Xtr, Ytr
     opt = OPTIMIZER(net.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
     lossf = torch.nn.MSELoss()
-    best, best_state, wait, epochs_run = float("inf"), None, 0, 0
+    best, best_state, wait, losses = float("inf"), None, 0, []
     bar = None
     if progress:
 
         bar = tqdm(total=cfg.max_epochs, desc=f"{cfg.family} stage 1", unit="epoch",
                    leave=False)
-    for epoch in range(1, cfg.max_epochs + 1):
-        epochs_run = epoch
+    for _epoch in range(1, cfg.max_epochs + 1):
         net.train()
         perm = torch.randperm(Xtr.shape[0], generator=gen)
         for i in range(0, Xtr.shape[0], cfg.batch_size):
@@ -643,10 +683,11 @@ def _stage1(net, Xn, Yn, n_val, cfg: ModelConfig, gen, progress) -> int:
         net.eval()
         with torch.no_grad():
             val = float(lossf(net(Xva), Yva))
+        losses.append(val)
         if bar:
             bar.update(1)
             bar.set_postfix(val=f"{val:.4f}")
-        if val < best - 1e-6:
+        if val < best - IMPROVEMENT:
             best, best_state, wait = val, copy.deepcopy(net.state_dict()), 0
         else:
             wait += 1
@@ -656,4 +697,4 @@ def _stage1(net, Xn, Yn, n_val, cfg: ModelConfig, gen, progress) -> int:
         bar.close()
     if best_state is not None:
         net.load_state_dict(best_state)
-    return epochs_run
+    return losses

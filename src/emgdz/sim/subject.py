@@ -373,7 +373,8 @@ class SimulatedSubject:
 
     def run_assist(self, task: str, model, modulation, rng: np.random.Generator,
                    rng_emg: np.random.Generator, *, session: str | None = None, ref=None,
-                   block: int = 80, resume: LoopResult | None = None) -> LoopResult:
+                   block: int = 80, resume: LoopResult | None = None,
+                   warn_envelope: bool = True) -> LoopResult:
         """A closed-loop trial with EMG-driven assistance: the EMG is generated from the
         human's commands while the trial runs and drives ``model`` -> ``modulation`` ->
         the PI + gravity-compensation controller.
@@ -406,6 +407,9 @@ class SimulatedSubject:
             acquisition, pipeline and robot keep running between trials. ``model`` and
             ``modulation`` must be the ones it ran. Default: a new session (the block's
             first trial).
+        warn_envelope : bool
+            Warn when ``model`` was not trained on causal envelopes (the pipeline's
+            ``warn_envelope``; default True).
 
         Returns
         -------
@@ -421,7 +425,8 @@ class SimulatedSubject:
 
         if resume is None:
             pipeline = AssistPipeline(model, modulation, mvc=self.mvc,
-                                      fs_raw=self.settings.emg.fs)
+                                      fs_raw=self.settings.emg.fs,
+                                      warn_envelope=warn_envelope)
         else:
             pipeline = resume.pipeline  # type: ignore[attr-defined]  # set below
             if pipeline.model is not model or pipeline.modulation is not modulation:
