@@ -24,7 +24,6 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 FAMILIES = ("lstm", "cnn_lstm", "4hnn", "nlmap")
@@ -94,8 +93,10 @@ def main(argv=None) -> int:
     sids = [f"S{i}" for i in range(1, args.subjects + 1)]
     work = [(data, s, e, tuple(args.models), args.max_patience)
             for s in sids for e in args.envelopes]
+    from emgdz._core.workers import worker_pool    # one BLAS thread per worker
+
     runs: list[dict] = []
-    with ProcessPoolExecutor(args.jobs) as ex:
+    with worker_pool(args.jobs) as ex:
         for i, res in enumerate(ex.map(_train, *zip(*work, strict=True)), 1):
             runs += res
             print(f"{i}/{len(work)} {res[0]['subject']} {res[0]['envelope']}: " +

@@ -29,6 +29,7 @@ from typing import TYPE_CHECKING
 # the simulator version is read when a key is made (tests and studies may change it)
 import emgdz.sim
 from emgdz import __version__
+from emgdz._core.cache import cache_dir
 from emgdz._core.io import atomic_write_text, check_output, remove_stale
 from emgdz._core.validation import check_option, filled
 from emgdz._core.workers import cores
@@ -180,10 +181,6 @@ class EvalConfig:
                                            sort_keys=True).encode())
         return (f"{kind}-{'quick-' if self.quick else ''}seed{self.seed}-"
                 f"{digest.hexdigest()[:8]}")
-
-
-def cache_dir() -> Path:
-    return Path(os.environ.get("EMGDZ_CACHE_DIR") or Path.home() / ".cache" / "emgdz")
 
 
 def default_cohort(n_subjects: int, n_trials: int, duration: float, seed: int,

@@ -48,3 +48,33 @@ def test_one_worker_estimates_after_its_first_task(caplog, monkeypatch):
     assert [r.getMessage() for r in caplog.records] == [
         "sweep jobs: 2/4 jobs done, 12 s elapsed, about 12 s left",
         "sweep jobs: 4/4 jobs done, 24 s elapsed, finished"]
+
+
+def _repeating_job(job, context):
+    for _ in range(3):
+        logging.getLogger("emgdz").info("the same line")
+    return {"value": 1}
+
+
+def test_a_task_prints_its_pending_repeat_count_before_its_results(tmp_path):
+    """A worker's collapsed repeats are counted at the end of its task, not at its exit
+    (which came after the sweep's "finished")."""
+    import io
+
+    from emgdz.cli.common import CollapsingHandler
+
+    buf = io.StringIO()
+    h = CollapsingHandler(buf)
+    h.setFormatter(logging.Formatter("%(message)s"))
+    lg = logging.getLogger("emgdz")
+    old_level = lg.level
+    lg.addHandler(h)
+    lg.setLevel(logging.INFO)
+    try:
+        job = sweep.Job("rep", "S1", "m")
+        sweep._run_task(_repeating_job, [job], {job.key: {}}, str(tmp_path), ["k"])
+        lines = buf.getvalue().splitlines()
+    finally:
+        lg.removeHandler(h)
+        lg.setLevel(old_level)
+    assert lines == ["the same line", "(the previous message was repeated 2 more times)"]

@@ -64,6 +64,12 @@ class CollapsingHandler(logging.StreamHandler):
         self._summary()
         super().close()
 
+    def flush_repeats(self) -> None:
+        """Print the pending ``(the previous message was repeated N more times)`` line now
+        (a sweep worker calls it after each task, so that the count comes before the
+        sweep's "finished" rather than at the worker's exit)."""
+        self._summary()
+
     def _flush_at_exit(self) -> None:
         """Print a pending count when this process exits: worker processes of a pool end
         through multiprocessing's exit hook, not through ``logging.shutdown``."""

@@ -332,8 +332,16 @@ def _run_task(fn: Callable, jobs: Sequence[Job], contexts: Mapping[str, dict], r
     job's context)."""
     shared = ({} if load is None
               else {"shared": load(list(jobs), contexts[jobs[0].key])})
-    return [_run_one(fn, job, contexts[job.key], root, key, lock_wait, **shared)
-            for job, key in zip(jobs, keys, strict=True)]
+    try:
+        return [_run_one(fn, job, contexts[job.key], root, key, lock_wait, **shared)
+                for job, key in zip(jobs, keys, strict=True)]
+    finally:
+        # a console handler that collapses repeats (emgdz.cli.common.CollapsingHandler)
+        # prints its pending count now, before the task's results reach the caller
+        for h in log.handlers:
+            flush = getattr(h, "flush_repeats", None)
+            if callable(flush):
+                flush()
 
 
 def _tasks(todo: Sequence[Job], shared: Shared | None, n_workers: int) -> list[list[Job]]:
