@@ -13,7 +13,9 @@ simulates, 17 subjects x 10 trials of 30 s) and each envelope kind, each family 
 3 random-tracking trials with ``--max-patience`` (default 12, the library's default), then
 prints per family and patience: the epochs run (and their share of the max-patience run's),
 how many trainings keep the same best epoch, and the worst validation-loss ratio of the
-others. The packaged model configs (``src/emgdz/configs/models/*.yaml``) quote it.
+others. The packaged model configs (``src/emgdz/configs/models/*.yaml``) quote it; its
+output on the default cohort is ``docs/bench/patience_study.txt`` (and ``.json``: every
+training's losses, rounded to 1e-7).
 
     python scripts/patience_study.py [--subjects 17] [--models lstm cnn_lstm 4hnn nlmap]
                                      [--jobs 2] [--json patience.json]
