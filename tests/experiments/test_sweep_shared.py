@@ -160,9 +160,14 @@ def test_memoised_file_digests_give_the_same_keys(tiny):
            for j in jobs]
     ref = [input_key(g.guarantee_job, j, ctx, g.guarantee_inputs, ("data",)) for j in jobs]
     assert got == ref and len(set(got)) == len(jobs)
+    from emgdz.models.config import config_file
+
+    configs = [str(config_file(m)) for m in dict.fromkeys(MODELS)]
     digests = [k for k in hashes if k[0] != "listing"]
-    assert len(digests) == len(_input_files([tiny / "S1"]))       # each file hashed once
-    assert [k for k in hashes if k[0] == "listing"] == [("listing", str(tiny / "S1"))]
+    # each file hashed once: the subject's, and each family's packaged model config
+    assert len(digests) == len(_input_files([tiny / "S1"])) + len(configs)
+    assert [k for k in hashes if k[0] == "listing"] == [("listing", str(tiny / "S1"))] + [
+        ("listing", c) for c in configs]
 
 
 def _slow_job(job, context):
@@ -199,3 +204,19 @@ def test_then_queues_work_behind_the_sweeps_tasks(tmp_path):
         assert len(calls) == 2                                         # executor object
     run_jobs(_slow_job, jobs, tmp_path / "c", n_jobs=1, then=then)     # in-process: none
     assert len(calls) == 2
+
+
+def test_a_changed_packaged_model_config_changes_the_job_key(tiny, tmp_path, monkeypatch):
+    """A job's key covers its family's packaged config: a new default (e.g. a patience)
+    runs the job again instead of reusing a result trained with the old one."""
+    from emgdz.experiments.sweep import input_key
+    from emgdz.models import config
+
+    ctx = {"data": str(tiny)}
+    job = Job(g.job_kind("causal"), "S1", "4hnn")
+    before = input_key(g.guarantee_job, job, ctx, g.guarantee_inputs, ("data",))
+    edited = tmp_path / "4hnn.yaml"
+    edited.write_text(config.config_file("4hnn").read_text() + "lr: 0.004\n")
+    monkeypatch.setattr(config, "config_file", lambda name: edited)
+    after = input_key(g.guarantee_job, job, ctx, g.guarantee_inputs, ("data",))
+    assert after != before

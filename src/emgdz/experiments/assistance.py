@@ -412,6 +412,25 @@ def assistance_quality(tau_r: np.ndarray, tau_h: np.ndarray) -> dict:
     return out
 
 
+def assistance_inputs(job: Job, context: dict) -> list[Path]:
+    """The files an experiment-2 job reads: its family's packaged model config
+    (:func:`emgdz.models.config.config_file`; the subject is simulated).
+
+    Parameters
+    ----------
+    job : Job
+    context : dict
+        The sweep's context (unused).
+
+    Returns
+    -------
+    list of pathlib.Path
+    """
+    from emgdz.models.config import config_file
+
+    return [config_file(job.model)]
+
+
 def run_assistance(out: str | Path, *, n_subjects: int = 5, seed: int = 0,
                    cohort_seed: int = 0, duration: float = 30.0, tasks=TASK_ORDER,
                    conditions=CONDITIONS, executor: str = "process", n_jobs: int = 2,
@@ -506,7 +525,8 @@ def run_assistance(out: str | Path, *, n_subjects: int = 5, seed: int = 0,
                                                          ["conditions"]))
     results = run_jobs(assistance_job, [jobs[k] for k in order], out, context=common,
                        job_context=job_context, executor=executor, n_jobs=n_jobs,
-                       address=address, progress=progress, submitit=submitit)
+                       address=address, progress=progress, submitit=submitit,
+                       inputs=assistance_inputs)
     by_key = {Job(**res["job"]).key: res for res in results}
     outs = []
     for kind in kinds:

@@ -261,7 +261,8 @@ def envelope_of(job: Job) -> str:
 
 
 def guarantee_inputs(job: Job, context: dict) -> list[Path]:
-    """The files a guarantee job reads: its subject's folder (all protocols, MVC, json).
+    """The files a guarantee job reads: its subject's folder (all protocols, MVC, json)
+    and its family's packaged model config (:func:`emgdz.models.config.config_file`).
 
     Parameters
     ----------
@@ -273,7 +274,9 @@ def guarantee_inputs(job: Job, context: dict) -> list[Path]:
     -------
     list of pathlib.Path
     """
-    return [Path(context["data"]) / job.subject]
+    from emgdz.models.config import config_file
+
+    return [Path(context["data"]) / job.subject, config_file(job.model)]
 
 
 def run_guarantee(data: str | Path, out: str | Path, *, models, subjects=None,

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, replace
+from pathlib import Path
 
 from emgdz._core.validation import lookup
 from emgdz._core.yamlcfg import load_yaml, packaged
@@ -131,6 +132,25 @@ MODEL_NAMES = tuple(FAMILIES)
 _ALIASES = aliases()
 
 
+def config_file(name: str) -> Path:
+    """The packaged config file of a model family (``configs/models/<name>.yaml``): what
+    :func:`model_config` reads, and a listed input of the sweeps' model jobs, so that a
+    changed packaged config runs them again instead of reusing their results.
+
+    Parameters
+    ----------
+    name : str
+        A family name or alias (case-insensitive).
+
+    Returns
+    -------
+    pathlib.Path
+    """
+    key = canonical(name)
+    lookup(FAMILIES, key, "model")
+    return packaged(f"models/{key}.yaml")
+
+
 def model_config(name: str, **overrides) -> ModelConfig:
     """The packaged config of a model family (``configs/models/<name>.yaml``) with overrides.
 
@@ -145,7 +165,5 @@ def model_config(name: str, **overrides) -> ModelConfig:
     -------
     ModelConfig
     """
-    key = canonical(name)
-    lookup(FAMILIES, key, "model")
-    cfg = load_yaml(ModelConfig, packaged(f"models/{key}.yaml"))
+    cfg = load_yaml(ModelConfig, config_file(name))
     return replace(cfg, **overrides) if overrides else cfg
