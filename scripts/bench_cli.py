@@ -83,8 +83,35 @@ def _children_cpu() -> float:
     return ru.ru_utime + ru.ru_stime
 
 
+def _cpu_ticks() -> tuple[int, int] | None:
+    """(steal, total) CPU ticks of all cores since boot (``/proc/stat``; None elsewhere).
+
+    Steal is the time a virtual machine's cores were runnable but ran another guest: on
+    a shared host it slows every command at once (this project's machine measured 15 to
+    30 % steal in one hour and a full run 54 % longer than on the same machine an hour
+    and a half before), so each timing records it beside the load."""
+    try:
+        with open("/proc/stat") as f:
+            fields = f.readline().split()
+    except OSError:
+        return None
+    if not fields or fields[0] != "cpu" or len(fields) < 9:
+        return None
+    ticks = [int(v) for v in fields[1:9]]   # user nice system idle iowait irq softirq steal
+    return ticks[7], sum(ticks)
+
+
+def _steal(before: tuple[int, int] | None, after: tuple[int, int] | None) -> float | None:
+    """The share of the cores' time stolen between two :func:`_cpu_ticks` readings."""
+    if before is None or after is None or after[1] <= before[1]:
+        return None
+    return round((after[0] - before[0]) / (after[1] - before[1]), 3)
+
+
 def run_once(src: Path, argv: list[str], code: int, env: dict) -> dict:
-    """One timed command: ``{"wall_s", "cpu_s"}``; a wrong exit code stops the benchmark.
+    """One timed command: ``{"wall_s", "cpu_s", "steal"}`` (``steal``: the share of the
+    machine's core time a hypervisor gave to other guests meanwhile, None where
+    ``/proc/stat`` does not tell); a wrong exit code stops the benchmark.
 
     Parameters
     ----------
@@ -102,14 +129,15 @@ def run_once(src: Path, argv: list[str], code: int, env: dict) -> dict:
     dict
     """
     cmd = argv if argv[:2] == ["-m", "pytest"] else ["-m", "emgdz.cli.app", *argv]
-    cpu0, t0 = _children_cpu(), time.perf_counter()
+    ticks0, cpu0, t0 = _cpu_ticks(), _children_cpu(), time.perf_counter()
     proc = subprocess.run([sys.executable, *cmd], env={**env, "PYTHONPATH": str(src)},
                           capture_output=True, text=True, cwd=src.parent)
     wall, cpu = time.perf_counter() - t0, _children_cpu() - cpu0
+    steal = _steal(ticks0, _cpu_ticks())
     if proc.returncode != code:
         raise SystemExit(f"{src}: emgdz {' '.join(argv)} exited {proc.returncode}, not "
                          f"{code}:\n{proc.stderr[-2000:]}")
-    return {"wall_s": round(wall, 3), "cpu_s": round(cpu, 3)}
+    return {"wall_s": round(wall, 3), "cpu_s": round(cpu, 3), "steal": steal}
 
 
 def _load() -> dict:
@@ -162,8 +190,9 @@ def _time_set(commands: dict, trees, repeats: int, tmp: Path, env: dict,
                 r = run_once(src, args, code, env)
                 rec = results.setdefault(name, {"argv": argv, "target_s": target})
                 rec.setdefault(label, []).append({**r, **_load()})
+                steal = "" if r["steal"] is None else f", steal {100 * r['steal']:.0f} %"
                 print(f"{name:<20} {label}: {r['wall_s']:8.2f} s wall {r['cpu_s']:8.2f} "
-                      f"CPU-s  (load {os.getloadavg()[0]:.1f})", flush=True)
+                      f"CPU-s  (load {os.getloadavg()[0]:.1f}{steal})", flush=True)
                 if out.exists():
                     shutil.rmtree(out, ignore_errors=True)
 

@@ -86,10 +86,12 @@ def merge(docs: list[dict]) -> dict:
         for name, s in doc["summary"].items():
             runs = doc["runs"][name]["new"]
             loads = sorted(r["load_1min"] for r in runs)
+            steals = sorted(r["steal"] for r in runs if r.get("steal") is not None)
             out["commands"][name] = {
                 "wall_s": s["new"]["wall_s"], "cpu_s": s["new"]["cpu_s"],
                 "n": s["new"]["n"], "target_s": s["target_s"],
                 "load_1min": loads[len(loads) // 2], "cpus": runs[0]["cpus"],
+                **({"steal": steals[len(steals) // 2]} if steals else {}),
                 "started": doc["started"], "note": doc.get("note", ""),
                 **({"old_wall_s": s["old"]["wall_s"], "old_cpu_s": s["old"]["cpu_s"],
                     "baseline": doc["baseline"]} if "old" in s else {})}
@@ -110,7 +112,8 @@ def table(record: dict) -> str:
     """
     cmds = record["commands"]
     lines = ["| command | wall time | CPU-seconds | the baseline commit (wall, CPU) | "
-             "machine load (1-min average, cores) | target (idle 2-core machine) |",
+             "machine load (1-min average, cores, CPU time stolen by the host) | "
+             "target (idle 2-core machine) |",
              "|---|---|---|---|---|---|"]
     for name, label in LABELS.items():
         c = cmds.get(name)
@@ -121,8 +124,9 @@ def table(record: dict) -> str:
         old = (f"{span(c['old_wall_s'])}, {c['old_cpu_s']:.2f} CPU-s"
                if "old_wall_s" in c else "")
         target = "" if c["target_s"] in (None, float("inf")) else f"≤ {span(c['target_s'])}"
+        steal = f", {100 * c['steal']:.0f} % stolen" if c.get("steal") else ""
         lines.append(f"| {label} | {span(c['wall_s'])}{med} | {c['cpu_s']:.2f} | {old} | "
-                     f"{c['load_1min']:g} on {c['cpus']} | {target} |")
+                     f"{c['load_1min']:g} on {c['cpus']}{steal} | {target} |")
     notes = sorted({f"{c['started'][:10]}: {c['note']}"
                     + (f"; baseline `{c['baseline']}`" if c.get("baseline") else "")
                     for c in cmds.values()})

@@ -114,3 +114,15 @@ def test_the_site_needs_no_network():
     root = _hooks()._mathjax_root()
     assert (root / "tex-mml-chtml.js").is_file()
     assert list((root / "output" / "chtml" / "fonts" / "woff-v2").glob("*.woff"))
+
+
+def test_the_times_table_says_how_much_cpu_the_host_stole():
+    bench, upd = _script("bench_cli"), _script("update_times")
+    assert bench._steal((10, 1000), (60, 1200)) == 0.25      # 50 of 200 ticks stolen
+    assert bench._steal(None, (60, 1200)) is None and bench._steal((1, 5), (1, 5)) is None
+    runs = {"help": {"argv": ["--help"], "target_s": 0.5,
+                     "new": [{"wall_s": 0.4, "cpu_s": 0.3, "load_1min": 1.0, "cpus": 2,
+                              "steal": s} for s in (0.1, 0.3, 0.2)]}}
+    doc = {"started": "2026-12-20T00:00:00+00:00", "baseline": None, "note": "x",
+           "summary": bench.summarise(runs), "runs": runs}
+    assert "| 1 on 2, 20 % stolen |" in upd.table(upd.merge([doc]))
