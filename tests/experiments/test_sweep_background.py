@@ -81,3 +81,24 @@ def test_an_error_in_the_background_reaches_the_caller(tmp_path):
             _sweep(tmp_path / "a", 2)
         with pytest.raises(ValueError, match="background sweep failed"):
             bg.result()
+
+
+def _failing_job(job, context):
+    raise RuntimeError(f"job {job.subject} failed")
+
+
+def test_an_error_of_the_first_sweep_cancels_the_jobs_queued_behind_it(tmp_path):
+    """The first sweep's error reaches the caller without waiting for the background
+    sweep's queued jobs (they are cancelled; at most the ones running finish)."""
+    queued = 8
+    bg = Background(lambda: _sweep(tmp_path / "bg", queued, "second", sleep=0.5))
+    with pytest.raises(RuntimeError, match="job S0 failed"):
+        with process_pool(2):
+            with after_submitted(bg.start):
+                run_jobs(_failing_job, [Job("fail", "S0", "m")], tmp_path / "first",
+                         n_jobs=2)
+    done = [p for p in (tmp_path / "bg" / "jobs").glob("*/result.json")] if (
+        tmp_path / "bg" / "jobs").exists() else []
+    assert len(done) < queued
+    with pytest.raises(BaseException):       # the background sweep saw its jobs cancelled
+        bg.result()

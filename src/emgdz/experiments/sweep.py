@@ -730,6 +730,12 @@ def process_pool(n_jobs: int, _own: bool = False):
         _OPEN_POOL.update(n=n_jobs, ex=ex, shared=not _own)
         try:
             yield ex
+        except BaseException:
+            # the run failed (or was interrupted): the tasks still queued, such as another
+            # experiment's queued behind this one (Background), would only delay the error;
+            # they are cancelled, and the ones running finish (their job folders complete)
+            ex.shutdown(wait=True, cancel_futures=True)
+            raise
         finally:
             _OPEN_POOL.clear()
             _OPEN_POOL.update(outer)
@@ -928,8 +934,12 @@ def _run_futures(ex, fn, tasks, contexts, root, finished, keys, load, window: in
                     then(ex)
                 _submitted(ex)
         if all(isinstance(f, Future) for f in running):
-            done_set, _ = wait(running, return_when=FIRST_COMPLETED)
-            done = list(done_set)
+            # with a timeout: a task cancelled by the pool's shutdown (process_pool, when
+            # the run fails) never wakes wait(); seen here, its result() raises
+            done_set, _ = wait(running, timeout=1.0, return_when=FIRST_COMPLETED)
+            done = list(done_set) or [f for f in running if f.cancelled()]
+            if not done:
+                continue
         elif all(callable(getattr(f, "done", None)) for f in running):
             done = [f for f in running if f.done()]
             if not done:
