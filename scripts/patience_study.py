@@ -95,7 +95,7 @@ def main(argv=None) -> int:
     sids = [f"S{i}" for i in range(1, args.subjects + 1)]
     work = [(data, s, e, tuple(args.models), args.max_patience)
             for s in sids for e in args.envelopes]
-    from emgdz._core.workers import worker_pool    # one BLAS thread per worker
+    from emgdz._core.workers import worker_pool  # one BLAS thread per worker
 
     runs: list[dict] = []
     with worker_pool(args.jobs) as ex:

@@ -97,8 +97,11 @@ def test_an_error_of_the_first_sweep_cancels_the_jobs_queued_behind_it(tmp_path)
             with after_submitted(bg.start):
                 run_jobs(_failing_job, [Job("fail", "S0", "m")], tmp_path / "first",
                          n_jobs=2)
-    done = [p for p in (tmp_path / "bg" / "jobs").glob("*/result.json")] if (
-        tmp_path / "bg" / "jobs").exists() else []
+    from concurrent.futures import CancelledError
+
+    done = list((tmp_path / "bg" / "jobs").glob("*/result.json"))
     assert len(done) < queued
-    with pytest.raises(BaseException):       # the background sweep saw its jobs cancelled
+    # the background sweep saw its queued jobs cancelled (or, had it come to submit after
+    # the shutdown, was refused)
+    with pytest.raises((CancelledError, RuntimeError)):
         bg.result()

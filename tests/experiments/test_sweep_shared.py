@@ -217,6 +217,6 @@ def test_a_changed_packaged_model_config_changes_the_job_key(tiny, tmp_path, mon
     before = input_key(g.guarantee_job, job, ctx, g.guarantee_inputs, ("data",))
     edited = tmp_path / "4hnn.yaml"
     edited.write_text(config.config_file("4hnn").read_text() + "lr: 0.004\n")
-    monkeypatch.setattr(config, "config_file", lambda name: edited)
+    monkeypatch.setattr(g, "config_file", lambda name: edited)
     after = input_key(g.guarantee_job, job, ctx, g.guarantee_inputs, ("data",))
     assert after != before

@@ -51,6 +51,7 @@ from emgdz.metrics import (
     reversed_probability,
     wrong_torque,
 )
+from emgdz.models.config import config_file
 from emgdz.models.windows import make_inputs
 from emgdz.sim.human import HumanParams, from_overrides, overrides_of
 from emgdz.sim.mujoco_model import body_context
@@ -426,8 +427,6 @@ def assistance_inputs(job: Job, context: dict) -> list[Path]:
     -------
     list of pathlib.Path
     """
-    from emgdz.models.config import config_file
-
     return [config_file(job.model)]
 
 

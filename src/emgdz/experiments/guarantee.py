@@ -21,6 +21,7 @@ import numpy as np
 import pandas as pd
 
 from emgdz.experiments.sweep import Job, Shared, run_jobs
+from emgdz.models.config import config_file
 
 log = logging.getLogger("emgdz")
 
@@ -274,8 +275,6 @@ def guarantee_inputs(job: Job, context: dict) -> list[Path]:
     -------
     list of pathlib.Path
     """
-    from emgdz.models.config import config_file
-
     return [Path(context["data"]) / job.subject, config_file(job.model)]
 
 

@@ -31,6 +31,7 @@ import logging
 import math
 import pickle
 from dataclasses import dataclass, fields
+from importlib.metadata import version
 from pathlib import Path
 
 import numpy as np
@@ -346,8 +347,6 @@ class PlanarGeometry:
 
 def _human_cache_file(height: float, weight: float) -> Path:
     """Where the full human model of a body is kept, by the versions that build it."""
-    from importlib.metadata import version
-
     tag = "-".join(f"{d}{version(d)}" for d in ("example-robot-data", "pin"))
     return cache_dir() / "human-models" / tag / f"h{height:.4f}-w{weight:.3f}.pkl"
 
