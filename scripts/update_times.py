@@ -124,7 +124,7 @@ def table(record: dict) -> str:
         old = (f"{span(c['old_wall_s'])}, {c['old_cpu_s']:.2f} CPU-s"
                if "old_wall_s" in c else "")
         target = "" if c["target_s"] in (None, float("inf")) else f"≤ {span(c['target_s'])}"
-        steal = f", {100 * c['steal']:.0f} % stolen" if c.get("steal") else ""
+        steal = f", {100 * c['steal']:.0f} % stolen" if c.get("steal") is not None else ""
         lines.append(f"| {label} | {span(c['wall_s'])}{med} | {c['cpu_s']:.2f} | {old} | "
                      f"{c['load_1min']:g} on {c['cpus']}{steal} | {target} |")
     notes = sorted({f"{c['started'][:10]}: {c['note']}"
@@ -135,7 +135,10 @@ def table(record: dict) -> str:
               "less with the load than wall time, which on a loaded machine is several "
               "times what an idle one gives (contention still inflates CPU-seconds "
               "somewhat). An idle 2-core machine needs at least CPU-seconds / 2 of wall "
-              "time. The table is written by "
+              "time. A row's two trees ran interleaved, in the same state of the machine: "
+              "compare them with each other rather than with another row or day (this "
+              "shared machine's speed changes by up to 1.5x within hours). The table is "
+              "written by "
               "`scripts/update_times.py` from `docs/bench/cli_times.json`."]
     return "\n".join(lines)
 
