@@ -28,7 +28,11 @@ def test_a_cached_human_equals_a_fresh_build_and_a_broken_file_is_rebuilt(tmp_pa
     loaded = arm._human_full(h, w)            # from the file this time
     assert loaded is not built
     assert loaded == built == _fresh(h, w)
-    for junk in (b"not a pickle", __import__("pickle").dumps({"a": 1})):
+    import pinocchio as pin
+
+    empty = pin.serialization.StreamBuffer()
+    pin.Model().saveToBinary(empty)             # a valid archive of a model with no arm
+    for junk in (b"not an archive", bytes(empty.tobytes())):
         path.write_bytes(junk)
         arm._human_full.cache_clear()
         assert arm._human_full(h, w) == built

@@ -29,7 +29,6 @@ from __future__ import annotations
 import functools
 import logging
 import math
-import pickle
 from dataclasses import dataclass, fields
 from importlib.metadata import version
 from pathlib import Path
@@ -348,7 +347,7 @@ class PlanarGeometry:
 def _human_cache_file(height: float, weight: float) -> Path:
     """Where the full human model of a body is kept, by the versions that build it."""
     tag = "-".join(f"{d}{version(d)}" for d in ("example-robot-data", "pin"))
-    return cache_dir() / "human-models" / tag / f"h{height:.4f}-w{weight:.3f}.pkl"
+    return cache_dir() / "human-models" / tag / f"h{height:.4f}-w{weight:.3f}.bin"
 
 
 @functools.lru_cache(maxsize=64)
@@ -356,34 +355,36 @@ def _human_full(height: float, weight: float):
     """The full pinocchio human of example-robot-data's ``HumanLoader`` for a body.
 
     Building it parses and scales the URDF (0.5 s per body on this project's machine,
-    once per simulated subject in every process that simulates one); the model is kept
-    pickled (pinocchio's own serialisation, 80 kB, 2 ms to load) in the user cache
+    once per simulated subject in every process that simulates one); the model is kept in
+    pinocchio's own binary archive (``Model.saveToBinary``: 40 kB, under 1 ms to load; no
+    pickle, so a cache file can only hold a model) in the user cache
     (:func:`emgdz._core.cache.cache_dir`), keyed by the body and the versions of
     example-robot-data and pinocchio. An unreadable or unwritable cache file only costs
-    the build: the loaded model is checked to be a pinocchio model with the loader's
-    joints (tests/sim/test_human_cache.py compares it with a fresh build).
+    the build: the loaded model is checked to have the loader's joints
+    (tests/sim/test_human_cache.py compares it with a fresh build).
     """
     # lazy: pinocchio (importing this module does not load it)
     import pinocchio as pin
 
     path = _human_cache_file(height, weight)
-    try:
-        model = pickle.loads(path.read_bytes())
-        if isinstance(model, pin.Model) and model.njoints > 2 and \
-                SHOULDER_JOINT in model.names and ELBOW_JOINT in model.names:
-            return model
-        log.debug("human model cache %s holds no human model: rebuilt", path)
-    except FileNotFoundError:
-        pass
-    except Exception as exc:  # noqa: BLE001 - a cache: any unreadable file is rebuilt
-        log.debug("human model cache %s unreadable (%s): rebuilt", path, exc)
+    if path.is_file():
+        model = pin.Model()
+        try:
+            model.loadFromBinary(str(path))
+            if SHOULDER_JOINT in model.names and ELBOW_JOINT in model.names:
+                return model
+            log.debug("human model cache %s holds no human arm: rebuilt", path)
+        except RuntimeError as exc:     # pinocchio: "input stream error" and the like
+            log.debug("human model cache %s unreadable (%s): rebuilt", path, exc)
     # lazy: example_robot_data (importing this module does not load it)
     from example_robot_data.robots_loader import HumanLoader
 
     model = HumanLoader(height=height, weight=weight).robot.model
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
-        atomic_write_bytes(path, pickle.dumps(model))
+        buf = pin.serialization.StreamBuffer()
+        model.saveToBinary(buf)
+        atomic_write_bytes(path, bytes(buf.tobytes()))
     except OSError as exc:
         log.debug("human model cache %s not written (%s)", path, exc)
     return model
