@@ -621,6 +621,30 @@ OPTIMIZER = Adam
 IMPROVEMENT = 1e-6
 
 
+class _EarlyStop:
+    """Stage 1's stopping rule, one epoch at a time: an epoch is better when its validation
+    loss beats the best so far by more than :data:`IMPROVEMENT`; stop after ``patience``
+    epochs in a row that are not (the one rule of :func:`_stage1` and
+    :func:`stopping_epoch`)."""
+
+    def __init__(self, patience: int) -> None:
+        self.patience = patience
+        self.best, self.best_epoch, self.epoch, self.wait = float("inf"), 0, 0, 0
+
+    def update(self, loss: float) -> bool:
+        """Count one more epoch with this validation loss; True when it is the best."""
+        self.epoch += 1
+        if loss < self.best - IMPROVEMENT:
+            self.best, self.best_epoch, self.wait = loss, self.epoch, 0
+            return True
+        self.wait += 1
+        return False
+
+    @property
+    def stop(self) -> bool:
+        return self.wait >= self.patience
+
+
 def stopping_epoch(val_loss: Sequence[float], patience: int) -> tuple[int, int]:
     """Where stage 1 would have stopped on the same run with another ``patience``.
 
@@ -642,15 +666,11 @@ def stopping_epoch(val_loss: Sequence[float], patience: int) -> tuple[int, int]:
     stop, best : int
         The last epoch run and the best epoch kept.
     """
-    best, at, wait = float("inf"), 0, 0
-    for epoch, v in enumerate(val_loss, 1):
-        if v < best - IMPROVEMENT:
-            best, at, wait = v, epoch, 0
-        else:
-            wait += 1
-            if wait >= patience:
-                return epoch, at
-    return len(val_loss), at
+    rule = _EarlyStop(patience)
+    for v in val_loss:
+        if not rule.update(v) and rule.stop:      # as _stage1: a better epoch never stops
+            break
+    return rule.epoch, rule.best_epoch
 
 
 def _stage1(net, Xn, Yn, n_val, cfg: ModelConfig, gen, progress) -> list[float]:
@@ -665,7 +685,7 @@ def _stage1(net, Xn, Yn, n_val, cfg: ModelConfig, gen, progress) -> list[float]:
         Xva, Yva = Xtr, Ytr
     opt = OPTIMIZER(net.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
     lossf = torch.nn.MSELoss()
-    best, best_state, wait, losses = float("inf"), None, 0, []
+    rule, best_state, losses = _EarlyStop(cfg.patience), None, []
     bar = None
     if progress:
 
@@ -687,12 +707,10 @@ def _stage1(net, Xn, Yn, n_val, cfg: ModelConfig, gen, progress) -> list[float]:
         if bar:
             bar.update(1)
             bar.set_postfix(val=f"{val:.4f}")
-        if val < best - IMPROVEMENT:
-            best, best_state, wait = val, copy.deepcopy(net.state_dict()), 0
-        else:
-            wait += 1
-            if wait >= cfg.patience:
-                break
+        if rule.update(val):
+            best_state = copy.deepcopy(net.state_dict())
+        elif rule.stop:
+            break
     if bar:
         bar.close()
     if best_state is not None:
